@@ -1,0 +1,40 @@
+# Two commands that work on a fresh machine: `make run` and `make test`.
+# Each builds a git-ignored virtual environment from the pinned requirements
+# when they changed, and is quick when it is up to date.
+PYTHON ?= $(shell command -v python3.11 || command -v python3)
+VENV := .venv
+SOLVER_VENV := .venv-solver
+PIP_FLAGS := --disable-pip-version-check --quiet
+SCENE ?= config/scenes/default.yaml
+OUT ?= runs/default
+
+.PHONY: run test test-all test-solver-only bench clean
+
+$(VENV)/.stamp: requirements/*.txt setup.py setup.cfg
+	test -x $(VENV)/bin/python || $(PYTHON) -m venv $(VENV)
+	$(VENV)/bin/pip install $(PIP_FLAGS) -r requirements/all.txt -c requirements/constraints.txt
+	$(VENV)/bin/pip install $(PIP_FLAGS) --no-deps --no-build-isolation -e .
+	touch $@
+
+$(SOLVER_VENV)/.stamp: requirements/solver.txt requirements/test-solver.txt
+	test -x $(SOLVER_VENV)/bin/python || $(PYTHON) -m venv $(SOLVER_VENV)
+	$(SOLVER_VENV)/bin/pip install $(PIP_FLAGS) -r requirements/test-solver.txt -c requirements/constraints.txt
+	touch $@
+
+run: $(VENV)/.stamp
+	$(VENV)/bin/slime-sim $(SCENE) --out $(OUT)
+
+# The whole suite, then the solver's tests again where no ROS wheel is installed.
+test: test-all test-solver-only
+
+test-all: $(VENV)/.stamp
+	$(VENV)/bin/python -m pytest
+
+test-solver-only: $(SOLVER_VENV)/.stamp
+	$(SOLVER_VENV)/bin/python -m pytest test/solver
+
+bench: $(VENV)/.stamp
+	$(VENV)/bin/python bench/bench_step.py
+
+clean:
+	rm -rf $(VENV) $(SOLVER_VENV) runs build *.egg-info

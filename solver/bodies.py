@@ -1,0 +1,69 @@
+"""Fill a body's volume with particles on a cubic lattice of spacing d.
+
+A lattice (rather than random sampling) gives every interior particle the same
+neighbourhood, so the rest density is uniform from the first step and the
+particle mass can be calibrated once from the lattice sum of the kernel."""
+import os
+
+import numpy as np
+
+from .schema import SceneError
+
+
+def lattice(lo, hi, spacing):
+    """Lattice points covering the box [lo, hi], centred in it."""
+    lo = np.asarray(lo, dtype=np.float64)
+    hi = np.asarray(hi, dtype=np.float64)
+    counts = np.maximum(np.floor((hi - lo) / spacing + 1e-9).astype(np.int64) + 1, 1)
+    start = 0.5 * (lo + hi) - 0.5 * (counts - 1) * spacing
+    axes = [start[k] + spacing * np.arange(counts[k]) for k in range(3)]
+    grid = np.stack(np.meshgrid(*axes, indexing='ij'), axis=-1)
+    return grid.reshape(-1, 3)
+
+
+def box(center, size, spacing):
+    """A box of `size` (m): round(size / d) particles along each axis."""
+    counts = np.maximum(np.rint(np.asarray(size) / spacing).astype(np.int64), 1)
+    half = 0.5 * (counts - 1) * spacing
+    c = np.asarray(center, dtype=np.float64)
+    return lattice(c - half, c + half, spacing)
+
+
+def sphere(center, radius, spacing):
+    """The lattice points within `radius` of `center`."""
+    c = np.asarray(center, dtype=np.float64)
+    pts = lattice(c - radius, c + radius, spacing)
+    return pts[np.linalg.norm(pts - c, axis=1) <= radius + 1e-9]
+
+
+def mesh(path, center, scale, spacing, source='<scene>'):
+    """The lattice points inside a watertight mesh file, its bounding-box centre at `center`."""
+    import trimesh  # only scenes with mesh bodies pay for it
+
+    if not os.path.isfile(path):
+        raise SceneError(f'{source}: body mesh {path!r} does not exist; give a path relative to the scene file')
+    try:
+        tm = trimesh.load(path, force='mesh')
+    except Exception as exc:  # trimesh raises many kinds for unreadable files
+        raise SceneError(f'{source}: body mesh {path!r} could not be read: {exc}') from exc
+    if not tm.is_watertight:
+        raise SceneError(f'{source}: body mesh {path!r} is not watertight, so its inside is undefined; '
+                         'close its holes (e.g. trimesh.repair.fill_holes) or use a box or sphere body')
+    tm.apply_scale(scale)
+    lo, hi = tm.bounds
+    shift = np.asarray(center) - 0.5 * (lo + hi)
+    pts = lattice(lo, hi, spacing)
+    pts = pts[tm.contains(pts)] + shift
+    if len(pts) == 0:
+        raise SceneError(f'{source}: body mesh {path!r} holds no lattice point at spacing {spacing}; '
+                         'use a smaller spacing or a larger scale')
+    return pts
+
+
+def sample(body, spacing, base_dir, source='<scene>'):
+    """Particle positions (float64, M x 3) for one validated body block."""
+    if body.shape == 'box':
+        return box(body.center, body.size, spacing)
+    if body.shape == 'sphere':
+        return sphere(body.center, body.radius, spacing)
+    return mesh(os.path.join(base_dir, body.mesh), body.center, body.scale, spacing, source)

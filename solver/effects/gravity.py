@@ -1,0 +1,37 @@
+"""Gravity: a uniform acceleration, added to both the SPH and the shape-matching
+velocity in equation 1, so its weight is always one."""
+import numpy as np
+from numba import njit, prange
+
+from ..schema import Field, Section
+
+PARAMS = Section('uniform acceleration', {
+    'g': Field('vec3', 'acceleration, m/s^2', (0.0, 0.0, -9.81)),
+})
+
+
+@njit(cache=True, parallel=True)
+def _add_acceleration(g, dt, dv):
+    for i in prange(dv.shape[0]):
+        for k in range(3):
+            dv[i, k] += g[k] * dt
+
+
+class Effect:
+    stage = 'velocity'
+    needs_neighbors = False
+
+    def __init__(self, params, model, weight):
+        self.g = np.asarray(params.g, dtype=np.float64) * weight
+
+    def add_velocity(self, ctx, dv):
+        _add_acceleration(self.g, ctx.dt, dv)
+
+    def particle_arrays(self):
+        return []
+
+    def reordered(self):
+        pass
+
+    def fields(self):
+        return {}

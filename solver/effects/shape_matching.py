@@ -1,0 +1,269 @@
+"""Shape matching: the elastic velocity v_i of equation 1 (Mueller et al. 2005).
+
+Every particle j owns a cluster: its neighbours within the cluster radius in
+the reference shape. For each cluster the best rigid fit (rotation R_j by the
+robust quaternion extraction, translation by the centres of mass) of the
+reference to the current shape gives a goal for each member; a particle's goal
+is the mean of the goals of the clusters it belongs to, and its velocity moves
+`stiffness` of the way there in one step.
+
+Members are weighted m_i / n_i (n_i: the number of clusters holding i), which
+makes the sum of m_i (goal_i - x_i) vanish exactly: shape matching conserves
+linear momentum, and with exact polar rotations angular momentum too.
+
+Damping pulls each velocity toward the rigid motion (mean velocity plus
+angular velocity I^-1 L) of the clusters holding it, which conserves linear
+and angular momentum in the same way. It is what keeps a lagged reference
+stable: with the deformation velocity carried over undamped, a restoring pull
+toward a shape `lag` steps old is a delayed spring, and its oscillation grows
+(for lag 5 and stiffness 0.5, by about 15% a step). With damping 1 a mode's
+deformation follows e' = (1 - k) e + k e_lagged, a convex mean, so it cannot grow.
+
+The reference shape is the shape `lag` steps before (a ring buffer of past
+positions), with its clusters rebuilt from it every step: this lag is the
+viscoelastic memory of the paper. Where neighbours drift beyond the cluster
+radius the clusters lose them (tearing); where they stay within it for `lag`
+steps they join (merging). `reference: rest` keeps the initial shape instead,
+a purely elastic body.
+"""
+import numpy as np
+from numba import njit, prange
+
+from ..neighbors import NeighborGrid
+from ..rotation import extract_rotation
+from ..schema import Field, Section
+
+PARAMS = Section('shape matching, the elastic velocity v', {
+    'stiffness': Field('float', 'share of the way to the goal position covered per step', 0.5,
+                       low=0.0, open_low=True, high=1.0),
+    'cluster_radius': Field('float', 'a cluster is the reference-shape neighbours within this radius, '
+                            'in spacings', 2.0, low=1.0, open_low=True, high=4.0),
+    'damping': Field('float', 'share of the velocity that is not rigid motion of the clusters '
+                     'removed per step; a lagged reference needs it near 1 to stay stable', 1.0,
+                     low=0.0, high=1.0),
+    'lag': Field('int', 'the reference shape is the shape this many steps before', 5, low=1, high=10000),
+    'reference': Field('choice', 'lagged: the viscoelastic memory; rest: the initial shape forever '
+                       '(a purely elastic body)', 'lagged', choices=('lagged', 'rest')),
+    'rotation_iterations': Field('int', 'most iterations of the rotation extraction per cluster and '
+                                 'step (warm-started from the step before)', 8, low=1, high=100),
+})
+
+
+@njit(cache=True, parallel=True)
+def _eval_member_weights(counts, mass, weights):
+    for i in prange(counts.shape[0]):
+        weights[i] = mass[i] / counts[i]
+
+
+@njit(cache=True, inline='always')
+def _spin(ixx, iyy, izz, ixy, ixz, iyz, l0, l1, l2):
+    """omega = I^-1 L for a symmetric inertia tensor, regularised so that a
+    single-particle or collinear cluster (singular I) gets a finite omega."""
+    reg = 1e-9 * (ixx + iyy + izz) + 1e-30
+    a, b, c = ixx + reg, iyy + reg, izz + reg
+    c00 = b * c - iyz * iyz
+    c01 = ixz * iyz - ixy * c
+    c02 = ixy * iyz - ixz * b
+    c11 = a * c - ixz * ixz
+    c12 = ixy * ixz - a * iyz
+    c22 = a * b - ixy * ixy
+    det = a * c00 + ixy * c01 + ixz * c02
+    return ((c00 * l0 + c01 * l1 + c02 * l2) / det,
+            (c01 * l0 + c11 * l1 + c12 * l2) / det,
+            (c02 * l0 + c12 * l1 + c22 * l2) / det)
+
+
+@njit(cache=True, parallel=True)
+def _solve_clusters(x, v, ref, table, counts, weights, moment, quats, rot, c_ref, c_cur, vel, spin,
+                    iterations):
+    """Per cluster j: weighted centres of its reference and current members, the
+    moment matrix A = sum w (x - c)(x_ref - c_ref)^T and its rotation, and the
+    cluster's rigid motion (mean velocity, angular velocity I^-1 L)."""
+    for j in prange(x.shape[0]):
+        wsum = 0.0
+        cr0 = 0.0
+        cr1 = 0.0
+        cr2 = 0.0
+        cc0 = 0.0
+        cc1 = 0.0
+        cc2 = 0.0
+        u0 = 0.0
+        u1 = 0.0
+        u2 = 0.0
+        for kk in range(counts[j]):
+            i = table[j, kk]
+            wi = weights[i]
+            wsum += wi
+            cr0 += wi * ref[i, 0]
+            cr1 += wi * ref[i, 1]
+            cr2 += wi * ref[i, 2]
+            cc0 += wi * x[i, 0]
+            cc1 += wi * x[i, 1]
+            cc2 += wi * x[i, 2]
+            u0 += wi * v[i, 0]
+            u1 += wi * v[i, 1]
+            u2 += wi * v[i, 2]
+        inv = 1.0 / wsum
+        cr0 *= inv
+        cr1 *= inv
+        cr2 *= inv
+        cc0 *= inv
+        cc1 *= inv
+        cc2 *= inv
+        u0 *= inv
+        u1 *= inv
+        u2 *= inv
+        a = moment[j]
+        a[:, :] = 0.0
+        ixx = 0.0
+        iyy = 0.0
+        izz = 0.0
+        ixy = 0.0
+        ixz = 0.0
+        iyz = 0.0
+        l0 = 0.0
+        l1 = 0.0
+        l2 = 0.0
+        for kk in range(counts[j]):
+            i = table[j, kk]
+            wi = weights[i]
+            q0 = x[i, 0] - cc0
+            q1 = x[i, 1] - cc1
+            q2 = x[i, 2] - cc2
+            p0 = ref[i, 0] - cr0
+            p1 = ref[i, 1] - cr1
+            p2 = ref[i, 2] - cr2
+            a[0, 0] += wi * q0 * p0
+            a[0, 1] += wi * q0 * p1
+            a[0, 2] += wi * q0 * p2
+            a[1, 0] += wi * q1 * p0
+            a[1, 1] += wi * q1 * p1
+            a[1, 2] += wi * q1 * p2
+            a[2, 0] += wi * q2 * p0
+            a[2, 1] += wi * q2 * p1
+            a[2, 2] += wi * q2 * p2
+            r2 = q0 * q0 + q1 * q1 + q2 * q2
+            ixx += wi * (r2 - q0 * q0)
+            iyy += wi * (r2 - q1 * q1)
+            izz += wi * (r2 - q2 * q2)
+            ixy -= wi * q0 * q1
+            ixz -= wi * q0 * q2
+            iyz -= wi * q1 * q2
+            d0 = v[i, 0] - u0
+            d1 = v[i, 1] - u1
+            d2 = v[i, 2] - u2
+            l0 += wi * (q1 * d2 - q2 * d1)
+            l1 += wi * (q2 * d0 - q0 * d2)
+            l2 += wi * (q0 * d1 - q1 * d0)
+        extract_rotation(a, quats[j], rot[j], iterations, 1e-7)
+        w0, w1, w2 = _spin(ixx, iyy, izz, ixy, ixz, iyz, l0, l1, l2)
+        c_ref[j, 0] = cr0
+        c_ref[j, 1] = cr1
+        c_ref[j, 2] = cr2
+        c_cur[j, 0] = cc0
+        c_cur[j, 1] = cc1
+        c_cur[j, 2] = cc2
+        vel[j, 0] = u0
+        vel[j, 1] = u1
+        vel[j, 2] = u2
+        spin[j, 0] = w0
+        spin[j, 1] = w1
+        spin[j, 2] = w2
+
+
+@njit(cache=True, parallel=True)
+def _eval_goal_velocity(x, v, ref, table, counts, rot, c_ref, c_cur, vel, spin, gain, damping, weight,
+                        dv):
+    """dv_i += weight * (gain * (goal_i - x_i) + damping * (rigid_i - v_i)), where
+    goal_i and rigid_i (the velocity of i under the cluster's rigid motion) are
+    means over the clusters holding i. Those are the clusters of i's own
+    reference neighbours (the relation is symmetric), so each particle gathers
+    and writes only itself."""
+    for i in prange(x.shape[0]):
+        g0 = 0.0
+        g1 = 0.0
+        g2 = 0.0
+        s0 = 0.0
+        s1 = 0.0
+        s2 = 0.0
+        for kk in range(counts[i]):
+            j = table[i, kk]
+            p0 = ref[i, 0] - c_ref[j, 0]
+            p1 = ref[i, 1] - c_ref[j, 1]
+            p2 = ref[i, 2] - c_ref[j, 2]
+            r = rot[j]
+            g0 += r[0, 0] * p0 + r[0, 1] * p1 + r[0, 2] * p2 + c_cur[j, 0]
+            g1 += r[1, 0] * p0 + r[1, 1] * p1 + r[1, 2] * p2 + c_cur[j, 1]
+            g2 += r[2, 0] * p0 + r[2, 1] * p1 + r[2, 2] * p2 + c_cur[j, 2]
+            q0 = x[i, 0] - c_cur[j, 0]
+            q1 = x[i, 1] - c_cur[j, 1]
+            q2 = x[i, 2] - c_cur[j, 2]
+            s0 += vel[j, 0] + spin[j, 1] * q2 - spin[j, 2] * q1
+            s1 += vel[j, 1] + spin[j, 2] * q0 - spin[j, 0] * q2
+            s2 += vel[j, 2] + spin[j, 0] * q1 - spin[j, 1] * q0
+        inv = 1.0 / counts[i]
+        dv[i, 0] += weight * (gain * (g0 * inv - x[i, 0]) + damping * (s0 * inv - v[i, 0]))
+        dv[i, 1] += weight * (gain * (g1 * inv - x[i, 1]) + damping * (s1 * inv - v[i, 1]))
+        dv[i, 2] += weight * (gain * (g2 * inv - x[i, 2]) + damping * (s2 * inv - v[i, 2]))
+
+
+@njit(cache=True)
+def _remember(history, slot, x):
+    history[slot, :, :] = x
+
+
+class Effect:
+    stage = 'velocity'
+    needs_neighbors = False
+
+    def __init__(self, params, model, weight):
+        n = model.count
+        self.weight = float(weight)
+        self.stiffness = params.stiffness
+        self.damping = params.damping
+        self.lag = params.lag
+        self.lagged = params.reference == 'lagged'
+        self.iterations = params.rotation_iterations
+        self.clusters = NeighborGrid(n, params.cluster_radius * model.spacing)
+        self.weights = np.empty(n, dtype=np.float64)
+        self.quats = np.zeros((n, 4), dtype=np.float64)
+        self.quats[:, 0] = 1.0
+        self.rot = np.empty((n, 3, 3), dtype=np.float64)
+        self.moment = np.empty((n, 3, 3), dtype=np.float64)
+        self.c_ref = np.empty((n, 3), dtype=np.float64)
+        self.c_cur = np.empty((n, 3), dtype=np.float64)
+        self.vel = np.empty((n, 3), dtype=np.float64)
+        self.spin = np.empty((n, 3), dtype=np.float64)
+        slots = self.lag + 1 if self.lagged else 1
+        self.history = np.empty((slots, n, 3), dtype=np.float32)
+        self.history[:] = model.rest_positions
+        self._clusters_stale = True
+
+    def reference(self, step):
+        """The reference shape used at `step`: the positions of step - lag (or the rest shape)."""
+        if not self.lagged:
+            return self.history[0]
+        return self.history[(step + 1) % (self.lag + 1)]
+
+    def add_velocity(self, ctx, dv):
+        if self.lagged:
+            _remember(self.history, ctx.step_index % (self.lag + 1), ctx.x)
+        ref = self.reference(ctx.step_index)
+        if self.lagged or self._clusters_stale:
+            self.clusters.build(ref)
+            _eval_member_weights(self.clusters.counts, ctx.model.mass, self.weights)
+            self._clusters_stale = False
+        table, counts = self.clusters.table, self.clusters.counts
+        _solve_clusters(ctx.x, ctx.v, ref, table, counts, self.weights, self.moment, self.quats,
+                        self.rot, self.c_ref, self.c_cur, self.vel, self.spin, self.iterations)
+        _eval_goal_velocity(ctx.x, ctx.v, ref, table, counts, self.rot, self.c_ref, self.c_cur,
+                            self.vel, self.spin, self.stiffness / ctx.dt, self.damping, self.weight, dv)
+
+    def particle_arrays(self):
+        return [(self.history, 1), (self.quats, 0)]
+
+    def reordered(self):
+        self._clusters_stale = True
+
+    def fields(self):
+        return {}

@@ -1,0 +1,108 @@
+"""SPH: the viscous, fluid-like velocity u_i of equation 1.
+
+- Density: summation, rho_i = sum_j m_j W(r_ij), cubic spline of support H.
+- Pressure: linear equation of state p = c^2 (rho - rho0), clamped at zero.
+  Linear rather than Tait (gamma = 7) because the stiffness does not climb
+  with compression, so a given time step stays stable through an impact; the
+  body is held together by shape matching, so SPH only has to stop particles
+  piling up. Clamping at zero means no tensile pull at the free surface (no
+  clumping) and no suction at a wall, where particles lack neighbours: that is
+  the boundary handling that cannot explode next to a wall.
+- Pressure force: the symmetric form -sum_j m_j (p_i/rho_i^2 + p_j/rho_j^2) grad W,
+  which conserves linear momentum exactly.
+- Viscosity: XSPH-style velocity diffusion, eps * sum_j 2 m_j/(rho_i + rho_j)
+  (v_j - v_i) W_ij: antisymmetric pairwise (momentum conserving) and, with
+  eps <= 1, a relaxation step that cannot blow up however viscous the slime is.
+"""
+import numpy as np
+from numba import njit, prange
+
+from ..schema import Field, Section
+from ..sph_kernel import dw_dr, w
+
+PARAMS = Section('SPH, the viscous velocity u', {
+    'kernel_radius': Field('float', 'support radius H of the cubic spline kernel, in spacings', 2.0,
+                           low=1.5, high=4.0),
+    'sound_speed': Field('float', 'c in p = c^2 (rho - rho0), m/s; stiffer with larger c, '
+                         'stable for dt < 0.4 H / c', 3.0, low=0.0, open_low=True),
+    'viscosity': Field('float', 'XSPH viscosity eps: share of the velocity difference to the '
+                       'neighbours removed per step', 0.1, low=0.0, high=1.0),
+})
+
+
+@njit(cache=True, parallel=True)
+def _eval_density_pressure(x, table, counts, mass, support, rho0, c2, rho, p):
+    for i in prange(x.shape[0]):
+        acc = 0.0
+        for jj in range(counts[i]):
+            j = table[i, jj]
+            d0 = x[i, 0] - x[j, 0]
+            d1 = x[i, 1] - x[j, 1]
+            d2 = x[i, 2] - x[j, 2]
+            acc += mass[j] * w(np.sqrt(d0 * d0 + d1 * d1 + d2 * d2), support)
+        rho[i] = acc
+        p[i] = max(0.0, c2 * (acc - rho0))
+
+
+@njit(cache=True, parallel=True)
+def _eval_forces(x, v, table, counts, mass, rho, p, support, dt, eps, weight, dv):
+    tiny = 1e-9 * support
+    for i in prange(x.shape[0]):
+        a0 = 0.0
+        a1 = 0.0
+        a2 = 0.0
+        s0 = 0.0
+        s1 = 0.0
+        s2 = 0.0
+        pi_term = p[i] / (rho[i] * rho[i])
+        for jj in range(counts[i]):
+            j = table[i, jj]
+            if j == i:
+                continue
+            d0 = x[i, 0] - x[j, 0]
+            d1 = x[i, 1] - x[j, 1]
+            d2 = x[i, 2] - x[j, 2]
+            r = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+            if r > tiny:
+                f = -mass[j] * (pi_term + p[j] / (rho[j] * rho[j])) * dw_dr(r, support) / r
+                a0 += f * d0
+                a1 += f * d1
+                a2 += f * d2
+            s = 2.0 * mass[j] / (rho[i] + rho[j]) * w(r, support)
+            s0 += s * (v[j, 0] - v[i, 0])
+            s1 += s * (v[j, 1] - v[i, 1])
+            s2 += s * (v[j, 2] - v[i, 2])
+        dv[i, 0] += weight * (dt * a0 + eps * s0)
+        dv[i, 1] += weight * (dt * a1 + eps * s1)
+        dv[i, 2] += weight * (dt * a2 + eps * s2)
+
+
+class Effect:
+    stage = 'velocity'
+    needs_neighbors = True
+
+    def __init__(self, params, model, weight):
+        n = model.count
+        self.weight = float(weight)
+        self.support = params.kernel_radius * model.spacing
+        self.rho0 = model.rest_density
+        self.c2 = params.sound_speed ** 2
+        self.eps = params.viscosity
+        self.density = np.empty(n, dtype=np.float32)
+        self.pressure = np.empty(n, dtype=np.float32)
+
+    def add_velocity(self, ctx, dv):
+        grid = ctx.grid
+        _eval_density_pressure(ctx.x, grid.table, grid.counts, ctx.model.mass, self.support,
+                               self.rho0, self.c2, self.density, self.pressure)
+        _eval_forces(ctx.x, ctx.v, grid.table, grid.counts, ctx.model.mass, self.density,
+                     self.pressure, self.support, ctx.dt, self.eps, self.weight, dv)
+
+    def particle_arrays(self):
+        return [(self.density, 0), (self.pressure, 0)]
+
+    def reordered(self):
+        pass
+
+    def fields(self):
+        return {'density': self.density}

@@ -1,0 +1,61 @@
+"""Measurements of a Frame or a particle set, used by the runner's summary and
+by the tests that check physical claims."""
+import numpy as np
+from numba import njit
+
+from .neighbors import NeighborGrid
+
+
+def kinetic_energy(mass, velocities):
+    return 0.5 * float(np.sum(mass.astype(np.float64) * np.sum(velocities.astype(np.float64) ** 2, axis=1)))
+
+
+def momentum(mass, velocities):
+    return (mass.astype(np.float64)[:, None] * velocities.astype(np.float64)).sum(axis=0)
+
+
+def angular_momentum(mass, positions, velocities):
+    return (mass.astype(np.float64)[:, None] * np.cross(positions.astype(np.float64),
+                                                         velocities.astype(np.float64))).sum(axis=0)
+
+
+def aspect_ratio(positions):
+    """Horizontal width over height (x extent / z extent) of a particle set."""
+    extent = positions.max(axis=0) - positions.min(axis=0)
+    return float(extent[0] / max(extent[2], 1e-12))
+
+
+@njit(cache=True)
+def _find(parent, i):
+    while parent[i] != i:
+        parent[i] = parent[parent[i]]
+        i = parent[i]
+    return i
+
+
+@njit(cache=True)
+def _label_components(table, counts, labels):
+    n = counts.shape[0]
+    parent = np.arange(n)
+    for i in range(n):
+        for jj in range(counts[i]):
+            a = _find(parent, i)
+            b = _find(parent, table[i, jj])
+            if a != b:
+                parent[max(a, b)] = min(a, b)
+    for i in range(n):
+        labels[i] = _find(parent, i)
+
+
+def connected_components(positions, radius):
+    """Label particles linked by chains of neighbours closer than `radius`.
+
+    Returns (labels renumbered 0..k-1 by decreasing size, sizes)."""
+    x = np.ascontiguousarray(positions, dtype=np.float32)
+    grid = NeighborGrid(x.shape[0], radius).build(x)
+    roots = np.empty(x.shape[0], dtype=np.int64)
+    _label_components(grid.table, grid.counts, roots)
+    _, inverse, sizes = np.unique(roots, return_inverse=True, return_counts=True)
+    rank = np.empty_like(sizes)
+    rank[np.argsort(-sizes, kind='stable')] = np.arange(len(sizes))
+    return rank[inverse], np.sort(sizes)[::-1]

@@ -1,0 +1,70 @@
+"""Rotation part of a 3x3 matrix, robust to degenerate input.
+
+Mueller, Bender, Chentanez, Macklin (2016), "A Robust Method to Extract the
+Rotational Part of Deformations": iterate on a unit quaternion q, rotating it
+by the axis-angle that best aligns its rotation with the columns of A. The
+result is a unit quaternion at every iteration, so R is always a proper
+rotation (det R = +1) and finite, even for a zero, rank-1 (collinear), rank-2
+(planar) or inverted A; warm-starting from the previous step's q makes one or
+two iterations enough in a running simulation. For a well-conditioned A with
+det A > 0 it converges to the rotation of the polar decomposition A = R S.
+"""
+import math
+
+from numba import njit
+
+
+@njit(cache=True, inline='always')
+def quat_to_matrix(q, r):
+    """Write the rotation of unit quaternion q = (w, x, y, z) into r (3 x 3)."""
+    w, x, y, z = q[0], q[1], q[2], q[3]
+    r[0, 0] = 1.0 - 2.0 * (y * y + z * z)
+    r[0, 1] = 2.0 * (x * y - w * z)
+    r[0, 2] = 2.0 * (x * z + w * y)
+    r[1, 0] = 2.0 * (x * y + w * z)
+    r[1, 1] = 1.0 - 2.0 * (x * x + z * z)
+    r[1, 2] = 2.0 * (y * z - w * x)
+    r[2, 0] = 2.0 * (x * z - w * y)
+    r[2, 1] = 2.0 * (y * z + w * x)
+    r[2, 2] = 1.0 - 2.0 * (x * x + y * y)
+
+
+@njit(cache=True)
+def extract_rotation(a, q, r, max_iter, tol):
+    """Improve unit quaternion q (in place) toward the rotation of a; write R into r.
+
+    a: 3 x 3 matrix; q: length-4 float64 (w, x, y, z), the warm start;
+    r: 3 x 3 output. Returns the number of iterations used."""
+    it = 0
+    for it in range(max_iter):
+        quat_to_matrix(q, r)
+        # omega = sum_k r_k x a_k / (|sum_k r_k . a_k| + eps), r_k and a_k columns
+        ox = 0.0
+        oy = 0.0
+        oz = 0.0
+        dot = 0.0
+        for k in range(3):
+            rx, ry, rz = r[0, k], r[1, k], r[2, k]
+            ax, ay, az = a[0, k], a[1, k], a[2, k]
+            ox += ry * az - rz * ay
+            oy += rz * ax - rx * az
+            oz += rx * ay - ry * ax
+            dot += rx * ax + ry * ay + rz * az
+        inv = 1.0 / (abs(dot) + 1.0e-9)
+        ox *= inv
+        oy *= inv
+        oz *= inv
+        angle = math.sqrt(ox * ox + oy * oy + oz * oz)
+        if angle < tol:
+            return it
+        s = math.sin(0.5 * angle) / angle
+        dw, dx, dy, dz = math.cos(0.5 * angle), ox * s, oy * s, oz * s
+        w, x, y, z = q[0], q[1], q[2], q[3]
+        nw = dw * w - dx * x - dy * y - dz * z
+        nx = dw * x + dx * w + dy * z - dz * y
+        ny = dw * y - dx * z + dy * w + dz * x
+        nz = dw * z + dx * y - dy * x + dz * w
+        norm = math.sqrt(nw * nw + nx * nx + ny * ny + nz * nz)
+        q[0], q[1], q[2], q[3] = nw / norm, nx / norm, ny / norm, nz / norm
+    quat_to_matrix(q, r)
+    return it + 1

@@ -1,0 +1,135 @@
+"""Load and validate a scene file (YAML) into a Scene.
+
+A scene names its bodies, its time step and its effects, each effect's
+parameters in a block under the effect's own name. Anything unknown, mistyped
+or out of range is a SceneError that names the file, the key and the valid
+choices."""
+import os
+from dataclasses import dataclass
+
+import yaml
+
+from . import effects as effect_registry
+from .schema import Field, Params, SceneError, Section, check_field, check_section
+
+_COMMON_BODY = {
+    'shape': Field('choice', 'how the body is filled with particles', choices=('box', 'sphere', 'mesh')),
+    'center': Field('vec3', 'centre of the body (of its bounding box for a mesh), m', (0.0, 0.0, 0.0)),
+    'velocity': Field('vec3', 'initial velocity of every particle, m/s', (0.0, 0.0, 0.0)),
+}
+BODY_SHAPES = {
+    'box': Section('a box filled on the lattice', {
+        **_COMMON_BODY,
+        'size': Field('vec3', 'edge lengths, m (round(size / spacing) particles per axis)', low=0.0, open_low=True),
+    }),
+    'sphere': Section('a ball filled on the lattice', {
+        **_COMMON_BODY,
+        'radius': Field('float', 'radius, m', low=0.0, open_low=True),
+    }),
+    'mesh': Section('a watertight mesh file filled on the lattice', {
+        **_COMMON_BODY,
+        'mesh': Field('str', 'mesh file (STL, OBJ, PLY, GLB...), relative to the scene file'),
+        'scale': Field('float', 'uniform scale applied to the mesh', 1.0, low=0.0, open_low=True),
+    }),
+}
+
+TIME = Section('time stepping', {
+    'dt': Field('float', 'time step, s', low=0.0, open_low=True, high=0.1),
+    'steps': Field('int', 'steps the runner takes when no --steps is given', 500, low=1),
+    'cfl': Field('float', 'optional CFL cap: speeds are limited to cfl * spacing / dt (null: off)', None,
+                 low=0.0, open_low=True, high=1.0, nullable=True),
+})
+
+TOP = Section('a scene', {
+    'name': Field('str', 'a short title, shown in summaries', 'scene'),
+    'spacing': Field('float', 'particle spacing d of the lattice, m', low=0.0, open_low=True),
+    'density': Field('float', 'rest density rho0, kg/m^3', 1000.0, low=0.0, open_low=True),
+    'alpha': Field('float', 'equation 1: v = alpha u_sph + (1 - alpha) v_shape_matching; '
+                   'only with both sph and shape_matching', None, low=0.0, high=1.0, nullable=True),
+    'reorder_every': Field('int', 'sort particles by grid cell every this many steps (0: never)', 25, low=0),
+    'bodies': Field('list', 'the bodies, each a mapping with a shape and its keys', item=None),
+    'time': TIME,
+    'effects': Section('effect name -> its parameter block; only the named effects run'),
+})
+
+
+@dataclass(frozen=True)
+class Scene:
+    """A validated scene. `effects` maps effect name -> Params, in file order."""
+    name: str
+    spacing: float
+    density: float
+    alpha: float
+    reorder_every: int
+    bodies: list
+    time: Params
+    effects: dict
+    source: str
+    base_dir: str
+
+
+def _check_body(data, source, where):
+    if not isinstance(data, dict):
+        raise SceneError(f'{source}: {where}: expected a mapping with a shape, got {data!r}')
+    shape = check_field(data.get('shape'), _COMMON_BODY['shape'], source, f'{where}.shape')
+    return check_section(data, BODY_SHAPES[shape], source, where)
+
+
+def _check_effects(data, source):
+    if not isinstance(data, dict) or not data:
+        raise SceneError(f"{source}: effects: expected a mapping of effect name -> parameters; "
+                         f"valid effects: {', '.join(effect_registry.REGISTRY)}")
+    checked = {}
+    for name, block in data.items():
+        module = effect_registry.load(name, source)
+        checked[name] = check_section(block, module.PARAMS, source, f'effects.{name}')
+        if hasattr(module, 'check'):  # checks that span several keys
+            module.check(checked[name], source)
+    return checked
+
+
+def _check_alpha(alpha, effects, source):
+    both = 'sph' in effects and 'shape_matching' in effects
+    if both and alpha is None:
+        raise SceneError(f'{source}: alpha: missing; a scene with both sph and shape_matching needs '
+                         'alpha in [0, 1] (1 = fluid, 0 = elastic)')
+    if not both and alpha is not None:
+        raise SceneError(f'{source}: alpha: blends sph with shape_matching (equation 1), but the scene '
+                         'does not name both; remove alpha or add the missing effect')
+
+
+def scene_from_dict(data, source='<dict>', base_dir='.'):
+    """Validate a scene given as a mapping (what the YAML file holds)."""
+    if not isinstance(data, dict):
+        raise SceneError(f'{source}: expected a mapping of scene keys, got {type(data).__name__}')
+    top = dict(data)
+    bodies = top.pop('bodies', None)
+    effects = top.pop('effects', None)
+    unknown = [k for k in top if k not in TOP.keys]
+    if unknown:
+        raise SceneError(f"{source}: {unknown[0]}: unknown key; valid keys here: {', '.join(TOP.keys)}")
+    if not isinstance(bodies, list) or not bodies:
+        raise SceneError(f'{source}: bodies: expected a non-empty list of bodies, each with a shape '
+                         f"({', '.join(BODY_SHAPES)})")
+    plain = {k: v for k, v in TOP.keys.items() if k not in ('bodies', 'effects')}
+    checked = check_section(top, Section(TOP.doc, plain), source, '')
+    checked_effects = _check_effects(effects, source)
+    _check_alpha(checked.alpha, checked_effects, source)
+    return Scene(
+        name=checked.name, spacing=checked.spacing, density=checked.density, alpha=checked.alpha,
+        reorder_every=checked.reorder_every,
+        bodies=[_check_body(b, source, f'bodies[{k}]') for k, b in enumerate(bodies)],
+        time=checked.time, effects=checked_effects, source=source, base_dir=base_dir,
+    )
+
+
+def load_scene(path):
+    """Read and validate a scene file."""
+    if not os.path.isfile(path):
+        raise SceneError(f'{path}: no such scene file; the shipped scenes are in config/scenes/')
+    with open(path, encoding='utf-8') as f:
+        try:
+            data = yaml.safe_load(f)
+        except yaml.YAMLError as exc:
+            raise SceneError(f'{path}: not valid YAML: {exc}') from exc
+    return scene_from_dict(data, source=path, base_dir=os.path.dirname(os.path.abspath(path)))

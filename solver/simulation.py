@@ -1,0 +1,156 @@
+"""Compose the effects a scene names into one step.
+
+    step:  [reorder by cell]  ->  neighbours  ->  dv = sum_e weight_e dv_e
+           ->  v += dv, x += dt v (symplectic Euler)  ->  walls  ->  Frame
+
+The paper's equation 1, v = alpha u + (1 - alpha) v_sm, is a choice of
+weights: sph adds alpha times its velocity change, shape_matching (1 - alpha)
+times its own, gravity (in both u and v_sm) once. An effect whose weight is
+zero is not built, so it costs nothing: no kernel compiled, no array, no call.
+"""
+import math
+import time
+from dataclasses import replace
+
+import numpy as np
+from numba import njit, prange
+
+from . import effects as effect_registry
+from .frame import Frame
+from .model import build_model
+from .neighbors import NeighborGrid
+from .scene import load_scene
+from .schema import Params
+
+
+def blend_weights(scene):
+    """Effect name -> weight in the velocity update (equation 1)."""
+    weights = {name: 1.0 for name in scene.effects}
+    if scene.alpha is not None:
+        weights['sph'] = scene.alpha
+        weights['shape_matching'] = 1.0 - scene.alpha
+    return weights
+
+
+@njit(cache=True, parallel=True)
+def _integrate(x, v, dv, dt, vmax):
+    """v += dv; cap |v| at vmax; x += dt v. Returns how many speeds were capped."""
+    capped = 0
+    vmax2 = vmax * vmax
+    for i in prange(x.shape[0]):
+        v0 = v[i, 0] + dv[i, 0]
+        v1 = v[i, 1] + dv[i, 1]
+        v2 = v[i, 2] + dv[i, 2]
+        s2 = v0 * v0 + v1 * v1 + v2 * v2
+        if s2 > vmax2:
+            scale = vmax / math.sqrt(s2)
+            v0 *= scale
+            v1 *= scale
+            v2 *= scale
+            capped += 1
+        v[i, 0] = v0
+        v[i, 1] = v1
+        v[i, 2] = v2
+        x[i, 0] += dt * v0
+        x[i, 1] += dt * v1
+        x[i, 2] += dt * v2
+    return capped
+
+
+class Simulation:
+    """A running scene. `step()` advances one time step and returns its Frame.
+
+    Attributes read by effects (the step context): x, v, dt, step_index (the
+    step being taken), model, grid."""
+
+    def __init__(self, scene):
+        self.scene = scene
+        self.model, v0 = build_model(scene)
+        self.x = self.model.rest_positions.copy()
+        self.v = v0
+        self.dt = scene.time.dt
+        self.step_index = 0
+        self.time = 0.0
+        self.capped = 0
+        weights = blend_weights(scene)
+        self.effects = {}
+        for name, params in scene.effects.items():
+            if weights[name] > 0.0:
+                module = effect_registry.load(name, scene.source)
+                self.effects[name] = module.Effect(params, self.model, weights[name])
+        self.velocity_effects = [e for e in self.effects.values() if e.stage == 'velocity']
+        self.collision_effects = [e for e in self.effects.values() if e.stage == 'collision']
+        radii = [e.support for e in self.effects.values() if e.needs_neighbors]
+        self.grid = NeighborGrid(self.model.count, max(radii)) if radii else None
+        self.dv = np.zeros_like(self.x)
+        cfl = scene.time.cfl
+        self.vmax = math.inf if cfl is None else cfl * scene.spacing / self.dt
+        self._arrays = self._particle_arrays()
+        self._scratch = np.empty(max(a.nbytes for a, _ in self._arrays), dtype=np.uint8)
+
+    @classmethod
+    def from_file(cls, path):
+        return cls(load_scene(path))
+
+    def _particle_arrays(self):
+        m = self.model
+        arrays = [(self.x, 0), (self.v, 0), (m.mass, 0), (m.rest_positions, 0), (m.body, 0), (m.ids, 0)]
+        for effect in self.effects.values():
+            arrays += effect.particle_arrays()
+        return arrays
+
+    def reorder(self, order):
+        """Permute every per-particle array so that particle order[k] becomes k."""
+        for array, axis in self._arrays:
+            out = self._scratch[:array.nbytes].view(array.dtype).reshape(array.shape)
+            np.take(array, order, axis=axis, out=out)
+            array[...] = out
+        for effect in self.effects.values():
+            effect.reordered()
+
+    def advance(self):
+        """One time step, without building a Frame (for runs that only need the end)."""
+        if self.grid is not None:
+            self.grid.build(self.x)
+            every = self.scene.reorder_every
+            if every and self.step_index % every == 0:
+                self.reorder(self.grid.order)
+                self.grid.build(self.x)
+        self.dv[:] = 0.0
+        for effect in self.velocity_effects:
+            effect.add_velocity(self, self.dv)
+        self.capped = _integrate(self.x, self.v, self.dv, self.dt, self.vmax)
+        for effect in self.collision_effects:
+            effect.collide(self)
+        self.step_index += 1
+        self.time = self.step_index * self.dt
+
+    def frame(self):
+        """The current state as a Frame, particles in step-0 order."""
+        ids = self.model.ids
+
+        def ordered(a):
+            out = np.empty_like(a)
+            out[ids] = a
+            return out
+
+        fields = {'speed': ordered(np.linalg.norm(self.v, axis=1).astype(np.float32)),
+                  'body': ordered(self.model.body)}
+        for effect in self.effects.values():
+            fields.update({k: ordered(a) for k, a in effect.fields().items()})
+        return Frame(self.step_index, self.time, ordered(self.x), ordered(self.v), fields)
+
+    def step(self):
+        self.advance()
+        return self.frame()
+
+    def warm_up(self, steps=2):
+        """Compile every kernel this scene uses on a tiny copy of it; returns seconds."""
+        start = time.perf_counter()
+        body = self.scene.bodies[0]
+        tiny = Params(shape='box', center=body.center, velocity=body.velocity,
+                      size=(3 * self.scene.spacing,) * 3)
+        sim = Simulation(replace(self.scene, bodies=[tiny]))
+        for _ in range(steps):
+            sim.step()
+        return time.perf_counter() - start
