@@ -52,7 +52,7 @@ def mesh(path, center, scale, spacing, source='<scene>'):
     tm.apply_scale(scale)
     lo, hi = tm.bounds
     shift = np.asarray(center) - 0.5 * (lo + hi)
-    pts = lattice(lo, hi, spacing)
+    pts = lattice(lo + 0.5 * spacing, hi - 0.5 * spacing, spacing)  # sites off the faces
     pts = pts[tm.contains(pts)] + shift
     if len(pts) == 0:
         raise SceneError(f'{source}: body mesh {path!r} holds no lattice point at spacing {spacing}; '

@@ -37,7 +37,8 @@ PARAMS = Section('shape matching, the elastic velocity v', {
     'stiffness': Field('float', 'share of the way to the goal position covered per step', 0.5,
                        low=0.0, open_low=True, high=1.0),
     'cluster_radius': Field('float', 'a cluster is the reference-shape neighbours within this radius, '
-                            'in spacings', 2.0, low=1.0, open_low=True, high=4.0),
+                            'in spacings (off the lattice shells 1, 1.41, 1.73, 2, 2.24, so that rounding '
+                            'cannot decide membership)', 1.8, low=1.0, open_low=True, high=4.0),
     'damping': Field('float', 'share of the velocity that is not rigid motion of the clusters '
                      'removed per step; a lagged reference needs it near 1 to stay stable', 1.0,
                      low=0.0, high=1.0),

@@ -1,0 +1,17 @@
+# Two slime blobs side by side, pushed together: kept in contact, they merge
+# into one body (the lagged reference shape links them).
+name: two blobs merge
+spacing: 0.01
+alpha: 0.5
+bodies:
+  - {shape: sphere, center: [-0.07, 0.0, 0.08], radius: 0.06, velocity: [0.3, 0.0, 0.0]}
+  - {shape: sphere, center: [0.07, 0.0, 0.08], radius: 0.06, velocity: [-0.3, 0.0, 0.0]}
+time:
+  dt: 0.002
+  steps: 750
+effects:
+  gravity: {}
+  sph: {sound_speed: 3.0, viscosity: 0.1}
+  shape_matching: {stiffness: 0.5, lag: 5}
+  boundary:
+    box: {min: [-0.6, -0.6, 0.0], max: [0.6, 0.6, 1.0]}

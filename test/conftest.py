@@ -1,0 +1,8 @@
+"""Fixtures shared by every test."""
+import numpy as np
+import pytest
+
+
+@pytest.fixture
+def rng():
+    return np.random.default_rng(12345)

@@ -1,0 +1,55 @@
+"""The hashed grid finds exactly the brute-force neighbour sets."""
+import numpy as np
+import pytest
+
+from solver.neighbors import NeighborGrid
+
+
+def brute_force(x, radius):
+    d2 = ((x[:, None, :].astype(np.float64) - x[None, :, :]) ** 2).sum(-1)
+    return [set(np.nonzero(row < radius * radius)[0]) for row in d2]
+
+
+def grid_sets(x, radius, capacity=48):
+    g = NeighborGrid(len(x), radius, capacity=capacity).build(x)
+    return [set(g.neighbors_of(i).tolist()) for i in range(len(x))], g
+
+
+@pytest.mark.parametrize('n, spread', [(500, 0.1), (1500, 0.3), (300, 5.0)])
+def test_random_points_match_brute_force(rng, n, spread):
+    x = (rng.normal(size=(n, 3)) * spread - 0.7 * spread).astype(np.float32)  # negative cells too
+    radius = 0.05
+    got, g = grid_sets(x, radius)
+    want = brute_force(x, radius)
+    assert got == want
+    assert all(len(g.neighbors_of(i)) == len(got[i]) for i in range(n))  # no duplicates
+
+
+def test_table_grows_when_a_particle_has_more_neighbours_than_the_capacity(rng):
+    x = (rng.random((400, 3)) * 0.02).astype(np.float32)  # 400 points inside one radius
+    got, g = grid_sets(x, 0.05, capacity=8)
+    assert g.table.shape[1] >= 400
+    assert got == brute_force(x, 0.05)
+
+
+def test_coincident_points_and_a_lattice_with_points_on_cell_faces():
+    k = np.arange(6) * 0.01
+    lattice = np.stack(np.meshgrid(k, k, k, indexing='ij'), -1).reshape(-1, 3)
+    x = np.concatenate([lattice, lattice[:20]]).astype(np.float32)  # 20 duplicated particles
+    got, _ = grid_sets(x, 0.02)
+    assert got == brute_force(x, 0.02)
+
+
+def test_order_is_a_permutation_grouping_each_cell():
+    x = np.random.default_rng(1).random((1000, 3)).astype(np.float32)
+    g = NeighborGrid(1000, 0.1).build(x)
+    assert sorted(g.order.tolist()) == list(range(1000))
+    h = g.hashes[g.order]
+    assert np.all(np.diff(h) >= 0)
+
+
+def test_wrong_shape_and_radius_are_refused():
+    with pytest.raises(ValueError, match='radius'):
+        NeighborGrid(10, 0.0)
+    with pytest.raises(ValueError, match='shape'):
+        NeighborGrid(10, 0.1).build(np.zeros((5, 3), dtype=np.float32))

@@ -1,0 +1,62 @@
+"""The robust rotation extraction: equal to the polar rotation for good input,
+a proper finite rotation for degenerate input."""
+import numpy as np
+import pytest
+
+from solver.rotation import extract_rotation
+
+
+def polar_rotation(a):
+    u, _, vt = np.linalg.svd(a)
+    d = np.sign(np.linalg.det(u @ vt))
+    return u @ np.diag([1.0, 1.0, d]) @ vt
+
+
+def random_rotation(rng):
+    q, r = np.linalg.qr(rng.normal(size=(3, 3)))
+    q = q * np.sign(np.diag(r))
+    return q if np.linalg.det(q) > 0 else -q
+
+
+def extract(a, q=None, iterations=200):
+    q = np.array([1.0, 0, 0, 0]) if q is None else q
+    r = np.empty((3, 3))
+    extract_rotation(np.ascontiguousarray(a, dtype=np.float64), q, r, iterations, 1e-12)
+    return r
+
+
+def assert_proper(r):
+    assert np.isfinite(r).all()
+    assert np.linalg.det(r) == pytest.approx(1.0, abs=1e-6)
+    assert np.abs(r.T @ r - np.eye(3)).max() < 1e-6
+
+
+def test_matches_polar_decomposition_of_rotation_times_stretch(rng):
+    for _ in range(50):
+        rot = random_rotation(rng)
+        m = rng.normal(size=(3, 3))
+        stretch = m @ m.T + 0.5 * np.eye(3)  # symmetric positive definite
+        r = extract(rot @ stretch)
+        assert_proper(r)
+        assert np.abs(r - polar_rotation(rot @ stretch)).max() < 1e-6
+
+
+@pytest.mark.parametrize('name, a', [
+    ('single particle (zero)', np.zeros((3, 3))),
+    ('collinear (rank 1)', np.outer([1.0, 2.0, 0.5], [0.3, -1.0, 2.0])),
+    ('planar (rank 2)', np.array([[1.0, 0.2, 0.0], [0.1, 2.0, 0.0], [0.3, 0.0, 0.0]])),
+    ('coincident (tiny)', np.full((3, 3), 1e-30)),
+    ('mirrored (det < 0)', np.diag([1.0, 1.0, -1.0]) @ np.diag([2.0, 1.0, 0.5])),
+])
+def test_degenerate_clusters_give_a_proper_rotation(name, a):
+    assert_proper(extract(a))
+
+
+def test_warm_start_converges_in_few_iterations(rng):
+    rot = random_rotation(rng)
+    q = np.array([1.0, 0, 0, 0])
+    r = np.empty((3, 3))
+    extract_rotation(rot, q, r, 200, 1e-12)
+    used = extract_rotation(rot, q, r, 200, 1e-12)  # same input again, warm
+    assert used <= 1
+    assert np.abs(r - rot).max() < 1e-9

@@ -1,0 +1,120 @@
+"""Shape matching against a numpy reference, and the elastic claims: rigid
+motion costs nothing, a squash springs back, momentum is conserved."""
+import numpy as np
+from simhelpers import best_fit_rms, scene
+
+from solver.effects import shape_matching as sm
+from solver.neighbors import NeighborGrid
+from solver.simulation import Simulation
+
+BLOB = [{'shape': 'box', 'size': [0.06, 0.05, 0.04]}]
+
+
+def rotation(axis, angle):
+    axis = np.asarray(axis, dtype=np.float64) / np.linalg.norm(axis)
+    k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    return np.eye(3) + np.sin(angle) * k + (1 - np.cos(angle)) * k @ k
+
+
+def numpy_shape_matching(x, v, ref, mass, radius, gain, damping):
+    """dv by brute-force clusters, SVD polar rotations and explicit rigid velocities."""
+    x, v, ref = (a.astype(np.float64) for a in (x, v, ref))
+    near = np.linalg.norm(ref[:, None] - ref[None, :], axis=-1) < radius
+    wt = mass / near.sum(axis=1)
+    goal = np.zeros_like(x)
+    rigid = np.zeros_like(x)
+    for j in range(len(x)):
+        idx = np.nonzero(near[j])[0]
+        w = wt[idx][:, None]
+        c0 = (w * ref[idx]).sum(0) / w.sum()
+        c = (w * x[idx]).sum(0) / w.sum()
+        u = (w * v[idx]).sum(0) / w.sum()
+        q, p = x[idx] - c, ref[idx] - c0
+        a = (w * q).T @ p
+        uu, _, vt = np.linalg.svd(a)
+        r = uu @ np.diag([1, 1, np.sign(np.linalg.det(uu @ vt))]) @ vt
+        inertia = (w[:, 0] * (q ** 2).sum(1)).sum() * np.eye(3) - (w * q).T @ q
+        ang = (w * np.cross(q, v[idx] - u)).sum(0)
+        omega = np.linalg.lstsq(inertia, ang, rcond=None)[0]
+        goal[idx] += p @ r.T + c
+        rigid[idx] += u + np.cross(omega, q)
+    n = near.sum(axis=1)[:, None]
+    return gain * (goal / n - x) + damping * (rigid / n - v)
+
+
+def test_goal_velocity_matches_numpy_reference(rng):
+    d = 0.01
+    sim = Simulation(scene(BLOB, {'shape_matching': {'reference': 'rest'}}))
+    ref = sim.model.rest_positions
+    rot = rotation([1, 2, 3], 0.4)
+    x = np.ascontiguousarray((ref @ rot.T) * [1.1, 0.9, 1.0] + rng.normal(scale=0.001, size=ref.shape), dtype=np.float32)
+    v = rng.normal(size=ref.shape).astype(np.float32)
+    effect = sm.Effect(sim.scene.effects['shape_matching'], sim.model, 1.0)
+    effect.iterations = 100
+    sim.x[:] = x
+    sim.v[:] = v
+    dv = np.zeros_like(x)
+    effect.add_velocity(sim, dv)
+    want = numpy_shape_matching(x, v, ref, sim.model.mass.astype(np.float64), 1.8 * d, 0.5 / sim.dt, 1.0)
+    assert np.abs(dv - want).max() < 1e-4 * np.abs(want).max()
+
+
+def test_rigidly_moved_body_stays_where_it_is():
+    sm_params = {'reference': 'rest', 'stiffness': 1.0, 'rotation_iterations': 60}  # converged from cold
+    sim = Simulation(scene(BLOB, {'shape_matching': sm_params}))
+    rot = rotation([0.3, -1.0, 0.5], 2.0)
+    moved = (sim.model.rest_positions @ rot.T + [0.3, -0.2, 0.1]).astype(np.float32)
+    sim.x[:] = moved
+    for _ in range(50):
+        frame = sim.step()
+    assert np.abs(frame.positions - moved).max() < 1e-5
+
+
+def test_squashed_body_recovers_its_rest_shape():
+    sim = Simulation(scene(BLOB, {'shape_matching': {'reference': 'rest', 'stiffness': 0.5}}))
+    rest = sim.model.rest_positions.astype(np.float64)
+    sim.x[:] = rest * [1.25, 1.25, 0.5]
+    before = best_fit_rms(rest, sim.x)
+    for _ in range(60):
+        frame = sim.step()
+    after = best_fit_rms(rest, frame.positions)
+    assert before > 0.005
+    assert after < 0.01 * before
+
+
+def test_lagged_reference_keeps_part_of_a_deformation():
+    """Plasticity: with a lagged reference the squash is partly kept, unlike the rest reference."""
+    kept = {}
+    for reference in ('rest', 'lagged'):
+        sim = Simulation(scene(BLOB, {'shape_matching': {'reference': reference, 'lag': 5}}))
+        rest = sim.model.rest_positions.astype(np.float64)
+        for _ in range(10):  # hold a squash for 10 steps, longer than the lag
+            sim.x[:] = rest * [1.25, 1.25, 0.5]
+            sim.v[:] = 0.0
+            sim.step()
+        for _ in range(100):
+            frame = sim.step()
+        kept[reference] = best_fit_rms(rest, frame.positions)
+    assert kept['rest'] < 1e-4
+    assert kept['lagged'] > 0.5 * best_fit_rms(rest, rest * [1.25, 1.25, 0.5])
+
+
+def test_shape_matching_conserves_linear_and_angular_momentum(rng):
+    sim = Simulation(scene(BLOB, {'shape_matching': {'reference': 'lagged', 'stiffness': 0.5, 'damping': 1.0}}))
+    sim.v[:] = rng.normal(scale=0.3, size=sim.v.shape)
+    m = sim.model.mass.astype(np.float64)
+    mom = lambda: (m[:, None] * sim.v).sum(0)
+    ang = lambda: (m[:, None] * np.cross(sim.x.astype(np.float64), sim.v)).sum(0)
+    p0, l0 = mom(), ang()
+    scale_p = (m[:, None] * np.abs(sim.v)).sum()
+    scale_l = (m * np.linalg.norm(sim.x, axis=1) * np.linalg.norm(sim.v, axis=1)).sum()
+    for _ in range(100):
+        sim.step()
+    assert np.abs(mom() - p0).max() < 1e-5 * scale_p
+    assert np.abs(ang() - l0).max() < 1e-3 * scale_l
+
+
+def test_cluster_grid_radius_follows_the_scene():
+    sim = Simulation(scene(BLOB, {'shape_matching': {'cluster_radius': 1.5}}))
+    assert isinstance(sim.effects['shape_matching'].clusters, NeighborGrid)
+    assert sim.effects['shape_matching'].clusters.radius == 1.5 * 0.01

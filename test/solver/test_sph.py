@@ -1,0 +1,80 @@
+"""SPH kernels against brute-force numpy, and what SPH must conserve."""
+import numpy as np
+import pytest
+from simhelpers import FLOOR, scene, simulate
+
+from solver.effects import sph
+from solver.neighbors import NeighborGrid
+from solver.simulation import Simulation
+
+
+def numpy_sph(x, v, mass, support, rho0, c2, eps, dt):
+    """Density, pressure and velocity change by all pairs, in float64."""
+    x = x.astype(np.float64)
+    v = v.astype(np.float64)
+    d = x[:, None, :] - x[None, :, :]
+    r = np.linalg.norm(d, axis=-1)
+    q = r / support
+    sigma = 8.0 / (np.pi * support ** 3)
+    w = np.where(q <= 0.5, sigma * (6 * q ** 3 - 6 * q ** 2 + 1), np.where(q < 1, sigma * 2 * (1 - q) ** 3, 0))
+    dw = np.where(q <= 0.5, sigma / support * 6 * (3 * q ** 2 - 2 * q), np.where(q < 1, -sigma / support * 6 * (1 - q) ** 2, 0))
+    rho = w @ mass
+    p = np.maximum(0.0, c2 * (rho - rho0))
+    term = p / rho ** 2
+    with np.errstate(invalid='ignore', divide='ignore'):
+        gradw = np.where(r[..., None] > 0, dw[..., None] * d / r[..., None], 0.0)
+    acc = -np.einsum('j,ij,ijk->ik', mass, term[:, None] + term[None, :], gradw)
+    s = 2 * mass[None, :] / (rho[:, None] + rho[None, :]) * w
+    np.fill_diagonal(s, 0.0)
+    visc = s @ v - s.sum(axis=1)[:, None] * v
+    return rho, p, dt * acc + eps * visc
+
+
+def test_density_pressure_and_forces_match_brute_force(rng):
+    n, d = 400, 0.01
+    x = (rng.random((n, 3)) * 0.07).astype(np.float32)  # denser than rest: pressure is on
+    v = rng.normal(size=(n, 3)).astype(np.float32)
+    mass = np.full(n, 1000 * d ** 3, dtype=np.float32)
+    support, rho0, c2, eps, dt = 2 * d, 1000.0, 9.0, 0.1, 0.002
+    grid = NeighborGrid(n, support).build(x)
+    rho = np.empty(n, dtype=np.float32)
+    p = np.empty(n, dtype=np.float32)
+    dv = np.zeros((n, 3), dtype=np.float32)
+    sph._eval_density_pressure(x, grid.table, grid.counts, mass, support, rho0, c2, rho, p)
+    sph._eval_forces(x, v, grid.table, grid.counts, mass, rho, p, support, dt, eps, 0.5, dv)
+    rho_ref, p_ref, dv_ref = numpy_sph(x, v, mass.astype(np.float64), support, rho0, c2, eps, dt)
+    assert (p_ref > 0).mean() > 0.3
+    assert np.allclose(rho, rho_ref, rtol=1e-5)
+    assert np.allclose(p, p_ref, rtol=1e-4, atol=1e-3)
+    assert np.allclose(dv, 0.5 * dv_ref, rtol=1e-4, atol=1e-5 * np.abs(dv_ref).max())
+
+
+def test_interior_particle_of_a_lattice_block_has_the_rest_density():
+    sim = Simulation(scene([{'shape': 'box', 'size': [0.1, 0.1, 0.1]}], {'sph': {}}))
+    sim.step()
+    centre = np.argmin(np.linalg.norm(sim.x - sim.x.mean(axis=0), axis=1))
+    assert sim.effects['sph'].density[centre] == pytest.approx(1000.0, rel=1e-4)
+
+
+def test_sph_conserves_linear_momentum_without_gravity_or_walls(rng):
+    bodies = [{'shape': 'box', 'size': [0.08, 0.08, 0.08]}]
+    sim = Simulation(scene(bodies, {'sph': {'sound_speed': 3.0, 'viscosity': 0.3}}))
+    sim.x *= 0.9  # compressed: pressure pushes outward
+    sim.v[:] = rng.normal(scale=0.2, size=sim.v.shape)
+    m = sim.model.mass.astype(np.float64)
+    p0 = (m[:, None] * sim.v).sum(axis=0)
+    scale = (m[:, None] * np.abs(sim.v)).sum()
+    for _ in range(100):
+        sim.step()
+    drift = np.abs((m[:, None] * sim.v).sum(axis=0) - p0).max()
+    assert drift < 1e-5 * scale
+
+
+def test_fluid_starting_against_floor_and_wall_stays_finite_and_inside():
+    walls = {'box': {'min': [0.0, 0.0, 0.0], 'max': [0.3, 0.3, 0.5]}, 'friction': 0.1}
+    bodies = [{'shape': 'box', 'center': [0.035, 0.035, 0.035], 'size': [0.07, 0.07, 0.07]}]
+    _, frame = simulate(bodies, {'gravity': {}, 'sph': {'sound_speed': 3.0}, 'boundary': walls}, steps=400)
+    assert frame.is_finite()
+    assert frame.positions.min() >= 0.0 and frame.positions[:, :2].max() <= 0.3
+    # the column (7 cm) collapses; nothing should move faster than free fall from its top
+    assert frame.fields['speed'].max() < 2 * np.sqrt(2 * 9.81 * 0.07)
