@@ -10,8 +10,8 @@ from solver.simulation import Simulation
 FLOOR = {'box': {'min': [-1.0, -1.0, 0.0], 'max': [1.0, 1.0, 2.0]}, 'friction': 0.3, 'restitution': 0.0}
 
 
-def scene(bodies, effects, dt=0.002, spacing=0.01, **top):
-    data = {'spacing': spacing, 'bodies': copy.deepcopy(bodies), 'time': {'dt': dt},
+def scene(bodies, effects, dt=0.002, spacing=0.01, cfl=None, **top):
+    data = {'spacing': spacing, 'bodies': copy.deepcopy(bodies), 'time': {'dt': dt, 'cfl': cfl},
             'effects': copy.deepcopy(effects), **top}
     return scene_from_dict(data, source='<test>')
 

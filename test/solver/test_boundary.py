@@ -1,0 +1,43 @@
+"""Walls against a numpy reference, and a fast body thrown at a wall stays in."""
+import numpy as np
+from simhelpers import simulate
+
+from solver.effects import boundary
+
+
+def numpy_walls(x, v, points, normals, mu, e):
+    x, v = x.astype(np.float64).copy(), v.astype(np.float64).copy()
+    for p, n in zip(points, normals):
+        depth = (x - p) @ n
+        hit = depth < 0
+        x[hit] -= depth[hit, None] * n
+        vn = v @ n
+        into = hit & (vn < 0)
+        vt = v - vn[:, None] * n
+        speed_t = np.linalg.norm(vt, axis=1)
+        dvn = -(1 + e) * vn
+        with np.errstate(divide='ignore', invalid='ignore'):
+            scale = np.where(speed_t > mu * dvn, 1 - mu * dvn / speed_t, 0.0)
+        v[into] = scale[into, None] * vt[into] - e * vn[into, None] * n
+    return x, v
+
+
+def test_walls_match_numpy_reference(rng):
+    points = np.array([[0, 0, 0], [0, 0, 0], [1, 1, 1]], dtype=np.float64)
+    normals = np.array([[0, 0, 1], [1, 0, 0], [-1, -1, -1]], dtype=np.float64) / np.array([[1], [1], [np.sqrt(3)]])
+    x = rng.uniform(-0.3, 1.3, size=(2000, 3)).astype(np.float32)
+    v = rng.normal(size=(2000, 3)).astype(np.float32)
+    want_x, want_v = numpy_walls(x, v, points, normals, 0.4, 0.3)
+    boundary._solve_walls(x, v, points, normals, 0.4, 0.3)
+    assert np.allclose(x, want_x, atol=1e-6)
+    assert np.allclose(v, want_v, atol=1e-5)
+
+
+def test_fast_body_thrown_at_a_wall_stays_inside_and_finite():
+    walls = {'box': {'min': [-0.2, -0.2, 0.0], 'max': [0.2, 0.2, 0.4]}, 'friction': 0.2, 'restitution': 0.5}
+    bodies = [{'shape': 'sphere', 'center': [0.0, 0.0, 0.1], 'radius': 0.04, 'velocity': [20.0, 0.0, 0.0]}]
+    effects = {'gravity': {}, 'sph': {}, 'shape_matching': {}, 'boundary': walls}
+    _, frame = simulate(bodies, effects, steps=200, alpha=0.5)
+    assert frame.is_finite()
+    p = frame.positions
+    assert p.min(axis=0).min() >= -0.2 - 1e-6 and p[:, :2].max() <= 0.2 + 1e-6 and p[:, 2].min() >= -1e-6

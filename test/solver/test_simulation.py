@@ -1,0 +1,134 @@
+"""Whole-simulation claims, each measured: free fall, only named effects run,
+fluid spreads while elastic keeps its shape, fast pulls tear, contact merges,
+and reordering particles changes nothing but memory layout."""
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from simhelpers import FLOOR, scene, simulate
+
+from solver.metrics import aspect_ratio, connected_components
+from solver.simulation import Simulation, blend_weights
+
+BALL = [{'shape': 'sphere', 'center': [0.0, 0.0, 0.1], 'radius': 0.05}]
+FREE_FALL = r'''
+import json, sys
+import numpy as np
+from solver.scene import scene_from_dict
+from solver.simulation import Simulation
+sim = Simulation(scene_from_dict({'spacing': 0.01, 'time': {'dt': 0.001},
+    'bodies': [{'shape': 'box', 'center': [0, 0, 1], 'size': [0.05, 0.05, 0.05]}],
+    'effects': {'gravity': {'g': [0, 0, -9.81]}}}))
+z0 = sim.x[:, 2].copy()
+for _ in range(500):
+    frame = sim.step()
+imported = sorted(m for m in sys.modules if m in ('solver.effects.sph', 'solver.effects.shape_matching'))
+from solver.effects import sph, shape_matching
+from solver import neighbors
+compiled = {name: len(f.signatures) for mod in (sph, shape_matching, neighbors)
+            for name, f in vars(mod).items() if hasattr(f, 'signatures')}
+print(json.dumps({'imported': imported, 'compiled': compiled, 'time': frame.time,
+                  'drop': float(np.mean(z0 - frame.positions[:, 2])),
+                  'spread': float(np.ptp(z0 - frame.positions[:, 2]))}))
+'''
+
+
+def test_gravity_only_scene_falls_as_g_t2_over_2_and_compiles_no_sph_or_shape_matching():
+    out = subprocess.run([sys.executable, '-c', FREE_FALL], capture_output=True, text=True, check=True)
+    result = json.loads(out.stdout)
+    assert result['imported'] == []
+    assert result['compiled'] and all(n == 0 for n in result['compiled'].values())
+    t, dt, g = result['time'], 0.001, 9.81
+    assert t == pytest.approx(0.5)
+    # symplectic Euler falls g dt^2 n (n + 1) / 2: g t^2 / 2 plus g t dt / 2
+    assert result['drop'] == pytest.approx(g * t * t / 2, abs=g * t * dt / 2 + 1e-6)
+    assert result['drop'] == pytest.approx(g * t * t / 2 + g * t * dt / 2, rel=1e-5)
+    assert result['spread'] < 1e-6
+
+
+def test_blend_weights_are_equation_1_and_zero_weight_effects_are_not_built():
+    s = scene(BALL, {'gravity': {}, 'sph': {}, 'shape_matching': {}}, alpha=0.3)
+    assert blend_weights(s) == {'gravity': 1.0, 'sph': 0.3, 'shape_matching': pytest.approx(0.7)}
+    assert list(Simulation(scene(BALL, {'sph': {}, 'shape_matching': {}}, alpha=1.0)).effects) == ['sph']
+    fluid_only = Simulation(scene(BALL, {'sph': {}}))
+    assert fluid_only.effects['sph'].weight == 1.0
+
+
+def drop(alpha, reference):
+    effects = {'gravity': {}, 'sph': {}, 'shape_matching': {'reference': reference}, 'boundary': FLOOR}
+    sim, frame = simulate(BALL, effects, steps=300, alpha=alpha)  # 0.6 s: fallen 5 cm and settled
+    return aspect_ratio(frame.positions), frame
+
+
+def test_fluid_drop_spreads_while_elastic_drop_keeps_its_aspect_ratio():
+    fluid, f1 = drop(1.0, 'lagged')
+    elastic, f0 = drop(0.0, 'rest')
+    assert f1.is_finite() and f0.is_finite()
+    # measured: fluid about 140 (a one-particle puddle), elastic about 1.1 (the ball was 1.0)
+    assert fluid > 20.0
+    assert 0.85 < elastic < 1.3
+
+
+def pull_apart(speed):
+    sim = Simulation(scene([{'shape': 'box', 'size': [0.12, 0.04, 0.04]}], {'sph': {}, 'shape_matching': {}},
+                           alpha=0.5))
+    left = sim.x[:, 0] < 0
+    sim.v[left, 0] = -speed
+    sim.v[~left, 0] = speed
+    for _ in range(150):
+        frame = sim.step()
+    return connected_components(frame.positions, 1.8 * 0.01)[1]
+
+
+def test_fast_pull_tears_the_body_and_a_slow_one_does_not():
+    fast = pull_apart(2.0)
+    slow = pull_apart(0.05)
+    assert len(fast) >= 2 and fast[1] > 0.3 * fast.sum()  # two real pieces, not a few strays
+    assert len(slow) == 1
+
+
+def two_blobs_pushed_together(reference):
+    bodies = [{'shape': 'sphere', 'center': [-0.045, 0, 0], 'radius': 0.03, 'velocity': [0.2, 0, 0]},
+              {'shape': 'sphere', 'center': [0.045, 0, 0], 'radius': 0.03, 'velocity': [-0.2, 0, 0]}]
+    sim = Simulation(scene(bodies, {'sph': {}, 'shape_matching': {'reference': reference}}, alpha=0.5))
+    for _ in range(500):  # 1 s, most of it in contact
+        frame = sim.step()
+    clusters, body = sim.effects['shape_matching'].clusters, sim.model.body
+    cross = sum(int((body[clusters.neighbors_of(i)] != body[i]).sum()) for i in range(sim.model.count))
+    return connected_components(frame.positions, 1.8 * 0.01)[1], cross
+
+
+def test_blobs_kept_in_contact_merge_into_one_body():
+    sizes, cross = two_blobs_pushed_together('lagged')
+    assert len(sizes) == 1
+    assert cross > 50  # clusters now span both blobs: they move as one elastic body
+    sizes_rest, cross_rest = two_blobs_pushed_together('rest')
+    assert cross_rest == 0  # without the lagged reference they never link
+
+
+def test_reordering_particles_changes_no_result():
+    effects = {'gravity': {}, 'sph': {}, 'shape_matching': {}, 'boundary': FLOOR}
+    _, plain = simulate(BALL, effects, steps=40, alpha=0.5, reorder_every=0)
+    sim, sorted_ = simulate(BALL, effects, steps=40, alpha=0.5, reorder_every=3)
+    assert not np.array_equal(sim.model.ids, np.arange(sim.model.count))  # it did reorder
+    assert np.abs(plain.positions - sorted_.positions).max() < 1e-5
+    assert np.array_equal(plain.fields['body'], sorted_.fields['body'])
+
+
+def test_cfl_cap_limits_speed_to_cfl_spacing_over_dt():
+    bodies = [{'shape': 'box', 'size': [0.03, 0.03, 0.03], 'velocity': [50.0, 0, 0]}]
+    free = Simulation(scene(bodies, {'gravity': {}}, dt=0.001))
+    assert free.step().fields['speed'].max() > 49.0
+    capped = Simulation(scene(bodies, {'gravity': {}}, dt=0.001, cfl=0.5))
+    frame = capped.step()
+    assert frame.fields['speed'].max() == pytest.approx(0.5 * 0.01 / 0.001, rel=1e-5)
+    assert capped.capped == capped.model.count
+
+
+def test_warm_up_compiles_on_a_tiny_copy_and_leaves_the_simulation_untouched():
+    sim = Simulation(scene(BALL, {'gravity': {}, 'sph': {}, 'shape_matching': {}, 'boundary': FLOOR}, alpha=0.5))
+    x0 = sim.x.copy()
+    seconds = sim.warm_up()
+    assert seconds > 0 and sim.step_index == 0 and np.array_equal(sim.x, x0)
