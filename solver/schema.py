@@ -37,9 +37,9 @@ class Field:
             return ' | '.join(self.choices)
         if self.low is None and self.high is None:
             return ''
-        lo = '-inf' if self.low is None else f'{self.low:g}'
-        hi = 'inf' if self.high is None else f'{self.high:g}'
-        return f"{'(' if self.open_low else '['}{lo}, {hi}]"
+        lo = '(-inf' if self.low is None else f"{'(' if self.open_low else '['}{self.low:g}"
+        hi = 'inf)' if self.high is None else f'{self.high:g}]'
+        return f'{lo}, {hi}'
 
 
 @dataclass(frozen=True)

@@ -78,8 +78,9 @@ class Simulation:
             if weights[name] > 0.0:
                 module = effect_registry.load(name, scene.source)
                 self.effects[name] = module.Effect(params, self.model, weights[name])
-        self.velocity_effects = [e for e in self.effects.values() if e.stage == 'velocity']
-        self.collision_effects = [e for e in self.effects.values() if e.stage == 'collision']
+        self.velocity_effects = [(k, e) for k, e in self.effects.items() if e.stage == 'velocity']
+        self.collision_effects = [(k, e) for k, e in self.effects.items() if e.stage == 'collision']
+        self.seconds = dict.fromkeys(['neighbors', *self.effects, 'integrate'], 0.0)
         radii = [e.support for e in self.effects.values() if e.needs_neighbors]
         self.grid = NeighborGrid(self.model.count, max(radii)) if radii else None
         self.dv = np.zeros_like(self.x)
@@ -109,7 +110,12 @@ class Simulation:
             effect.reordered()
 
     def advance(self):
-        """One time step, without building a Frame (for runs that only need the end)."""
+        """One time step, without building a Frame (for runs that only need the end).
+
+        `seconds` accumulates the wall time of each part of the step (neighbours,
+        each effect by name, integration) for benchmarks and summaries."""
+        clock = time.perf_counter
+        t0 = clock()
         if self.grid is not None:
             self.grid.build(self.x)
             every = self.scene.reorder_every
@@ -117,11 +123,22 @@ class Simulation:
                 self.reorder(self.grid.order)
                 self.grid.build(self.x)
         self.dv[:] = 0.0
-        for effect in self.velocity_effects:
+        t1 = clock()
+        self.seconds['neighbors'] += t1 - t0
+        for name, effect in self.velocity_effects:
             effect.add_velocity(self, self.dv)
+            t2 = clock()
+            self.seconds[name] += t2 - t1
+            t1 = t2
         self.capped = _integrate(self.x, self.v, self.dv, self.dt, self.vmax)
-        for effect in self.collision_effects:
+        t2 = clock()
+        self.seconds['integrate'] += t2 - t1
+        t1 = t2
+        for name, effect in self.collision_effects:
             effect.collide(self)
+            t2 = clock()
+            self.seconds[name] += t2 - t1
+            t1 = t2
         self.step_index += 1
         self.time = self.step_index * self.dt
 

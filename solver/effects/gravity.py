@@ -6,7 +6,7 @@ from numba import njit, prange
 from ..schema import Field, Section
 
 PARAMS = Section('uniform acceleration', {
-    'g': Field('vec3', 'acceleration, m/s^2', (0.0, 0.0, -9.81)),
+    'g': Field('vec3', 'acceleration, m/s^2', (0.0, 0.0, -9.81), low=-1000.0, high=1000.0),
 })
 
 

@@ -1,0 +1,100 @@
+"""Milliseconds per step, by part, for the default scene at several particle counts.
+
+    .venv/bin/python bench/bench_step.py [--sizes 10000 50000] [--steps 60] [--csv bench/results/step.csv]
+
+The default scene's ball is resized to each count (same spacing and
+parameters). Each size runs in its own process after the JIT warm-up, takes
+a few untimed steps, then times --steps steps; the table gives the median of
+each part of a step, the simulated seconds per wall second (dt / median
+step), the warm-up time and the memory held in arrays per particle. A
+benchmark, not a test: these machines are shared, so compare figures from
+one run only."""
+import argparse
+import csv
+import json
+import os
+import subprocess
+import sys
+from dataclasses import replace
+
+import numpy as np
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, ROOT)
+
+
+def array_bytes(*objects):
+    """Bytes in the numpy arrays held (one level deep) by these objects."""
+    seen, total = set(), 0
+    for obj in objects:
+        for value in vars(obj).values():
+            if isinstance(value, np.ndarray) and id(value) not in seen:
+                seen.add(id(value))
+                total += value.nbytes
+    return total
+
+
+def measure(scene_path, particles, steps, untimed):
+    from solver.scene import load_scene
+    from solver.simulation import Simulation
+    scene = load_scene(scene_path)
+    body = scene.bodies[0]
+    from solver.bodies import sample
+    n0 = len(sample(body, scene.spacing, scene.base_dir))
+    radius = body.radius * (particles / n0) ** (1 / 3)
+    sim = Simulation(replace(scene, bodies=[type(body)(body, radius=radius)]))
+    warm = sim.warm_up()
+    for _ in range(untimed):
+        sim.advance()
+    samples = []
+    for _ in range(steps):
+        before = dict(sim.seconds)
+        sim.advance()
+        samples.append({k: sim.seconds[k] - before[k] for k in before})
+    frame_times = []
+    import time
+    for _ in range(10):
+        t = time.perf_counter()
+        sim.frame()
+        frame_times.append(time.perf_counter() - t)
+    parts = {k: 1e3 * float(np.median([s[k] for s in samples])) for k in samples[0]}
+    total = 1e3 * float(np.median([sum(s.values()) for s in samples]))
+    holders = [sim, sim.model, *sim.effects.values()] + [g for g in (sim.grid,) if g is not None]
+    holders += [e.clusters for e in sim.effects.values() if hasattr(e, 'clusters')]
+    return {'particles': sim.model.count, 'step_ms': total, **{f'{k}_ms': v for k, v in parts.items()},
+            'frame_ms': 1e3 * float(np.median(frame_times)), 'sim_s_per_wall_s': sim.dt / (total / 1e3),
+            'warm_up_s': warm, 'bytes_per_particle': array_bytes(*holders) / sim.model.count}
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument('--scene', default=os.path.join(ROOT, 'config/scenes/default.yaml'))
+    p.add_argument('--sizes', type=int, nargs='+', default=[10000, 50000])
+    p.add_argument('--steps', type=int, default=60)
+    p.add_argument('--untimed', type=int, default=10)
+    p.add_argument('--csv', default=os.path.join(ROOT, 'bench/results/step.csv'))
+    p.add_argument('--one', type=int, help=argparse.SUPPRESS)  # child process: measure one size
+    args = p.parse_args()
+    if args.one:
+        print(json.dumps(measure(args.scene, args.one, args.steps, args.untimed)))
+        return
+    rows = []
+    for n in args.sizes:
+        out = subprocess.run([sys.executable, __file__, '--scene', args.scene, '--one', str(n), '--steps',
+                              str(args.steps), '--untimed', str(args.untimed)],
+                             capture_output=True, text=True, check=True)
+        rows.append(json.loads(out.stdout.strip().splitlines()[-1]))
+    keys = list(rows[0])
+    os.makedirs(os.path.dirname(args.csv), exist_ok=True)
+    with open(args.csv, 'w', newline='') as f:
+        writer = csv.DictWriter(f, fieldnames=keys)
+        writer.writeheader()
+        writer.writerows(rows)
+    print(f"{'':24s}" + ''.join(f'{r["particles"]:>12d}' for r in rows))
+    for k in keys[1:]:
+        print(f'{k:24s}' + ''.join(f'{r[k]:12.3f}' for r in rows))
+    print(f'csv: {args.csv}')
+
+
+if __name__ == '__main__':
+    main()

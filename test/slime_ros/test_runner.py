@@ -1,0 +1,79 @@
+"""slime-sim, the offline runner: outputs, summary, exit codes."""
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import yaml
+
+from slime_ros import runner
+
+SMALL = {
+    'name': 'small', 'spacing': 0.01, 'alpha': 0.5,
+    'bodies': [{'shape': 'sphere', 'center': [0, 0, 0.06], 'radius': 0.03}],
+    'time': {'dt': 0.002, 'steps': 30},
+    'effects': {'gravity': {}, 'sph': {}, 'shape_matching': {},
+                'boundary': {'box': {'min': [-0.2, -0.2, 0], 'max': [0.2, 0.2, 0.3]}}},
+}
+
+
+def write_scene(tmp_path, data, name='scene.yaml'):
+    path = tmp_path / name
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return str(path)
+
+
+def test_run_writes_trajectory_and_summary(tmp_path, capsys):
+    out = tmp_path / 'out'
+    code = runner.main([write_scene(tmp_path, SMALL), '--out', str(out), '--save-every', '10', '--no-progress'])
+    assert code == 0
+    summary = json.loads((out / 'summary.json').read_text())
+    assert summary['steps'] == 30 and summary['non_finite_step'] is None
+    assert summary['simulated_seconds'] == 30 * 0.002
+    assert summary['particles'] > 100 and summary['effects'] == ['gravity', 'sph', 'shape_matching', 'boundary']
+    assert summary['max_speed'] > 0.1  # it fell
+    traj = np.load(out / 'trajectory.npz')
+    assert traj['steps'].tolist() == [0, 10, 20, 30]
+    assert traj['positions'].shape == (4, summary['particles'], 3)
+    assert traj['positions'][-1][:, 2].mean() < traj['positions'][0][:, 2].mean()
+    printed = capsys.readouterr().out
+    assert 'trajectory:' in printed and 'simulated s per wall s' in printed
+
+
+def test_steps_option_and_summary_json_path(tmp_path):
+    target = tmp_path / 'elsewhere' / 's.json'
+    code = runner.main([write_scene(tmp_path, SMALL), '--steps', '5', '--out', str(tmp_path / 'o'),
+                        '--summary-json', str(target), '--no-progress'])
+    assert code == 0
+    assert json.loads(target.read_text())['steps'] == 5
+
+
+def test_bad_scene_exits_2_with_the_reason(tmp_path, capsys):
+    bad = dict(SMALL, spacng=0.01)
+    assert runner.main([write_scene(tmp_path, bad), '--no-progress']) == 2
+    assert 'spacng: unknown key' in capsys.readouterr().err
+
+
+def test_non_finite_step_stops_the_run_and_exits_1(tmp_path, capsys, monkeypatch):
+    class BlowsUpAtStep7(runner.Simulation):
+        def advance(self):
+            super().advance()
+            if self.step_index == 7:
+                self.v[3, 0] = np.nan
+
+    monkeypatch.setattr(runner, 'Simulation', BlowsUpAtStep7)
+    code = runner.main([write_scene(tmp_path, SMALL), '--out', str(tmp_path / 'w'), '--no-progress'])
+    assert code == 1
+    assert 'non-finite positions or velocities at step 7' in capsys.readouterr().err
+    summary = json.loads((tmp_path / 'w' / 'summary.json').read_text())
+    assert summary['non_finite_step'] == 7 and summary['steps'] == 7
+
+
+def test_console_script_is_installed_and_runs(tmp_path):
+    script = os.path.join(os.path.dirname(sys.executable), 'slime-sim')
+    assert os.access(script, os.X_OK), 'make test installs the package; slime-sim should be on the venv PATH'
+    out = subprocess.run([script, write_scene(tmp_path, SMALL), '--steps', '3', '--out', str(tmp_path / 'c'),
+                          '--no-progress'], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert '3 steps' in out.stdout
