@@ -1,9 +1,9 @@
 # The default slime: a ball of about 10k particles dropped onto a floor. It
-# flattens on impact, springs back part of the way, then slowly flows out.
+# flattens on impact, springs back part of the way and keeps the rest.
 name: slime drop
 spacing: 0.01            # 1 cm between particles
 density: 1000.0
-alpha: 0.5               # half fluid (SPH), half elastic (shape matching)
+alpha: 0.2               # mostly elastic (shape matching), one fifth fluid (SPH)
 bodies:
   - shape: sphere
     center: [0.0, 0.0, 0.25]
@@ -19,9 +19,9 @@ effects:
     sound_speed: 3.0
     viscosity: 0.1
   shape_matching:
-    stiffness: 0.5
+    stiffness: 0.1
     cluster_radius: 1.8
-    lag: 5
+    lag: 50               # the reference is the shape 0.1 s before
     reference: lagged
   boundary:
     box: {min: [-0.6, -0.6, 0.0], max: [0.6, 0.6, 1.0]}

@@ -23,7 +23,10 @@ The reference shape is the shape `lag` steps before (a ring buffer of past
 positions), with its clusters rebuilt from it every step: this lag is the
 viscoelastic memory of the paper. Where neighbours drift beyond the cluster
 radius the clusters lose them (tearing); where they stay within it for `lag`
-steps they join (merging). `reference: rest` keeps the initial shape instead,
+steps they join (merging). A reference link whose current length exceeds
+`tear_stretch` cluster radii is dropped at once, so a shape `lag` steps old
+cannot pull back pieces that have flown apart since (which, unchecked, snaps
+them back at speeds that grow with the distance). `reference: rest` keeps the initial shape instead,
 a purely elastic body.
 """
 import numpy as np
@@ -34,7 +37,7 @@ from ..rotation import extract_rotation
 from ..schema import Field, Section
 
 PARAMS = Section('shape matching, the elastic velocity v', {
-    'stiffness': Field('float', 'share of the way to the goal position covered per step', 0.5,
+    'stiffness': Field('float', 'share of the way to the goal position covered per step', 0.1,
                        low=0.0, open_low=True, high=1.0),
     'cluster_radius': Field('float', 'a cluster is the reference-shape neighbours within this radius, '
                             'in spacings (off the lattice shells 1, 1.41, 1.73, 2, 2.24, so that rounding '
@@ -42,12 +45,34 @@ PARAMS = Section('shape matching, the elastic velocity v', {
     'damping': Field('float', 'share of the velocity that is not rigid motion of the clusters '
                      'removed per step; a lagged reference needs it near 1 to stay stable', 1.0,
                      low=0.0, high=1.0),
-    'lag': Field('int', 'the reference shape is the shape this many steps before', 5, low=1, high=10000),
+    'lag': Field('int', 'the reference shape is the shape this many steps before', 50, low=1, high=10000),
+    'tear_stretch': Field('float', 'a cluster link tears when its current length exceeds this many cluster '
+                          'radii (with the lagged reference)', 1.5, low=1.0, open_low=True, high=10.0),
     'reference': Field('choice', 'lagged: the viscoelastic memory; rest: the initial shape forever '
                        '(a purely elastic body)', 'lagged', choices=('lagged', 'rest')),
     'rotation_iterations': Field('int', 'most iterations of the rotation extraction per cluster and '
                                  'step (warm-started from the step before)', 8, low=1, high=100),
 })
+
+
+@njit(cache=True, parallel=True)
+def _drop_torn_members(x, table, counts, tear_radius):
+    """Keep in each cluster only the members still within tear_radius of its owner now.
+
+    A reference neighbour that has since moved away is a torn link: without this
+    a shape lag steps old would pull it back however far it went."""
+    r2 = tear_radius * tear_radius
+    for j in prange(x.shape[0]):
+        kept = 0
+        for kk in range(counts[j]):
+            i = table[j, kk]
+            d0 = x[i, 0] - x[j, 0]
+            d1 = x[i, 1] - x[j, 1]
+            d2 = x[i, 2] - x[j, 2]
+            if d0 * d0 + d1 * d1 + d2 * d2 < r2:
+                table[j, kept] = i
+                kept += 1
+        counts[j] = kept
 
 
 @njit(cache=True, parallel=True)
@@ -226,6 +251,7 @@ class Effect:
         self.lagged = params.reference == 'lagged'
         self.iterations = params.rotation_iterations
         self.clusters = NeighborGrid(n, params.cluster_radius * model.spacing)
+        self.tear_radius = params.tear_stretch * params.cluster_radius * model.spacing
         self.weights = np.empty(n, dtype=np.float64)
         self.quats = np.zeros((n, 4), dtype=np.float64)
         self.quats[:, 0] = 1.0
@@ -252,6 +278,8 @@ class Effect:
         ref = self.reference(ctx.step_index)
         if self.lagged or self._clusters_stale:
             self.clusters.build(ref)
+            if self.lagged:
+                _drop_torn_members(ctx.x, self.clusters.table, self.clusters.counts, self.tear_radius)
             _eval_member_weights(self.clusters.counts, ctx.model.mass, self.weights)
             self._clusters_stale = False
         table, counts = self.clusters.table, self.clusters.counts

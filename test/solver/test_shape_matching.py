@@ -44,7 +44,7 @@ def numpy_shape_matching(x, v, ref, mass, radius, gain, damping):
 
 def test_goal_velocity_matches_numpy_reference(rng):
     d = 0.01
-    sim = Simulation(scene(BLOB, {'shape_matching': {'reference': 'rest'}}))
+    sim = Simulation(scene(BLOB, {'shape_matching': {'reference': 'rest', 'stiffness': 0.5}}))
     ref = sim.model.rest_positions
     rot = rotation([1, 2, 3], 0.4)
     x = np.ascontiguousarray((ref @ rot.T) * [1.1, 0.9, 1.0] + rng.normal(scale=0.001, size=ref.shape), dtype=np.float32)
@@ -118,3 +118,15 @@ def test_cluster_grid_radius_follows_the_scene():
     sim = Simulation(scene(BLOB, {'shape_matching': {'cluster_radius': 1.5}}))
     assert isinstance(sim.effects['shape_matching'].clusters, NeighborGrid)
     assert sim.effects['shape_matching'].clusters.radius == 1.5 * 0.01
+
+
+def test_torn_links_are_dropped_exactly_as_numpy_filters_them(rng):
+    x = (rng.random((300, 3)) * 0.1).astype(np.float32)
+    grid = NeighborGrid(300, 0.03).build(x)  # stands in for the reference neighbours
+    table, counts = grid.table.copy(), grid.counts.copy()
+    moved = (x + rng.normal(scale=0.01, size=x.shape)).astype(np.float32)
+    sm._drop_torn_members(moved, table, counts, 0.025)
+    for j in range(300):
+        before = grid.neighbors_of(j)
+        keep = before[np.linalg.norm(moved[before] - moved[j], axis=1) < 0.025]
+        assert table[j, :counts[j]].tolist() == keep.tolist()

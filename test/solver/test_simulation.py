@@ -57,7 +57,8 @@ def test_blend_weights_are_equation_1_and_zero_weight_effects_are_not_built():
 
 
 def drop(alpha, reference):
-    effects = {'gravity': {}, 'sph': {}, 'shape_matching': {'reference': reference}, 'boundary': FLOOR}
+    shape_matching = {'reference': reference, 'stiffness': 0.5}
+    effects = {'gravity': {}, 'sph': {}, 'shape_matching': shape_matching, 'boundary': FLOOR}
     sim, frame = simulate(BALL, effects, steps=300, alpha=alpha)  # 0.6 s: fallen 5 cm and settled
     return aspect_ratio(frame.positions), frame
 
@@ -72,21 +73,24 @@ def test_fluid_drop_spreads_while_elastic_drop_keeps_its_aspect_ratio():
 
 
 def pull_apart(speed):
+    """The default slime material (alpha 0.2, lag 50, stiffness 0.1, tear_stretch 1.5) as a bar."""
     sim = Simulation(scene([{'shape': 'box', 'size': [0.12, 0.04, 0.04]}], {'sph': {}, 'shape_matching': {}},
-                           alpha=0.5))
+                           alpha=0.2))
     left = sim.x[:, 0] < 0
     sim.v[left, 0] = -speed
     sim.v[~left, 0] = speed
-    for _ in range(150):
+    for _ in range(300):
         frame = sim.step()
-    return connected_components(frame.positions, 1.8 * 0.01)[1]
+    return connected_components(frame.positions, 1.8 * 0.01)[1], float(frame.fields['speed'].max())
 
 
-def test_fast_pull_tears_the_body_and_a_slow_one_does_not():
-    fast = pull_apart(2.0)
-    slow = pull_apart(0.05)
+def test_fast_pull_tears_the_body_and_slow_ones_do_not():
+    fast, fast_speed = pull_apart(3.0)
     assert len(fast) >= 2 and fast[1] > 0.3 * fast.sum()  # two real pieces, not a few strays
-    assert len(slow) == 1
+    assert fast_speed < 3.0  # torn links let go: no snap-back faster than the pull
+    for speed in (1.0, 0.05):
+        pieces, _ = pull_apart(speed)
+        assert len(pieces) == 1
 
 
 def two_blobs_pushed_together(reference):
