@@ -22,6 +22,7 @@ effects:
     stiffness: 0.1
     cluster_radius: 1.8
     lag: 50               # the reference is the shape 0.1 s before
+    cluster_refresh: 5    # rebuild clusters every 5 steps (torn links drop every step)
     reference: lagged
   boundary:
     box: {min: [-0.6, -0.6, 0.0], max: [0.6, 0.6, 1.0]}

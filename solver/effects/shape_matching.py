@@ -48,6 +48,9 @@ PARAMS = Section('shape matching, the elastic velocity v', {
     'lag': Field('int', 'the reference shape is the shape this many steps before', 50, low=1, high=10000),
     'tear_stretch': Field('float', 'a cluster link tears when its current length exceeds this many cluster '
                           'radii (with the lagged reference)', 1.5, low=1.0, open_low=True, high=10.0),
+    'cluster_refresh': Field('int', 'rebuild the clusters from the lagged reference every this many steps '
+                             '(torn links are dropped every step); 1 is exact, more is cheaper', 1,
+                             low=1, high=1000),
     'reference': Field('choice', 'lagged: the viscoelastic memory; rest: the initial shape forever '
                        '(a purely elastic body)', 'lagged', choices=('lagged', 'rest')),
     'rotation_iterations': Field('int', 'most iterations of the rotation extraction per cluster and '
@@ -252,6 +255,7 @@ class Effect:
         self.iterations = params.rotation_iterations
         self.clusters = NeighborGrid(n, params.cluster_radius * model.spacing)
         self.tear_radius = params.tear_stretch * params.cluster_radius * model.spacing
+        self.refresh = params.cluster_refresh
         self.weights = np.empty(n, dtype=np.float64)
         self.quats = np.zeros((n, 4), dtype=np.float64)
         self.quats[:, 0] = 1.0
@@ -276,12 +280,12 @@ class Effect:
         if self.lagged:
             _remember(self.history, ctx.step_index % (self.lag + 1), ctx.x)
         ref = self.reference(ctx.step_index)
-        if self.lagged or self._clusters_stale:
+        if self._clusters_stale or (self.lagged and ctx.step_index % self.refresh == 0):
             self.clusters.build(ref)
-            if self.lagged:
-                _drop_torn_members(ctx.x, self.clusters.table, self.clusters.counts, self.tear_radius)
-            _eval_member_weights(self.clusters.counts, ctx.model.mass, self.weights)
             self._clusters_stale = False
+        if self.lagged:
+            _drop_torn_members(ctx.x, self.clusters.table, self.clusters.counts, self.tear_radius)
+        _eval_member_weights(self.clusters.counts, ctx.model.mass, self.weights)
         table, counts = self.clusters.table, self.clusters.counts
         _solve_clusters(ctx.x, ctx.v, ref, table, counts, self.weights, self.moment, self.quats,
                         self.rot, self.c_ref, self.c_cur, self.vel, self.spin, self.iterations)
