@@ -31,6 +31,7 @@ test-all: $(VENV)/.stamp
 	$(VENV)/bin/python -m pytest
 
 test-solver-only: $(SOLVER_VENV)/.stamp
+	$(SOLVER_VENV)/bin/python -c "import importlib.util as u, sys; sys.exit('rclpy is installed in $(SOLVER_VENV)' if u.find_spec('rclpy') else 0)"
 	$(SOLVER_VENV)/bin/python -m pytest test/solver
 
 bench: $(VENV)/.stamp
