@@ -136,3 +136,20 @@ def test_warm_up_compiles_on_a_tiny_copy_and_leaves_the_simulation_untouched():
     x0 = sim.x.copy()
     seconds = sim.warm_up()
     assert seconds > 0 and sim.step_index == 0 and np.array_equal(sim.x, x0)
+
+
+def test_default_slime_squashes_springs_part_way_back_and_keeps_the_rest():
+    """The product's claim, on the default scene's material with a smaller ball (16 cm)."""
+    from dataclasses import replace
+
+    from solver.scene import load_scene
+    base = load_scene('config/scenes/default.yaml')
+    sim = Simulation(replace(base, bodies=[type(base.bodies[0])(base.bodies[0], radius=0.08)]))
+    h0 = float(np.ptp(sim.x[:, 2]))
+    heights = []
+    for _ in range(400):  # 0.8 s: falls 9 cm, hits, rebounds, settles
+        heights.append(float(np.ptp(sim.step().positions[:, 2])))
+    low = int(np.argmin(heights))
+    assert heights[low] < 0.4 * h0                       # squashed on impact (measured 0.22 h0)
+    assert max(heights[low:]) > 2.0 * heights[low]       # springs back (measured 3.7x the squash)
+    assert heights[low] < heights[-1] < 0.6 * h0         # but keeps part of the deformation (0.38 h0)
