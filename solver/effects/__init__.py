@@ -1,7 +1,7 @@
 """The effects a scene may name, one module each, imported only when named.
 
 Each module defines PARAMS (the schema of its block in the scene file) and
-Effect, a thin class over private @njit kernels:
+Effect, a thin class over private @njit kernels (defaults in base.EffectBase):
 
 - ``Effect(params, model, weight)`` allocates its scratch once;
 - ``stage`` is 'velocity' (adds ``weight`` times its velocity change to dv in

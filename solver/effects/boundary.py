@@ -9,6 +9,7 @@ past zero. Each particle is handled on its own, so the kernel is parallel."""
 import numpy as np
 from numba import njit, prange
 
+from .base import EffectBase
 from ..schema import Field, SceneError, Section
 
 PARAMS = Section('walls: a box container and/or planes', {
@@ -84,9 +85,8 @@ def _solve_walls(x, v, points, normals, friction, restitution):
             v[i, 2] = scale * t2 + vn_after * n2
 
 
-class Effect:
+class Effect(EffectBase):
     stage = 'collision'
-    needs_neighbors = False
 
     def __init__(self, params, model, weight):
         self.points, self.normals = wall_planes(params)
@@ -95,12 +95,3 @@ class Effect:
 
     def collide(self, ctx):
         _solve_walls(ctx.x, ctx.v, self.points, self.normals, self.friction, self.restitution)
-
-    def particle_arrays(self):
-        return []
-
-    def reordered(self):
-        pass
-
-    def fields(self):
-        return {}

@@ -3,6 +3,7 @@ velocity in equation 1, so its weight is always one."""
 import numpy as np
 from numba import njit, prange
 
+from .base import EffectBase
 from ..schema import Field, Section
 
 PARAMS = Section('uniform acceleration', {
@@ -17,21 +18,9 @@ def _add_acceleration(g, dt, dv):
             dv[i, k] += g[k] * dt
 
 
-class Effect:
-    stage = 'velocity'
-    needs_neighbors = False
-
+class Effect(EffectBase):
     def __init__(self, params, model, weight):
         self.g = np.asarray(params.g, dtype=np.float64) * weight
 
     def add_velocity(self, ctx, dv):
         _add_acceleration(self.g, ctx.dt, dv)
-
-    def particle_arrays(self):
-        return []
-
-    def reordered(self):
-        pass
-
-    def fields(self):
-        return {}

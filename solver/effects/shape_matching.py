@@ -34,6 +34,7 @@ from numba import njit, prange
 
 from ..neighbors import NeighborGrid
 from ..rotation import extract_rotation
+from .base import EffectBase
 from ..schema import Field, Section
 
 PARAMS = Section('shape matching, the elastic velocity v', {
@@ -241,10 +242,7 @@ def _remember(history, slot, x):
     history[slot, :, :] = x
 
 
-class Effect:
-    stage = 'velocity'
-    needs_neighbors = False
-
+class Effect(EffectBase):
     def __init__(self, params, model, weight):
         n = model.count
         self.weight = float(weight)
@@ -297,6 +295,3 @@ class Effect:
 
     def reordered(self):
         self._clusters_stale = True
-
-    def fields(self):
-        return {}

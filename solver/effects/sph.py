@@ -17,6 +17,7 @@
 import numpy as np
 from numba import njit, prange
 
+from .base import EffectBase
 from ..schema import Field, Section
 from ..sph_kernel import dw_dr, w
 
@@ -77,8 +78,7 @@ def _eval_forces(x, v, table, counts, mass, rho, p, support, dt, eps, weight, dv
         dv[i, 2] += weight * (dt * a2 + eps * s2)
 
 
-class Effect:
-    stage = 'velocity'
+class Effect(EffectBase):
     needs_neighbors = True
 
     def __init__(self, params, model, weight):
@@ -100,9 +100,6 @@ class Effect:
 
     def particle_arrays(self):
         return [(self.density, 0), (self.pressure, 0)]
-
-    def reordered(self):
-        pass
 
     def fields(self):
         return {'density': self.density}
