@@ -60,7 +60,14 @@ def run(scene, steps, save_every, progress=True):
         'simulated_seconds_per_wall_second': sim.time / wall if wall else None,
         'max_speed': max_speed, 'final_kinetic_energy': kinetic_energy(sim.model.mass, sim.v),
         'non_finite_step': bad_step, 'capped_speeds_last_step': int(sim.capped),
+        'ms_per_step_by_part': {k: 1e3 * v / max(done, 1) for k, v in sim.seconds.items()},
     }
+    if sim.control is not None:
+        summary['keyframes'] = {
+            'reached': sim.control.reached,
+            'physics_share': sim.control.physics_share(),
+            'sampling': {kf.id: info for kf, _, info in sim.control.schedule.ordered()},
+        }
     return summary, np.array(saved_steps), np.stack(saved)
 
 
@@ -86,6 +93,9 @@ def main(argv=None):
           f"+ {summary['warm_up_seconds']:.1f} s JIT warm-up")
     print(f"  {summary['steps_per_second']:.1f} steps/s = {summary['simulated_seconds_per_wall_second']:.3f} "
           f"simulated s per wall s; max speed {summary['max_speed']:.3f} m/s")
+    for hit in summary.get('keyframes', {}).get('reached', []):
+        print(f"  keyframe {hit['keyframe']!r} at step {hit['step']}: RMS {hit['rms_spacings']:.2f} spacings, "
+              f"Chamfer {hit['chamfer_spacings']:.2f} spacings")
     print(f'  trajectory: {trajectory}\n  summary:    {summary_path}')
     if summary['non_finite_step'] is not None:
         print(f"slime-sim: non-finite positions or velocities at step {summary['non_finite_step']}; "

@@ -12,7 +12,8 @@ class Frame:
     time: float
     positions: np.ndarray   # (N, 3)
     velocities: np.ndarray  # (N, 3)
-    fields: dict = field(default_factory=dict)  # name -> (N,) per-particle values
+    fields: dict = field(default_factory=dict)  # name -> (N,) or (N, 3) per-particle values
+    metrics: dict = field(default_factory=dict)  # keyframe error: keyframe, rms, rms_spacings, chamfer, ...
 
     @property
     def count(self):

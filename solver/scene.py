@@ -10,6 +10,8 @@ from dataclasses import dataclass
 import yaml
 
 from . import effects as effect_registry
+from .keyframes.keyframe import CONTROL, KEYFRAME, Keyframe, KeyframeError
+from .keyframes.keyframe import check as check_keyframe
 from .schema import Field, Params, SceneError, Section, check_field, check_section
 
 _COMMON_BODY = {
@@ -50,6 +52,8 @@ TOP = Section('a scene', {
     'bodies': Field('list', 'the bodies, each a mapping with a shape and its keys', item=None),
     'time': TIME,
     'effects': Section('effect name -> its parameter block; only the named effects run'),
+    'keyframes': Field('list', 'meshes the body should take the shape of, and when', [], item=KEYFRAME),
+    'control': Section(CONTROL.doc, CONTROL.keys, optional=True),
 })
 
 
@@ -66,6 +70,8 @@ class Scene:
     effects: dict
     source: str
     base_dir: str
+    keyframes: list = ()  # of Keyframe, mesh paths resolved
+    control: Params = None  # None: defaults, used once a keyframe is added
 
 
 def _check_body(data, source, where):
@@ -98,6 +104,35 @@ def _check_alpha(alpha, effects, source):
                          'does not name both; remove alpha or add the missing effect')
 
 
+def _check_keyframes(blocks, dt, source, base_dir):
+    keyframes = []
+    for k, block in enumerate(blocks):
+        kf = Keyframe(id=block.id or f'keyframe-{k}', mesh=os.path.join(base_dir, block.mesh), step=block.step,
+                      time=block.time, position=block.position, orientation=block.orientation,
+                      scale=block.scale, fit_volume=block.fit_volume, method=block.method)
+        try:
+            check_keyframe(kf, 0.0, dt)
+        except KeyframeError as exc:
+            raise SceneError(f'{source}: keyframes[{k}]: {exc}') from None
+        if not os.path.isfile(kf.mesh):
+            raise SceneError(f'{source}: keyframes[{k}].mesh: {block.mesh!r} does not exist '
+                             f'(looked for {kf.mesh}; paths are relative to the scene file)')
+        if any(other.id == kf.id for other in keyframes):
+            raise SceneError(f'{source}: keyframes[{k}].id: {kf.id!r} is used twice; ids must be unique')
+        keyframes.append(kf)
+    return keyframes
+
+
+def _check_reference_method(keyframes, control, effects, alpha, source):
+    default = control.method if control is not None else CONTROL.keys['method'].default
+    has_sm = 'shape_matching' in effects and alpha != 1.0
+    for k, kf in enumerate(keyframes):
+        if (kf.method or default) == 'reference' and not has_sm:
+            raise SceneError(f'{source}: keyframes[{k}]: method reference moves the shape-matching reference, '
+                             'but shape_matching does not run here (not listed, or alpha is 1); '
+                             'add it, or choose control.method direct or blend')
+
+
 def scene_from_dict(data, source='<dict>', base_dir='.'):
     """Validate a scene given as a mapping (what the YAML file holds)."""
     if not isinstance(data, dict):
@@ -115,11 +150,14 @@ def scene_from_dict(data, source='<dict>', base_dir='.'):
     checked = check_section(top, Section(TOP.doc, plain), source, '')
     checked_effects = _check_effects(effects, source)
     _check_alpha(checked.alpha, checked_effects, source)
+    keyframes = _check_keyframes(checked.keyframes, checked.time.dt, source, base_dir)
+    _check_reference_method(keyframes, checked.control, checked_effects, checked.alpha, source)
     return Scene(
         name=checked.name, spacing=checked.spacing, density=checked.density, alpha=checked.alpha,
         reorder_every=checked.reorder_every,
         bodies=[_check_body(b, source, f'bodies[{k}]') for k, b in enumerate(bodies)],
         time=checked.time, effects=checked_effects, source=source, base_dir=base_dir,
+        keyframes=keyframes, control=checked.control,
     )
 
 

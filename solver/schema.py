@@ -20,7 +20,7 @@ class SceneError(ValueError):
 class Field:
     """One scene key.
 
-    kind: 'float', 'int', 'bool', 'str', 'vec3', 'choice' or 'list' (of `item`).
+    kind: 'float', 'int', 'bool', 'str', 'vec3', 'vec4', 'choice' or 'list' (of `item`).
     low/high bound numbers (and each vec3 component); open_low excludes `low`."""
     kind: str
     doc: str
@@ -94,9 +94,11 @@ def check_field(value, spec, source, where):
         if value not in spec.choices:
             _fail(source, where, f"{value!r} is not one of: {', '.join(spec.choices)}")
         return value
-    if spec.kind == 'vec3':
-        if not isinstance(value, (list, tuple)) or len(value) != 3:
-            _fail(source, where, f'expected a list of 3 numbers [x, y, z], got {value!r}')
+    if spec.kind in ('vec3', 'vec4'):
+        size = int(spec.kind[-1])
+        if not isinstance(value, (list, tuple)) or len(value) != size:
+            _fail(source, where, f"expected a list of {size} numbers {'[x, y, z]' if size == 3 else '[w, x, y, z]'}, "
+                  f'got {value!r}')
         return tuple(_number(v, spec, source, f'{where}[{k}]', False) for k, v in enumerate(value))
     if spec.kind == 'list':
         if not isinstance(value, list):

@@ -20,7 +20,7 @@ from .frame import Frame
 from .model import build_model
 from .neighbors import NeighborGrid
 from .scene import load_scene
-from .schema import Params
+from .schema import Params, check_section
 
 
 def blend_weights(scene):
@@ -86,19 +86,46 @@ class Simulation:
         self.dv = np.zeros_like(self.x)
         cfl = scene.time.cfl
         self.vmax = math.inf if cfl is None else cfl * scene.spacing / self.dt
-        self._arrays = self._particle_arrays()
-        self._scratch = np.empty(max(a.nbytes for a, _ in self._arrays), dtype=np.uint8)
+        self.control = None
+        self._track_particle_arrays()
+        for kf in scene.keyframes:
+            self.add_keyframe(kf)
 
     @classmethod
     def from_file(cls, path):
         return cls(load_scene(path))
 
-    def _particle_arrays(self):
+    def _track_particle_arrays(self):
         m = self.model
         arrays = [(self.x, 0), (self.v, 0), (m.mass, 0), (m.rest_positions, 0), (m.body, 0), (m.ids, 0)]
-        for effect in self.effects.values():
-            arrays += effect.particle_arrays()
-        return arrays
+        for part in [*self.effects.values(), self.control]:
+            arrays += part.particle_arrays() if part is not None else []
+        self._arrays = arrays
+        self._scratch = np.empty(max(a.nbytes for a, _ in arrays), dtype=np.uint8)
+
+    def add_keyframe(self, keyframe):
+        """Schedule (or replace, by id) a keyframe; returns its sampling info.
+
+        Raises KeyframeError, leaving the schedule as it was, if it cannot be
+        used. The keyframe machinery is built on the first call only."""
+        if self.control is None:
+            from .keyframes.control import Controller
+            from .keyframes.keyframe import CONTROL
+            params = self.scene.control or check_section({}, CONTROL, self.scene.source, 'control')
+            self.control = Controller(self, params)
+            self._track_particle_arrays()
+            self.seconds.update(keyframes=0.0, keyframe_metrics=0.0)
+        return self.control.add(keyframe)
+
+    def remove_keyframe(self, keyframe_id):
+        if self.control is None:
+            from .keyframes.keyframe import KeyframeError
+            raise KeyframeError(f'no keyframe {keyframe_id!r}; none is scheduled')
+        self.control.remove(keyframe_id)
+
+    def clear_keyframes(self):
+        if self.control is not None:
+            self.control.clear()
 
     def reorder(self, order):
         """Permute every per-particle array so that particle order[k] becomes k."""
@@ -125,10 +152,17 @@ class Simulation:
         self.dv[:] = 0.0
         t1 = clock()
         self.seconds['neighbors'] += t1 - t0
+        if self.control is not None:
+            self.control.before_velocity(self)
         for name, effect in self.velocity_effects:
             effect.add_velocity(self, self.dv)
             t2 = clock()
             self.seconds[name] += t2 - t1
+            t1 = t2
+        if self.control is not None:
+            self.control.adjust_velocity(self, self.dv)
+            t2 = clock()
+            self.seconds['keyframes'] += t2 - t1
             t1 = t2
         self.capped = _integrate(self.x, self.v, self.dv, self.dt, self.vmax)
         t2 = clock()
@@ -141,6 +175,9 @@ class Simulation:
             t1 = t2
         self.step_index += 1
         self.time = self.step_index * self.dt
+        if self.control is not None:
+            self.control.after_step(self)
+            self.seconds['keyframe_metrics'] += clock() - t1
 
     def frame(self):
         """The current state as a Frame, particles in step-0 order."""
@@ -155,7 +192,10 @@ class Simulation:
                   'body': ordered(self.model.body)}
         for effect in self.effects.values():
             fields.update({k: ordered(a) for k, a in effect.fields().items()})
-        return Frame(self.step_index, self.time, ordered(self.x), ordered(self.v), fields)
+        if self.control is not None and self.control.key_tree is not None:
+            fields['keyframe_target'] = ordered(self.control.targets)
+        metrics = dict(self.control.metrics) if self.control is not None else {}
+        return Frame(self.step_index, self.time, ordered(self.x), ordered(self.v), fields, metrics)
 
     def step(self):
         self.advance()

@@ -237,6 +237,14 @@ def _eval_goal_velocity(x, v, ref, table, counts, rot, c_ref, c_cur, vel, spin, 
         dv[i, 2] += weight * (gain * (g2 * inv - x[i, 2]) + damping * (s2 * inv - v[i, 2]))
 
 
+@njit(cache=True, parallel=True)
+def _blend_shapes(a, b, s, out):
+    """out = a + s (b - a): the reference moved toward a keyframe shape (equation 4)."""
+    for i in prange(a.shape[0]):
+        for k in range(3):
+            out[i, k] = a[i, k] + s * (b[i, k] - a[i, k])
+
+
 @njit(cache=True)
 def _remember(history, slot, x):
     history[slot, :, :] = x
@@ -267,6 +275,18 @@ class Effect(EffectBase):
         self.history = np.empty((slots, n, 3), dtype=np.float32)
         self.history[:] = model.rest_positions
         self._clusters_stale = True
+        self._steer = None    # (target shape, s) while a keyframe moves the reference
+        self._steered = None  # its scratch, allocated on the first keyframe
+
+    def steer_reference(self, target, s):
+        """Move the reference from the lagged shape toward `target` (N x 3, this
+        effect's particle order) by the share s in [0, 1]; None stops it."""
+        if target is None:
+            self._steer = None
+            return
+        if self._steered is None:
+            self._steered = np.empty_like(self.history[0])
+        self._steer = (target, float(s))
 
     def reference(self, step):
         """The reference shape used at `step`: the positions of step - lag (or the rest shape)."""
@@ -278,7 +298,11 @@ class Effect(EffectBase):
         if self.lagged:
             _remember(self.history, ctx.step_index % (self.lag + 1), ctx.x)
         ref = self.reference(ctx.step_index)
-        if self._clusters_stale or (self.lagged and ctx.step_index % self.refresh == 0):
+        if self._steer is not None:
+            _blend_shapes(ref, self._steer[0], self._steer[1], self._steered)
+            ref = self._steered
+        moving = self.lagged or self._steer is not None
+        if self._clusters_stale or (moving and ctx.step_index % self.refresh == 0):
             self.clusters.build(ref)
             self._clusters_stale = False
         if self.lagged:

@@ -1,7 +1,7 @@
 """SPH kernels against brute-force numpy, and what SPH must conserve."""
 import numpy as np
 import pytest
-from simhelpers import FLOOR, scene, simulate
+from simhelpers import scene, simulate
 
 from solver.effects import sph
 from solver.neighbors import NeighborGrid

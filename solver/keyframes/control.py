@@ -1,0 +1,248 @@
+"""Steer the simulation toward its keyframes: the paper's three methods.
+
+- direct (equation 2): v_i = k (r_i - x_i) / |r_i - x_i|, the step clamped to
+  the remaining distance (no overshoot, no division by zero at the target).
+- blend, method (i) (equation 3): v_i = beta v_viscoelastic + (1 - beta) v_direct.
+- reference, method (ii) (equation 4): equation 1 runs unchanged, but the
+  shape-matching reference moves from the lagged shape toward the keyframe
+  shape, x_ref + s (k_i - x_ref) with s = (t - t0) / (t_key - t0). Shape
+  matching discards translation and best-fit rotation, so the pose is steered
+  as well: the body's mean velocity and angular velocity are pulled (by
+  pose_gain per step) toward the ones that reach the keyframe's centroid and
+  orientation at t_key. That adds a rigid motion to every particle alike: the
+  internal, viscoelastic motion is untouched, but the body's global path is
+  partly prescribed rather than free (it falls and bounces less).
+
+Each step the controller also sums how much of the velocity change came
+from the viscoelastic model and how much from the control (physics_share):
+a plain, mechanistic measure of the character a method keeps.
+
+The segment toward a keyframe starts (t0) when the previous keyframe is
+reached, or when this keyframe becomes the next one. When it starts, every
+particle is paired with one keyframe particle (correspondence.correspond).
+After the last keyframe: `hold` keeps steering to it, `release` stops.
+"""
+import numpy as np
+from numba import njit, prange
+from scipy.spatial import cKDTree
+
+from ..rotation import extract_rotation
+from .correspondence import correspond
+from .keyframe import KeyframeError
+from .schedule import Schedule
+
+@njit(cache=True, parallel=True)
+def _steer_direct(x, v, dv, targets, speed, dt, beta):
+    """dv so that v + dv = beta (v + dv) + (1 - beta) v_direct (beta 0: equation 2)."""
+    for i in prange(x.shape[0]):
+        d0 = targets[i, 0] - x[i, 0]
+        d1 = targets[i, 1] - x[i, 1]
+        d2 = targets[i, 2] - x[i, 2]
+        dist = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+        scale = 0.0
+        if dist > 1e-12:
+            scale = min(speed / dist, 1.0 / dt)  # never past the target in one step
+        for a, d in ((0, d0), (1, d1), (2, d2)):
+            viscoelastic = v[i, a] + dv[i, a]
+            dv[i, a] = beta * viscoelastic + (1.0 - beta) * scale * d - v[i, a]
+
+
+@njit(cache=True)
+def _pose_error(x, v, dv, mass, targets, q, rot, out):
+    """Body pose against its targets, into `out` (10 x 3): rows 0-3 centroid,
+    target centroid, mean velocity (after dv), angular momentum about the
+    centroid; rows 4-6 the moment matrix, rows 7-9 the inertia tensor. `rot`
+    receives the rotation that best turns the body onto its targets (q warm)."""
+    m = 0.0
+    out[:, :] = 0.0
+    for i in range(x.shape[0]):
+        m += mass[i]
+        for a in range(3):
+            out[0, a] += mass[i] * x[i, a]
+            out[1, a] += mass[i] * targets[i, a]
+            out[2, a] += mass[i] * (v[i, a] + dv[i, a])
+    for a in range(3):
+        out[0, a] /= m
+        out[1, a] /= m
+        out[2, a] /= m
+    moment = out[4:7, :]   # sum m (t - ct)(x - c)^T, for the rotation
+    inertia = out[7:10, :]
+    for i in range(x.shape[0]):
+        r0 = x[i, 0] - out[0, 0]
+        r1 = x[i, 1] - out[0, 1]
+        r2 = x[i, 2] - out[0, 2]
+        w0 = v[i, 0] + dv[i, 0] - out[2, 0]
+        w1 = v[i, 1] + dv[i, 1] - out[2, 1]
+        w2 = v[i, 2] + dv[i, 2] - out[2, 2]
+        mi = mass[i]
+        out[3, 0] += mi * (r1 * w2 - r2 * w1)
+        out[3, 1] += mi * (r2 * w0 - r0 * w2)
+        out[3, 2] += mi * (r0 * w1 - r1 * w0)
+        rr = r0 * r0 + r1 * r1 + r2 * r2
+        for a in range(3):
+            ra = x[i, a] - out[0, a]
+            ta = targets[i, a] - out[1, a]
+            for b in range(3):
+                rb = x[i, b] - out[0, b]
+                moment[a, b] += mi * ta * rb
+                inertia[a, b] += mi * ((rr if a == b else 0.0) - ra * rb)
+    extract_rotation(moment, q, rot, 20, 1e-9)
+
+
+@njit(cache=True, parallel=True)
+def _add_rigid_velocity(x, centre, du, dw, dv):
+    for i in prange(x.shape[0]):
+        r0 = x[i, 0] - centre[0]
+        r1 = x[i, 1] - centre[1]
+        r2 = x[i, 2] - centre[2]
+        dv[i, 0] += du[0] + dw[1] * r2 - dw[2] * r1
+        dv[i, 1] += du[1] + dw[2] * r0 - dw[0] * r2
+        dv[i, 2] += du[2] + dw[0] * r1 - dw[1] * r0
+
+
+@njit(cache=True)
+def _change_energy(mass, dv_physics, dv):
+    """(sum m |dv_physics|^2, sum m |dv - dv_physics|^2): how much of a step's
+    velocity change the viscoelastic model made, and how much the control."""
+    physics = 0.0
+    control = 0.0
+    for i in range(dv.shape[0]):
+        for a in range(3):
+            physics += mass[i] * dv_physics[i, a] ** 2
+            control += mass[i] * (dv[i, a] - dv_physics[i, a]) ** 2
+    return physics, control
+
+
+def _axis_angle(rot):
+    angle = np.arccos(np.clip(0.5 * (np.trace(rot) - 1.0), -1.0, 1.0))
+    if angle < 1e-9:
+        return np.zeros(3)
+    axis = np.array([rot[2, 1] - rot[1, 2], rot[0, 2] - rot[2, 0], rot[1, 0] - rot[0, 1]])
+    norm = np.linalg.norm(axis)
+    return axis / norm * angle if norm > 1e-12 else np.zeros(3)
+
+
+class Controller:
+    """The keyframe schedule of one simulation and the steering toward it."""
+
+    def __init__(self, sim, params):
+        self.sim = sim
+        self.params = params
+        self.schedule = Schedule(sim.model.count, sim.model.spacing, sim.dt, params.max_faces)
+        self.targets = np.zeros_like(sim.x)
+        self.quat = np.array([1.0, 0.0, 0.0, 0.0])
+        self.rot = np.eye(3)
+        self.pose = np.zeros((10, 3))   # scratch of _pose_error
+        self.dv_physics = np.zeros_like(sim.x)  # dv before the control changed it
+        self.physics_energy = 0.0   # running sums of _change_energy, for the 'physics share'
+        self.control_energy = 0.0
+        self.current = None       # (entry, t0, t_key, method) of the segment being steered
+        self.key_tree = None
+        self.reached = []         # metrics at each keyframe's target step
+        self.metrics = {}
+
+    def add(self, kf):
+        method = kf.method or self.params.method
+        if method == 'reference' and 'shape_matching' not in self.sim.effects:
+            raise KeyframeError(f'keyframe {kf.id!r}: method reference steers the shape-matching reference, but '
+                                'this scene runs no shape_matching (alpha 1 or not listed); use direct or blend')
+        info = self.schedule.add(kf, self.sim.time)
+        if self.current is not None and self.current[0][0].id == kf.id:
+            self.current = None   # replaced: start its segment again from now
+        return info
+
+    def remove(self, kf_id):
+        self.schedule.remove(kf_id)
+        if self.current is not None and self.current[0][0].id == kf_id:
+            self._release()
+
+    def clear(self):
+        self.schedule.clear()
+        self._release()
+
+    def _release(self):
+        self.current = None
+        if 'shape_matching' in self.sim.effects:
+            self.sim.effects['shape_matching'].steer_reference(None, 0.0)
+
+    def _activate(self, entry, t_prev):
+        sim = self.sim
+        kf = entry[0]
+        centre = (sim.model.mass[:, None] * sim.x).sum(axis=0) / sim.model.mass.sum()
+        world = self.schedule.world_particles(entry, centre)
+        perm = correspond(sim.x, world, principal=self.params.principal_axes)
+        self.targets[:] = world[perm]
+        self.key_tree = cKDTree(world)
+        t0 = max(t_prev, sim.time)
+        self.current = (entry, t0, kf.target_time(sim.dt), kf.method or self.params.method)
+
+    def before_velocity(self, sim):
+        """Pick the segment for the step about to be taken and steer the reference."""
+        t_end = sim.time + sim.dt
+        entries = self.schedule.ordered()
+        upcoming = [e for e in entries if e[0].target_time(sim.dt) > t_end - 0.5 * sim.dt]
+        passed = entries[:len(entries) - len(upcoming)]  # sorted by time: the passed ones come first
+        if upcoming:
+            if self.current is None or self.current[0] is not upcoming[0]:
+                t_prev = passed[-1][0].target_time(sim.dt) if passed else 0.0
+                self._activate(upcoming[0], t_prev)
+        elif self.current is not None and self.params.after_last == 'release':
+            self._release()
+        if self.current is None:
+            return
+        _, t0, t_key, method = self.current
+        if method == 'reference':
+            s = 1.0 if t_key <= t0 else min(1.0, max(0.0, (t_end - t0) / (t_key - t0)))
+            sim.effects['shape_matching'].steer_reference(self.targets, s)
+
+    def adjust_velocity(self, sim, dv):
+        if self.current is None:
+            return
+        _, _, t_key, method = self.current
+        p = self.params
+        self.dv_physics[:] = dv
+        if method in ('direct', 'blend'):
+            _steer_direct(sim.x, sim.v, dv, self.targets, p.speed, sim.dt, 0.0 if method == 'direct' else p.beta)
+        elif p.steer_pose:
+            _pose_error(sim.x, sim.v, dv, sim.model.mass, self.targets, self.quat, self.rot, self.pose)
+            c, ct, u, ang, inertia = self.pose[0], self.pose[1], self.pose[2], self.pose[3], self.pose[7:10]
+            remaining = max(t_key - sim.time, 10.0 * sim.dt)
+            du = p.pose_gain * ((ct - c) / remaining - u)
+            omega = np.linalg.solve(inertia + 1e-12 * np.trace(inertia) * np.eye(3), ang)
+            dw = p.pose_gain * (_axis_angle(self.rot) / remaining - omega)
+            _add_rigid_velocity(sim.x, c, du, dw, dv)
+        physics, control = _change_energy(sim.model.mass, self.dv_physics, dv)
+        self.physics_energy += physics
+        self.control_energy += control
+
+    def after_step(self, sim):
+        """Measure the error to the keyframe in force; record it at the keyframe's step.
+
+        RMS (to the paired particles) is measured every step; the Chamfer
+        distance (pairing-free, k-d trees both ways, about a third of a step's
+        cost) every `chamfer_every` steps and at every keyframe step."""
+        if self.key_tree is None:
+            return
+        x = sim.x
+        spacing = sim.model.spacing
+        rms = float(np.sqrt(np.mean(np.sum((x - self.targets) ** 2, axis=1))))
+        entry = self.current[0] if self.current is not None else None
+        at_key = entry is not None and abs(sim.time - self.current[2]) < 0.5 * sim.dt
+        metrics = {'keyframe': entry[0].id if entry is not None else None, 'rms': rms, 'rms_spacings': rms / spacing}
+        if at_key or sim.step_index % self.params.chamfer_every == 0:
+            to_key = self.key_tree.query(x)[0]
+            to_body = cKDTree(x).query(self.key_tree.data)[0]
+            chamfer = 0.5 * (float(to_key.mean()) + float(to_body.mean()))
+            metrics.update(chamfer=chamfer, chamfer_spacings=chamfer / spacing)
+        self.metrics = metrics
+        if at_key:
+            self.reached.append({'step': sim.step_index, 'time': sim.time, **metrics})
+
+    def physics_share(self):
+        """Of all velocity change so far, the share made by the viscoelastic model
+        (equation 1) rather than by the control: 1 = physics alone, 0 = control alone."""
+        total = self.physics_energy + self.control_energy
+        return self.physics_energy / total if total > 0 else 1.0
+
+    def particle_arrays(self):
+        return [(self.targets, 0), (self.dv_physics, 0)]

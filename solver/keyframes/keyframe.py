@@ -1,0 +1,90 @@
+"""What a keyframe is, how it is checked, and its scene-file blocks
+(`keyframes:` and `control:`); kept apart from the kernels, so that
+validating a scene imports no keyframe machinery."""
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..schema import Field, Section
+
+METHODS = ('direct', 'blend', 'reference')
+
+CONTROL = Section('keyframe control: how the body is steered toward its keyframes', {
+    'method': Field('choice', 'direct (eq. 2), blend (eq. 3, method i) or reference (eq. 4, method ii); '
+                    'a keyframe may override it', 'reference', choices=METHODS),
+    'speed': Field('float', 'k of equation 2: speed toward the keyframe particle, m/s (direct, blend)', 0.2,
+                   low=0.0, open_low=True, high=100.0),
+    'beta': Field('float', 'equation 3: share of the viscoelastic velocity (blend)', 0.3, low=0.0, high=1.0),
+    'after_last': Field('choice', 'after the last keyframe: hold it, or release the body', 'hold',
+                        choices=('hold', 'release')),
+    'steer_pose': Field('bool', 'reference: also steer the centroid and orientation to the keyframe pose',
+                        True),
+    'pose_gain': Field('float', 'reference: share of the pose velocity error corrected per step', 0.1,
+                       low=0.0, open_low=True, high=1.0),
+    'principal_axes': Field('bool', 'correspondence: also align principal axes before pairing', False),
+    'max_faces': Field('int', 'largest keyframe mesh accepted, in triangles', 500000, low=1),
+    'chamfer_every': Field('int', 'measure the Chamfer distance every this many steps (and at every '
+                           'keyframe step); RMS is measured every step', 10, low=1),
+})
+
+KEYFRAME = Section('a keyframe: a mesh and the time the body should take its shape', {
+    'id': Field('str', 'name; adding a keyframe with the same id replaces it', None, nullable=True),
+    'mesh': Field('str', 'mesh file (STL, OBJ, PLY, GLB, OFF), relative to the scene file'),
+    'step': Field('int', 'target step index (give step or time)', None, low=1, nullable=True),
+    'time': Field('float', 'target simulation time, s (give step or time)', None, low=0.0, open_low=True,
+                  nullable=True),
+    'position': Field('vec3', "where the keyframe particles' centroid goes, m (null: the body's centre of "
+                      'mass when the keyframe starts)', None, nullable=True),
+    'orientation': Field('vec4', 'rotation of the mesh, quaternion [w, x, y, z]', (1.0, 0.0, 0.0, 0.0)),
+    'scale': Field('float', 'uniform scale of the mesh', 1.0, low=0.0, open_low=True),
+    'fit_volume': Field('bool', "scale the mesh so its volume equals the body's", False),
+    'method': Field('choice', 'override control.method for this keyframe', None, choices=METHODS,
+                    nullable=True),
+})
+
+
+class KeyframeError(ValueError):
+    """A keyframe cannot be used; the message names the problem and the way out."""
+
+
+@dataclass(frozen=True)
+class Keyframe:
+    id: str
+    mesh: str
+    step: int = None
+    time: float = None
+    position: tuple = None          # None: the body's centre of mass when the keyframe starts
+    orientation: tuple = (1.0, 0.0, 0.0, 0.0)
+    scale: float = 1.0
+    fit_volume: bool = False        # scale the mesh so its volume equals the body's
+    method: str = None              # None: the scene's control.method
+    extra: dict = field(default_factory=dict, compare=False)
+
+    def target_time(self, dt):
+        return self.time if self.time is not None else self.step * dt
+
+
+def check(kf, now, dt):
+    """Raise KeyframeError if the keyframe cannot be scheduled at simulation time `now`."""
+    if (kf.step is None) == (kf.time is None):
+        raise KeyframeError(f'keyframe {kf.id!r}: give exactly one of step or time')
+    if kf.step is not None and (not isinstance(kf.step, (int, np.integer)) or isinstance(kf.step, bool)):
+        raise KeyframeError(f'keyframe {kf.id!r}: step must be an integer, got {kf.step!r}')
+    t = kf.target_time(dt)
+    if not math.isfinite(t):
+        raise KeyframeError(f'keyframe {kf.id!r}: target time {t!r} is not finite')
+    if t <= now + 0.5 * dt:
+        raise KeyframeError(f'keyframe {kf.id!r}: target time {t:.6g} s is not after the current time '
+                            f'{now:.6g} s; give a later step or time')
+    numbers = list(kf.orientation) + [kf.scale] + list(kf.position or ())
+    if not all(isinstance(v, (int, float, np.floating, np.integer)) and math.isfinite(v) for v in numbers):
+        raise KeyframeError(f'keyframe {kf.id!r}: pose and scale must be finite numbers')
+    if kf.position is not None and len(kf.position) != 3:
+        raise KeyframeError(f'keyframe {kf.id!r}: position needs 3 numbers')
+    if len(kf.orientation) != 4 or np.linalg.norm(kf.orientation) < 1e-9:
+        raise KeyframeError(f'keyframe {kf.id!r}: orientation must be a non-zero quaternion [w, x, y, z]')
+    if kf.scale <= 0.0:
+        raise KeyframeError(f'keyframe {kf.id!r}: scale must be positive, got {kf.scale}')
+    if kf.method is not None and kf.method not in METHODS:
+        raise KeyframeError(f"keyframe {kf.id!r}: method {kf.method!r} is not one of {', '.join(METHODS)}")

@@ -1,0 +1,133 @@
+"""Mesh -> keyframe particles: exactly N points filling the mesh volume.
+
+The mesh is filled on a cubic lattice (cell centres, as bodies are); the
+spacing is searched so that the fill holds at least N points, and the
+surface-most surplus is trimmed, so the keyframe has exactly one particle per
+simulation particle. Watertight meshes use trimesh's inside test (embree
+rays); open meshes use the generalized winding number (inside where it is at
+least 1/2), which does not leak through small holes."""
+import os
+
+import numpy as np
+from numba import njit, prange
+
+from ..bodies import lattice
+from .keyframe import KeyframeError
+
+FORMATS = ('.stl', '.obj', '.ply', '.glb', '.gltf', '.off')
+
+
+def load_mesh(path, max_faces=2_000_000):
+    """A trimesh.Trimesh from a local file, or a KeyframeError saying why not."""
+    import trimesh
+
+    if not os.path.isfile(path):
+        raise KeyframeError(f'mesh {path!r} does not exist (give a local file path)')
+    ext = os.path.splitext(path)[1].lower()
+    if ext not in FORMATS:
+        raise KeyframeError(f"mesh {path!r}: unsupported format {ext or '(none)'}; use one of {', '.join(FORMATS)}")
+    try:
+        mesh = trimesh.load(path, force='mesh')
+    except Exception as exc:  # trimesh raises many kinds for unreadable files
+        raise KeyframeError(f'mesh {path!r} could not be read: {exc}') from exc
+    if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
+        raise KeyframeError(f'mesh {path!r} has no triangles')
+    if len(mesh.faces) > max_faces:
+        raise KeyframeError(f'mesh {path!r} has {len(mesh.faces)} faces, over the limit of {max_faces}; '
+                            'decimate it first')
+    if not np.isfinite(mesh.vertices).all():
+        raise KeyframeError(f'mesh {path!r} has non-finite vertices')
+    return mesh
+
+
+@njit(cache=True, parallel=True)
+def winding_numbers(points, vertices, faces):
+    """Generalized winding number of a triangle soup at each point (Jacobson et
+    al. 2013): the sum of signed solid angles / 4 pi, by Van Oosterom and
+    Strackee's formula. 1 inside a closed mesh, 0 outside, in between near holes."""
+    out = np.empty(points.shape[0])
+    for p in prange(points.shape[0]):
+        total = 0.0
+        for f in range(faces.shape[0]):
+            a0 = vertices[faces[f, 0], 0] - points[p, 0]
+            a1 = vertices[faces[f, 0], 1] - points[p, 1]
+            a2 = vertices[faces[f, 0], 2] - points[p, 2]
+            b0 = vertices[faces[f, 1], 0] - points[p, 0]
+            b1 = vertices[faces[f, 1], 1] - points[p, 1]
+            b2 = vertices[faces[f, 1], 2] - points[p, 2]
+            c0 = vertices[faces[f, 2], 0] - points[p, 0]
+            c1 = vertices[faces[f, 2], 1] - points[p, 1]
+            c2 = vertices[faces[f, 2], 2] - points[p, 2]
+            la = np.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
+            lb = np.sqrt(b0 * b0 + b1 * b1 + b2 * b2)
+            lc = np.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
+            det = (a0 * (b1 * c2 - b2 * c1) - a1 * (b0 * c2 - b2 * c0) + a2 * (b0 * c1 - b1 * c0))
+            div = (la * lb * lc + (a0 * b0 + a1 * b1 + a2 * b2) * lc + (a0 * c0 + a1 * c1 + a2 * c2) * lb
+                   + (b0 * c0 + b1 * c1 + b2 * c2) * la)
+            total += 2.0 * np.arctan2(det, div)
+        out[p] = total / (4.0 * np.pi)
+    return out
+
+
+def inside(mesh, points):
+    """Boolean mask of the points inside the mesh."""
+    if mesh.is_watertight:
+        return mesh.contains(points)
+    w = winding_numbers(np.ascontiguousarray(points, dtype=np.float64),
+                        np.ascontiguousarray(mesh.vertices, dtype=np.float64),
+                        np.ascontiguousarray(mesh.faces, dtype=np.int64))
+    return w >= 0.5
+
+
+def fill(mesh, spacing):
+    """Cell-centred lattice points of the given spacing inside the mesh."""
+    lo, hi = mesh.bounds
+    pts = lattice(lo + 0.5 * spacing, hi - 0.5 * spacing, spacing)
+    return pts[inside(mesh, pts)]
+
+
+def _trim_to(points, spacing, count):
+    """Drop the len(points) - count surface-most points: fewest lattice
+    neighbours inside first, then farthest from the centroid."""
+    surplus = len(points) - count
+    if surplus <= 0:
+        return points
+    ijk = np.rint((points - points.min(axis=0)) / spacing).astype(np.int64)
+    key = (ijk[:, 0] << 42) | (ijk[:, 1] << 21) | ijk[:, 2]
+    inner = np.zeros(len(points), dtype=np.int64)
+    for axis in range(3):
+        for step in (-1, 1):
+            shifted = ijk.copy()
+            shifted[:, axis] += step
+            inner += np.isin((shifted[:, 0] << 42) | (shifted[:, 1] << 21) | shifted[:, 2], key)
+    far = np.linalg.norm(points - points.mean(axis=0), axis=1)
+    order = np.lexsort((-far, inner))  # fewest inner neighbours first, then farthest
+    return np.delete(points, order[:surplus], axis=0)
+
+
+def sample_exact(mesh, count, spacing):
+    """Exactly `count` points filling the mesh, the lattice spacing searched.
+
+    Returns (points in the mesh's frame, spacing used). Raises KeyframeError
+    if the mesh holds nothing."""
+    probe = fill(mesh, spacing)
+    if len(probe) == 0:
+        span = float(np.max(mesh.extents))
+        probe = fill(mesh, span / 40.0)
+        if len(probe) == 0:
+            raise KeyframeError('mesh holds no volume (no point inside it); is it a closed surface?')
+        volume = len(probe) * (span / 40.0) ** 3
+    else:
+        volume = len(probe) * spacing ** 3
+    lo = hi = (volume / count) ** (1.0 / 3.0)
+    while len(fill(mesh, lo)) < count:   # a spacing whose fill is large enough
+        lo *= 0.9
+    while len(fill(mesh, hi)) >= count:  # and one whose fill is too small
+        hi *= 1.1
+    for _ in range(14):                  # bisect: the largest spacing that still holds count
+        mid = 0.5 * (lo + hi)
+        if len(fill(mesh, mid)) >= count:
+            lo = mid
+        else:
+            hi = mid
+    return _trim_to(fill(mesh, lo), lo, count), lo
