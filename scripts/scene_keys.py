@@ -22,6 +22,8 @@ def _default(spec):
         return 'required'
     if spec.default is None:
         return 'null'
+    if isinstance(spec.default, bool):
+        return f'`{str(spec.default).lower()}`'
     if isinstance(spec.default, tuple):
         return '[' + ', '.join(f'{v:g}' for v in spec.default) + ']'
     return f'`{spec.default}`' if not isinstance(spec.default, list) else '[]'
