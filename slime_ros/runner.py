@@ -65,7 +65,7 @@ def run(scene, steps, save_every, progress=True):
     if sim.control is not None:
         summary['keyframes'] = {
             'reached': sim.control.reached,
-            'physics_share': sim.control.physics_share(),
+            'character_kept': sim.control.character_kept(),
             'sampling': {kf.id: info for kf, _, info in sim.control.schedule.ordered()},
         }
     return summary, np.array(saved_steps), np.stack(saved)

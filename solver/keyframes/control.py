@@ -13,9 +13,9 @@
   internal, viscoelastic motion is untouched, but the body's global path is
   partly prescribed rather than free (it falls and bounces less).
 
-Each step the controller also sums how much of the velocity change came
-from the viscoelastic model and how much from the control (physics_share):
-a plain, mechanistic measure of the character a method keeps.
+Each steered step the controller also compares the velocity change that
+happens with the one the viscoelastic model asked for (character_kept): a
+plain, mechanistic measure of how much of the motion is still the slime's.
 
 The segment toward a keyframe starts (t0) when the previous keyframe is
 reached, or when this keyframe becomes the next one. When it starts, every
@@ -101,16 +101,15 @@ def _add_rigid_velocity(x, centre, du, dw, dv):
 
 
 @njit(cache=True)
-def _change_energy(mass, dv_physics, dv):
-    """(sum m |dv_physics|^2, sum m |dv - dv_physics|^2): how much of a step's
-    velocity change the viscoelastic model made, and how much the control."""
-    physics = 0.0
-    control = 0.0
+def _change_agreement(mass, dv_physics, dv, sums):
+    """Add to sums: sum m dv . dv_physics, sum m |dv|^2, sum m |dv_physics|^2, over
+    the velocity change that happens (dv) and the one the viscoelastic model
+    asked for (dv_physics)."""
     for i in range(dv.shape[0]):
         for a in range(3):
-            physics += mass[i] * dv_physics[i, a] ** 2
-            control += mass[i] * (dv[i, a] - dv_physics[i, a]) ** 2
-    return physics, control
+            sums[0] += mass[i] * dv[i, a] * dv_physics[i, a]
+            sums[1] += mass[i] * dv[i, a] * dv[i, a]
+            sums[2] += mass[i] * dv_physics[i, a] * dv_physics[i, a]
 
 
 def _axis_angle(rot):
@@ -134,8 +133,7 @@ class Controller:
         self.rot = np.eye(3)
         self.pose = np.zeros((10, 3))   # scratch of _pose_error
         self.dv_physics = np.zeros_like(sim.x)  # dv before the control changed it
-        self.physics_energy = 0.0   # running sums of _change_energy, for the 'physics share'
-        self.control_energy = 0.0
+        self.agreement = np.zeros(3)            # running sums of _change_agreement
         self.current = None       # (entry, t0, t_key, method) of the segment being steered
         self.key_tree = None
         self.reached = []         # metrics at each keyframe's target step
@@ -190,10 +188,14 @@ class Controller:
             self._release()
         if self.current is None:
             return
-        _, t0, t_key, method = self.current
-        if method == 'reference':
-            s = 1.0 if t_key <= t0 else min(1.0, max(0.0, (t_end - t0) / (t_key - t0)))
-            sim.effects['shape_matching'].steer_reference(self.targets, s)
+        if self.current[3] == 'reference':
+            sim.effects['shape_matching'].steer_reference(self.targets, self._progress(sim))
+
+    def _progress(self, sim):
+        """s = (t - t0) / (t_key - t0) at the end of the step being taken, in [0, 1]."""
+        _, t0, t_key, _ = self.current
+        t_end = sim.time + sim.dt
+        return 1.0 if t_key <= t0 else min(1.0, max(0.0, (t_end - t0) / (t_key - t0)))
 
     def adjust_velocity(self, sim, dv):
         if self.current is None:
@@ -207,13 +209,12 @@ class Controller:
             _pose_error(sim.x, sim.v, dv, sim.model.mass, self.targets, self.quat, self.rot, self.pose)
             c, ct, u, ang, inertia = self.pose[0], self.pose[1], self.pose[2], self.pose[3], self.pose[7:10]
             remaining = max(t_key - sim.time, 10.0 * sim.dt)
-            du = p.pose_gain * ((ct - c) / remaining - u)
+            gain = p.pose_gain * self._progress(sim) ** 2
+            du = gain * ((ct - c) / remaining - u)
             omega = np.linalg.solve(inertia + 1e-12 * np.trace(inertia) * np.eye(3), ang)
-            dw = p.pose_gain * (_axis_angle(self.rot) / remaining - omega)
+            dw = gain * (_axis_angle(self.rot) / remaining - omega)
             _add_rigid_velocity(sim.x, c, du, dw, dv)
-        physics, control = _change_energy(sim.model.mass, self.dv_physics, dv)
-        self.physics_energy += physics
-        self.control_energy += control
+        _change_agreement(sim.model.mass, self.dv_physics, dv, self.agreement)
 
     def after_step(self, sim):
         """Measure the error to the keyframe in force; record it at the keyframe's step.
@@ -238,11 +239,13 @@ class Controller:
         if at_key:
             self.reached.append({'step': sim.step_index, 'time': sim.time, **metrics})
 
-    def physics_share(self):
-        """Of all velocity change so far, the share made by the viscoelastic model
-        (equation 1) rather than by the control: 1 = physics alone, 0 = control alone."""
-        total = self.physics_energy + self.control_energy
-        return self.physics_energy / total if total > 0 else 1.0
+    def character_kept(self):
+        """How far the velocity changes that happened agree with the ones the
+        viscoelastic model (equation 1) asked for, over every steered step and
+        particle: their correlation, 1 when the physics alone moved the body,
+        near 0 when the control overrode it."""
+        dot, done, asked = self.agreement
+        return float(dot / np.sqrt(done * asked)) if done > 0 and asked > 0 else 1.0
 
     def particle_arrays(self):
         return [(self.targets, 0), (self.dv_physics, 0)]

@@ -9,10 +9,11 @@ bijection) near the minimum total squared distance.
 3. Greedy pairing: each moved particle takes its nearest free keyframe
    particle, shortest pairs first (k-d tree), so it is a bijection.
 4. Repair: two particles swap partners wherever that lowers the true cost
-   (2-opt over each particle's nearest body neighbours), until no swap helps.
+   (2-opt over each particle's nearest body neighbours and the owners of the
+   keyframe particles nearest its partner), until no swap helps.
 
-O(N log N) per slice; 100k particles pair in seconds. Within 5% of the exact
-assignment on the tested cases (scipy's linear_sum_assignment)."""
+O(N log N) per slice; 100k particles pair in about 5 s here. Within 5% of
+the exact assignment on the tested cases (scipy's linear_sum_assignment)."""
 import numpy as np
 from numba import njit
 from scipy.spatial import cKDTree
@@ -59,25 +60,38 @@ def _greedy_pairs(moved, target, k=8):
     return perm
 
 
+@njit(cache=True, inline='always')
+def _swap_gain(source, target, perm, i, j):
+    ti, tj = perm[i], perm[j]
+    now = 0.0
+    then = 0.0
+    for a in range(3):
+        now += (source[i, a] - target[ti, a]) ** 2 + (source[j, a] - target[tj, a]) ** 2
+        then += (source[i, a] - target[tj, a]) ** 2 + (source[j, a] - target[ti, a]) ** 2
+    return now - then
+
+
 @njit(cache=True)
-def _two_opt(source, target, partners, perm, max_passes):
-    """Swap targets between each particle and its partners while the total cost drops."""
+def _two_opt(source, target, body_partners, target_partners, perm, max_passes):
+    """Swap targets between two particles while the total cost drops. Each
+    particle tries its nearest body neighbours and the owners of the targets
+    nearest its own target."""
+    owner = np.empty_like(perm)
+    for i in range(perm.shape[0]):
+        owner[perm[i]] = i
     swaps = 0
     for _ in range(max_passes):
         changed = 0
         for i in range(source.shape[0]):
-            for kk in range(partners.shape[1]):
-                j = partners[i, kk]
-                if j == i:
-                    continue
-                ti, tj = perm[i], perm[j]
-                now = 0.0
-                then = 0.0
-                for a in range(3):
-                    now += (source[i, a] - target[ti, a]) ** 2 + (source[j, a] - target[tj, a]) ** 2
-                    then += (source[i, a] - target[tj, a]) ** 2 + (source[j, a] - target[ti, a]) ** 2
-                if then < now - 1e-15:
-                    perm[i], perm[j] = tj, ti
+            for kk in range(body_partners.shape[1] + target_partners.shape[1]):
+                if kk < body_partners.shape[1]:
+                    j = body_partners[i, kk]
+                else:
+                    j = owner[target_partners[perm[i], kk - body_partners.shape[1]]]
+                if j != i and _swap_gain(source, target, perm, i, j) > 1e-15:
+                    perm[i], perm[j] = perm[j], perm[i]
+                    owner[perm[i]] = i
+                    owner[perm[j]] = j
                     changed += 1
         swaps += changed
         if changed == 0:
@@ -90,8 +104,13 @@ def cost(source, target, perm):
     return float(np.sum((source - target[perm]) ** 2))
 
 
-def correspond(source, target, principal=False, slices=64, partners=12, seed=0):
+def correspond(source, target, principal=False, slices=64, partners=12, seed=0, restarts=None):
     """perm with perm[i] = the keyframe particle paired with body particle i.
+
+    The flow's random directions leave a local optimum that varies by a few
+    percent between seeds on small sets, so up to 20,000 particles the best of
+    3 seeds is kept (`restarts`, None: that rule); larger sets vary less and
+    pay for one.
 
     The cost is measured after centring both sets (and, with `principal`,
     after turning the keyframe onto the body's principal axes), so the
@@ -104,16 +123,21 @@ def correspond(source, target, principal=False, slices=64, partners=12, seed=0):
     ts = target - target.mean(axis=0)
     rng = np.random.default_rng(seed)
     candidates = [ts]
-    if principal:
-        turn = _principal_axes(xs) @ _principal_axes(ts).T
+    if principal:  # R = Px F Pt^T turns the keyframe's axes onto the body's, F a proper sign choice
+        px, pt = _principal_axes(xs), _principal_axes(ts)
         flips = [np.diag(d) for d in ([1, 1, 1], [1, -1, -1], [-1, 1, -1], [-1, -1, 1])]
-        candidates = [ts @ (turn @ _principal_axes(xs) @ f @ _principal_axes(xs).T).T for f in flips]
+        candidates = [ts @ (px @ f @ pt.T).T for f in flips]
     best = None
-    nbrs = cKDTree(xs).query(xs, k=min(partners + 1, len(xs)))[1].reshape(len(xs), -1)
+    k = min(partners + 1, len(xs))
+    body_partners = np.ascontiguousarray(cKDTree(xs).query(xs, k=k)[1].reshape(len(xs), -1), dtype=np.int64)
+    tries = restarts if restarts is not None else (3 if len(xs) <= 20000 else 1)
     for cand in candidates:
-        perm = _greedy_pairs(_sliced_flow(xs, cand, slices, rng), cand)
-        _two_opt(xs, cand, np.ascontiguousarray(nbrs, dtype=np.int64), perm, 50)
-        c = cost(xs, cand, perm)
-        if best is None or c < best[0]:
-            best = (c, perm)
+        target_partners = np.ascontiguousarray(cKDTree(cand).query(cand, k=k)[1].reshape(len(xs), -1),
+                                               dtype=np.int64)
+        for _ in range(tries):
+            perm = _greedy_pairs(_sliced_flow(xs, cand, slices, rng), cand)
+            _two_opt(xs, cand, body_partners, target_partners, perm, 50)
+            c = cost(xs, cand, perm)
+            if best is None or c < best[0]:
+                best = (c, perm)
     return best[1]

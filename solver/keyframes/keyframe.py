@@ -20,7 +20,8 @@ CONTROL = Section('keyframe control: how the body is steered toward its keyframe
                         choices=('hold', 'release')),
     'steer_pose': Field('bool', 'reference: also steer the centroid and orientation to the keyframe pose',
                         True),
-    'pose_gain': Field('float', 'reference: share of the pose velocity error corrected per step', 0.1,
+    'pose_gain': Field('float', 'reference: share of the pose velocity error corrected per step, '
+                       'ramped in as s^2 over the segment', 0.1,
                        low=0.0, open_low=True, high=1.0),
     'principal_axes': Field('bool', 'correspondence: also align principal axes before pairing', False),
     'max_faces': Field('int', 'largest keyframe mesh accepted, in triangles', 500000, low=1),

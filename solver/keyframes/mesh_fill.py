@@ -4,8 +4,9 @@ The mesh is filled on a cubic lattice (cell centres, as bodies are); the
 spacing is searched so that the fill holds at least N points, and the
 surface-most surplus is trimmed, so the keyframe has exactly one particle per
 simulation particle. Watertight meshes use trimesh's inside test (embree
-rays); open meshes use the generalized winding number (inside where it is at
-least 1/2), which does not leak through small holes."""
+rays); open meshes use the generalized winding number (inside where its size
+is over 1/2, whichever way the faces turn), which does not leak through small
+holes."""
 import os
 
 import numpy as np
@@ -17,12 +18,16 @@ from .keyframe import KeyframeError
 FORMATS = ('.stl', '.obj', '.ply', '.glb', '.gltf', '.off')
 
 
+def require_file(path):
+    if not os.path.isfile(path):
+        raise KeyframeError(f'mesh {path!r} does not exist (give a local file path)')
+
+
 def load_mesh(path, max_faces=2_000_000):
     """A trimesh.Trimesh from a local file, or a KeyframeError saying why not."""
     import trimesh
 
-    if not os.path.isfile(path):
-        raise KeyframeError(f'mesh {path!r} does not exist (give a local file path)')
+    require_file(path)
     ext = os.path.splitext(path)[1].lower()
     if ext not in FORMATS:
         raise KeyframeError(f"mesh {path!r}: unsupported format {ext or '(none)'}; use one of {', '.join(FORMATS)}")
@@ -76,7 +81,7 @@ def inside(mesh, points):
     w = winding_numbers(np.ascontiguousarray(points, dtype=np.float64),
                         np.ascontiguousarray(mesh.vertices, dtype=np.float64),
                         np.ascontiguousarray(mesh.faces, dtype=np.int64))
-    return w >= 0.5
+    return np.abs(w) > 0.5  # either orientation of the faces
 
 
 def fill(mesh, spacing):

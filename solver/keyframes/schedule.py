@@ -14,7 +14,7 @@ from collections import OrderedDict
 import numpy as np
 
 from .keyframe import KeyframeError, check
-from .mesh_fill import load_mesh, sample_exact
+from .mesh_fill import load_mesh, require_file, sample_exact
 
 
 def rotation_matrix(q):
@@ -33,6 +33,7 @@ class ParticleCache:
         self.hits = 0
 
     def get(self, kf, count, spacing, max_faces):
+        require_file(kf.mesh)
         stat = os.stat(kf.mesh)
         key = (os.path.abspath(kf.mesh), stat.st_mtime_ns, stat.st_size, count, spacing, kf.scale, kf.fit_volume)
         if key in self._items:

@@ -70,6 +70,18 @@ def test_non_finite_step_stops_the_run_and_exits_1(tmp_path, capsys, monkeypatch
     assert summary['non_finite_step'] == 7 and summary['steps'] == 7
 
 
+def test_keyframe_scene_reports_the_rms_at_each_keyframe(tmp_path, capsys):
+    data = dict(SMALL, keyframes=[{'id': 'star', 'mesh': os.path.abspath('config/meshes/star.stl'), 'step': 20,
+                                   'fit_volume': True, 'position': [0, 0, 0.03]}])
+    assert runner.main([write_scene(tmp_path, data), '--out', str(tmp_path / 'k'), '--no-progress']) == 0
+    summary = json.loads((tmp_path / 'k' / 'summary.json').read_text())
+    hit = summary['keyframes']['reached'][0]
+    assert hit['keyframe'] == 'star' and hit['step'] == 20 and hit['rms_spacings'] > 0
+    assert 0.0 <= summary['keyframes']['character_kept'] <= 1.0
+    assert summary['keyframes']['sampling']['star']['watertight'] is True
+    assert "keyframe 'star' at step 20: RMS" in capsys.readouterr().out
+
+
 def test_console_script_is_installed_and_runs(tmp_path):
     script = os.path.join(os.path.dirname(sys.executable), 'slime-sim')
     assert os.access(script, os.X_OK), 'make test installs the package; slime-sim should be on the venv PATH'

@@ -101,3 +101,44 @@ def test_mesh_body_is_filled_and_an_open_mesh_is_refused(tmp_path):
         mesh(str(open_path), (0, 0, 0), 1.0, 0.01)
     with pytest.raises(SceneError, match='does not exist'):
         mesh(str(tmp_path / 'missing.stl'), (0, 0, 0), 1.0, 0.01)
+
+
+def keyframe_scene(**kf):
+    data = with_change(('keyframes',), [{'mesh': '../meshes/star.stl', 'step': 100, **kf}])
+    return scene_from_dict(data, source='kf.yaml', base_dir='config/scenes')
+
+
+def test_keyframes_are_validated_at_load():
+    scene = keyframe_scene(id='s', position=[0, 0, 0.1])
+    assert [k.id for k in scene.keyframes] == ['s'] and scene.keyframes[0].mesh.endswith('star.stl')
+    assert keyframe_scene().keyframes[0].id == 'keyframe-0'
+
+
+@pytest.mark.parametrize('kf, words', [
+    ({'time': 0.5}, 'exactly one of step or time'),
+    ({'step': None}, 'exactly one of step or time'),
+    ({'step': 0}, 'out of range'),
+    ({'mesh': '../meshes/nope.stl'}, 'does not exist'),
+    ({'orientation': [1, 0, 0]}, '4 numbers'),
+    ({'scale': 0}, 'out of range'),
+    ({'method': 'warp'}, 'direct, blend, reference'),
+    ({'colour': 'red'}, 'unknown key'),
+])
+def test_bad_keyframe_entries_are_errors(kf, words):
+    with pytest.raises(SceneError, match='kf.yaml') as err:
+        keyframe_scene(**kf)
+    assert words in str(err.value)
+
+
+def test_duplicate_keyframe_ids_and_reference_without_shape_matching_are_errors():
+    data = with_change(('keyframes',), [{'id': 'a', 'mesh': '../meshes/star.stl', 'step': 100},
+                                        {'id': 'a', 'mesh': '../meshes/torus.stl', 'step': 200}])
+    with pytest.raises(SceneError, match="'a' is used twice"):
+        scene_from_dict(data, source='kf.yaml', base_dir='config/scenes')
+    data = with_change(('keyframes',), [{'mesh': '../meshes/star.stl', 'step': 100}])
+    data['effects'] = {'gravity': {}, 'sph': {}}
+    del data['alpha']
+    with pytest.raises(SceneError, match='method reference'):
+        scene_from_dict(data, source='kf.yaml', base_dir='config/scenes')
+    data['control'] = {'method': 'direct'}
+    assert scene_from_dict(data, source='kf.yaml', base_dir='config/scenes').control.method == 'direct'

@@ -24,7 +24,8 @@ sim = Simulation(scene_from_dict({'spacing': 0.01, 'time': {'dt': 0.001},
 z0 = sim.x[:, 2].copy()
 for _ in range(500):
     frame = sim.step()
-imported = sorted(m for m in sys.modules if m in ('solver.effects.sph', 'solver.effects.shape_matching'))
+imported = sorted(m for m in sys.modules if m in ('solver.effects.sph', 'solver.effects.shape_matching',
+                   'solver.keyframes.control', 'solver.keyframes.correspondence', 'solver.keyframes.mesh_fill'))
 from solver.effects import sph, shape_matching
 from solver import neighbors
 compiled = {name: len(f.signatures) for mod in (sph, shape_matching, neighbors)
@@ -35,7 +36,7 @@ print(json.dumps({'imported': imported, 'compiled': compiled, 'time': frame.time
 '''
 
 
-def test_gravity_only_scene_falls_as_g_t2_over_2_and_compiles_no_sph_or_shape_matching():
+def test_gravity_only_scene_falls_as_g_t2_over_2_and_compiles_no_sph_shape_matching_or_keyframes():
     out = subprocess.run([sys.executable, '-c', FREE_FALL], capture_output=True, text=True, check=True)
     result = json.loads(out.stdout)
     assert result['imported'] == []

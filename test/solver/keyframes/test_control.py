@@ -1,0 +1,180 @@
+"""Keyframe control: the three methods against their equations, the paper's
+claim on the default keyframe scene, and a schedule changed mid-run."""
+import numpy as np
+import pytest
+from simhelpers import FLOOR, scene
+
+from solver.keyframes import control as ctl
+from solver.keyframes.keyframe import Keyframe, KeyframeError
+from solver.scene import load_scene
+from solver.simulation import Simulation
+
+STAR, TORUS = 'config/meshes/star.stl', 'config/meshes/torus.stl'
+BALL = [{'shape': 'sphere', 'center': [0.0, 0.0, 0.06], 'radius': 0.04}]
+SLIME = {'gravity': {}, 'sph': {}, 'shape_matching': {'lag': 50, 'stiffness': 0.1}, 'boundary': FLOOR}
+
+
+def slime(method='reference', effects=SLIME, **control):
+    return Simulation(scene(BALL, effects, alpha=0.2 if 'sph' in effects else None,
+                            control={'method': method, **control}))
+
+
+def star(step, **kw):
+    return Keyframe('star', STAR, step=step, position=kw.pop('position', (0.0, 0.0, 0.03)), fit_volume=True, **kw)
+
+
+def numpy_direct(x, v, dv, targets, speed, dt, beta):
+    d = targets - x
+    dist = np.linalg.norm(d, axis=1, keepdims=True)
+    with np.errstate(divide='ignore', invalid='ignore'):
+        scale = np.where(dist > 1e-12, np.minimum(speed / dist, 1.0 / dt), 0.0)
+    return beta * (v + dv) + (1 - beta) * scale * d - v
+
+
+@pytest.mark.parametrize('beta', [0.0, 0.3, 1.0])
+def test_direct_and_blend_kernel_match_equations_2_and_3(rng, beta):
+    x = rng.normal(size=(500, 3)).astype(np.float32)
+    targets = x + rng.normal(scale=0.01, size=x.shape).astype(np.float32)
+    targets[:5] = x[:5]  # at the target already: no division by zero
+    v = rng.normal(size=x.shape).astype(np.float32)
+    dv = rng.normal(size=x.shape).astype(np.float32)
+    want = numpy_direct(x, v, dv, targets, 0.5, 0.002, beta)
+    ctl._steer_direct(x, v, dv, targets, 0.5, 0.002, beta)
+    assert np.allclose(dv, want, atol=1e-4)
+    assert np.isfinite(dv).all()
+
+
+def test_pose_error_and_change_agreement_match_numpy(rng):
+    x = rng.normal(size=(300, 3))
+    v = rng.normal(size=(300, 3))
+    dv = rng.normal(size=(300, 3))
+    m = rng.uniform(0.5, 2.0, size=300)
+    turn = np.array([[0, -1, 0], [1, 0, 0], [0, 0, 1.0]])
+    targets = (x - x.mean(0)) @ turn.T + [1, 2, 3]
+    out, q, rot = np.zeros((10, 3)), np.array([1.0, 0, 0, 0]), np.empty((3, 3))
+    ctl._pose_error(x, v, dv, m, targets, q, rot, out)
+    c = (m[:, None] * x).sum(0) / m.sum()
+    u = (m[:, None] * (v + dv)).sum(0) / m.sum()
+    r = x - c
+    assert np.allclose(out[0], c) and np.allclose(out[1], (m[:, None] * targets).sum(0) / m.sum())
+    assert np.allclose(out[2], u)
+    assert np.allclose(out[3], (m[:, None] * np.cross(r, v + dv - u)).sum(0))
+    inertia = (m * (r ** 2).sum(1)).sum() * np.eye(3) - (m[:, None] * r).T @ r
+    assert np.allclose(out[7:10], inertia)
+    assert np.allclose(rot, turn, atol=1e-6)
+    sums = np.zeros(3)
+    ctl._change_agreement(m, dv, v, sums)
+    assert np.allclose(sums, [(m[:, None] * v * dv).sum(), (m[:, None] * v ** 2).sum(), (m[:, None] * dv ** 2).sum()])
+
+
+def test_direct_never_overshoots_reaches_the_target_and_stays():
+    sim = slime('direct', effects={'shape_matching': {}}, speed=0.2)  # free space, no gravity
+    sim.add_keyframe(star(300, position=(0.05, 0.0, 0.06)))  # 0.6 s: 12 cm at 0.2 m/s, enough
+    sim.step()
+    last = np.linalg.norm(sim.x - sim.control.targets, axis=1)
+    assert last.max() < 0.11
+    for _ in range(349):
+        sim.step()
+        now = np.linalg.norm(sim.x - sim.control.targets, axis=1)
+        assert (now <= last + 1e-6).all()  # every particle only ever gets closer
+        last = now
+    assert sim.control.reached[0]['rms'] < 1e-6
+    assert sim.frame().metrics['rms'] < 1e-6 and np.abs(sim.v).max() < 1e-6  # held there, at rest
+
+
+def keyframe_scene_rms(method, **control):
+    from dataclasses import replace
+
+    from solver.schema import Params
+    base = load_scene('config/scenes/keyframe.yaml')
+    sim = Simulation(replace(base, control=Params(base.control, method=method, **control)))
+    for _ in range(240):
+        sim.step()
+    return sim.control.reached[0], sim.control.character_kept()
+
+
+@pytest.mark.slow
+def test_reference_follows_the_default_keyframe_better_than_blend_at_beta_0_7():
+    reference, share_ref = keyframe_scene_rms('reference')
+    blend, share_blend = keyframe_scene_rms('blend', beta=0.7)
+    # measured: reference 1.65 spacings (Chamfer 0.61), character kept 0.97;
+    # blend (beta 0.7, k 0.2 m/s) 8.5 spacings, character kept 0.13
+    assert reference['rms_spacings'] < 2.0 and reference['chamfer_spacings'] < 1.0
+    assert reference['rms_spacings'] < blend['rms_spacings']
+    assert share_ref > 0.9 > 0.5 > share_blend
+
+
+def test_reference_reaches_the_keyframe_pose_and_shape():
+    sim = slime('reference')
+    sim.add_keyframe(star(240, position=(0.05, -0.03, 0.03)))
+    for _ in range(240):
+        sim.step()
+    hit = sim.control.reached[0]
+    centroid = (sim.model.mass[:, None] * sim.x).sum(0) / sim.model.mass.sum()
+    assert np.linalg.norm(centroid - [0.05, -0.03, 0.03]) < sim.model.spacing
+    assert hit['step'] == 240 and hit['rms_spacings'] < 1.0
+
+
+def test_add_replace_and_remove_keyframes_mid_run():
+    sim = slime('reference')
+    for _ in range(20):
+        sim.step()
+    sim.add_keyframe(star(200))
+    for _ in range(20):
+        sim.step()
+    assert sim.frame().metrics['keyframe'] == 'star'
+    star_targets = sim.control.targets.copy()
+    sim.add_keyframe(Keyframe('star', TORUS, step=220, position=(0.0, 0.0, 0.03), fit_volume=True))  # replace
+    sim.step()
+    assert not np.allclose(sim.control.targets, star_targets)  # now heading for the torus
+    assert len(sim.control.schedule) == 1
+    sim.remove_keyframe('star')
+    sim.step()
+    assert sim.control.current is None and sim.effects['shape_matching']._steer is None
+    assert sim.step().is_finite()
+
+
+def test_bad_keyframes_mid_run_are_refused_and_the_simulation_goes_on():
+    sim = slime('reference')
+    sim.add_keyframe(star(300))
+    for _ in range(50):
+        sim.step()
+    for bad in (star(50), star(40), Keyframe('x', 'nope.stl', step=400), Keyframe('x', 'README.md', step=400),
+                star(400, position=(np.nan, 0.0, 0.0)), star(400, scale=0.0)):
+        with pytest.raises(KeyframeError):
+            sim.add_keyframe(bad)
+    assert [e[0].id for e in sim.control.schedule.ordered()] == ['star']
+    assert sim.step().is_finite() and sim.frame().metrics['keyframe'] == 'star'
+
+
+def test_reference_needs_shape_matching():
+    sim = Simulation(scene(BALL, {'gravity': {}, 'sph': {}, 'boundary': FLOOR}))
+    with pytest.raises(KeyframeError, match='no shape_matching'):
+        sim.add_keyframe(star(100))
+    sim.add_keyframe(star(100, method='direct'))  # direct works without it
+
+
+def test_release_after_the_last_keyframe_hands_the_body_back():
+    sim = slime('reference', after_last='release')
+    sim.add_keyframe(star(60))
+    for _ in range(61):
+        sim.step()
+    assert sim.control.current is None and sim.effects['shape_matching']._steer is None
+    held = slime('reference', after_last='hold')
+    held.add_keyframe(star(60))
+    for _ in range(61):
+        held.step()
+    assert held.effects['shape_matching']._steer[1] == 1.0  # the reference stays the keyframe shape
+
+
+def test_character_kept_is_high_for_reference_only():
+    kept = {}
+    for method in ('direct', 'blend', 'reference'):
+        sim = slime(method, beta=0.5)
+        sim.add_keyframe(star(100))
+        for _ in range(100):
+            sim.step()
+        kept[method] = sim.control.character_kept()
+    # the realized velocity changes follow equation 1 under reference, not under the others
+    # (measured: direct 0.05, blend 0.02, reference 0.94)
+    assert kept['reference'] > 0.8 and max(kept['direct'], kept['blend']) < 0.3
