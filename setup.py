@@ -3,7 +3,7 @@ index marker, package.xml and config/ as data files, so that colcon and pip
 both give a package that `ros2 run` can find."""
 import os
 
-from setuptools import setup
+from setuptools import find_packages, setup
 
 package_name = 'slime_ros'
 
@@ -20,7 +20,7 @@ def tree(src, dst_root):
 setup(
     name=package_name,
     version='0.1.0',
-    packages=['slime_ros', 'solver', 'solver.effects'],
+    packages=find_packages(include=['slime_ros', 'solver', 'solver.*']),
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
