@@ -32,7 +32,6 @@ setup(
     maintainer_email='slime_ros@example.com',
     description='Viscoelastic slime simulation published as ROS 2 point clouds.',
     license='Apache-2.0',
-    tests_require=['pytest'],
     entry_points={
         'console_scripts': [
             'slime-sim = slime_ros.runner:main',
