@@ -24,6 +24,7 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
+        ('lib/' + package_name, ['resource/sim_node']),  # pip install . puts no console script there
         *tree('config', 'share/' + package_name),
     ],
     install_requires=['setuptools'],
@@ -35,6 +36,7 @@ setup(
     entry_points={
         'console_scripts': [
             'slime-sim = slime_ros.runner:main',
+            'sim_node = slime_ros.sim_node:main',
         ],
     },
 )

@@ -117,6 +117,28 @@ class Simulation:
             self.seconds.update(keyframes=0.0, keyframe_metrics=0.0)
         return self.control.add(keyframe)
 
+    def set_alpha(self, alpha):
+        """Change equation 1's blend while running; both blended effects must exist."""
+        if not 0.0 <= alpha <= 1.0:
+            raise ValueError(f'alpha must be in [0, 1], got {alpha}')
+        if 'sph' not in self.effects or 'shape_matching' not in self.effects:
+            raise ValueError('alpha can change only in a scene that runs both sph and shape_matching '
+                             '(an effect with weight 0 at the start was never built)')
+        self.effects['sph'].weight = alpha
+        self.effects['shape_matching'].weight = 1.0 - alpha
+
+    def set_control(self, **changes):
+        """Change keyframe control parameters (method, speed, beta, ...) while running."""
+        from .keyframes.keyframe import CONTROL
+        base = self.control.params if self.control is not None else (self.scene.control or {})
+        merged = check_section({**base, **changes}, CONTROL, 'parameter', 'control')
+        if self.control is not None:
+            if merged.method == 'reference' and 'shape_matching' not in self.effects:
+                raise ValueError('method reference needs shape_matching, which this scene does not run')
+            self.control.params = merged
+            self.control.current = None  # the next step restarts the segment with the new settings
+        self.scene = replace(self.scene, control=merged)
+
     def remove_keyframe(self, keyframe_id):
         if self.control is None:
             from .keyframes.keyframe import KeyframeError

@@ -1,0 +1,128 @@
+"""Pure conversions between solver objects and ROS messages (no node, no graph).
+
+- Frame -> sensor_msgs/PointCloud2: float32 x, y, z, speed, density (NaN where
+  the scene has no SPH) and uint32 body, one point per particle in step-0
+  order; `is_dense` only when every value is finite. The byte buffer is filled
+  from the packed numpy array through a memoryview (array('B').frombytes),
+  which is 50-100x faster than assigning a list or an array.
+- visualization_msgs/Marker (MESH_RESOURCE) -> Keyframe: the mesh path or
+  file:// URI, checked to lie below an allowed root (no URL is ever fetched);
+  pose and scale; the target time from header.stamp, or a step index written
+  as `step:240` in the marker's text; ns/id as the keyframe id.
+"""
+import math
+import os
+from array import array
+from urllib.parse import unquote, urlparse
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from sensor_msgs.msg import PointCloud2, PointField
+from visualization_msgs.msg import Marker
+
+from solver.keyframes.keyframe import Keyframe, KeyframeError
+
+FIELDS = (('x', PointField.FLOAT32), ('y', PointField.FLOAT32), ('z', PointField.FLOAT32),
+          ('speed', PointField.FLOAT32), ('density', PointField.FLOAT32), ('body', PointField.UINT32))
+POINT_DTYPE = np.dtype([(name, np.float32 if kind == PointField.FLOAT32 else np.uint32) for name, kind in FIELDS])
+
+
+def stamp(seconds):
+    """builtin_interfaces/Time for a simulation time in seconds (integer nanoseconds, no drift)."""
+    ns = int(round(seconds * 1e9))
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def seconds(t):
+    return t.sec + t.nanosec * 1e-9
+
+
+def cloud(points, frame_id, t):
+    """A PointCloud2 of a structured array with POINT_DTYPE fields."""
+    msg = PointCloud2()
+    msg.header.frame_id = frame_id
+    msg.header.stamp = stamp(t)
+    msg.height = 1
+    msg.width = len(points)
+    msg.fields = [PointField(name=name, offset=POINT_DTYPE.fields[name][1], datatype=kind, count=1)
+                  for name, kind in FIELDS]
+    msg.is_bigendian = False
+    msg.point_step = POINT_DTYPE.itemsize
+    msg.row_step = msg.point_step * msg.width
+    buf = array('B')
+    buf.frombytes(memoryview(np.ascontiguousarray(points)).cast('B'))
+    msg.data = buf
+    finite = all(np.isfinite(points[name]).all() for name, kind in FIELDS if kind == PointField.FLOAT32)
+    msg.is_dense = bool(finite)
+    return msg
+
+
+def frame_to_cloud(frame, frame_id):
+    points = np.empty(frame.count, dtype=POINT_DTYPE)
+    points['x'], points['y'], points['z'] = frame.positions.T
+    points['speed'] = frame.fields['speed']
+    points['density'] = frame.fields.get('density', np.float32(np.nan))
+    points['body'] = frame.fields['body']
+    return cloud(points, frame_id, frame.time)
+
+
+def positions_to_cloud(positions, frame_id, t):
+    points = np.zeros(len(positions), dtype=POINT_DTYPE)
+    points['x'], points['y'], points['z'] = np.asarray(positions, dtype=np.float32).T
+    points['density'] = np.nan
+    return cloud(points, frame_id, t)
+
+
+def cloud_to_array(msg):
+    """The structured array back from a PointCloud2 this module wrote."""
+    names = [f.name for f in msg.fields]
+    if names != [name for name, _ in FIELDS] or msg.point_step != POINT_DTYPE.itemsize:
+        raise ValueError(f'not a slime_ros cloud: fields {names}, point_step {msg.point_step}')
+    return np.frombuffer(bytes(msg.data), dtype=POINT_DTYPE, count=msg.width * msg.height)
+
+
+def mesh_path(uri, allowed_roots):
+    """The local file a marker's mesh_resource names, if it lies below an allowed root."""
+    parsed = urlparse(uri)
+    if parsed.scheme not in ('', 'file'):
+        raise KeyframeError(f'mesh_resource {uri!r}: only local paths and file:// URIs are read '
+                            f'(scheme {parsed.scheme!r} is refused; nothing is ever fetched)')
+    path = os.path.realpath(unquote(parsed.path) if parsed.scheme == 'file' else uri)
+    roots = [os.path.realpath(r) for r in allowed_roots]
+    if not any(os.path.commonpath([path, r]) == r for r in roots):
+        raise KeyframeError(f'mesh_resource {uri!r} is outside the allowed roots ({", ".join(roots)}); '
+                            'move it there or extend the allowed_mesh_roots parameter')
+    return path
+
+
+def marker_to_request(marker, allowed_roots, dt, max_bytes):
+    """('add', Keyframe) | ('delete', id) | ('clear', None) from a Marker, or KeyframeError."""
+    kf_id = f'{marker.ns}/{marker.id}'
+    if marker.action == Marker.DELETEALL:
+        return 'clear', None
+    if marker.action == Marker.DELETE:
+        return 'delete', kf_id
+    if marker.action not in (Marker.ADD, Marker.MODIFY):
+        raise KeyframeError(f'keyframe {kf_id!r}: unknown marker action {marker.action}')
+    if marker.type != Marker.MESH_RESOURCE:
+        raise KeyframeError(f'keyframe {kf_id!r}: marker type {marker.type} is not MESH_RESOURCE '
+                            f'({Marker.MESH_RESOURCE})')
+    path = mesh_path(marker.mesh_resource, allowed_roots)
+    if os.path.isfile(path) and os.path.getsize(path) > max_bytes:
+        raise KeyframeError(f'keyframe {kf_id!r}: mesh file is {os.path.getsize(path)} bytes, over '
+                            f'max_mesh_bytes = {max_bytes}')
+    scale = (marker.scale.x, marker.scale.y, marker.scale.z)
+    if not all(math.isfinite(s) for s in scale) or max(scale) - min(scale) > 1e-9 * max(abs(s) for s in scale):
+        raise KeyframeError(f'keyframe {kf_id!r}: scale {scale} must be finite and uniform (x = y = z)')
+    step, target = None, None
+    text = marker.text.strip()
+    if text:
+        if not text.startswith('step:') or not text[5:].strip().isdigit():
+            raise KeyframeError(f"keyframe {kf_id!r}: text {text!r} is not 'step:N'; leave it empty to use "
+                                'header.stamp as the target time')
+        step = int(text[5:])
+    else:
+        target = seconds(marker.header.stamp)
+    p, q = marker.pose.position, marker.pose.orientation
+    return 'add', Keyframe(kf_id, path, step=step, time=target, position=(p.x, p.y, p.z),
+                           orientation=(q.w, q.x, q.y, q.z), scale=scale[0])

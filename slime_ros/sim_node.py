@@ -1,0 +1,241 @@
+"""sim_node: steps the slime solver and publishes it to ROS 2.
+
+    ros2 run slime_ros sim_node [--ros-args --params-file config/sim_node.yaml]
+
+Each tick of a steady-clock timer takes one solver step and publishes
+`points` (PointCloud2), `/clock` (simulation time, so `use_sim_time` nodes
+follow), `~/rms` (Float64, metres, to the keyframe in force) and, when a
+keyframe starts, `~/keyframe_points` (latched). Keyframes arrive as
+visualization_msgs/Marker (MESH_RESOURCE) on `keyframes` (reliable +
+transient_local, so ones sent before the node starts are kept); every
+accepted or rejected keyframe, the step rate and instability warnings go to
+`~/status` as JSON strings. The node never dies of a bad message: it logs the
+reason, says it on the status topic and keeps simulating."""
+import json
+import os
+import sys
+import time
+
+import numpy as np
+import rclpy
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rclpy.clock import Clock, ClockType
+from rclpy._rclpy_pybind11 import RCLError
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import PointCloud2
+from std_msgs.msg import Float64, String
+from visualization_msgs.msg import Marker
+
+from slime_ros import messages
+from solver.keyframes.keyframe import METHODS, KeyframeError
+from solver.scene import SceneError, load_scene
+from solver.simulation import Simulation
+
+SHARE = os.path.join(sys.prefix, 'share', 'slime_ros')
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def default_config(*parts):
+    """A file under config/: the installed share directory first, else the source tree."""
+    for base in (os.path.join(SHARE, 'config'), os.path.join(REPO, 'config')):
+        path = os.path.join(base, *parts)
+        if os.path.exists(path):
+            return path
+    return os.path.join(REPO, 'config', *parts)
+
+
+STREAM = QoSProfile(depth=5, reliability=ReliabilityPolicy.RELIABLE)
+LATCHED = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def _describe(text, read_only=False, low=None, high=None, integer=False):
+    d = ParameterDescriptor(description=text, read_only=read_only)
+    if low is not None:
+        if integer:
+            d.integer_range = [IntegerRange(from_value=int(low), to_value=int(high), step=1)]
+        else:
+            d.floating_point_range = [FloatingPointRange(from_value=float(low), to_value=float(high), step=0.0)]
+    return d
+
+
+class SimNode(Node):
+    def __init__(self):
+        super().__init__('slime_sim')
+        p = self.declare_parameter
+        p('scene', default_config('scenes', 'default.yaml'), _describe('scene file (YAML)', read_only=True))
+        p('topic', 'points', _describe('PointCloud2 topic of the slime', read_only=True))
+        p('keyframe_topic', 'keyframes', _describe('Marker topic keyframes arrive on', read_only=True))
+        p('frame_id', 'world', _describe('frame_id of everything published'))
+        p('alpha', -1.0, _describe('equation 1 blend, 1 = fluid, 0 = elastic (-1: the scene value)', low=-1.0,
+                                   high=1.0))
+        p('control_method', '', _describe(f"keyframe method: {', '.join(METHODS)} ('' = the scene's)"))
+        p('control_beta', -1.0, _describe('blend beta, equation 3 (-1: the scene value)', low=-1.0, high=1.0))
+        p('control_speed', -1.0, _describe('direct speed k, m/s, equation 2 (-1: the scene value)', low=-1.0,
+                                           high=100.0))
+        p('real_time_factor', 1.0, _describe('simulated seconds per wall second; 0 = as fast as possible',
+                                             low=0.0, high=100.0))
+        p('max_steps', 0, _describe('stop after this many steps (0 = run until shut down)', low=0, high=10**9,
+                                    integer=True))
+        p('allowed_mesh_roots', [default_config('meshes'), os.getcwd()],
+          _describe('keyframe meshes are read only below these directories', read_only=True))
+        p('max_mesh_bytes', 50_000_000, _describe('largest keyframe mesh file, bytes', low=1, high=10**10,
+                                                   integer=True))
+        p('status_every', 50, _describe('publish a status line every this many steps', low=1, high=10**6,
+                                        integer=True))
+        p('summary_path', '', _describe("write a JSON summary here at shutdown ('' = none)", read_only=True))
+        try:
+            self.sim = Simulation(load_scene(self.get_parameter('scene').value))
+        except SceneError as exc:
+            raise SystemExit(f'sim_node: {exc}') from None
+        self._apply({name: self.get_parameter(name).value
+                     for name in ('alpha', 'control_method', 'control_beta', 'control_speed')})
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.warm_up_seconds = self.sim.warm_up()
+        self.pub_points = self.create_publisher(PointCloud2, self.get_parameter('topic').value, STREAM)
+        self.pub_clock = self.create_publisher(ClockMsg, '/clock', STREAM)
+        self.pub_rms = self.create_publisher(Float64, '~/rms', STREAM)
+        self.pub_status = self.create_publisher(String, '~/status', LATCHED)
+        self.pub_keyframe = self.create_publisher(PointCloud2, '~/keyframe_points', LATCHED)
+        self.create_subscription(Marker, self.get_parameter('keyframe_topic').value, self._on_marker, LATCHED)
+        self.steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.timer = None
+        self._schedule_timer()
+        self._segment = None
+        self._tick_started = time.perf_counter()
+        self.rejected, self.accepted = [], []
+        self.status('started', particles=self.sim.model.count, warm_up_seconds=self.warm_up_seconds,
+                    effects=list(self.sim.effects))
+
+    # -- parameters -------------------------------------------------------------------------------
+    def _apply(self, values):
+        """Apply parameter values to the simulation; raise ValueError with the reason if invalid."""
+        if 'alpha' in values and values['alpha'] >= 0.0:
+            self.sim.set_alpha(values['alpha'])
+        control = {}
+        if values.get('control_method'):
+            if values['control_method'] not in METHODS:
+                raise ValueError(f"control_method must be one of {', '.join(METHODS)}")
+            control['method'] = values['control_method']
+        if values.get('control_beta', -1.0) >= 0.0:
+            control['beta'] = values['control_beta']
+        if values.get('control_speed', -1.0) > 0.0:
+            control['speed'] = values['control_speed']
+        if control:
+            self.sim.set_control(**control)
+
+    def _on_set_parameters(self, params):
+        values = {p.name: p.value for p in params}
+        try:
+            self._apply(values)
+        except (ValueError, SceneError) as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        if 'real_time_factor' in values:
+            self._schedule_timer(values['real_time_factor'])
+        return SetParametersResult(successful=True)
+
+    def _schedule_timer(self, rtf=None):
+        rtf = self.get_parameter('real_time_factor').value if rtf is None else rtf
+        if self.timer is not None:
+            self.destroy_timer(self.timer)
+        period = self.sim.dt / rtf if rtf > 0 else 0.0
+        self.timer = self.create_timer(period, self._tick, clock=self.steady)
+
+    # -- input ------------------------------------------------------------------------------------
+    def _on_marker(self, marker):
+        try:
+            action, arg = messages.marker_to_request(marker, self.get_parameter('allowed_mesh_roots').value,
+                                                     self.sim.dt, self.get_parameter('max_mesh_bytes').value)
+            if action == 'clear':
+                self.sim.clear_keyframes()
+            elif action == 'delete':
+                self.sim.remove_keyframe(arg)
+            else:
+                info = self.sim.add_keyframe(arg)
+                self.accepted.append(arg.id)
+                self.status('keyframe_accepted', id=arg.id, target_time=arg.target_time(self.sim.dt),
+                            volume_ratio=info['volume_ratio'])
+                return
+            self.status(f'keyframe_{action}', id=arg)
+        except KeyframeError as exc:
+            self.rejected.append(str(exc))
+            self.get_logger().warning(f'keyframe rejected: {exc}')
+            self.status('keyframe_rejected', id=f'{marker.ns}/{marker.id}', reason=str(exc))
+
+    # -- output -----------------------------------------------------------------------------------
+    def status(self, event, **fields):
+        msg = String(data=json.dumps({'event': event, 'step': self.sim.step_index, 'time': self.sim.time,
+                                      **fields}))
+        self.pub_status.publish(msg)
+
+    def _tick(self):
+        frame = self.sim.step()
+        if not frame.is_finite():
+            self.status('unstable', reason='non-finite positions or velocities; stopping')
+            self.get_logger().error(f'non-finite state at step {frame.step}; stopping')
+            self._stop()
+            return
+        frame_id = self.get_parameter('frame_id').value
+        self.pub_points.publish(messages.frame_to_cloud(frame, frame_id))
+        self.pub_clock.publish(ClockMsg(clock=messages.stamp(frame.time)))
+        if frame.metrics:
+            self.pub_rms.publish(Float64(data=frame.metrics['rms']))
+            control = self.sim.control
+            if control.current is not None and control.current is not self._segment:
+                self._segment = control.current
+                positions = np.empty_like(control.targets)
+                positions[self.sim.model.ids] = control.targets
+                self.pub_keyframe.publish(messages.positions_to_cloud(positions, frame_id, frame.time))
+        every = self.get_parameter('status_every').value
+        if frame.step % every == 0:
+            now = time.perf_counter()
+            self.status('running', steps_per_second=every / (now - self._tick_started),
+                        max_speed=float(frame.fields['speed'].max()), **frame.metrics)
+            self._tick_started = now
+        limit = self.get_parameter('max_steps').value
+        if limit and frame.step >= limit:
+            self._stop()
+
+    def _stop(self):
+        self.timer.cancel()
+        raise SystemExit(0)
+
+    def summary(self):
+        control = self.sim.control
+        return {'steps': self.sim.step_index, 'simulated_seconds': self.sim.time,
+                'particles': self.sim.model.count, 'warm_up_seconds': self.warm_up_seconds,
+                'keyframes_accepted': self.accepted, 'keyframes_rejected': self.rejected,
+                'keyframes_reached': control.reached if control is not None else []}
+
+
+def main(args=None):
+    rclpy.init(args=args)
+    node = None
+    code = 0
+    try:
+        node = SimNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except RCLError:
+        if rclpy.ok():
+            raise  # a real failure; a publish that raced a SIGINT/SIGTERM shutdown is not
+    except SystemExit as stop:
+        code = stop.code if isinstance(stop.code, int) else 1
+        if not isinstance(stop.code, int):
+            print(stop.code, file=sys.stderr)
+    finally:
+        if node is not None:
+            path = node.get_parameter('summary_path').value
+            if path:
+                with open(path, 'w', encoding='utf-8') as f:
+                    json.dump(node.summary(), f, indent=2)
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == '__main__':
+    sys.exit(main())

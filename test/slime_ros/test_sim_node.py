@@ -1,0 +1,246 @@
+"""sim_node on a real ROS 2 graph (rclpy from PyPI wheels), isolated per run by
+a random ROS_DOMAIN_ID and localhost-only discovery."""
+import json
+import math
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+os.environ['ROS_DOMAIN_ID'] = str(random.Random(os.getpid() ^ int(time.time())).randrange(1, 101))
+os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+
+import rclpy  # noqa: E402
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue  # noqa: E402
+from rcl_interfaces.srv import SetParameters  # noqa: E402
+from rosgraph_msgs.msg import Clock  # noqa: E402
+from sensor_msgs.msg import PointCloud2  # noqa: E402
+from std_msgs.msg import Float64, String  # noqa: E402
+from visualization_msgs.msg import Marker  # noqa: E402
+
+from slime_ros import messages  # noqa: E402
+from slime_ros.sim_node import LATCHED  # noqa: E402
+
+SMALL = """name: small
+spacing: 0.01
+alpha: 0.2
+bodies: [{shape: sphere, center: [0, 0, 0.06], radius: 0.04}]
+time: {dt: 0.002}
+effects:
+  gravity: {}
+  sph: {}
+  shape_matching: {stiffness: 0.1, lag: 50}
+  boundary: {box: {min: [-0.3, -0.3, 0], max: [0.3, 0.3, 0.5]}}
+"""
+STAR = os.path.abspath('config/meshes/star.stl')
+STAR_SCALE = (257 * 1e-6 / 0.01) ** (1 / 3)  # the star at the small ball's volume
+
+
+@pytest.fixture(scope='module')
+def ros_context():
+    rclpy.init()
+    yield
+    rclpy.shutdown()
+
+
+@pytest.fixture
+def ros(ros_context):
+    """A listener node per test: its subscriptions and latched publishers end with the test."""
+    node = rclpy.create_node('slime_test_listener')
+    yield node
+    node.destroy_node()
+
+
+@pytest.fixture
+def sim_node(tmp_path):
+    scene = tmp_path / 'small.yaml'
+    scene.write_text(SMALL)
+    procs = []
+
+    def start(*params, rtf='0.5'):
+        args = [sys.executable, '-m', 'slime_ros.sim_node', '--ros-args', '-p', f'scene:={scene}',
+                '-p', f'real_time_factor:={rtf}', '-p', f'summary_path:={tmp_path / "summary.json"}',
+                '-p', 'status_every:=10']
+        for p in params:
+            args += ['-p', p]
+        proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        procs.append(proc)
+        return proc
+
+    yield start
+    for proc in procs:
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+            try:
+                proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+
+
+class Inbox:
+    """Messages of one topic, received by the test's listener node."""
+
+    def __init__(self, node, kind, topic, qos=10):
+        self.items = []
+        self.sub = node.create_subscription(kind, topic, self.items.append, qos)
+
+
+def spin_until(node, condition, timeout=60.0):
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        rclpy.spin_once(node, timeout_sec=0.05)
+        if condition():
+            return True
+    return False
+
+
+def statuses(inbox, event):
+    return [json.loads(m.data) for m in inbox.items if json.loads(m.data)['event'] == event]
+
+
+def marker(path=STAR, step=None, stamp=None, scale=STAR_SCALE, ns='test', mid=1, action=Marker.ADD, z=0.03):
+    m = Marker(ns=ns, id=mid, type=Marker.MESH_RESOURCE, action=action, mesh_resource=path)
+    m.pose.position.z = z
+    m.pose.orientation.w = 1.0
+    m.scale.x = m.scale.y = m.scale.z = scale
+    if step is not None:
+        m.text = f'step:{step}'
+    if stamp is not None:
+        m.header.stamp = messages.stamp(stamp)
+    return m
+
+
+def test_publishes_clouds_with_the_declared_layout_stamps_dt_apart_and_clock(ros, sim_node):
+    clouds = Inbox(ros, PointCloud2, 'points')
+    clock = Inbox(ros, Clock, '/clock')
+    sim_node()
+    assert spin_until(ros, lambda: len(clouds.items) >= 20 and clock.items)
+    msg = clouds.items[-1]
+    assert [f.name for f in msg.fields] == ['x', 'y', 'z', 'speed', 'density', 'body']
+    assert msg.height == 1 and msg.width == 257 and msg.is_dense and msg.header.frame_id == 'world'
+    points = messages.cloud_to_array(msg)
+    assert points['z'].min() >= 0.0 and math.isfinite(float(points['density'].mean()))
+    ns = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in clouds.items]
+    steps = [b - a for a, b in zip(ns, ns[1:])]
+    assert steps and all(s % 2_000_000 == 0 and s > 0 for s in steps)  # dt = 2 ms (a reliable depth-5 queue)
+    assert steps.count(2_000_000) >= len(steps) // 2
+    times = {c.clock.sec * 10**9 + c.clock.nanosec for c in clock.items}
+    assert times & set(ns)
+
+
+def test_keyframe_from_another_node_makes_the_rms_fall(ros, sim_node):
+    rms = Inbox(ros, Float64, '/slime_sim/rms')
+    status = Inbox(ros, String, '/slime_sim/status', LATCHED)
+    keyframe_points = Inbox(ros, PointCloud2, '/slime_sim/keyframe_points', LATCHED)
+    sim_node()
+    assert spin_until(ros, lambda: statuses(status, 'started'))
+    pub = ros.create_publisher(Marker, 'keyframes', LATCHED)
+    pub.publish(marker(step=200))
+    assert spin_until(ros, lambda: statuses(status, 'keyframe_accepted'))
+    assert spin_until(ros, lambda: len(rms.items) >= 180)  # about the keyframe step, 200
+    first, last = rms.items[0].data, rms.items[-1].data
+    assert last < 0.5 * first
+    assert keyframe_points.items and keyframe_points.items[0].width == 257
+
+
+def test_bad_keyframes_are_rejected_with_reasons_while_clouds_keep_coming(ros, sim_node, tmp_path):
+    status = Inbox(ros, String, '/slime_sim/status', LATCHED)
+    clouds = Inbox(ros, PointCloud2, 'points')
+    sim_node()
+    assert spin_until(ros, lambda: len(clouds.items) >= 60)
+    outside = tmp_path.parent / 'outside.stl'
+    outside.write_bytes(open(STAR, 'rb').read())
+    bad = {
+        'outside the allowed roots': marker(path=str(outside), step=400, mid=1),
+        'does not exist': marker(path=os.path.abspath('config/meshes/none.stl'), step=400, mid=2),
+        'only local paths': marker(path='http://example.com/star.stl', step=400, mid=3),
+        'finite and uniform': marker(scale=math.nan, step=400, mid=4),
+        'scale must be positive': marker(scale=0.0, step=400, mid=5),
+        'not after the current time': marker(step=1, mid=6),
+        "is not 'step:N'": marker(step=None, mid=7),
+    }
+    bad["is not 'step:N'"].text = 'soon'
+    pub = ros.create_publisher(Marker, 'keyframes', LATCHED)
+    for m in bad.values():
+        pub.publish(m)
+    assert spin_until(ros, lambda: len(statuses(status, 'keyframe_rejected')) >= len(bad))
+    reasons = [s['reason'] for s in statuses(status, 'keyframe_rejected')]
+    for words in bad:
+        assert any(words in r for r in reasons), (words, reasons)
+    before = len(clouds.items)
+    assert spin_until(ros, lambda: len(clouds.items) >= before + 20)  # still simulating
+
+
+def set_parameter(ros, name, value):
+    client = ros.create_client(SetParameters, '/slime_sim/set_parameters')
+    assert client.wait_for_service(timeout_sec=30)
+    kind = ParameterType.PARAMETER_STRING if isinstance(value, str) else ParameterType.PARAMETER_DOUBLE
+    pv = ParameterValue(type=kind, string_value=value) if isinstance(value, str) else \
+        ParameterValue(type=kind, double_value=value)
+    future = client.call_async(SetParameters.Request(parameters=[Parameter(name=name, value=pv)]))
+    assert spin_until(ros, future.done)
+    ros.destroy_client(client)
+    return future.result().results[0]
+
+
+def test_live_parameter_change_takes_effect_and_invalid_ones_are_refused(ros, sim_node):
+    clouds = Inbox(ros, PointCloud2, 'points')
+    sim_node()
+    assert spin_until(ros, lambda: clouds.items)
+    assert set_parameter(ros, 'frame_id', 'slime').successful
+    assert spin_until(ros, lambda: clouds.items[-1].header.frame_id == 'slime')
+    refused = set_parameter(ros, 'alpha', 2.0)
+    assert not refused.successful and refused.reason
+    refused = set_parameter(ros, 'control_method', 'warp')
+    assert not refused.successful and 'direct, blend, reference' in refused.reason
+    assert set_parameter(ros, 'alpha', 0.5).successful
+
+
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
+def test_sigint_and_sigterm_shut_down_cleanly(ros, sim_node, tmp_path, sig):
+    clouds = Inbox(ros, PointCloud2, 'points')
+    proc = sim_node()
+    assert spin_until(ros, lambda: len(clouds.items) >= 10)
+    proc.send_signal(sig)
+    assert proc.wait(timeout=20) == 0, proc.stderr.read()
+    summary = json.loads((tmp_path / 'summary.json').read_text())
+    assert summary['steps'] >= 10
+
+
+def test_max_steps_stops_the_node_with_exit_0(sim_node, tmp_path):
+    proc = sim_node('max_steps:=30', rtf='0.0')
+    assert proc.wait(timeout=60) == 0, proc.stderr.read()
+    assert json.loads((tmp_path / 'summary.json').read_text())['steps'] == 30
+
+
+def test_bad_scene_exits_1_with_the_reason(tmp_path):
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text('spacng: 1\n')
+    out = subprocess.run([sys.executable, '-m', 'slime_ros.sim_node', '--ros-args', '-p', f'scene:={bad}'],
+                         capture_output=True, text=True, timeout=60)
+    assert out.returncode == 1 and 'spacng: unknown key' in out.stderr
+
+
+def test_executable_is_where_ros2_run_looks_after_pip_install(tmp_path):
+    prefix = tmp_path / 'prefix'
+    subprocess.run([sys.executable, '-m', 'pip', 'install', '--quiet', '--no-deps', '--no-build-isolation',
+                    '--prefix', str(prefix), '.'], check=True, capture_output=True, timeout=300)
+    env = dict(os.environ, AMENT_PREFIX_PATH=str(prefix),
+               PYTHONPATH=str(prefix / 'lib' / f'python{sys.version_info.major}.{sys.version_info.minor}' /
+                              'site-packages'),
+               PATH=os.path.dirname(sys.executable) + os.pathsep + os.environ['PATH'])
+    find = ("from ament_index_python.packages import get_package_prefix; "
+            "print(get_package_prefix('slime_ros'))")
+    found = subprocess.run([sys.executable, '-c', find], env=env, capture_output=True, text=True, check=True)
+    exe = os.path.join(found.stdout.strip(), 'lib', 'slime_ros', 'sim_node')
+    assert os.access(exe, os.X_OK)
+    scene = tmp_path / 'small.yaml'
+    scene.write_text(SMALL)
+    out = subprocess.run([exe, '--ros-args', '-p', f'scene:={scene}', '-p', 'max_steps:=5', '-p',
+                          'real_time_factor:=0.0'], env=env, capture_output=True, text=True, timeout=120,
+                         cwd=str(tmp_path))
+    assert out.returncode == 0, out.stderr
