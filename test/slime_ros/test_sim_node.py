@@ -228,6 +228,7 @@ def test_bad_scene_exits_1_with_the_reason(tmp_path):
 def test_executable_is_where_ros2_run_looks_after_pip_install(tmp_path):
     prefix = tmp_path / 'prefix'
     subprocess.run([sys.executable, '-m', 'pip', 'install', '--quiet', '--no-deps', '--no-build-isolation',
+                    '--ignore-installed',  # else pip uninstalls the developer's editable install first
                     '--prefix', str(prefix), '.'], check=True, capture_output=True, timeout=300)
     env = dict(os.environ, AMENT_PREFIX_PATH=str(prefix),
                PYTHONPATH=str(prefix / 'lib' / f'python{sys.version_info.major}.{sys.version_info.minor}' /
