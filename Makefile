@@ -7,8 +7,11 @@ SOLVER_VENV := .venv-solver
 PIP_FLAGS := --disable-pip-version-check --quiet
 SCENE ?= config/scenes/default.yaml
 OUT ?= runs/default
+STEPS ?= 360
+# The main job runs on its own ROS 2 domain, localhost only, so it never talks to other machines.
+RUN_ENV := ROS_DOMAIN_ID=$${ROS_DOMAIN_ID:-73} ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 
-.PHONY: run test test-all test-solver-only bench clean
+.PHONY: run run-offline test test-all test-solver-only bench clean
 
 $(VENV)/.stamp: requirements/*.txt setup.py setup.cfg
 	test -x $(VENV)/bin/python || $(PYTHON) -m venv $(VENV)
@@ -21,8 +24,14 @@ $(SOLVER_VENV)/.stamp: requirements/solver.txt requirements/test-solver.txt
 	$(SOLVER_VENV)/bin/pip install $(PIP_FLAGS) -r requirements/test-solver.txt -c requirements/constraints.txt
 	touch $@
 
+# sim_node headless: the scene's keyframe schedule, STEPS steps as fast as possible, then a summary.
 run: $(VENV)/.stamp
-	$(VENV)/bin/slime-sim $(SCENE) --out $(OUT)
+	$(RUN_ENV) $(VENV)/bin/sim_node --ros-args -p scene:=$(SCENE) -p max_steps:=$(STEPS) \
+	  -p real_time_factor:=0.0 -p summary_path:=$(OUT)/summary.json
+
+# The same scene without ROS: slime-sim writes a trajectory and a summary.
+run-offline: $(VENV)/.stamp
+	$(VENV)/bin/slime-sim $(SCENE) --out $(OUT)-offline
 
 # The whole suite, then the solver's tests again where no ROS wheel is installed.
 test: test-all test-solver-only

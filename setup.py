@@ -24,8 +24,9 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
-        ('lib/' + package_name, ['resource/sim_node']),  # pip install . puts no console script there
+        ('lib/' + package_name, ['resource/sim_node', 'resource/send_keyframe']),  # pip puts no scripts there
         *tree('config', 'share/' + package_name),
+        ('share/' + package_name + '/launch', ['launch/sim.launch.py']),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
@@ -37,6 +38,7 @@ setup(
         'console_scripts': [
             'slime-sim = slime_ros.runner:main',
             'sim_node = slime_ros.sim_node:main',
+            'send_keyframe = slime_ros.send_keyframe:main',
         ],
     },
 )

@@ -68,7 +68,7 @@ def measure(scene_path, particles, steps, untimed):
 
 def main():
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument('--scene', default=os.path.join(ROOT, 'config/scenes/default.yaml'))
+    p.add_argument('--scene', default=os.path.join(ROOT, 'config/scenes/drop.yaml'))
     p.add_argument('--sizes', type=int, nargs='+', default=[10000, 50000])
     p.add_argument('--steps', type=int, default=60)
     p.add_argument('--untimed', type=int, default=10)

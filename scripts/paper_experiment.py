@@ -134,7 +134,7 @@ def plot(out, results, variants_done):
 
 def main():
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument('--scene', default=os.path.join(ROOT, 'config/scenes/keyframe.yaml'))
+    p.add_argument('--scene', default=os.path.join(ROOT, 'config/scenes/default.yaml'))
     p.add_argument('--out', default=os.path.join(ROOT, 'docs/paper_experiment'))
     p.add_argument('--quick', action='store_true', help='a 6 cm ball and the first variant only')
     args = p.parse_args()

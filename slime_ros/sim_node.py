@@ -61,31 +61,34 @@ def _describe(text, read_only=False, low=None, high=None, integer=False):
     return d
 
 
+def parameters():
+    """(name, default, descriptor) of every parameter; config/sim_node.yaml lists the same."""
+    d = _describe
+    return [
+        ('scene', default_config('scenes', 'default.yaml'), d('scene file (YAML)', read_only=True)),
+        ('topic', 'points', d('PointCloud2 topic of the slime', read_only=True)),
+        ('keyframe_topic', 'keyframes', d('Marker topic keyframes arrive on', read_only=True)),
+        ('frame_id', 'world', d('frame_id of everything published')),
+        ('alpha', -1.0, d('equation 1 blend, 1 = fluid, 0 = elastic (-1: the scene value)', low=-1.0, high=1.0)),
+        ('control_method', '', d(f"keyframe method: {', '.join(METHODS)} ('' = the scene's)")),
+        ('control_beta', -1.0, d('blend beta, equation 3 (-1: the scene value)', low=-1.0, high=1.0)),
+        ('control_speed', -1.0, d('direct speed k, m/s, equation 2 (-1: the scene value)', low=-1.0, high=100.0)),
+        ('real_time_factor', 1.0, d('simulated seconds per wall second; 0 = as fast as possible', low=0.0,
+                                    high=100.0)),
+        ('max_steps', 0, d('stop after this many steps (0 = run until shut down)', low=0, high=10**9, integer=True)),
+        ('allowed_mesh_roots', [default_config('meshes'), os.getcwd()],
+         d('keyframe meshes are read only below these directories', read_only=True)),
+        ('max_mesh_bytes', 50_000_000, d('largest keyframe mesh file, bytes', low=1, high=10**10, integer=True)),
+        ('status_every', 50, d('publish a status line every this many steps', low=1, high=10**6, integer=True)),
+        ('summary_path', '', d("write a JSON summary here at shutdown ('' = none)", read_only=True)),
+    ]
+
+
 class SimNode(Node):
     def __init__(self):
         super().__init__('slime_sim')
-        p = self.declare_parameter
-        p('scene', default_config('scenes', 'default.yaml'), _describe('scene file (YAML)', read_only=True))
-        p('topic', 'points', _describe('PointCloud2 topic of the slime', read_only=True))
-        p('keyframe_topic', 'keyframes', _describe('Marker topic keyframes arrive on', read_only=True))
-        p('frame_id', 'world', _describe('frame_id of everything published'))
-        p('alpha', -1.0, _describe('equation 1 blend, 1 = fluid, 0 = elastic (-1: the scene value)', low=-1.0,
-                                   high=1.0))
-        p('control_method', '', _describe(f"keyframe method: {', '.join(METHODS)} ('' = the scene's)"))
-        p('control_beta', -1.0, _describe('blend beta, equation 3 (-1: the scene value)', low=-1.0, high=1.0))
-        p('control_speed', -1.0, _describe('direct speed k, m/s, equation 2 (-1: the scene value)', low=-1.0,
-                                           high=100.0))
-        p('real_time_factor', 1.0, _describe('simulated seconds per wall second; 0 = as fast as possible',
-                                             low=0.0, high=100.0))
-        p('max_steps', 0, _describe('stop after this many steps (0 = run until shut down)', low=0, high=10**9,
-                                    integer=True))
-        p('allowed_mesh_roots', [default_config('meshes'), os.getcwd()],
-          _describe('keyframe meshes are read only below these directories', read_only=True))
-        p('max_mesh_bytes', 50_000_000, _describe('largest keyframe mesh file, bytes', low=1, high=10**10,
-                                                   integer=True))
-        p('status_every', 50, _describe('publish a status line every this many steps', low=1, high=10**6,
-                                        integer=True))
-        p('summary_path', '', _describe("write a JSON summary here at shutdown ('' = none)", read_only=True))
+        for name, default, descriptor in parameters():
+            self.declare_parameter(name, default, descriptor)
         try:
             self.sim = Simulation(load_scene(self.get_parameter('scene').value))
         except SceneError as exc:
@@ -105,6 +108,7 @@ class SimNode(Node):
         self._schedule_timer()
         self._segment = None
         self._tick_started = time.perf_counter()
+        self.started = None  # wall time of the first step
         self.rejected, self.accepted = [], []
         self.status('started', particles=self.sim.model.count, warm_up_seconds=self.warm_up_seconds,
                     effects=list(self.sim.effects))
@@ -171,6 +175,8 @@ class SimNode(Node):
         self.pub_status.publish(msg)
 
     def _tick(self):
+        if self.started is None:
+            self.started = time.perf_counter()
         frame = self.sim.step()
         if not frame.is_finite():
             self.status('unstable', reason='non-finite positions or velocities; stopping')
@@ -204,10 +210,30 @@ class SimNode(Node):
 
     def summary(self):
         control = self.sim.control
-        return {'steps': self.sim.step_index, 'simulated_seconds': self.sim.time,
+        wall = time.perf_counter() - self.started if self.started is not None else 0.0
+        return {'steps': self.sim.step_index, 'simulated_seconds': self.sim.time, 'wall_seconds': wall,
+                'simulated_seconds_per_wall_second': self.sim.time / wall if wall > 0 else None,
                 'particles': self.sim.model.count, 'warm_up_seconds': self.warm_up_seconds,
                 'keyframes_accepted': self.accepted, 'keyframes_rejected': self.rejected,
                 'keyframes_reached': control.reached if control is not None else []}
+
+
+def report(summary, path):
+    """Print the closing summary; write it as JSON to `path` unless that is ''."""
+    rate = summary['simulated_seconds_per_wall_second']
+    print(f"sim_node: {summary['steps']} steps of {summary['particles']} particles, "
+          f"{summary['simulated_seconds']:.3f} s simulated"
+          + (f', {rate:.3f} simulated s per wall s' if rate else ''), flush=True)
+    for hit in summary['keyframes_reached']:
+        print(f"  keyframe {hit['keyframe']!r} at step {hit['step']}: RMS {hit['rms_spacings']:.2f} spacings, "
+              f"Chamfer {hit['chamfer_spacings']:.2f} spacings", flush=True)
+    if summary['keyframes_rejected']:
+        print(f"  {len(summary['keyframes_rejected'])} keyframe(s) rejected (see ~/status)", flush=True)
+    if path:
+        os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+        with open(path, 'w', encoding='utf-8') as f:
+            json.dump(summary, f, indent=2)
+        print(f'  summary: {path}', flush=True)
 
 
 def main(args=None):
@@ -228,10 +254,7 @@ def main(args=None):
             print(stop.code, file=sys.stderr)
     finally:
         if node is not None:
-            path = node.get_parameter('summary_path').value
-            if path:
-                with open(path, 'w', encoding='utf-8') as f:
-                    json.dump(node.summary(), f, indent=2)
+            report(node.summary(), node.get_parameter('summary_path').value)
             node.destroy_node()
         rclpy.try_shutdown()
     return code

@@ -1,30 +1,30 @@
-# The default slime: a ball of about 10k particles dropped onto a floor. It
-# flattens on impact, springs back part of the way and keeps the rest.
-name: slime drop
-spacing: 0.01            # 1 cm between particles
+# The default slime steered by one keyframe: by step 240 (0.48 s) the ball,
+# dropped on the floor, should lie there as a five-pointed star (the paper's
+# figure 4). Method (ii): the shape-matching reference moves toward the star.
+name: slime to star
+spacing: 0.01
 density: 1000.0
-alpha: 0.2               # mostly elastic (shape matching), one fifth fluid (SPH)
+alpha: 0.2
 bodies:
   - shape: sphere
     center: [0.0, 0.0, 0.25]
     radius: 0.134
 time:
   dt: 0.002
-  steps: 750             # 1.5 s
+  steps: 360
 effects:
-  gravity:
-    g: [0.0, 0.0, -9.81]
-  sph:
-    kernel_radius: 2.0
-    sound_speed: 3.0
-    viscosity: 0.1
-  shape_matching:
-    stiffness: 0.1
-    cluster_radius: 1.8
-    lag: 50               # the reference is the shape 0.1 s before
-    cluster_refresh: 5    # rebuild clusters every 5 steps (torn links drop every step)
-    reference: lagged
+  gravity: {}
+  sph: {sound_speed: 3.0, viscosity: 0.1}
+  shape_matching: {stiffness: 0.1, cluster_radius: 1.8, lag: 50, cluster_refresh: 5}
   boundary:
     box: {min: [-0.6, -0.6, 0.0], max: [0.6, 0.6, 1.0]}
     friction: 0.3
-    restitution: 0.0
+keyframes:
+  - id: star
+    mesh: ../meshes/star.stl     # 0.01 m^3, the ball's volume
+    step: 240
+    position: [0.0, 0.0, 0.062]  # resting on the floor (the prism is 12.4 cm tall)
+control:
+  method: reference
+  after_last: hold
+  pose_gain: 0.1

@@ -139,9 +139,9 @@ def test_keyframe_from_another_node_makes_the_rms_fall(ros, sim_node):
     sim_node()
     assert spin_until(ros, lambda: statuses(status, 'started'))
     pub = ros.create_publisher(Marker, 'keyframes', LATCHED)
-    pub.publish(marker(step=200))
+    pub.publish(marker(step=400))
     assert spin_until(ros, lambda: statuses(status, 'keyframe_accepted'))
-    assert spin_until(ros, lambda: len(rms.items) >= 180)  # about the keyframe step, 200
+    assert spin_until(ros, lambda: any(s['step'] >= 400 for s in statuses(status, 'running')))
     first, last = rms.items[0].data, rms.items[-1].data
     assert last < 0.5 * first
     assert keyframe_points.items and keyframe_points.items[0].width == 257
@@ -154,12 +154,13 @@ def test_bad_keyframes_are_rejected_with_reasons_while_clouds_keep_coming(ros, s
     assert spin_until(ros, lambda: len(clouds.items) >= 60)
     outside = tmp_path.parent / 'outside.stl'
     outside.write_bytes(open(STAR, 'rb').read())
+    later = 100_000  # far ahead, so that only the fault named is wrong
     bad = {
-        'outside the allowed roots': marker(path=str(outside), step=400, mid=1),
-        'does not exist': marker(path=os.path.abspath('config/meshes/none.stl'), step=400, mid=2),
-        'only local paths': marker(path='http://example.com/star.stl', step=400, mid=3),
-        'finite and uniform': marker(scale=math.nan, step=400, mid=4),
-        'scale must be positive': marker(scale=0.0, step=400, mid=5),
+        'outside the allowed roots': marker(path=str(outside), step=later, mid=1),
+        'does not exist': marker(path=os.path.abspath('config/meshes/none.stl'), step=later, mid=2),
+        'only local paths': marker(path='http://example.com/star.stl', step=later, mid=3),
+        'finite and uniform': marker(scale=math.nan, step=later, mid=4),
+        'scale must be positive': marker(scale=0.0, step=later, mid=5),
         'not after the current time': marker(step=1, mid=6),
         "is not 'step:N'": marker(step=None, mid=7),
     }
@@ -245,3 +246,39 @@ def test_executable_is_where_ros2_run_looks_after_pip_install(tmp_path):
                           'real_time_factor:=0.0'], env=env, capture_output=True, text=True, timeout=120,
                          cwd=str(tmp_path))
     assert out.returncode == 0, out.stderr
+
+
+def test_shipped_params_file_loads_and_declares_every_parameter(tmp_path):
+    import yaml
+
+    shipped = yaml.safe_load(open('config/sim_node.yaml'))['slime_sim']['ros__parameters']
+    params = tmp_path / 'params.yaml'
+    shipped.update(max_steps=3, real_time_factor=0.0, summary_path=str(tmp_path / 's.json'),
+                   scene=os.path.abspath(shipped['scene']),
+                   allowed_mesh_roots=[os.path.abspath(r) for r in shipped['allowed_mesh_roots']])
+    params.write_text(yaml.safe_dump({'slime_sim': {'ros__parameters': shipped}}))
+    out = subprocess.run([sys.executable, '-m', 'slime_ros.sim_node', '--ros-args', '--params-file', str(params)],
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert json.loads((tmp_path / 's.json').read_text())['steps'] == 3
+    from slime_ros.sim_node import parameters
+    assert {name for name, _, _ in parameters()} == set(shipped), 'config/sim_node.yaml must list every parameter'
+
+
+def test_send_keyframe_client_reports_the_nodes_verdict(ros, sim_node):
+    clouds = Inbox(ros, PointCloud2, 'points')
+    sim_node()
+    assert spin_until(ros, lambda: clouds.items)
+
+    def send(*args):
+        return subprocess.run([sys.executable, '-m', 'slime_ros.send_keyframe', *args, '--timeout', '60'],
+                              capture_output=True, text=True, timeout=120)
+
+    ok = send(STAR, '--step', '2000', '--z', '0.03', '--scale', str(STAR_SCALE), '--id', '7')
+    assert ok.returncode == 0 and 'keyframe_accepted send_keyframe/7' in ok.stdout, ok.stderr
+    bad = send('README.md', '--step', '2000', '--id', '8')
+    assert bad.returncode == 1 and 'unsupported format' in bad.stderr
+    gone = send('--delete', '--id', '7')
+    assert gone.returncode == 0 and 'keyframe_delete' in gone.stdout, gone.stderr
+    usage = send(STAR)
+    assert usage.returncode == 2 and '--step or --time' in usage.stderr

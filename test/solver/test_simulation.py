@@ -140,11 +140,11 @@ def test_warm_up_compiles_on_a_tiny_copy_and_leaves_the_simulation_untouched():
 
 
 def test_default_slime_squashes_springs_part_way_back_and_keeps_the_rest():
-    """The product's claim, on the default scene's material with a smaller ball (16 cm)."""
+    """The product's claim, on the drop scene's material (the default slime) with a smaller ball (16 cm)."""
     from dataclasses import replace
 
     from solver.scene import load_scene
-    base = load_scene('config/scenes/default.yaml')
+    base = load_scene('config/scenes/drop.yaml')
     sim = Simulation(replace(base, bodies=[type(base.bodies[0])(base.bodies[0], radius=0.08)]))
     h0 = float(np.ptp(sim.x[:, 2]))
     heights = []

@@ -86,7 +86,7 @@ def keyframe_scene_rms(method, **control):
     from dataclasses import replace
 
     from solver.schema import Params
-    base = load_scene('config/scenes/keyframe.yaml')
+    base = load_scene('config/scenes/default.yaml')
     sim = Simulation(replace(base, control=Params(base.control, method=method, **control)))
     for _ in range(240):
         sim.step()
