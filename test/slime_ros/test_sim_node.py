@@ -1,9 +1,8 @@
 """sim_node on a real ROS 2 graph (rclpy from PyPI wheels), isolated per run by
-a random ROS_DOMAIN_ID and localhost-only discovery."""
+a random ROS_DOMAIN_ID and localhost-only discovery (conftest.py)."""
 import json
 import math
 import os
-import random
 import signal
 import subprocess
 import sys
@@ -11,19 +10,16 @@ import time
 
 import pytest
 
-os.environ['ROS_DOMAIN_ID'] = str(random.Random(os.getpid() ^ int(time.time())).randrange(1, 101))
-os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+import rclpy
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import PointCloud2
+from std_msgs.msg import Float64, String
+from visualization_msgs.msg import Marker
 
-import rclpy  # noqa: E402
-from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue  # noqa: E402
-from rcl_interfaces.srv import SetParameters  # noqa: E402
-from rosgraph_msgs.msg import Clock  # noqa: E402
-from sensor_msgs.msg import PointCloud2  # noqa: E402
-from std_msgs.msg import Float64, String  # noqa: E402
-from visualization_msgs.msg import Marker  # noqa: E402
-
-from slime_ros import messages  # noqa: E402
-from slime_ros.sim_node import LATCHED  # noqa: E402
+from slime_ros import messages
+from slime_ros.sim_node import LATCHED
 
 SMALL = """name: small
 spacing: 0.01
@@ -282,3 +278,8 @@ def test_send_keyframe_client_reports_the_nodes_verdict(ros, sim_node):
     assert gone.returncode == 0 and 'keyframe_delete' in gone.stdout, gone.stderr
     usage = send(STAR)
     assert usage.returncode == 2 and '--step or --time' in usage.stderr
+
+
+def test_every_ros_test_runs_on_its_own_domain_on_localhost():
+    assert os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'LOCALHOST'
+    assert 1 <= int(os.environ['ROS_DOMAIN_ID']) <= 100
