@@ -290,3 +290,11 @@ def test_best_effort_subscribers_get_the_cloud_too(ros, sim_node):
     clouds = Inbox(ros, PointCloud2, 'points', qos_profile_sensor_data)
     sim_node()
     assert spin_until(ros, lambda: len(clouds.items) >= 5)
+
+
+def test_keyframes_sent_before_the_node_starts_are_not_lost(ros, sim_node):
+    status = Inbox(ros, String, '/slime_sim/status', LATCHED)
+    pub = ros.create_publisher(Marker, 'keyframes', LATCHED)
+    pub.publish(marker(step=100_000, mid=42))  # nobody listens yet
+    sim_node()
+    assert spin_until(ros, lambda: any(s['id'] == 'test/42' for s in statuses(status, 'keyframe_accepted')))
