@@ -164,9 +164,15 @@ class SimNode(Node):
                 return
             self.status(f'keyframe_{action}', id=arg)
         except KeyframeError as exc:
-            self.rejected.append(str(exc))
-            self.get_logger().warning(f'keyframe rejected: {exc}')
-            self.status('keyframe_rejected', id=f'{marker.ns}/{marker.id}', reason=str(exc))
+            self._reject(marker, str(exc))
+        except Exception as exc:  # a bad message must never stop the simulation
+            self.get_logger().error(f'keyframe {marker.ns}/{marker.id} failed unexpectedly: {exc!r}')
+            self._reject(marker, f'keyframe {marker.ns}/{marker.id!r} could not be used: {exc!r}')
+
+    def _reject(self, marker, reason):
+        self.rejected.append(reason)
+        self.get_logger().warning(f'keyframe rejected: {reason}')
+        self.status('keyframe_rejected', id=f'{marker.ns}/{marker.id}', reason=reason)
 
     # -- output -----------------------------------------------------------------------------------
     def status(self, event, **fields):

@@ -95,3 +95,4 @@ def test_non_uniform_nan_scale_and_oversized_files_are_refused():
         messages.marker_to_request(m, ROOTS, 0.002, 10**9)
     with pytest.raises(KeyframeError, match='max_mesh_bytes'):
         messages.marker_to_request(marker(), ROOTS, 0.002, 100)
+

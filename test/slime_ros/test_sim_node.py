@@ -298,3 +298,24 @@ def test_keyframes_sent_before_the_node_starts_are_not_lost(ros, sim_node):
     pub.publish(marker(step=100_000, mid=42))  # nobody listens yet
     sim_node()
     assert spin_until(ros, lambda: any(s['id'] == 'test/42' for s in statuses(status, 'keyframe_accepted')))
+
+
+def test_an_unexpected_failure_on_a_marker_is_a_rejection_not_a_crash(monkeypatch):
+    from slime_ros import sim_node
+    statuses = []
+    node = sim_node.SimNode.__new__(sim_node.SimNode)  # only the marker path, no ROS graph
+    node.rejected, node.accepted = [], []
+    node.status = lambda event, **fields: statuses.append((event, fields))
+    node.get_logger = lambda: rclpy.logging.get_logger('test')
+
+    class Boom:
+        dt = 0.002
+
+        def add_keyframe(self, kf):
+            raise RuntimeError('corrupt cache')
+
+    node.sim = Boom()
+    node.get_parameter = lambda name: type('P', (), {'value': {'allowed_mesh_roots': [os.path.abspath('config/meshes')],
+                                                               'max_mesh_bytes': 10**9}[name]})()
+    node._on_marker(marker(step=100))
+    assert statuses[-1][0] == 'keyframe_rejected' and 'corrupt cache' in statuses[-1][1]['reason']
