@@ -154,3 +154,20 @@ def test_default_slime_squashes_springs_part_way_back_and_keeps_the_rest():
     assert heights[low] < 0.4 * h0                       # squashed on impact (measured 0.22 h0)
     assert max(heights[low:]) > 2.0 * heights[low]       # springs back (measured 3.7x the squash)
     assert heights[low] < heights[-1] < 0.6 * h0         # but keeps part of the deformation (0.38 h0)
+
+
+def test_alpha_and_control_change_while_running_and_bad_values_are_refused():
+    sim = Simulation(scene(BALL, {'gravity': {}, 'sph': {}, 'shape_matching': {}, 'boundary': FLOOR}, alpha=0.2))
+    sim.step()
+    sim.set_alpha(0.7)
+    assert sim.effects['sph'].weight == 0.7 and sim.effects['shape_matching'].weight == pytest.approx(0.3)
+    with pytest.raises(ValueError, match=r'\[0, 1\]'):
+        sim.set_alpha(1.5)
+    fluid = Simulation(scene(BALL, {'sph': {}, 'shape_matching': {}}, alpha=1.0))  # shape matching never built
+    with pytest.raises(ValueError, match='both sph and shape_matching'):
+        fluid.set_alpha(0.5)
+    sim.set_control(method='blend', beta=0.6)
+    assert sim.scene.control.method == 'blend' and sim.scene.control.beta == 0.6
+    from solver.schema import SceneError
+    with pytest.raises(SceneError, match='beta'):
+        sim.set_control(beta=2.0)
