@@ -1,10 +1,12 @@
 """slime-sim: run a scene headless, without ROS, and leave its results on disk.
 
-    slime-sim SCENE [--steps N] [--out DIR] [--summary-json PATH] [--save-every K]
+    slime-sim SCENE [--steps N] [--out DIR] [--summary-json PATH] [--save-every K] [--mcap PATH]
 
 Writes DIR/trajectory.npz (positions every K steps, float32, particles in
 step-0 order) and DIR/summary.json, prints a closing summary, and exits 1 if a
-step produced a non-finite value (the run stops there)."""
+step produced a non-finite value (the run stops there). With --mcap (needs the
+ROS wheels for rclpy's serializer, no running graph) every step's `points`
+PointCloud2 and `/clock` go to an MCAP file as rosbag2 writes them."""
 import argparse
 import json
 import os
@@ -27,6 +29,7 @@ def parse_args(argv):
     p.add_argument('--summary-json', help='where to write the summary (default: OUT/summary.json)')
     p.add_argument('--save-every', type=int, default=10, help='keep positions every K steps (default 10)')
     p.add_argument('--no-progress', action='store_true', help='no progress bar')
+    p.add_argument('--mcap', help='also record points and /clock to this MCAP file (needs rclpy)')
     args = p.parse_args(argv)
     if args.steps is not None and args.steps < 1:
         p.error('--steps must be at least 1')
@@ -35,7 +38,25 @@ def parse_args(argv):
     return args
 
 
-def run(scene, steps, save_every, progress=True):
+def mcap_sink(path):
+    """A callback that records a Frame to MCAP, and the recorder (to finish)."""
+    from rclpy.serialization import serialize_message
+    from rosgraph_msgs.msg import Clock
+
+    from slime_ros import messages
+    from slime_ros.recording import McapRecorder
+    recorder = McapRecorder(path)
+
+    def record(frame):
+        t_ns = int(round(frame.time * 1e9))
+        recorder.write('/points', 'sensor_msgs/msg/PointCloud2',
+                       serialize_message(messages.frame_to_cloud(frame, 'world')), t_ns)
+        recorder.write('/clock', 'rosgraph_msgs/msg/Clock', serialize_message(Clock(clock=messages.stamp(frame.time))),
+                       t_ns)
+    return record, recorder
+
+
+def run(scene, steps, save_every, progress=True, on_frame=None):
     """Step a scene; return (summary dict, saved steps, saved positions)."""
     sim = Simulation(scene)
     warm = sim.warm_up()
@@ -48,6 +69,8 @@ def run(scene, steps, save_every, progress=True):
             bad_step = frame.step
             break
         max_speed = max(max_speed, float(frame.fields['speed'].max()))
+        if on_frame is not None:
+            on_frame(frame)
         if frame.step % save_every == 0 or frame.step == steps:
             saved_steps.append(frame.step)
             saved.append(frame.positions)
@@ -79,7 +102,22 @@ def main(argv=None):
         print(f'slime-sim: {exc}', file=sys.stderr)
         return 2
     steps = args.steps or scene.time.steps
-    summary, saved_steps, saved = run(scene, steps, args.save_every, progress=not args.no_progress)
+    record, recorder = None, None
+    if args.mcap:
+        try:
+            record, recorder = mcap_sink(args.mcap)
+        except ImportError as exc:
+            print(f'slime-sim: --mcap needs the ROS 2 wheels (rclpy): {exc}; install requirements/all.txt',
+                  file=sys.stderr)
+            return 2
+    try:
+        summary, saved_steps, saved = run(scene, steps, args.save_every, progress=not args.no_progress,
+                                          on_frame=record)
+    finally:
+        if recorder is not None:
+            recorder.finish()
+    if recorder is not None:
+        summary['mcap'] = args.mcap
     os.makedirs(args.out, exist_ok=True)
     trajectory = os.path.join(args.out, 'trajectory.npz')
     np.savez_compressed(trajectory, steps=saved_steps, positions=saved, dt=scene.time.dt)

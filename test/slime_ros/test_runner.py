@@ -89,3 +89,30 @@ def test_console_script_is_installed_and_runs(tmp_path):
                           '--no-progress'], capture_output=True, text=True)
     assert out.returncode == 0, out.stderr
     assert '3 steps' in out.stdout
+
+
+def test_mcap_recording_reads_back_with_rosbags_and_the_mcap_ros2_decoder(tmp_path):
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    from rosbags.highlevel import AnyReader
+
+    bag = tmp_path / 'run.mcap'
+    out = tmp_path / 'o'
+    assert runner.main([write_scene(tmp_path, SMALL), '--steps', '12', '--out', str(out), '--save-every', '1',
+                        '--mcap', str(bag), '--no-progress']) == 0
+    traj = np.load(out / 'trajectory.npz')
+    with open(bag, 'rb') as f:  # decoder 1: mcap_ros2 with the schema text in the file
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        assert reader.get_header().profile == 'ros2'
+        clouds = [(m.log_time, d) for _, _, m, d in reader.iter_decoded_messages(topics=['/points'])]
+    assert [t for t, _ in clouds] == [round(k * 0.002 * 1e9) for k in range(1, 13)]
+    for k, (_, cloud) in enumerate(clouds, start=1):
+        xyz = np.frombuffer(bytes(cloud.data), dtype=np.float32).reshape(-1, 6)[:, :3]
+        assert np.array_equal(xyz, traj['positions'][k])
+    from pathlib import Path
+    with AnyReader([Path(bag)]) as reader:  # decoder 2: rosbags, no metadata.yaml
+        counts = {c.topic: c.msgcount for c in reader.connections}
+        assert counts == {'/points': 12, '/clock': 12}
+        stamps = [reader.deserialize(raw, con.msgtype).clock.nanosec
+                  for con, _, raw in reader.messages([c for c in reader.connections if c.topic == '/clock'])]
+        assert stamps == sorted(stamps) and stamps[-1] == 24_000_000
