@@ -34,3 +34,7 @@ slime_sim:
     # Write a JSON summary (steps, keyframes accepted, rejected and reached) here at shutdown;
     # '' = none. Read-only.
     summary_path: ''
+    # Record every published topic (points, /clock, rms, status, keyframe points) and every keyframe
+    # marker received to this MCAP file, from the same serialized bytes that are published; '' = off.
+    # Read-only.
+    record_mcap: ''

@@ -24,12 +24,14 @@ from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import Float64, String
 from visualization_msgs.msg import Marker
 
 from slime_ros import messages
+from slime_ros.recording import McapRecorder, qos_yaml
 from solver.keyframes.keyframe import METHODS, KeyframeError
 from solver.scene import SceneError, load_scene
 from solver.simulation import Simulation
@@ -81,6 +83,8 @@ def parameters():
         ('max_mesh_bytes', 50_000_000, d('largest keyframe mesh file, bytes', low=1, high=10**10, integer=True)),
         ('status_every', 50, d('publish a status line every this many steps', low=1, high=10**6, integer=True)),
         ('summary_path', '', d("write a JSON summary here at shutdown ('' = none)", read_only=True)),
+        ('record_mcap', '', d("record every published topic and every keyframe marker received to this MCAP "
+                              "file ('' = none)", read_only=True)),
     ]
 
 
@@ -103,6 +107,8 @@ class SimNode(Node):
         self.pub_status = self.create_publisher(String, '~/status', LATCHED)
         self.pub_keyframe = self.create_publisher(PointCloud2, '~/keyframe_points', LATCHED)
         self.create_subscription(Marker, self.get_parameter('keyframe_topic').value, self._on_marker, LATCHED)
+        path = self.get_parameter('record_mcap').value
+        self.recorder = McapRecorder(path) if path else None
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.timer = None
         self._schedule_timer()
@@ -149,6 +155,9 @@ class SimNode(Node):
 
     # -- input ------------------------------------------------------------------------------------
     def _on_marker(self, marker):
+        if self.recorder is not None:
+            self._record('/' + self.get_parameter('keyframe_topic').value.lstrip('/'), marker,
+                         serialize_message(marker), LATCHED)
         try:
             action, arg = messages.marker_to_request(marker, self.get_parameter('allowed_mesh_roots').value,
                                                      self.sim.dt, self.get_parameter('max_mesh_bytes').value)
@@ -175,10 +184,23 @@ class SimNode(Node):
         self.status('keyframe_rejected', id=f'{marker.ns}/{marker.id}', reason=reason)
 
     # -- output -----------------------------------------------------------------------------------
+    def send(self, publisher, msg):
+        """Publish, and record the very bytes published (stamped with simulation time)."""
+        data = serialize_message(msg)
+        publisher.publish(data)
+        if self.recorder is not None:
+            self._record(publisher.topic_name, msg, data, publisher.qos_profile)
+
+    def _record(self, topic, msg, data, qos):
+        kind = type(msg)
+        type_name = f"{kind.__module__.split('.')[0]}/msg/{kind.__name__}"
+        latched = qos.durability == DurabilityPolicy.TRANSIENT_LOCAL
+        self.recorder.write(topic, type_name, data, int(round(self.sim.time * 1e9)),
+                            qos_yaml(transient_local=latched, depth=qos.depth))
+
     def status(self, event, **fields):
-        msg = String(data=json.dumps({'event': event, 'step': self.sim.step_index, 'time': self.sim.time,
-                                      **fields}))
-        self.pub_status.publish(msg)
+        self.send(self.pub_status, String(data=json.dumps({'event': event, 'step': self.sim.step_index,
+                                                            'time': self.sim.time, **fields})))
 
     def _tick(self):
         if self.started is None:
@@ -190,16 +212,16 @@ class SimNode(Node):
             self._stop()
             return
         frame_id = self.get_parameter('frame_id').value
-        self.pub_points.publish(messages.frame_to_cloud(frame, frame_id))
-        self.pub_clock.publish(ClockMsg(clock=messages.stamp(frame.time)))
+        self.send(self.pub_points, messages.frame_to_cloud(frame, frame_id))
+        self.send(self.pub_clock, ClockMsg(clock=messages.stamp(frame.time)))
         if frame.metrics:
-            self.pub_rms.publish(Float64(data=frame.metrics['rms']))
+            self.send(self.pub_rms, Float64(data=frame.metrics['rms']))
             control = self.sim.control
             if control.current is not None and control.current is not self._segment:
                 self._segment = control.current
                 positions = np.empty_like(control.targets)
                 positions[self.sim.model.ids] = control.targets
-                self.pub_keyframe.publish(messages.positions_to_cloud(positions, frame_id, frame.time))
+                self.send(self.pub_keyframe, messages.positions_to_cloud(positions, frame_id, frame.time))
         every = self.get_parameter('status_every').value
         if frame.step % every == 0:
             now = time.perf_counter()
@@ -221,7 +243,8 @@ class SimNode(Node):
                 'simulated_seconds_per_wall_second': self.sim.time / wall if wall > 0 else None,
                 'particles': self.sim.model.count, 'warm_up_seconds': self.warm_up_seconds,
                 'keyframes_accepted': self.accepted, 'keyframes_rejected': self.rejected,
-                'keyframes_reached': control.reached if control is not None else []}
+                'keyframes_reached': control.reached if control is not None else [],
+                'recording': self.recorder.path if self.recorder is not None else None}
 
 
 def report(summary, path):
@@ -235,6 +258,8 @@ def report(summary, path):
               f"Chamfer {hit['chamfer_spacings']:.2f} spacings", flush=True)
     if summary['keyframes_rejected']:
         print(f"  {len(summary['keyframes_rejected'])} keyframe(s) rejected (see ~/status)", flush=True)
+    if summary.get('recording'):
+        print(f"  recording: {summary['recording']}", flush=True)
     if path:
         os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
         with open(path, 'w', encoding='utf-8') as f:
@@ -260,6 +285,8 @@ def main(args=None):
             print(stop.code, file=sys.stderr)
     finally:
         if node is not None:
+            if getattr(node, 'recorder', None) is not None:
+                node.recorder.finish()
             report(node.summary(), node.get_parameter('summary_path').value)
             node.destroy_node()
         rclpy.try_shutdown()

@@ -304,7 +304,7 @@ def test_an_unexpected_failure_on_a_marker_is_a_rejection_not_a_crash(monkeypatc
     from slime_ros import sim_node
     statuses = []
     node = sim_node.SimNode.__new__(sim_node.SimNode)  # only the marker path, no ROS graph
-    node.rejected, node.accepted = [], []
+    node.rejected, node.accepted, node.recorder = [], [], None
     node.status = lambda event, **fields: statuses.append((event, fields))
     node.get_logger = lambda: rclpy.logging.get_logger('test')
 
@@ -319,3 +319,23 @@ def test_an_unexpected_failure_on_a_marker_is_a_rejection_not_a_crash(monkeypatc
                                                                'max_mesh_bytes': 10**9}[name]})()
     node._on_marker(marker(step=100))
     assert statuses[-1][0] == 'keyframe_rejected' and 'corrupt cache' in statuses[-1][1]['reason']
+
+
+def test_the_node_records_what_it_publishes_to_mcap(ros, sim_node, tmp_path):
+    from pathlib import Path
+
+    from rosbags.highlevel import AnyReader
+    bag = tmp_path / 'node.mcap'
+    pub = ros.create_publisher(Marker, 'keyframes', LATCHED)
+    pub.publish(marker(step=100_000, mid=5))
+    proc = sim_node('max_steps:=30', f'record_mcap:={bag}', rtf='0.0')
+    assert proc.wait(timeout=60) == 0, proc.stderr.read()
+    with AnyReader([Path(bag)]) as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+        assert counts['/points'] == 30 and counts['/clock'] == 30 and counts['/keyframes'] == 1
+        assert counts['/slime_sim/status'] >= 2 and 1 <= counts['/slime_sim/rms'] <= 30  # once a keyframe is in
+        times = [t for _, t, _ in reader.messages([c for c in reader.connections if c.topic == '/points'])]
+        assert times == [round(k * 0.002 * 1e9) for k in range(1, 31)]
+        con = next(c for c in reader.connections if c.topic == '/points')
+        first = reader.deserialize(next(raw for c, _, raw in reader.messages([con])), con.msgtype)
+        assert first.width == 257
