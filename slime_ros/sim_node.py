@@ -115,6 +115,7 @@ class SimNode(Node):
         self._segment = None
         self._tick_started = time.perf_counter()
         self.started = None  # wall time of the first step
+        self._warned = -10**9  # step of the last CFL warning
         self.rejected, self.accepted = [], []
         self.status('started', particles=self.sim.model.count, warm_up_seconds=self.warm_up_seconds,
                     effects=list(self.sim.effects))
@@ -223,7 +224,11 @@ class SimNode(Node):
                 positions[self.sim.model.ids] = control.targets
                 self.send(self.pub_keyframe, messages.positions_to_cloud(positions, frame_id, frame.time))
         every = self.get_parameter('status_every').value
-        if frame.step % every == 0:
+        cfl = float(frame.fields['speed'].max()) * self.sim.dt / self.sim.model.spacing
+        if cfl > 0.5 and frame.step - self._warned >= every:
+            self._warned = frame.step
+            self.status('warning', reason=f'CFL number {cfl:.2f} > 0.5: particles move over half a spacing per '
+                        'step; the run may blow up (lower time.dt, or set time.cfl)')
             now = time.perf_counter()
             self.status('running', steps_per_second=every / (now - self._tick_started),
                         max_speed=float(frame.fields['speed'].max()), **frame.metrics)

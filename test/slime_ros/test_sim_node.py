@@ -339,3 +339,17 @@ def test_the_node_records_what_it_publishes_to_mcap(ros, sim_node, tmp_path):
         con = next(c for c in reader.connections if c.topic == '/points')
         first = reader.deserialize(next(raw for c, _, raw in reader.messages([con])), con.msgtype)
         assert first.width == 257
+
+
+def test_a_fast_body_draws_a_cfl_warning_on_the_status_topic(ros, tmp_path):
+    fast = tmp_path / 'fast.yaml'
+    fast.write_text(SMALL.replace('radius: 0.04}', 'radius: 0.04, velocity: [10, 0, 0]}'))
+    status = Inbox(ros, String, '/slime_sim/status', LATCHED)
+    proc = subprocess.Popen([sys.executable, '-m', 'slime_ros.sim_node', '--ros-args', '-p', f'scene:={fast}',
+                             '-p', 'real_time_factor:=0.2'], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        assert spin_until(ros, lambda: statuses(status, 'warning'))
+        assert 'CFL number' in statuses(status, 'warning')[0]['reason']
+    finally:
+        proc.send_signal(signal.SIGINT)
+        proc.wait(timeout=20)
