@@ -229,6 +229,7 @@ class SimNode(Node):
             self._warned = frame.step
             self.status('warning', reason=f'CFL number {cfl:.2f} > 0.5: particles move over half a spacing per '
                         'step; the run may blow up (lower time.dt, or set time.cfl)')
+        if frame.step % every == 0:
             now = time.perf_counter()
             self.status('running', steps_per_second=every / (now - self._tick_started),
                         max_speed=float(frame.fields['speed'].max()), **frame.metrics)

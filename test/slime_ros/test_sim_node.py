@@ -133,11 +133,13 @@ def test_keyframe_from_another_node_makes_the_rms_fall(ros, sim_node):
     status = Inbox(ros, String, '/slime_sim/status', LATCHED)
     keyframe_points = Inbox(ros, PointCloud2, '/slime_sim/keyframe_points', LATCHED)
     sim_node()
-    assert spin_until(ros, lambda: statuses(status, 'started'))
+    assert spin_until(ros, lambda: statuses(status, 'running'))
+    target = statuses(status, 'running')[-1]['step'] + 300  # 1.2 s ahead, whatever discovery took
     pub = ros.create_publisher(Marker, 'keyframes', LATCHED)
-    pub.publish(marker(step=400))
-    assert spin_until(ros, lambda: statuses(status, 'keyframe_accepted'))
-    assert spin_until(ros, lambda: any(s['step'] >= 400 for s in statuses(status, 'running')))
+    pub.publish(marker(step=target))
+    assert spin_until(ros, lambda: statuses(status, 'keyframe_accepted') or statuses(status, 'keyframe_rejected'))
+    assert statuses(status, 'keyframe_accepted'), statuses(status, 'keyframe_rejected')
+    assert spin_until(ros, lambda: any(s['step'] >= target for s in statuses(status, 'running')))
     first, last = rms.items[0].data, rms.items[-1].data
     assert last < 0.5 * first
     assert keyframe_points.items and keyframe_points.items[0].width == 257
