@@ -27,7 +27,8 @@ $(SOLVER_VENV)/.stamp: requirements/solver.txt requirements/test-solver.txt
 # sim_node headless: the scene's keyframe schedule, STEPS steps as fast as possible, then a summary.
 run: $(VENV)/.stamp
 	$(RUN_ENV) $(VENV)/bin/sim_node --ros-args -p scene:=$(SCENE) -p max_steps:=$(STEPS) \
-	  -p real_time_factor:=0.0 -p summary_path:=$(OUT)/summary.json -p record_mcap:=$(OUT)/run.mcap
+	  -p real_time_factor:=0.0 -p summary_path:=$(OUT)/summary.json -p record_mcap:=$(OUT)/run.mcap \
+	  -p record_rrd:=$(OUT)/run.rrd
 
 # The same scene without ROS: slime-sim writes a trajectory and a summary.
 run-offline: $(VENV)/.stamp
@@ -45,6 +46,7 @@ test-solver-only: $(SOLVER_VENV)/.stamp
 
 bench: $(VENV)/.stamp
 	$(VENV)/bin/python bench/bench_step.py
+	$(VENV)/bin/python bench/bench_recording.py
 
 clean:
 	rm -rf $(VENV) $(SOLVER_VENV) runs build *.egg-info

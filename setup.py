@@ -24,7 +24,7 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
-        ('lib/' + package_name, ['resource/sim_node', 'resource/send_keyframe']),  # pip puts no scripts there
+        ('lib/' + package_name, ['resource/sim_node', 'resource/send_keyframe', 'resource/replay']),  # pip puts no scripts there
         *tree('config', 'share/' + package_name),
         ('share/' + package_name + '/launch', ['launch/sim.launch.py']),
     ],
@@ -39,6 +39,7 @@ setup(
             'slime-sim = slime_ros.runner:main',
             'sim_node = slime_ros.sim_node:main',
             'send_keyframe = slime_ros.send_keyframe:main',
+            'replay = slime_ros.replay:main',
         ],
     },
 )

@@ -34,15 +34,20 @@ def array_bytes(*objects):
     return total
 
 
-def measure(scene_path, particles, steps, untimed):
+def resized(scene_path, particles):
+    """A Simulation of the scene with its (first) ball resized to about `particles` particles."""
+    from solver.bodies import sample
     from solver.scene import load_scene
     from solver.simulation import Simulation
     scene = load_scene(scene_path)
     body = scene.bodies[0]
-    from solver.bodies import sample
     n0 = len(sample(body, scene.spacing, scene.base_dir))
     radius = body.radius * (particles / n0) ** (1 / 3)
-    sim = Simulation(replace(scene, bodies=[type(body)(body, radius=radius)]))
+    return Simulation(replace(scene, bodies=[type(body)(body, radius=radius)]))
+
+
+def measure(scene_path, particles, steps, untimed):
+    sim = resized(scene_path, particles)
     warm = sim.warm_up()
     for _ in range(untimed):
         sim.advance()

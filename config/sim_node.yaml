@@ -34,7 +34,16 @@ slime_sim:
     # Write a JSON summary (steps, keyframes accepted, rejected and reached) here at shutdown;
     # '' = none. Read-only.
     summary_path: ''
-    # Record every published topic (points, /clock, rms, status, keyframe points) and every keyframe
-    # marker received to this MCAP file, from the same serialized bytes that are published; '' = off.
-    # Read-only.
+    # Record every published topic (points, /clock, rms, kinetic_energy, status, keyframe points) and
+    # every keyframe marker received to this MCAP file, from the same serialized bytes that are
+    # published; '' = off. Read-only.
     record_mcap: ''
+    # MCAP chunk compression: zstd, lz4 or none. Read-only.
+    record_compression: zstd
+    # MCAP chunk size in uncompressed bytes. Each finished chunk goes to the OS at once, so a crash
+    # (even SIGKILL) loses at most the chunk being filled: about 4 steps at 10k particles with 1 MiB.
+    # Read-only.
+    record_chunk_bytes: 1048576
+    # Record the slime (coloured by speed), keyframe particles and mesh, RMS and kinetic energy to
+    # this rerun .rrd file; '' = off. Read-only.
+    record_rrd: ''

@@ -1,15 +1,20 @@
 """MCAP recording in the form rosbag2 writes: profile `ros2`, schemas
 `pkg/msg/Type` encoded `ros2msg` with the full dependency text, messages
 `cdr` (rclpy's serializer), log and publish time = the simulation-time stamp
-in integer nanoseconds, zstd-compressed chunks with statistics and summary.
+in integer nanoseconds, compressed chunks with statistics and summary, and a
+`rosbag2` metadata record (version 9) so that `ros2 bag info/play` take the
+file without a metadata.yaml.
 
 The recorder takes already-serialized bytes, so a caller that publishes can
-write exactly the bytes it sent. Usable as a context manager; finish() is
-safe to call twice."""
+write exactly the bytes it sent. Each finished chunk is flushed to the OS at
+once, so a SIGKILL loses at most the chunk being filled (chunk_size bytes of
+uncompressed messages; `slime_ros.mcap_log.recover` rescues the rest).
+Usable as a context manager; finish() is safe to call twice."""
 import os
 import re
 import sys
 
+import yaml
 from mcap.writer import CompressionType, Writer
 
 PRIMITIVES = {'bool', 'byte', 'char', 'float32', 'float64', 'int8', 'uint8', 'int16', 'uint16', 'int32',
@@ -60,55 +65,92 @@ def message_definition(type_name):
     return '\n'.join(parts) + '\n'
 
 
+INFINITE = {'sec': 9223372036, 'nsec': 854775807}  # RMW_DURATION_INFINITE as rosbag2 writes it
+
+
+def qos_profile(reliable=True, transient_local=False, depth=5):
+    """One offered QoS profile as rosbag2 (metadata version 9) writes it: policies by name."""
+    return {'history': 'keep_last', 'depth': depth, 'reliability': 'reliable' if reliable else 'best_effort',
+            'durability': 'transient_local' if transient_local else 'volatile', 'deadline': dict(INFINITE),
+            'lifespan': dict(INFINITE), 'liveliness': 'automatic', 'liveliness_lease_duration': dict(INFINITE),
+            'avoid_ros_namespace_conventions': False}
+
+
 def qos_yaml(reliable=True, transient_local=False, depth=5):
-    """offered_qos_profiles metadata, in rosbag2's YAML layout (enum values as numbers)."""
-    return ('- history: 1\n'
-            f'  depth: {depth}\n'
-            f"  reliability: {1 if reliable else 2}\n"
-            f"  durability: {1 if transient_local else 2}\n"
-            '  deadline:\n    sec: 9223372036\n    nsec: 854775807\n'
-            '  lifespan:\n    sec: 9223372036\n    nsec: 854775807\n'
-            '  liveliness: 1\n'
-            '  liveliness_lease_duration:\n    sec: 9223372036\n    nsec: 854775807\n'
-            '  avoid_ros_namespace_conventions: false\n')
+    """The `offered_qos_profiles` channel metadata: a YAML list of one profile."""
+    return yaml.safe_dump([qos_profile(reliable, transient_local, depth)], default_flow_style=False, sort_keys=False)
+
+
+COMPRESSION = {'zstd': CompressionType.ZSTD, 'lz4': CompressionType.LZ4, 'none': CompressionType.NONE}
 
 
 class McapRecorder:
     """Writes serialized ROS 2 messages to one .mcap file."""
 
     def __init__(self, path, compression='zstd', chunk_size=1 << 20):
-        kinds = {'zstd': CompressionType.ZSTD, 'lz4': CompressionType.LZ4, 'none': CompressionType.NONE}
-        if compression not in kinds:
-            raise ValueError(f"compression must be one of {', '.join(kinds)}, got {compression!r}")
+        if compression not in COMPRESSION:
+            raise ValueError(f"compression must be one of {', '.join(COMPRESSION)}, got {compression!r}")
+        if chunk_size < 1024:
+            raise ValueError(f'chunk_size must be at least 1024 bytes, got {chunk_size}')
         os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
         self.path = path
         self._file = open(path, 'wb')
-        self._writer = Writer(self._file, chunk_size=chunk_size, compression=kinds[compression])
+        self._writer = Writer(self._file, chunk_size=chunk_size, compression=COMPRESSION[compression])
         self._writer.start(profile='ros2', library='slime_ros')
         self._schemas, self._channels, self._sequence = {}, {}, {}
+        self._topics = {}  # topic -> (type, qos profile, count)
+        self._times = [None, None]
         self.finished = False
 
-    def channel(self, topic, type_name, qos=None):
-        """Register a topic once; returns its channel id."""
+    def channel(self, topic, type_name, qos=None, definition=None):
+        """Register a topic once (qos: a qos_profile dict); returns its channel id."""
         if topic not in self._channels:
             if type_name not in self._schemas:
-                self._schemas[type_name] = self._writer.register_schema(
-                    type_name, 'ros2msg', message_definition(type_name).encode())
+                text = definition if definition is not None else message_definition(type_name)
+                self._schemas[type_name] = self._writer.register_schema(type_name, 'ros2msg', text.encode())
+            qos = qos or qos_profile()
             self._channels[topic] = self._writer.register_channel(
-                topic, 'cdr', self._schemas[type_name], {'offered_qos_profiles': qos or qos_yaml()})
+                topic, 'cdr', self._schemas[type_name],
+                {'offered_qos_profiles': yaml.safe_dump([qos], default_flow_style=False, sort_keys=False)})
             self._sequence[topic] = 0
+            self._topics[topic] = [type_name, qos, 0]
         return self._channels[topic]
 
     def write(self, topic, type_name, data, t_ns, qos=None):
         channel = self.channel(topic, type_name, qos)
         self._sequence[topic] += 1
+        self._topics[topic][2] += 1
+        self._times = [t_ns if self._times[0] is None else min(self._times[0], t_ns), max(self._times[1] or 0, t_ns)]
+        before = self._file.tell()
         self._writer.add_message(channel, log_time=t_ns, data=data, publish_time=t_ns,
                                  sequence=self._sequence[topic])
+        if self._file.tell() != before:  # a chunk was written: hand it to the OS now
+            self._file.flush()
+
+    def bag_metadata(self):
+        """rosbag2's BagMetadata (version 9), as `ros2 bag record` stores it in the file."""
+        start, end = (self._times[0] or 0), (self._times[1] or 0)
+        count = sum(n for _, _, n in self._topics.values())
+        name = os.path.basename(self.path)
+        return {
+            'version': 9, 'storage_identifier': 'mcap', 'duration': {'nanoseconds': end - start},
+            'starting_time': {'nanoseconds_since_epoch': start}, 'message_count': count,
+            'topics_with_message_count': [
+                {'topic_metadata': {'name': topic, 'type': kind, 'serialization_format': 'cdr',
+                                    'offered_qos_profiles': [qos], 'type_description_hash': ''},
+                 'message_count': n} for topic, (kind, qos, n) in self._topics.items()],
+            'compression_format': '', 'compression_mode': '', 'relative_file_paths': [name],
+            'files': [{'path': name, 'starting_time': {'nanoseconds_since_epoch': start},
+                       'duration': {'nanoseconds': end - start}, 'message_count': count}],
+            'custom_data': {}, 'ros_distro': 'jazzy'}
 
     def finish(self):
         if self.finished:
             return
         self.finished = True
+        self._writer.add_metadata('rosbag2', {
+            'serialized_metadata': yaml.safe_dump(self.bag_metadata(), default_flow_style=False, sort_keys=False),
+            'ROS_DISTRO': 'jazzy'})
         self._writer.finish()
         self._file.close()
 

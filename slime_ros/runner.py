@@ -1,12 +1,15 @@
 """slime-sim: run a scene headless, without ROS, and leave its results on disk.
 
-    slime-sim SCENE [--steps N] [--out DIR] [--summary-json PATH] [--save-every K] [--mcap PATH]
+    slime-sim SCENE [--steps N] [--out DIR] [--summary-json PATH] [--save-every K]
+              [--mcap PATH [--mcap-compression zstd|lz4|none] [--chunk-bytes B]] [--rrd PATH]
 
 Writes DIR/trajectory.npz (positions every K steps, float32, particles in
 step-0 order) and DIR/summary.json, prints a closing summary, and exits 1 if a
-step produced a non-finite value (the run stops there). With --mcap (needs the
-ROS wheels for rclpy's serializer, no running graph) every step's `points`
-PointCloud2 and `/clock` go to an MCAP file as rosbag2 writes them."""
+step produced a non-finite value (the run stops there). With --mcap the
+messages sim_node would publish (points, /clock, /slime_sim/rms,
+kinetic_energy, keyframe_points, status) go to an MCAP file as rosbag2 writes
+them, serialized by rclpy without a running graph; --rrd writes a rerun file.
+Both need the packages of requirements/all.txt."""
 import argparse
 import json
 import os
@@ -29,8 +32,15 @@ def parse_args(argv):
     p.add_argument('--summary-json', help='where to write the summary (default: OUT/summary.json)')
     p.add_argument('--save-every', type=int, default=10, help='keep positions every K steps (default 10)')
     p.add_argument('--no-progress', action='store_true', help='no progress bar')
-    p.add_argument('--mcap', help='also record points and /clock to this MCAP file (needs rclpy)')
+    p.add_argument('--mcap', help="record what sim_node would publish to this MCAP file (needs rclpy's serializer)")
+    p.add_argument('--mcap-compression', default='zstd', choices=('zstd', 'lz4', 'none'),
+                   help='MCAP chunk compression (default zstd)')
+    p.add_argument('--chunk-bytes', type=int, default=1 << 20,
+                   help='MCAP chunk size in uncompressed bytes; a crash loses at most one chunk (default 1 MiB)')
+    p.add_argument('--rrd', help='record the run to this rerun .rrd file')
     args = p.parse_args(argv)
+    if args.chunk_bytes < 1024:
+        p.error('--chunk-bytes must be at least 1024')
     if args.steps is not None and args.steps < 1:
         p.error('--steps must be at least 1')
     if args.save_every < 1:
@@ -38,27 +48,29 @@ def parse_args(argv):
     return args
 
 
-def mcap_sink(path):
-    """A callback that records a Frame to MCAP, and the recorder (to finish)."""
+def run_log(args, sim):
+    """The RunLog and a per-frame callback that records to it, or (None, None) without --mcap/--rrd."""
+    if not (args.mcap or args.rrd):
+        return None, None
     from rclpy.serialization import serialize_message
-    from rosgraph_msgs.msg import Clock
 
-    from slime_ros import messages
-    from slime_ros.recording import McapRecorder
-    recorder = McapRecorder(path)
+    from slime_ros.outputs import TOPICS, StepOutputs, resolve, type_name
+    from slime_ros.run_log import RunLog
+    log = RunLog(args.mcap, args.rrd, args.mcap_compression, args.chunk_bytes)
+    outputs = StepOutputs(sim)
 
     def record(frame):
-        t_ns = int(round(frame.time * 1e9))
-        recorder.write('/points', 'sensor_msgs/msg/PointCloud2',
-                       serialize_message(messages.frame_to_cloud(frame, 'world')), t_ns)
-        recorder.write('/clock', 'rosgraph_msgs/msg/Clock', serialize_message(Clock(clock=messages.stamp(frame.time))),
-                       t_ns)
-    return record, recorder
+        started = outputs.keyframe_started()
+        for key, msg in outputs.messages(frame, started):
+            name, _, latched = TOPICS[key]
+            log.message(resolve(name), type_name(msg), serialize_message(msg), frame.time, latched)
+        log.step(sim, frame, started)
+    return log, record
 
 
-def run(scene, steps, save_every, progress=True, on_frame=None):
-    """Step a scene; return (summary dict, saved steps, saved positions)."""
-    sim = Simulation(scene)
+def run(sim, steps, save_every, progress=True, on_frame=None):
+    """Step a simulation; return (summary dict, saved steps, saved positions)."""
+    scene = sim.scene
     warm = sim.warm_up()
     saved_steps, saved = [0], [sim.frame().positions]
     max_speed, bad_step = 0.0, None
@@ -102,22 +114,21 @@ def main(argv=None):
         print(f'slime-sim: {exc}', file=sys.stderr)
         return 2
     steps = args.steps or scene.time.steps
-    record, recorder = None, None
-    if args.mcap:
-        try:
-            record, recorder = mcap_sink(args.mcap)
-        except ImportError as exc:
-            print(f'slime-sim: --mcap needs the ROS 2 wheels (rclpy): {exc}; install requirements/all.txt',
-                  file=sys.stderr)
-            return 2
+    sim = Simulation(scene)
     try:
-        summary, saved_steps, saved = run(scene, steps, args.save_every, progress=not args.no_progress,
+        log, record = run_log(args, sim)
+    except ImportError as exc:
+        print(f'slime-sim: --mcap and --rrd need the packages of requirements/all.txt (ROS 2 wheels, mcap, '
+              f'rerun-sdk): {exc}', file=sys.stderr)
+        return 2
+    try:
+        summary, saved_steps, saved = run(sim, steps, args.save_every, progress=not args.no_progress,
                                           on_frame=record)
     finally:
-        if recorder is not None:
-            recorder.finish()
-    if recorder is not None:
-        summary['mcap'] = args.mcap
+        if log is not None:
+            log.finish()
+    if log is not None:
+        summary.update({k: v for k, v in log.paths().items() if v})
     os.makedirs(args.out, exist_ok=True)
     trajectory = os.path.join(args.out, 'trajectory.npz')
     np.savez_compressed(trajectory, steps=saved_steps, positions=saved, dt=scene.time.dt)

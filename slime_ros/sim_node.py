@@ -4,8 +4,10 @@
 
 Each tick of a steady-clock timer takes one solver step and publishes
 `points` (PointCloud2), `/clock` (simulation time, so `use_sim_time` nodes
-follow), `~/rms` (Float64, metres, to the keyframe in force) and, when a
-keyframe starts, `~/keyframe_points` (latched). Keyframes arrive as
+follow), `~/kinetic_energy` (Float64, J), `~/rms` (Float64, metres, to the
+keyframe in force) and, when a keyframe starts, `~/keyframe_points`
+(latched). With `record_mcap` / `record_rrd` the run goes to an MCAP log (the
+very bytes published, and every keyframe marker received) and a rerun file. Keyframes arrive as
 visualization_msgs/Marker (MESH_RESOURCE) on `keyframes` (reliable +
 transient_local, so ones sent before the node starts are kept); every
 accepted or rejected keyframe, the step rate and instability warnings go to
@@ -16,7 +18,6 @@ import os
 import sys
 import time
 
-import numpy as np
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock, ClockType
@@ -31,7 +32,9 @@ from std_msgs.msg import Float64, String
 from visualization_msgs.msg import Marker
 
 from slime_ros import messages
-from slime_ros.recording import McapRecorder, qos_yaml
+from slime_ros.outputs import LATCHED_DEPTH, STREAM_DEPTH, TOPICS, StepOutputs, type_name
+from slime_ros.recording import COMPRESSION
+from slime_ros.run_log import RunLog
 from solver.keyframes.keyframe import METHODS, KeyframeError
 from solver.scene import SceneError, load_scene
 from solver.simulation import Simulation
@@ -49,8 +52,11 @@ def default_config(*parts):
     return os.path.join(REPO, 'config', *parts)
 
 
-STREAM = QoSProfile(depth=5, reliability=ReliabilityPolicy.RELIABLE)
-LATCHED = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+STREAM = QoSProfile(depth=STREAM_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
+LATCHED = QoSProfile(depth=LATCHED_DEPTH, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+CLASSES = {'sensor_msgs/msg/PointCloud2': PointCloud2, 'rosgraph_msgs/msg/Clock': ClockMsg,
+           'std_msgs/msg/Float64': Float64, 'std_msgs/msg/String': String}
 
 
 def _describe(text, read_only=False, low=None, high=None, integer=False):
@@ -85,6 +91,11 @@ def parameters():
         ('summary_path', '', d("write a JSON summary here at shutdown ('' = none)", read_only=True)),
         ('record_mcap', '', d("record every published topic and every keyframe marker received to this MCAP "
                               "file ('' = none)", read_only=True)),
+        ('record_compression', 'zstd', d(f"MCAP chunk compression: {', '.join(COMPRESSION)}", read_only=True)),
+        ('record_chunk_bytes', 1 << 20, d('MCAP chunk size (uncompressed bytes): a crash loses at most one chunk',
+                                          read_only=True, low=1024, high=1 << 30, integer=True)),
+        ('record_rrd', '', d("record the slime, keyframes, RMS and kinetic energy to this rerun .rrd file "
+                             "('' = none)", read_only=True)),
     ]
 
 
@@ -101,18 +112,21 @@ class SimNode(Node):
                      for name in ('alpha', 'control_method', 'control_beta', 'control_speed')})
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.warm_up_seconds = self.sim.warm_up()
-        self.pub_points = self.create_publisher(PointCloud2, self.get_parameter('topic').value, STREAM)
-        self.pub_clock = self.create_publisher(ClockMsg, '/clock', STREAM)
-        self.pub_rms = self.create_publisher(Float64, '~/rms', STREAM)
-        self.pub_status = self.create_publisher(String, '~/status', LATCHED)
-        self.pub_keyframe = self.create_publisher(PointCloud2, '~/keyframe_points', LATCHED)
+        names = {key: name for key, (name, _, _) in TOPICS.items()}
+        names['points'] = self.get_parameter('topic').value
+        self.pubs = {key: self.create_publisher(CLASSES[kind], names[key], LATCHED if latched else STREAM)
+                     for key, (_, kind, latched) in TOPICS.items()}
         self.create_subscription(Marker, self.get_parameter('keyframe_topic').value, self._on_marker, LATCHED)
-        path = self.get_parameter('record_mcap').value
-        self.recorder = McapRecorder(path) if path else None
+        compression = self.get_parameter('record_compression').value
+        if compression not in COMPRESSION:
+            raise SystemExit(f"sim_node: record_compression must be one of {', '.join(COMPRESSION)}, "
+                             f"got {compression!r}")
+        self.log = RunLog(self.get_parameter('record_mcap').value, self.get_parameter('record_rrd').value,
+                          compression, self.get_parameter('record_chunk_bytes').value)
+        self.outputs = StepOutputs(self.sim, self.get_parameter('frame_id').value)
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.timer = None
         self._schedule_timer()
-        self._segment = None
         self._tick_started = time.perf_counter()
         self.started = None  # wall time of the first step
         self._warned = -10**9  # step of the last CFL warning
@@ -156,9 +170,8 @@ class SimNode(Node):
 
     # -- input ------------------------------------------------------------------------------------
     def _on_marker(self, marker):
-        if self.recorder is not None:
-            self._record('/' + self.get_parameter('keyframe_topic').value.lstrip('/'), marker,
-                         serialize_message(marker), LATCHED)
+        self.log.message('/' + self.get_parameter('keyframe_topic').value.lstrip('/'), type_name(marker),
+                         serialize_message(marker), self.sim.time, latched=True)
         try:
             action, arg = messages.marker_to_request(marker, self.get_parameter('allowed_mesh_roots').value,
                                                      self.sim.dt, self.get_parameter('max_mesh_bytes').value)
@@ -185,23 +198,15 @@ class SimNode(Node):
         self.status('keyframe_rejected', id=f'{marker.ns}/{marker.id}', reason=reason)
 
     # -- output -----------------------------------------------------------------------------------
-    def send(self, publisher, msg):
+    def send(self, key, msg):
         """Publish, and record the very bytes published (stamped with simulation time)."""
         data = serialize_message(msg)
+        publisher = self.pubs[key]
         publisher.publish(data)
-        if self.recorder is not None:
-            self._record(publisher.topic_name, msg, data, publisher.qos_profile)
-
-    def _record(self, topic, msg, data, qos):
-        kind = type(msg)
-        type_name = f"{kind.__module__.split('.')[0]}/msg/{kind.__name__}"
-        latched = qos.durability == DurabilityPolicy.TRANSIENT_LOCAL
-        self.recorder.write(topic, type_name, data, int(round(self.sim.time * 1e9)),
-                            qos_yaml(transient_local=latched, depth=qos.depth))
+        self.log.message(publisher.topic_name, type_name(msg), data, self.sim.time, TOPICS[key][2])
 
     def status(self, event, **fields):
-        self.send(self.pub_status, String(data=json.dumps({'event': event, 'step': self.sim.step_index,
-                                                            'time': self.sim.time, **fields})))
+        self.send('status', self.outputs.status(event, **fields))
 
     def _tick(self):
         if self.started is None:
@@ -212,17 +217,11 @@ class SimNode(Node):
             self.get_logger().error(f'non-finite state at step {frame.step}; stopping')
             self._stop()
             return
-        frame_id = self.get_parameter('frame_id').value
-        self.send(self.pub_points, messages.frame_to_cloud(frame, frame_id))
-        self.send(self.pub_clock, ClockMsg(clock=messages.stamp(frame.time)))
-        if frame.metrics:
-            self.send(self.pub_rms, Float64(data=frame.metrics['rms']))
-            control = self.sim.control
-            if control.current is not None and control.current is not self._segment:
-                self._segment = control.current
-                positions = np.empty_like(control.targets)
-                positions[self.sim.model.ids] = control.targets
-                self.send(self.pub_keyframe, messages.positions_to_cloud(positions, frame_id, frame.time))
+        self.outputs.frame_id = self.get_parameter('frame_id').value
+        started = self.outputs.keyframe_started()
+        for key, msg in self.outputs.messages(frame, started):
+            self.send(key, msg)
+        self.log.step(self.sim, frame, started)
         every = self.get_parameter('status_every').value
         cfl = float(frame.fields['speed'].max()) * self.sim.dt / self.sim.model.spacing
         if cfl > 0.5 and frame.step - self._warned >= every:
@@ -250,7 +249,7 @@ class SimNode(Node):
                 'particles': self.sim.model.count, 'warm_up_seconds': self.warm_up_seconds,
                 'keyframes_accepted': self.accepted, 'keyframes_rejected': self.rejected,
                 'keyframes_reached': control.reached if control is not None else [],
-                'recording': self.recorder.path if self.recorder is not None else None}
+                'recording': self.log.paths()}
 
 
 def report(summary, path):
@@ -264,8 +263,9 @@ def report(summary, path):
               f"Chamfer {hit['chamfer_spacings']:.2f} spacings", flush=True)
     if summary['keyframes_rejected']:
         print(f"  {len(summary['keyframes_rejected'])} keyframe(s) rejected (see ~/status)", flush=True)
-    if summary.get('recording'):
-        print(f"  recording: {summary['recording']}", flush=True)
+    for kind, file in summary['recording'].items():
+        if file:
+            print(f"  {kind}: {file}", flush=True)
     if path:
         os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
         with open(path, 'w', encoding='utf-8') as f:
@@ -291,8 +291,8 @@ def main(args=None):
             print(stop.code, file=sys.stderr)
     finally:
         if node is not None:
-            if getattr(node, 'recorder', None) is not None:
-                node.recorder.finish()
+            if getattr(node, 'log', None) is not None:
+                node.log.finish()
             report(node.summary(), node.get_parameter('summary_path').value)
             node.destroy_node()
         rclpy.try_shutdown()

@@ -2,9 +2,10 @@
 import io
 
 import pytest
+import yaml
 from mcap.reader import make_reader
 
-from slime_ros.recording import McapRecorder, message_definition
+from slime_ros.recording import McapRecorder, message_definition, qos_profile
 
 
 def test_schema_text_is_the_msg_then_each_dependency_once():
@@ -34,3 +35,42 @@ def test_recorder_finishes_twice_safely_and_writes_a_summary(tmp_path):
     assert next(iter(summary.schemas.values())).encoding == 'ros2msg'
     with pytest.raises(ValueError, match='compression must be one of'):
         McapRecorder(str(tmp_path / 'b.mcap'), compression='gzip')
+
+
+def test_qos_and_bag_metadata_are_what_rosbag2_jazzy_reads(tmp_path):
+    from pathlib import Path
+
+    from rosbags.highlevel import AnyReader
+    from rosbags.interfaces import QosDurability, QosReliability
+    path = tmp_path / 'q.mcap'
+    clock = b'\x00\x01\x00\x00' + bytes(8)
+    with McapRecorder(str(path)) as rec:
+        for k in range(3):
+            rec.write('/clock', 'rosgraph_msgs/msg/Clock', clock, 1000 * (k + 1), qos_profile(depth=5))
+        rec.write('/latched', 'rosgraph_msgs/msg/Clock', clock, 2500, qos_profile(transient_local=True, depth=100))
+    with AnyReader([Path(path)]) as reader:  # rosbags parses offered_qos_profiles itself
+        qos = {c.topic: c.ext.offered_qos_profiles[0] for c in reader.connections}
+    assert qos['/clock'].reliability == QosReliability.RELIABLE and qos['/clock'].durability == QosDurability.VOLATILE
+    assert qos['/latched'].durability == QosDurability.TRANSIENT_LOCAL and qos['/latched'].depth == 100
+    reader = make_reader(io.BytesIO(path.read_bytes()))
+    (record,) = [m for m in reader.iter_metadata() if m.name == 'rosbag2']
+    assert record.metadata['ROS_DISTRO'] == 'jazzy'
+    bag = yaml.safe_load(record.metadata['serialized_metadata'])
+    assert bag['version'] == 9 and bag['storage_identifier'] == 'mcap' and bag['message_count'] == 4
+    assert bag['starting_time'] == {'nanoseconds_since_epoch': 1000} and bag['duration'] == {'nanoseconds': 2000}
+    topics = {t['topic_metadata']['name']: t for t in bag['topics_with_message_count']}
+    assert topics['/clock']['message_count'] == 3
+    assert topics['/latched']['topic_metadata']['offered_qos_profiles'][0]['durability'] == 'transient_local'
+
+
+def test_each_finished_chunk_is_on_disk_before_the_file_is_finished(tmp_path):
+    from slime_ros.mcap_log import recover
+    path = tmp_path / 'open.mcap'
+    rec = McapRecorder(str(path), chunk_size=4096)
+    for k in range(100):  # 100 x 1 KiB: about 25 chunks
+        rec.write('/clock', 'rosgraph_msgs/msg/Clock', b'\x00\x01\x00\x00' + bytes(1020), k + 1)
+    copy = tmp_path / 'as_a_kill_would_leave_it.mcap'
+    copy.write_bytes(path.read_bytes())  # read through another handle, writer still open
+    result = recover(str(copy), str(tmp_path / 'fixed.mcap'))
+    assert 100 - 5 <= result['messages'] < 100  # all but the chunk being filled
+    rec.finish()

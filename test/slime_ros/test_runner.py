@@ -112,7 +112,7 @@ def test_mcap_recording_reads_back_with_rosbags_and_the_mcap_ros2_decoder(tmp_pa
     from pathlib import Path
     with AnyReader([Path(bag)]) as reader:  # decoder 2: rosbags, no metadata.yaml
         counts = {c.topic: c.msgcount for c in reader.connections}
-        assert counts == {'/points': 12, '/clock': 12}
+        assert counts == {'/points': 12, '/clock': 12, '/slime_sim/kinetic_energy': 12}  # no keyframe: no rms
         stamps = [reader.deserialize(raw, con.msgtype).clock.nanosec
                   for con, _, raw in reader.messages([c for c in reader.connections if c.topic == '/clock'])]
         assert stamps == sorted(stamps) and stamps[-1] == 24_000_000

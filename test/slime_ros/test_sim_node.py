@@ -6,7 +6,6 @@ import os
 import signal
 import subprocess
 import sys
-import time
 
 import pytest
 
@@ -18,96 +17,10 @@ from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import Float64, String
 from visualization_msgs.msg import Marker
 
+from rosgraph import SMALL, STAR, STAR_SCALE, Inbox, marker, spin_until, statuses
 from slime_ros import messages
+from slime_ros.run_log import RunLog
 from slime_ros.sim_node import LATCHED
-
-SMALL = """name: small
-spacing: 0.01
-alpha: 0.2
-bodies: [{shape: sphere, center: [0, 0, 0.06], radius: 0.04}]
-time: {dt: 0.002}
-effects:
-  gravity: {}
-  sph: {}
-  shape_matching: {stiffness: 0.1, lag: 50}
-  boundary: {box: {min: [-0.3, -0.3, 0], max: [0.3, 0.3, 0.5]}}
-"""
-STAR = os.path.abspath('config/meshes/star.stl')
-STAR_SCALE = (257 * 1e-6 / 0.01) ** (1 / 3)  # the star at the small ball's volume
-
-
-@pytest.fixture(scope='module')
-def ros_context():
-    rclpy.init()
-    yield
-    rclpy.shutdown()
-
-
-@pytest.fixture
-def ros(ros_context):
-    """A listener node per test: its subscriptions and latched publishers end with the test."""
-    node = rclpy.create_node('slime_test_listener')
-    yield node
-    node.destroy_node()
-
-
-@pytest.fixture
-def sim_node(tmp_path):
-    scene = tmp_path / 'small.yaml'
-    scene.write_text(SMALL)
-    procs = []
-
-    def start(*params, rtf='0.5'):
-        args = [sys.executable, '-m', 'slime_ros.sim_node', '--ros-args', '-p', f'scene:={scene}',
-                '-p', f'real_time_factor:={rtf}', '-p', f'summary_path:={tmp_path / "summary.json"}',
-                '-p', 'status_every:=10']
-        for p in params:
-            args += ['-p', p]
-        proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        procs.append(proc)
-        return proc
-
-    yield start
-    for proc in procs:
-        if proc.poll() is None:
-            proc.send_signal(signal.SIGINT)
-            try:
-                proc.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-
-
-class Inbox:
-    """Messages of one topic, received by the test's listener node."""
-
-    def __init__(self, node, kind, topic, qos=10):
-        self.items = []
-        self.sub = node.create_subscription(kind, topic, self.items.append, qos)
-
-
-def spin_until(node, condition, timeout=60.0):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        rclpy.spin_once(node, timeout_sec=0.05)
-        if condition():
-            return True
-    return False
-
-
-def statuses(inbox, event):
-    return [json.loads(m.data) for m in inbox.items if json.loads(m.data)['event'] == event]
-
-
-def marker(path=STAR, step=None, stamp=None, scale=STAR_SCALE, ns='test', mid=1, action=Marker.ADD, z=0.03):
-    m = Marker(ns=ns, id=mid, type=Marker.MESH_RESOURCE, action=action, mesh_resource=path)
-    m.pose.position.z = z
-    m.pose.orientation.w = 1.0
-    m.scale.x = m.scale.y = m.scale.z = scale
-    if step is not None:
-        m.text = f'step:{step}'
-    if stamp is not None:
-        m.header.stamp = messages.stamp(stamp)
-    return m
 
 
 def test_publishes_clouds_with_the_declared_layout_stamps_dt_apart_and_clock(ros, sim_node):
@@ -306,19 +219,21 @@ def test_an_unexpected_failure_on_a_marker_is_a_rejection_not_a_crash(monkeypatc
     from slime_ros import sim_node
     statuses = []
     node = sim_node.SimNode.__new__(sim_node.SimNode)  # only the marker path, no ROS graph
-    node.rejected, node.accepted, node.recorder = [], [], None
+    node.rejected, node.accepted = [], []
+    node.log = RunLog()
     node.status = lambda event, **fields: statuses.append((event, fields))
     node.get_logger = lambda: rclpy.logging.get_logger('test')
 
     class Boom:
-        dt = 0.002
+        dt, time = 0.002, 0.0
 
         def add_keyframe(self, kf):
             raise RuntimeError('corrupt cache')
 
     node.sim = Boom()
-    node.get_parameter = lambda name: type('P', (), {'value': {'allowed_mesh_roots': [os.path.abspath('config/meshes')],
-                                                               'max_mesh_bytes': 10**9}[name]})()
+    values = {'allowed_mesh_roots': [os.path.abspath('config/meshes')], 'max_mesh_bytes': 10**9,
+              'keyframe_topic': 'keyframes'}
+    node.get_parameter = lambda name: type('P', (), {'value': values[name]})()
     node._on_marker(marker(step=100))
     assert statuses[-1][0] == 'keyframe_rejected' and 'corrupt cache' in statuses[-1][1]['reason']
 

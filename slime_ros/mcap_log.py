@@ -1,0 +1,183 @@
+"""Reading the MCAP logs slime_ros writes: messages in order, a summary, a
+rerun conversion, and recovery of a file whose writer was killed.
+
+A finished file is read through its summary and index. A killed writer
+leaves no summary: `recover` streams the file record by record (mcap's
+non-seeking reader), keeps every complete chunk and rewrites them as a clean,
+indexed file; the chunk being written when the process died is the loss."""
+import importlib
+import json
+import struct
+
+import numpy as np
+import yaml
+from mcap.exceptions import McapError
+from mcap.reader import make_reader
+from mcap.records import Channel, Message, Schema
+from mcap.stream_reader import StreamReader
+
+from slime_ros.recording import McapRecorder, qos_profile
+
+
+class LogError(ValueError):
+    """A log cannot be read; the message says why and what to do."""
+
+
+def message_class(type_name):
+    """The rclpy message class of `pkg/msg/Type`."""
+    package, _, name = type_name.split('/')
+    try:
+        return getattr(importlib.import_module(f'{package}.msg'), name)
+    except (ImportError, AttributeError) as exc:
+        raise LogError(f'message type {type_name} is not installed here ({exc}); install its interface '
+                       'package') from None
+
+
+def offered_qos(channel):
+    """The first offered QoS profile recorded for a channel (as a dict), or the default one."""
+    text = channel.metadata.get('offered_qos_profiles', '')
+    profiles = yaml.safe_load(text) if text else None
+    return profiles[0] if profiles else qos_profile()
+
+
+def open_log(path):
+    """(reader, summary) of a finished log; LogError for a missing, foreign or unfinished file."""
+    try:
+        f = open(path, 'rb')
+    except OSError as exc:
+        raise LogError(f'cannot open {path}: {exc}') from None
+    try:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+    except (McapError, struct.error, ValueError) as exc:
+        f.close()
+        raise LogError(f'{path} is not a readable MCAP file ({exc}); if its writer was killed, rescue it with '
+                       f'`replay {path} --recover FIXED.mcap`') from None
+    if summary is None or summary.statistics is None:
+        f.close()
+        raise LogError(f'{path} has no summary (its writer did not finish); rescue it with '
+                       f'`replay {path} --recover FIXED.mcap`')
+    return reader, summary
+
+
+def messages(path, topics=None):
+    """(channel, schema, message) of a finished log in log-time order, optionally only some topics."""
+    reader, _ = open_log(path)
+    yield from ((channel, schema, message) for schema, channel, message
+                in reader.iter_messages(topics=topics, log_time_order=True))
+
+
+def decode(schema, message):
+    from rclpy.serialization import deserialize_message
+    return deserialize_message(message.data, message_class(schema.name))
+
+
+def summarize(path):
+    """Topics (type, count), message count, duration and the keyframe results a log holds."""
+    _, summary = open_log(path)
+    stats = summary.statistics
+    topics = {}
+    for cid, channel in sorted(summary.channels.items()):
+        topics[channel.topic] = {'type': summary.schemas[channel.schema_id].name,
+                                 'count': stats.channel_message_counts.get(cid, 0)}
+    reached = []
+    status = [t for t, info in topics.items() if t.endswith('/status') and info['type'] == 'std_msgs/msg/String']
+    if status:
+        for _, schema, message in messages(path, status):
+            event = json.loads(decode(schema, message).data)
+            if event.get('event') == 'keyframe_reached':
+                reached.append(event)
+    return {'path': path, 'messages': stats.message_count, 'start_ns': stats.message_start_time,
+            'end_ns': stats.message_end_time,
+            'duration_seconds': (stats.message_end_time - stats.message_start_time) * 1e-9,
+            'chunks': stats.chunk_count, 'topics': topics, 'keyframes_reached': reached}
+
+
+def print_summary(info):
+    print(f"{info['path']}: {info['messages']} messages in {info['chunks']} chunks, "
+          f"{info['duration_seconds']:.3f} s ({info['start_ns'] * 1e-9:.3f} to {info['end_ns'] * 1e-9:.3f} s)")
+    width = max((len(t) for t in info['topics']), default=0)
+    for topic, meta in info['topics'].items():
+        print(f"  {topic:<{width}}  {meta['type']:<32} {meta['count']:>7}")
+    for hit in info['keyframes_reached']:
+        chamfer = hit.get('chamfer_spacings')
+        print(f"  keyframe {hit['keyframe']!r} at step {hit['step']} ({hit['time']:.3f} s): RMS "
+              f"{hit['rms_spacings']:.2f} spacings" + (f', Chamfer {chamfer:.2f} spacings' if chamfer else ''))
+
+
+def recover(src, dst):
+    """Rewrite every message of the complete chunks of `src` (finished or not) into a
+    clean file `dst`; returns {'messages', 'last_ns', 'damage'} (damage: why reading stopped, or None)."""
+    schemas, channels, out = {}, {}, None
+    count, last, damage = 0, None, None
+    try:
+        with open(src, 'rb') as f:
+            out = McapRecorder(dst)
+            try:
+                for record in StreamReader(f, validate_crcs=True).records:
+                    if isinstance(record, Schema):
+                        schemas[record.id] = record
+                    elif isinstance(record, Channel):
+                        channels[record.id] = record
+                    elif isinstance(record, Message):
+                        channel = channels[record.channel_id]
+                        schema = schemas[channel.schema_id]
+                        out.channel(channel.topic, schema.name, offered_qos(channel), schema.data.decode())
+                        out.write(channel.topic, schema.name, record.data, record.log_time)
+                        count += 1
+                        last = record.log_time
+            except (McapError, EOFError, struct.error, ValueError, KeyError) as exc:
+                damage = f'{type(exc).__name__}: {exc}'
+    except OSError as exc:
+        raise LogError(f'cannot read {src}: {exc}') from None
+    finally:
+        if out is not None:
+            out.finish()
+    return {'messages': count, 'last_ns': last, 'damage': damage}
+
+
+def nearest_spacing(positions):
+    """Median nearest-neighbour distance of a point set (the particle spacing, for drawing)."""
+    from scipy.spatial import cKDTree
+    if len(positions) < 2:
+        return 0.01
+    d = cKDTree(positions).query(positions, k=2)[0][:, 1]
+    return float(np.median(d))
+
+
+def to_rerun(path, out, speed_scale=1.0):
+    """Convert a log to a rerun .rrd: clouds, keyframes (with their meshes when the
+    files exist here), RMS and kinetic energy. Returns the number of clouds."""
+    from slime_ros.messages import cloud_to_array
+    from slime_ros.rerun_recording import RerunRecorder, posed_mesh
+    rec = RerunRecorder(out, speed_scale)
+    clouds, radius, targets = 0, None, None  # the n-th cloud is step n: both writers record every step from 1
+    try:
+        for channel, schema, message in messages(path):
+            t = message.log_time * 1e-9
+            kind, topic = schema.name, channel.topic
+            if kind == 'sensor_msgs/msg/PointCloud2':
+                points = cloud_to_array(decode(schema, message))
+                xyz = np.stack([points['x'], points['y'], points['z']], axis=1)
+                if radius is None:
+                    radius = 0.5 * nearest_spacing(xyz)
+                if topic.endswith('/keyframe_points'):
+                    targets = xyz
+                    continue
+                clouds += 1
+                rec.points(clouds, t, xyz, points['speed'], radius)
+            elif kind == 'std_msgs/msg/Float64' and topic.rsplit('/', 1)[-1] in ('rms', 'kinetic_energy'):
+                rec.scalars(clouds, t, **{topic.rsplit('/', 1)[-1]: decode(schema, message).data})
+            elif kind == 'std_msgs/msg/String' and topic.endswith('/status'):
+                event = json.loads(decode(schema, message).data)
+                if event.get('event') == 'keyframe_started' and targets is not None:
+                    mesh = None
+                    try:
+                        mesh = posed_mesh(event['mesh'], event['scale'], event['orientation'], targets.mean(axis=0),
+                                          event.get('mesh_volume'))
+                    except (KeyError, OSError, ValueError):
+                        pass  # the mesh file is not here: the keyframe particles still show its shape
+                    rec.keyframe(clouds, t, targets, radius, mesh)
+    finally:
+        rec.finish()
+    return clouds

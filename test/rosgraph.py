@@ -1,0 +1,66 @@
+"""Helpers for tests on a real ROS 2 graph: a small scene, a listener inbox,
+spinning until a condition holds, status events, keyframe markers."""
+import json
+import os
+import time
+
+import rclpy
+from visualization_msgs.msg import Marker
+
+from slime_ros import messages
+
+SMALL = """name: small
+spacing: 0.01
+alpha: 0.2
+bodies: [{shape: sphere, center: [0, 0, 0.06], radius: 0.04}]
+time: {dt: 0.002}
+effects:
+  gravity: {}
+  sph: {}
+  shape_matching: {stiffness: 0.1, lag: 50}
+  boundary: {box: {min: [-0.3, -0.3, 0], max: [0.3, 0.3, 0.5]}}
+"""
+STAR = os.path.abspath('config/meshes/star.stl')
+STAR_SCALE = (257 * 1e-6 / 0.01) ** (1 / 3)  # the star at the small ball's volume
+
+
+class Inbox:
+    """Messages of one topic, received by the test's listener node."""
+
+    def __init__(self, node, kind, topic, qos=10, raw=False):
+        self.items = []  # messages, or their serialized bytes with raw=True
+        self.sub = node.create_subscription(kind, topic, self.items.append, qos, raw=raw)
+
+
+def spin_until(node, condition, timeout=60.0):
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        rclpy.spin_once(node, timeout_sec=0.05)
+        if condition():
+            return True
+    return False
+
+
+def statuses(inbox, event):
+    return [json.loads(m.data) for m in inbox.items if json.loads(m.data)['event'] == event]
+
+
+def marker(path=STAR, step=None, stamp=None, scale=STAR_SCALE, ns='test', mid=1, action=Marker.ADD, z=0.03):
+    m = Marker(ns=ns, id=mid, type=Marker.MESH_RESOURCE, action=action, mesh_resource=path)
+    m.pose.position.z = z
+    m.pose.orientation.w = 1.0
+    m.scale.x = m.scale.y = m.scale.z = scale
+    if step is not None:
+        m.text = f'step:{step}'
+    if stamp is not None:
+        m.header.stamp = messages.stamp(stamp)
+    return m
+
+
+
+
+def unpadded(wire, reference):
+    """`wire` (bytes a raw subscription got) without the 0-3 zero bytes of CDR
+    alignment the middleware appends to what rclpy's serializer produced."""
+    extra = wire[len(reference):]
+    return wire[:len(reference)] if len(extra) < 4 and not any(extra) else wire

@@ -1,0 +1,133 @@
+"""The replay tool on a real ROS 2 graph, and a recording node killed with SIGKILL."""
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+import yaml
+from mcap.reader import make_reader
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import PointCloud2
+from std_msgs.msg import String
+
+from rosgraph import Inbox, spin_until, unpadded
+from slime_ros import mcap_log, replay, runner
+from slime_ros.sim_node import LATCHED
+
+KEYFRAMED = {
+    'name': 'small', 'spacing': 0.01, 'alpha': 0.5,
+    'bodies': [{'shape': 'sphere', 'center': [0, 0, 0.06], 'radius': 0.03}],
+    'time': {'dt': 0.002, 'steps': 30},
+    'effects': {'gravity': {}, 'sph': {}, 'shape_matching': {},
+                'boundary': {'box': {'min': [-0.2, -0.2, 0], 'max': [0.2, 0.2, 0.3]}}},
+    'keyframes': [{'id': 'star', 'mesh': os.path.abspath('config/meshes/star.stl'), 'step': 20,
+                   'fit_volume': True, 'position': [0, 0, 0.03]}],
+}
+
+
+@pytest.fixture(scope='module')
+def log(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp('replay')
+    scene = tmp / 'scene.yaml'
+    scene.write_text(yaml.safe_dump(KEYFRAMED))
+    assert runner.main([str(scene), '--out', str(tmp / 'o'), '--mcap', str(tmp / 'run.mcap'), '--no-progress']) == 0
+    return tmp / 'run.mcap'
+
+
+def recorded(path, topic):
+    with open(path, 'rb') as f:
+        return [(m.log_time, bytes(m.data)) for _, _, m in make_reader(f).iter_messages(topics=[topic])]
+
+
+def start_replay(path, *args):
+    return subprocess.Popen([sys.executable, '-m', 'slime_ros.replay', str(path), '--wait-for-subscribers', '20',
+                             *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def test_replay_sends_the_recorded_messages_in_order_with_their_timing(ros, log):
+    clouds = Inbox(ros, PointCloud2, '/points', 100, raw=True)
+    clock = Inbox(ros, Clock, '/clock', 100, raw=True)
+    status = Inbox(ros, String, '/slime_sim/status', LATCHED)
+    keyframe = Inbox(ros, PointCloud2, '/slime_sim/keyframe_points', LATCHED, raw=True)
+    arrivals = []
+    ros.create_subscription(PointCloud2, '/points', lambda m: arrivals.append(time.monotonic()), 100)
+    proc = start_replay(log, '--rate', '0.25')  # 30 steps of 2 ms at a quarter speed: 0.23 s between first and last
+    assert spin_until(ros, lambda: len(clouds.items) >= 30 and len(clock.items) >= 30, timeout=60)
+    assert proc.wait(timeout=30) == 0, proc.stderr.read()
+    for topic, inbox in (('/points', clouds), ('/clock', clock)):
+        sent = [data for _, data in recorded(log, topic)]
+        assert [unpadded(w, r) for w, r in zip(inbox.items, sent)] == sent
+    assert [json.loads(m.data)['event'] for m in status.items] == ['keyframe_started', 'keyframe_reached']
+    sent = [d for _, d in recorded(log, '/slime_sim/keyframe_points')]
+    assert len(sent) == 1 and [unpadded(w, r) for w, r in zip(keyframe.items, sent)] == sent
+    assert arrivals[-1] - arrivals[0] >= 0.9 * 29 * 0.002 / 0.25  # never faster than the rate asks
+    assert 'replay: ' in proc.stdout.read()
+
+
+def test_replay_remaps_filters_and_starts_late_with_the_latched_state(ros, log):
+    clouds = Inbox(ros, PointCloud2, '/slime/points', 100, raw=True)
+    status = Inbox(ros, String, '/slime_sim/status', LATCHED)
+    proc = start_replay(log, '--rate', '0.25', '--start', '0.045', '--remap', '/points:=/slime/points',
+                        '--topics', '/points', '/slime_sim/status')
+    assert spin_until(ros, lambda: len(clouds.items) >= 7 and len(status.items) >= 2, timeout=60)
+    assert proc.wait(timeout=30) == 0, proc.stderr.read()
+    late = [data for t, data in recorded(log, '/points') if t >= 2_000_000 + 45_000_000]  # 45 ms after the first
+    assert len(late) == 7 and [unpadded(w, r) for w, r in zip(clouds.items, late)] == late  # steps 24..30
+    events = [json.loads(m.data)['event'] for m in status.items]
+    assert events == ['keyframe_started', 'keyframe_reached']  # both before step 24, sent first
+
+
+def test_replay_makes_a_clock_for_a_log_without_one(ros, log, tmp_path):
+    from slime_ros.recording import McapRecorder
+    bare = tmp_path / 'bare.mcap'
+    with McapRecorder(str(bare)) as rec:
+        for t, data in recorded(log, '/points')[:5]:
+            rec.write('/points', 'sensor_msgs/msg/PointCloud2', data, t)
+    clock = Inbox(ros, Clock, '/clock', 100)
+    proc = start_replay(bare, '--rate', '0')
+    assert spin_until(ros, lambda: len(clock.items) >= 5, timeout=60)
+    assert proc.wait(timeout=30) == 0
+    assert [c.clock.nanosec for c in clock.items] == [t for t, _ in recorded(log, '/points')[:5]]
+
+
+def test_replay_summary_conversion_and_errors_from_the_command_line(log, tmp_path, capsys):
+    assert replay.main([str(log), '--summary']) == 0
+    out = capsys.readouterr().out
+    assert '/points' in out and "keyframe 'star' at step 20" in out
+    assert replay.main([str(log), '--to-rerun', str(tmp_path / 'r.rrd')]) == 0
+    assert '30 clouds' in capsys.readouterr().out and (tmp_path / 'r.rrd').stat().st_size > 0
+    assert replay.main([str(tmp_path / 'nope.mcap'), '--summary']) == 1
+    assert 'cannot open' in capsys.readouterr().err
+    with pytest.raises(SystemExit) as stop:
+        replay.main([str(log), '--remap', 'points'])
+    assert stop.value.code == 2
+    assert 'FROM:=TO' in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        replay.main([str(log), '--rate', '-1'])
+
+
+def test_a_recording_node_killed_with_sigkill_leaves_a_recoverable_log(ros, sim_node, tmp_path):
+    """Everything the node published before the kill, but at most about one chunk, is recovered byte for byte."""
+    bag = tmp_path / 'killed.mcap'
+    chunk = 32768
+    clouds = Inbox(ros, PointCloud2, 'points', 1000, raw=True)
+    proc = sim_node(f'record_mcap:={bag}', f'record_chunk_bytes:={chunk}', rtf='1.0')
+    assert spin_until(ros, lambda: len(clouds.items) >= 60, timeout=90)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait(timeout=10)
+    received = list(clouds.items)
+    with pytest.raises(mcap_log.LogError, match='--recover'):
+        mcap_log.summarize(str(bag))
+    result = mcap_log.recover(str(bag), str(tmp_path / 'fixed.mcap'))
+    assert result['damage'] is not None
+    kept = [data for _, data in recorded(tmp_path / 'fixed.mcap', '/points')]
+    first = next(i for i, r in enumerate(kept) if unpadded(received[0], r) == r)  # clouds before discovery are missed
+    assert first < 30
+    kept = kept[first:]
+    assert [unpadded(w, r) for w, r in zip(received, kept)] == kept  # the bytes published, in order
+    open_chunk = math.ceil(chunk / len(kept[0])) + 1  # most steps a chunk can hold (their clouds alone fill it)
+    assert len(kept) >= len(received) - open_chunk, (len(kept), len(received), open_chunk)
