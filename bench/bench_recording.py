@@ -1,10 +1,12 @@
 """What recording costs per step: MCAP (zstd, lz4, none) and rerun, at several particle counts.
 
-    .venv/bin/python bench/bench_recording.py [--sizes 10000 50000] [--steps 40] [--csv bench/results/recording.csv]
+    .venv/bin/python bench/bench_recording.py [--sizes 10000 50000] [--steps 40] [--skip 150]
+                                              [--csv bench/results/recording.csv]
 
-For each size the drop scene is resized (as in bench_step.py), stepped
---steps times (the median solver step is the yardstick), and the same frames
-are then recorded by each recorder alone. Building and serializing the
+For each size the drop scene is resized (as in bench_step.py), run --skip
+steps untimed (so the ball has landed and spread, and its data compresses as
+a real run's does), stepped --steps times (the median solver step is the
+yardstick), and the same frames are then recorded by each recorder alone. Building and serializing the
 messages is what sim_node pays to publish at all, so it is reported apart
 from the recording itself. Recording costs are means over all steps, not
 medians: compression runs once per chunk (every few steps), and rerun
@@ -64,11 +66,11 @@ def publish_cost(sim, frames):
     return time.perf_counter() - start
 
 
-def measure(particles, steps, scene, tmp):
+def measure(particles, steps, skip, scene, tmp):
     sim = resized(scene, particles)
     sim.warm_up()
-    for _ in range(5):
-        sim.step()
+    for _ in range(skip):
+        sim.advance()
     frames, step_s = [], []
     for _ in range(steps):
         t = time.perf_counter()
@@ -91,10 +93,11 @@ def main():
     p.add_argument('--scene', default=os.path.join(ROOT, 'config/scenes/drop.yaml'))
     p.add_argument('--sizes', type=int, nargs='+', default=[10000, 50000])
     p.add_argument('--steps', type=int, default=40)
+    p.add_argument('--skip', type=int, default=150, help='untimed steps first (default 150)')
     p.add_argument('--csv', default=os.path.join(ROOT, 'bench/results/recording.csv'))
     args = p.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
-        rows = [measure(n, args.steps, args.scene, tmp) for n in args.sizes]
+        rows = [measure(n, args.steps, args.skip, args.scene, tmp) for n in args.sizes]
     keys = list(rows[0])
     os.makedirs(os.path.dirname(args.csv), exist_ok=True)
     with open(args.csv, 'w', newline='') as f:

@@ -41,7 +41,7 @@ slime_sim:
     # MCAP chunk compression: zstd, lz4 or none. Read-only.
     record_compression: zstd
     # MCAP chunk size in uncompressed bytes. Each finished chunk goes to the OS at once, so a crash
-    # (even SIGKILL) loses at most the chunk being filled: about 4 steps at 10k particles with 1 MiB.
+    # (even SIGKILL) loses at most the chunk being filled: at most 5 steps at 10k particles with 1 MiB.
     # Read-only.
     record_chunk_bytes: 1048576
     # Record the slime (coloured by speed), keyframe particles and mesh, RMS and kinetic energy to

@@ -157,6 +157,9 @@ def test_executable_is_where_ros2_run_looks_after_pip_install(tmp_path):
                           'real_time_factor:=0.0'], env=env, capture_output=True, text=True, timeout=120,
                          cwd=str(tmp_path))
     assert out.returncode == 0, out.stderr
+    replay = os.path.join(found.stdout.strip(), 'lib', 'slime_ros', 'replay')
+    out = subprocess.run([replay, '--help'], env=env, capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0 and '--to-rerun' in out.stdout, out.stderr
 
 
 def test_shipped_params_file_loads_and_declares_every_parameter(tmp_path):
