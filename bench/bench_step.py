@@ -56,18 +56,21 @@ def measure(scene_path, particles, steps, untimed):
         before = dict(sim.seconds)
         sim.advance()
         samples.append({k: sim.seconds[k] - before[k] for k in before})
-    frame_times = []
+    frame_times, check_times = [], []
     import time
     for _ in range(10):
         t = time.perf_counter()
         sim.frame()
         frame_times.append(time.perf_counter() - t)
+        t = time.perf_counter()
+        sim.guard.check(sim)
+        check_times.append(time.perf_counter() - t)
     parts = {k: 1e3 * float(np.median([s[k] for s in samples])) for k in samples[0]}
     total = 1e3 * float(np.median([sum(s.values()) for s in samples]))
     holders = [sim, sim.model, *sim.effects.values()] + [g for g in (sim.grid,) if g is not None]
     holders += [e.clusters for e in sim.effects.values() if hasattr(e, 'clusters')]
     return {'particles': sim.model.count, 'step_ms': total, **{f'{k}_ms': v for k, v in parts.items()},
-            'frame_ms': 1e3 * float(np.median(frame_times)), 'sim_s_per_wall_s': sim.dt / (total / 1e3),
+            'frame_ms': 1e3 * float(np.median(frame_times)), 'health_check_ms': 1e3 * float(np.median(check_times)), 'sim_s_per_wall_s': sim.dt / (total / 1e3),
             'warm_up_s': warm, 'bytes_per_particle': array_bytes(*holders) / sim.model.count}
 
 

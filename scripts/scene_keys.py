@@ -33,18 +33,19 @@ def _rows(section, prefix):
     for name, spec in section.keys.items():
         path = f'{prefix}{name}'
         if isinstance(spec, Section):
-            yield f'| `{path}` | mapping | {"optional" if spec.optional else "required"} | | {spec.doc} |'
+            yield f'| `{path}` | mapping | {"optional" if spec.optional else "required"} | | | {spec.doc} |'
             yield from _rows(spec, path + '.')
         elif spec.kind == 'list' and spec.item is not None:
-            yield f'| `{path}` | list | {_default(spec)} | | {spec.doc} |'
+            yield f'| `{path}` | list | {_default(spec)} | | | {spec.doc} |'
             yield from _rows(spec.item, path + '[].')
         else:
             yield (f"| `{path}` | {spec.kind} | {_default(spec)} | {spec.describe_range().replace('|', '&#124;')} "
-                   f'| {spec.doc} |')
+                   f'| {spec.describe_tested()} | {spec.doc} |')
 
 
 def _table(title, section, prefix):
-    head = [f'**{title}**', '', '| key | type | default | range | meaning |', '|---|---|---|---|---|']
+    head = [f'**{title}**', '', '| key | type | default | range | tested stable | meaning |',
+            '|---|---|---|---|---|---|']
     return head + list(_rows(section, prefix)) + ['']
 
 

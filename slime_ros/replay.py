@@ -1,7 +1,8 @@
 """replay: play a slime_ros MCAP log back onto ROS 2, or inspect, convert or rescue it.
 
     ros2 run slime_ros replay LOG.mcap [--rate F] [--loop] [--start S] [--remap FROM:=TO ...]
-                                       [--topics T ...] [--wait-for-subscribers S] [--ros-args ...]
+                                       [--topics T ...] [--depth N] [--wait-for-subscribers S]
+                                       [--ros-args ...]
     replay LOG.mcap --summary          topics, counts, duration, RMS at each keyframe
     replay LOG.mcap --to-rerun OUT.rrd convert to a rerun recording
     replay LOG.mcap --recover OUT.mcap rescue a log whose writer was killed
@@ -33,12 +34,16 @@ def parse_args(argv):
     p.add_argument('--start', type=float, default=0.0, metavar='S', help='skip the first S seconds of the log')
     p.add_argument('--remap', action='append', default=[], metavar='FROM:=TO', help='publish topic FROM as TO')
     p.add_argument('--topics', nargs='+', help='play only these (recorded) topics')
+    p.add_argument('--depth', type=int, metavar='N',
+                   help="history depth of every publisher (default: each topic's recorded depth)")
     p.add_argument('--wait-for-subscribers', type=float, default=0.0, metavar='S',
                    help='wait up to S seconds for every topic to have a subscriber before playing')
     p.add_argument('--speed-scale', type=float, default=1.0, help='--to-rerun: speed (m/s) drawn in red')
     args = p.parse_args(argv)
     if args.rate < 0 or args.start < 0 or args.wait_for_subscribers < 0:
         p.error('--rate, --start and --wait-for-subscribers must not be negative')
+    if args.depth is not None and args.depth < 1:
+        p.error('--depth must be at least 1')
     try:
         args.remap = dict(item.split(':=', 1) for item in args.remap)
     except ValueError:
@@ -76,6 +81,8 @@ class Player:
             if wanted is not None and channel.topic not in wanted:
                 continue
             profile = offered_qos(channel)
+            if args.depth is not None:
+                profile = {**profile, 'depth': args.depth}
             kind = message_class(summary.schemas[channel.schema_id].name)
             self.pubs[channel.topic] = node.create_publisher(kind, args.remap.get(channel.topic, channel.topic),
                                                              qos_of(profile))

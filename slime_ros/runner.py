@@ -5,7 +5,9 @@
 
 Writes DIR/trajectory.npz (positions every K steps, float32, particles in
 step-0 order) and DIR/summary.json, prints a closing summary, and exits 1 if a
-step produced a non-finite value (the run stops there). With --mcap the
+step failed the health check (non-finite values, a speed over guard.max_speed,
+particles outside the domain): the run stops there and the summary holds the
+report. With --mcap the
 messages sim_node would publish (points, /clock, /slime_sim/rms,
 kinetic_energy, keyframe_points, status) go to an MCAP file as rosbag2 writes
 them, serialized by rclpy without a running graph; --rrd writes a rerun file.
@@ -19,6 +21,7 @@ import time
 import numpy as np
 from tqdm import tqdm
 
+from solver.health import UnstableError, describe
 from solver.metrics import kinetic_energy
 from solver.scene import SceneError, load_scene
 from solver.simulation import Simulation
@@ -73,13 +76,16 @@ def run(sim, steps, save_every, progress=True, on_frame=None):
     scene = sim.scene
     warm = sim.warm_up()
     saved_steps, saved = [0], [sim.frame().positions]
-    max_speed, bad_step = 0.0, None
+    max_speed, unstable = 0.0, None
+    substeps = []
     start = time.perf_counter()
     for _ in tqdm(range(steps), desc=scene.name, unit='step', disable=not progress, mininterval=1.0):
-        frame = sim.step()
-        if not frame.is_finite():
-            bad_step = frame.step
+        try:
+            frame = sim.step()
+        except UnstableError as exc:
+            unstable = exc.report
             break
+        substeps.append(sim.substeps)
         max_speed = max(max_speed, float(frame.fields['speed'].max()))
         if on_frame is not None:
             on_frame(frame)
@@ -94,7 +100,9 @@ def run(sim, steps, save_every, progress=True, on_frame=None):
         'wall_seconds': wall, 'warm_up_seconds': warm, 'steps_per_second': done / wall if wall else None,
         'simulated_seconds_per_wall_second': sim.time / wall if wall else None,
         'max_speed': max_speed, 'final_kinetic_energy': kinetic_energy(sim.model.mass, sim.v),
-        'non_finite_step': bad_step, 'capped_speeds_last_step': int(sim.capped),
+        'unstable': unstable, 'steps_redone': sim.retries,
+        'substeps': {'mean': float(np.mean(substeps)), 'max': int(max(substeps))} if substeps else None,
+        'capped_speeds_last_step': int(sim.capped),
         'ms_per_step_by_part': {k: 1e3 * v / max(done, 1) for k, v in sim.seconds.items()},
     }
     if sim.control is not None:
@@ -146,9 +154,9 @@ def main(argv=None):
         print(f"  keyframe {hit['keyframe']!r} at step {hit['step']}: RMS {hit['rms_spacings']:.2f} spacings, "
               f"Chamfer {hit['chamfer_spacings']:.2f} spacings")
     print(f'  trajectory: {trajectory}\n  summary:    {summary_path}')
-    if summary['non_finite_step'] is not None:
-        print(f"slime-sim: non-finite positions or velocities at step {summary['non_finite_step']}; "
-              'the run stopped there (try a smaller time.dt or a lower sph.sound_speed)', file=sys.stderr)
+    if summary['unstable'] is not None:
+        print(f"slime-sim: unstable at {describe(summary['unstable'])}; the run stopped there "
+              f"(the report is in {summary_path})", file=sys.stderr)
         return 1
     return 0
 

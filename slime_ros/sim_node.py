@@ -10,8 +10,9 @@ keyframe in force) and, when a keyframe starts, `~/keyframe_points`
 very bytes published, and every keyframe marker received) and a rerun file. Keyframes arrive as
 visualization_msgs/Marker (MESH_RESOURCE) on `keyframes` (reliable +
 transient_local, so ones sent before the node starts are kept); every
-accepted or rejected keyframe, the step rate and instability warnings go to
-`~/status` as JSON strings. The node never dies of a bad message: it logs the
+accepted or rejected keyframe, the step rate, instability warnings and a failed
+health check (which stops the node with exit code 1) go to `~/status` as JSON
+strings. The node never dies of a bad message: it logs the
 reason, says it on the status topic and keeps simulating."""
 import json
 import os
@@ -35,6 +36,7 @@ from slime_ros import messages
 from slime_ros.outputs import LATCHED_DEPTH, STREAM_DEPTH, TOPICS, StepOutputs, type_name
 from slime_ros.recording import COMPRESSION
 from slime_ros.run_log import RunLog
+from solver.health import UnstableError
 from solver.keyframes.keyframe import METHODS, KeyframeError
 from solver.scene import SceneError, load_scene
 from solver.simulation import Simulation
@@ -131,6 +133,7 @@ class SimNode(Node):
         self.started = None  # wall time of the first step
         self._warned = -10**9  # step of the last CFL warning
         self.rejected, self.accepted = [], []
+        self.unstable = None  # the health report that stopped the node
         self.status('started', particles=self.sim.model.count, warm_up_seconds=self.warm_up_seconds,
                     effects=list(self.sim.effects))
 
@@ -211,12 +214,13 @@ class SimNode(Node):
     def _tick(self):
         if self.started is None:
             self.started = time.perf_counter()
-        frame = self.sim.step()
-        if not frame.is_finite():
-            self.status('unstable', reason='non-finite positions or velocities; stopping')
-            self.get_logger().error(f'non-finite state at step {frame.step}; stopping')
-            self._stop()
-            return
+        try:
+            frame = self.sim.step()
+        except UnstableError as exc:
+            self.unstable = exc.report
+            self.status('unstable', reason=f'{exc}; stopping', report=exc.report)
+            self.get_logger().error(f'unstable at {exc}; stopping')
+            self._stop(1)
         self.outputs.frame_id = self.get_parameter('frame_id').value
         started = self.outputs.keyframe_started()
         for key, msg in self.outputs.messages(frame, started):
@@ -237,9 +241,9 @@ class SimNode(Node):
         if limit and frame.step >= limit:
             self._stop()
 
-    def _stop(self):
+    def _stop(self, code=0):
         self.timer.cancel()
-        raise SystemExit(0)
+        raise SystemExit(code)
 
     def summary(self):
         control = self.sim.control
@@ -249,7 +253,7 @@ class SimNode(Node):
                 'particles': self.sim.model.count, 'warm_up_seconds': self.warm_up_seconds,
                 'keyframes_accepted': self.accepted, 'keyframes_rejected': self.rejected,
                 'keyframes_reached': control.reached if control is not None else [],
-                'recording': self.log.paths()}
+                'recording': self.log.paths(), 'unstable': self.unstable, 'steps_redone': self.sim.retries}
 
 
 def report(summary, path):

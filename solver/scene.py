@@ -12,6 +12,7 @@ import yaml
 from . import effects as effect_registry
 from .keyframes.keyframe import CONTROL, KEYFRAME, Keyframe, KeyframeError
 from .keyframes.keyframe import check as check_keyframe
+from .health import GUARD
 from .schema import Field, Params, SceneError, Section, check_field, check_section
 
 _COMMON_BODY = {
@@ -36,24 +37,37 @@ BODY_SHAPES = {
 }
 
 TIME = Section('time stepping', {
-    'dt': Field('float', 'time step, s', low=0.0, open_low=True, high=0.1),
+    'dt': Field('float', 'time step, s', low=0.0, open_low=True, high=0.1, tested=(0.0005, 0.008)),
     'steps': Field('int', 'steps the runner takes when no --steps is given', 500, low=1),
     'cfl': Field('float', 'optional CFL cap: speeds are limited to cfl * spacing / dt (null: off)', None,
                  low=0.0, open_low=True, high=1.0, nullable=True),
+    'adaptive': Section('substeps inside each output step, chosen every step so that each limit below holds '
+                        '(omit: one step of dt); the output rate stays 1 / dt', {
+                            'cfl': Field('float', 'a particle moves at most this many spacings in a substep',
+                                         0.4, low=0.0, open_low=True, high=1.0, tested=(0.1, 1.0)),
+                            'force': Field('float', 'substep <= force * sqrt(spacing / largest acceleration)',
+                                           0.25, low=0.0, open_low=True, high=1.0),
+                            'sound': Field('float', 'with sph: substep <= sound * kernel support / sound_speed',
+                                           0.4, low=0.0, open_low=True, high=1.0),
+                            'max_substeps': Field('int', 'most substeps in one output step', 16, low=1, high=1024),
+                        }, optional=True),
 })
 
 TOP = Section('a scene', {
     'name': Field('str', 'a short title, shown in summaries', 'scene'),
-    'spacing': Field('float', 'particle spacing d of the lattice, m', low=0.0, open_low=True),
-    'density': Field('float', 'rest density rho0, kg/m^3', 1000.0, low=0.0, open_low=True),
+    'spacing': Field('float', 'particle spacing d of the lattice, m', low=0.0, open_low=True,
+                     tested=(0.006, 0.015)),
+    'density': Field('float', 'rest density rho0, kg/m^3', 1000.0, low=0.0, open_low=True, tested=(500.0, 2000.0)),
     'alpha': Field('float', 'equation 1: v = alpha u_sph + (1 - alpha) v_shape_matching; '
-                   'only with both sph and shape_matching', None, low=0.0, high=1.0, nullable=True),
+                   'only with both sph and shape_matching', None, low=0.0, high=1.0, nullable=True,
+                   tested=(0.0, 1.0)),
     'reorder_every': Field('int', 'sort particles by grid cell every this many steps (0: never)', 25, low=0),
     'bodies': Field('list', 'the bodies, each a mapping with a shape and its keys', item=None),
     'time': TIME,
     'effects': Section('effect name -> its parameter block; only the named effects run'),
     'keyframes': Field('list', 'meshes the body should take the shape of, and when', [], item=KEYFRAME),
     'control': Section(CONTROL.doc, CONTROL.keys, optional=True),
+    'guard': GUARD,
 })
 
 
@@ -72,6 +86,7 @@ class Scene:
     base_dir: str
     keyframes: list = ()  # of Keyframe, mesh paths resolved
     control: Params = None  # None: defaults, used once a keyframe is added
+    guard: Params = None  # None: the health check's defaults
 
 
 def _check_body(data, source, where):
@@ -157,7 +172,7 @@ def scene_from_dict(data, source='<dict>', base_dir='.'):
         reorder_every=checked.reorder_every,
         bodies=[_check_body(b, source, f'bodies[{k}]') for k, b in enumerate(bodies)],
         time=checked.time, effects=checked_effects, source=source, base_dir=base_dir,
-        keyframes=keyframes, control=checked.control,
+        keyframes=keyframes, control=checked.control, guard=checked.guard,
     )
 
 

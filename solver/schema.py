@@ -21,7 +21,9 @@ class Field:
     """One scene key.
 
     kind: 'float', 'int', 'bool', 'str', 'vec3', 'vec4', 'choice' or 'list' (of `item`).
-    low/high bound numbers (and each vec3 component); open_low excludes `low`."""
+    low/high bound numbers (and each vec3 component); open_low excludes `low`.
+    tested: the (low, high) range the property tests draw this key from and find
+    stable (test/stability/test_properties.py); None: run at its default only."""
     kind: str
     doc: str
     default: object = REQUIRED
@@ -31,6 +33,7 @@ class Field:
     choices: tuple = ()
     item: 'Section' = None
     nullable: bool = False
+    tested: tuple = None
 
     def describe_range(self):
         if self.kind == 'choice':
@@ -40,6 +43,9 @@ class Field:
         lo = '(-inf' if self.low is None else f"{'(' if self.open_low else '['}{self.low:g}"
         hi = 'inf)' if self.high is None else f'{self.high:g}]'
         return f'{lo}, {hi}'
+
+    def describe_tested(self):
+        return '' if self.tested is None else f'[{self.tested[0]:g}, {self.tested[1]:g}]'
 
 
 @dataclass(frozen=True)

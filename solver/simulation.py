@@ -1,7 +1,14 @@
 """Compose the effects a scene names into one step.
 
-    step:  [reorder by cell]  ->  neighbours  ->  dv = sum_e weight_e dv_e
-           ->  v += dv, x += dt v (symplectic Euler)  ->  walls  ->  Frame
+    step:  [reorder by cell]  ->  n substeps of h = dt / n, each:
+               neighbours  ->  dv = sum_e weight_e dv_e  ->  v += dv, x += h v
+               (symplectic Euler)  ->  walls
+           ->  health check (stop, or redo the step with more substeps)  ->  Frame
+
+n is 1 unless the scene asks for `time.adaptive`, which picks n each step from
+the CFL, force and sound-speed limits. Whatever n is, the output step stays
+dt: keyframe times, the shape-matching lag (in output steps) and what the
+node publishes do not change with it.
 
 The paper's equation 1, v = alpha u + (1 - alpha) v_sm, is a choice of
 weights: sph adds alpha times its velocity change, shape_matching (1 - alpha)
@@ -17,6 +24,7 @@ from numba import njit, prange
 
 from . import effects as effect_registry
 from .frame import Frame
+from .health import Guard, UnstableError
 from .model import build_model
 from .neighbors import NeighborGrid
 from .scene import load_scene
@@ -57,11 +65,23 @@ def _integrate(x, v, dv, dt, vmax):
     return capped
 
 
+@njit(cache=True)
+def _max_norm2(a):
+    """Largest squared row norm (serial: a reduction, no scratch)."""
+    top = 0.0
+    for i in range(a.shape[0]):
+        s2 = a[i, 0] * a[i, 0] + a[i, 1] * a[i, 1] + a[i, 2] * a[i, 2]
+        if s2 > top or not math.isfinite(s2):
+            top = s2 if math.isfinite(s2) else math.inf
+    return top
+
+
 class Simulation:
     """A running scene. `step()` advances one time step and returns its Frame.
 
-    Attributes read by effects (the step context): x, v, dt, step_index (the
-    step being taken), model, grid."""
+    Attributes read by effects (the step context): x, v, dt (the output step),
+    h (the substep being taken; dt without time.adaptive), substep (its index),
+    step_index (the output step being taken), model, grid."""
 
     def __init__(self, scene):
         self.scene = scene
@@ -69,9 +89,14 @@ class Simulation:
         self.x = self.model.rest_positions.copy()
         self.v = v0
         self.dt = scene.time.dt
+        self.h = self.dt
+        self.substep, self.substeps = 0, 1
+        self.cfl_number = 0.0  # largest speed x h / spacing at the start of the last step
         self.step_index = 0
         self.time = 0.0
         self.capped = 0
+        self._max_accel = 0.0  # of the last substep, for the adaptive force limit
+        self._bad_effect = None
         weights = blend_weights(scene)
         self.effects = {}
         for name, params in scene.effects.items():
@@ -84,8 +109,10 @@ class Simulation:
         radii = [e.support for e in self.effects.values() if e.needs_neighbors]
         self.grid = NeighborGrid(self.model.count, max(radii)) if radii else None
         self.dv = np.zeros_like(self.x)
-        cfl = scene.time.cfl
-        self.vmax = math.inf if cfl is None else cfl * scene.spacing / self.dt
+        self.guard = Guard(scene, self.model.count)
+        self.rollback = self.guard.params['on_failure'] == 'rollback'
+        self._saved = (np.empty_like(self.x), np.empty_like(self.v)) if self.rollback else None
+        self.retries = 0  # steps redone with more substeps so far
         self.control = None
         self._track_particle_arrays()
         for kf in scene.keyframes:
@@ -158,48 +185,131 @@ class Simulation:
         for effect in self.effects.values():
             effect.reordered()
 
-    def advance(self):
-        """One time step, without building a Frame (for runs that only need the end).
+    def advance(self, refine=1):
+        """One output step, unchecked and without a Frame (step() checks and builds one).
 
+        `refine` multiplies the substeps (a retry after a failed check).
         `seconds` accumulates the wall time of each part of the step (neighbours,
         each effect by name, integration) for benchmarks and summaries."""
-        clock = time.perf_counter
-        t0 = clock()
-        if self.grid is not None:
-            self.grid.build(self.x)
-            every = self.scene.reorder_every
-            if every and self.step_index % every == 0:
-                self.reorder(self.grid.order)
-                self.grid.build(self.x)
-        self.dv[:] = 0.0
-        t1 = clock()
-        self.seconds['neighbors'] += t1 - t0
-        if self.control is not None:
-            self.control.before_velocity(self)
-        for name, effect in self.velocity_effects:
-            effect.add_velocity(self, self.dv)
-            t2 = clock()
-            self.seconds[name] += t2 - t1
-            t1 = t2
-        if self.control is not None:
-            self.control.adjust_velocity(self, self.dv)
-            t2 = clock()
-            self.seconds['keyframes'] += t2 - t1
-            t1 = t2
-        self.capped = _integrate(self.x, self.v, self.dv, self.dt, self.vmax)
-        t2 = clock()
-        self.seconds['integrate'] += t2 - t1
-        t1 = t2
-        for name, effect in self.collision_effects:
-            effect.collide(self)
-            t2 = clock()
-            self.seconds[name] += t2 - t1
-            t1 = t2
-        self.step_index += 1
-        self.time = self.step_index * self.dt
+        self._reorder_if_due()
+        self._take_step(refine)
         if self.control is not None:
             self.control.after_step(self)
-            self.seconds['keyframe_metrics'] += clock() - t1
+
+    def _reorder_if_due(self):
+        every = self.scene.reorder_every
+        if self.grid is not None and every and self.step_index % every == 0:
+            t0 = time.perf_counter()
+            self.grid.build(self.x)
+            self.reorder(self.grid.order)
+            self.seconds['neighbors'] += time.perf_counter() - t0
+
+    def substeps_needed(self):
+        """Substeps for the coming step under time.adaptive (1 without it)."""
+        limits = self.scene.time.adaptive
+        if limits is None:
+            return 1
+        spacing = self.model.spacing
+        h = self.dt
+        vmax = math.sqrt(_max_norm2(self.v))
+        if vmax > 0.0:
+            h = min(h, limits.cfl * spacing / vmax)
+        if self._max_accel > 0.0:
+            h = min(h, limits.force * math.sqrt(spacing / self._max_accel))
+        if 'sph' in self.effects:
+            sph = self.effects['sph']
+            h = min(h, limits.sound * sph.support / math.sqrt(sph.c2))
+        if not h > 0.0:  # a non-finite speed: the check will catch it
+            return limits.max_substeps
+        return int(min(limits.max_substeps, max(1, math.ceil(self.dt / h - 1e-9))))
+
+    def _take_step(self, refine):
+        clock = time.perf_counter
+        n = self.substeps_needed() * refine
+        h = self.dt / n
+        self.substeps, self.h = n, h
+        self.cfl_number = math.sqrt(_max_norm2(self.v)) * h / self.model.spacing
+        vmax = math.inf if self.scene.time.cfl is None else self.scene.time.cfl * self.model.spacing / h
+        self._bad_effect = None
+        if self.control is not None:
+            self.control.before_velocity(self)
+        t_start = self.time
+        for k in range(n):
+            self.substep = k
+            t1 = clock()
+            if self.grid is not None:
+                self.grid.build(self.x)
+            self.dv[:] = 0.0
+            t2 = clock()
+            self.seconds['neighbors'] += t2 - t1
+            t1 = t2
+            for name, effect in self.velocity_effects:
+                effect.add_velocity(self, self.dv)
+                if self._bad_effect is None and not math.isfinite(_max_norm2(self.dv)):
+                    self._bad_effect = name
+                t2 = clock()
+                self.seconds[name] += t2 - t1
+                t1 = t2
+            if self.control is not None:
+                self.control.adjust_velocity(self, self.dv)
+                t2 = clock()
+                self.seconds['keyframes'] += t2 - t1
+                t1 = t2
+            if self.scene.time.adaptive is not None:
+                self._max_accel = math.sqrt(_max_norm2(self.dv)) / h
+            self.capped = _integrate(self.x, self.v, self.dv, h, vmax)
+            t2 = clock()
+            self.seconds['integrate'] += t2 - t1
+            t1 = t2
+            for name, effect in self.collision_effects:
+                effect.collide(self)
+                t2 = clock()
+                self.seconds[name] += t2 - t1
+                t1 = t2
+            self.time = t_start + (k + 1) * h
+        self.step_index += 1
+        self.time = self.step_index * self.dt
+
+    def step(self):
+        """One output step, health-checked; returns its Frame.
+
+        A failed check raises UnstableError with the report, or with
+        guard.on_failure rollback first redoes the step from its start with
+        2x, 4x ... the substeps, up to guard.max_retries times."""
+        self._reorder_if_due()
+        if self.rollback:
+            self._save()
+        retries = self.guard.params['max_retries'] if self.rollback else 0
+        for attempt in range(retries + 1):
+            self._take_step(2 ** attempt)
+            report = self.guard.check(self, self._bad_effect)
+            if report is None:
+                break
+            if attempt == retries:
+                raise UnstableError(report)
+            self._restore()
+            self.retries += 1
+        if self.control is not None:
+            self.control.after_step(self)
+        return self.frame()
+
+    def _save(self):
+        x, v = self._saved
+        x[...] = self.x
+        v[...] = self.v
+        self._saved_scalars = (self.step_index, self.time, self._max_accel)
+        for part in [*self.effects.values(), self.control]:
+            if part is not None:
+                part.save()
+
+    def _restore(self):
+        x, v = self._saved
+        self.x[...] = x
+        self.v[...] = v
+        self.step_index, self.time, self._max_accel = self._saved_scalars
+        for part in [*self.effects.values(), self.control]:
+            if part is not None:
+                part.restore()
 
     def frame(self):
         """The current state as a Frame, particles in step-0 order."""
@@ -218,10 +328,6 @@ class Simulation:
             fields['keyframe_target'] = ordered(self.control.targets)
         metrics = dict(self.control.metrics) if self.control is not None else {}
         return Frame(self.step_index, self.time, ordered(self.x), ordered(self.v), fields, metrics)
-
-    def step(self):
-        self.advance()
-        return self.frame()
 
     def warm_up(self, steps=2):
         """Compile every kernel this scene uses on a tiny copy of it; returns seconds."""

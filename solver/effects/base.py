@@ -15,3 +15,9 @@ class EffectBase:
     def fields(self):
         """Per-particle outputs for the Frame: name -> (N,) array."""
         return {}
+
+    def save(self):
+        """Keep what a step changes besides x and v, so that a failed step can be redone."""
+
+    def restore(self):
+        """Go back to what save() kept."""

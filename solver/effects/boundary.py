@@ -21,9 +21,9 @@ PARAMS = Section('walls: a box container and/or planes', {
         'point': Field('vec3', 'a point on the plane, m'),
         'normal': Field('vec3', 'normal pointing to the allowed side (normalised here)'),
     })),
-    'friction': Field('float', 'Coulomb friction coefficient mu', 0.3, low=0.0, high=10.0),
+    'friction': Field('float', 'Coulomb friction coefficient mu', 0.3, low=0.0, high=10.0, tested=(0.0, 2.0)),
     'restitution': Field('float', 'share of the normal speed kept after a hit (0: no bounce)', 0.0,
-                         low=0.0, high=1.0),
+                         low=0.0, high=1.0, tested=(0.0, 1.0)),
 })
 
 

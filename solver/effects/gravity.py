@@ -23,4 +23,4 @@ class Effect(EffectBase):
         self.g = np.asarray(params.g, dtype=np.float64) * weight
 
     def add_velocity(self, ctx, dv):
-        _add_acceleration(self.g, ctx.dt, dv)
+        _add_acceleration(self.g, ctx.h, dv)

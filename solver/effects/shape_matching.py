@@ -39,23 +39,27 @@ from ..schema import Field, Section
 
 PARAMS = Section('shape matching, the elastic velocity v', {
     'stiffness': Field('float', 'share of the way to the goal position covered per step', 0.1,
-                       low=0.0, open_low=True, high=1.0),
+                       low=0.0, open_low=True, high=1.0, tested=(0.01, 1.0)),
     'cluster_radius': Field('float', 'a cluster is the reference-shape neighbours within this radius, '
                             'in spacings (off the lattice shells 1, 1.41, 1.73, 2, 2.24, so that rounding '
-                            'cannot decide membership)', 1.8, low=1.0, open_low=True, high=4.0),
+                            'cannot decide membership)', 1.8, low=1.0, open_low=True, high=4.0,
+                            tested=(1.5, 2.5)),
     'damping': Field('float', 'share of the velocity that is not rigid motion of the clusters '
                      'removed per step; a lagged reference needs it near 1 to stay stable', 1.0,
-                     low=0.0, high=1.0),
-    'lag': Field('int', 'the reference shape is the shape this many steps before', 50, low=1, high=10000),
+                     low=0.0, high=1.0, tested=(0.5, 1.0)),
+    'lag': Field('int', 'the reference shape is the shape this many steps before', 50, low=1, high=10000,
+                 tested=(1, 200)),
     'tear_stretch': Field('float', 'a cluster link tears when its current length exceeds this many cluster '
-                          'radii (with the lagged reference)', 1.5, low=1.0, open_low=True, high=10.0),
+                          'radii (with the lagged reference)', 1.5, low=1.0, open_low=True, high=10.0,
+                          tested=(1.2, 3.0)),
     'cluster_refresh': Field('int', 'rebuild the clusters from the lagged reference every this many steps '
                              '(torn links are dropped every step); 1 is exact, more is cheaper', 1,
-                             low=1, high=1000),
+                             low=1, high=1000, tested=(1, 10)),
     'reference': Field('choice', 'lagged: the viscoelastic memory; rest: the initial shape forever '
                        '(a purely elastic body)', 'lagged', choices=('lagged', 'rest')),
     'rotation_iterations': Field('int', 'most iterations of the rotation extraction per cluster and '
-                                 'step (warm-started from the step before)', 8, low=1, high=100),
+                                 'step (warm-started from the step before)', 8, low=1, high=100,
+                                 tested=(1, 20)),
 })
 
 
@@ -277,6 +281,7 @@ class Effect(EffectBase):
         self._clusters_stale = True
         self._steer = None    # (target shape, s) while a keyframe moves the reference
         self._steered = None  # its scratch, allocated on the first keyframe
+        self._saved_quats = None  # allocated by the first save() (guard.on_failure: rollback)
 
     def steer_reference(self, target, s):
         """Move the reference from the lagged shape toward `target` (N x 3, this
@@ -294,15 +299,25 @@ class Effect(EffectBase):
             return self.history[0]
         return self.history[(step + 1) % (self.lag + 1)]
 
+    def save(self):
+        if self._saved_quats is None:
+            self._saved_quats = np.empty_like(self.quats)
+        self._saved_quats[...] = self.quats
+
+    def restore(self):
+        self.quats[...] = self._saved_quats
+        self._clusters_stale = True  # torn links were dropped from the table: rebuild it
+
     def add_velocity(self, ctx, dv):
-        if self.lagged:
+        first = ctx.substep == 0  # the reference and its clusters belong to the output step
+        if self.lagged and first:
             _remember(self.history, ctx.step_index % (self.lag + 1), ctx.x)
         ref = self.reference(ctx.step_index)
         if self._steer is not None:
             _blend_shapes(ref, self._steer[0], self._steer[1], self._steered)
             ref = self._steered
         moving = self.lagged or self._steer is not None
-        if self._clusters_stale or (moving and ctx.step_index % self.refresh == 0):
+        if self._clusters_stale or (moving and first and ctx.step_index % self.refresh == 0):
             self.clusters.build(ref)
             self._clusters_stale = False
         if self.lagged:

@@ -23,11 +23,12 @@ from ..sph_kernel import dw_dr, w
 
 PARAMS = Section('SPH, the viscous velocity u', {
     'kernel_radius': Field('float', 'support radius H of the cubic spline kernel, in spacings', 2.0,
-                           low=1.5, high=4.0),
-    'sound_speed': Field('float', 'c in p = c^2 (rho - rho0), m/s; stiffer with larger c, '
-                         'stable for dt < 0.4 H / c', 3.0, low=0.0, open_low=True),
+                           low=1.5, high=4.0, tested=(1.5, 3.0)),
+    'sound_speed': Field('float', 'c in p = c^2 (rho - rho0), m/s; stiffer with larger c; tested stable '
+                         'for c dt <= H (beyond it, use time.adaptive)', 3.0, low=0.0, open_low=True,
+                         tested=(0.5, 10.0)),
     'viscosity': Field('float', 'XSPH viscosity eps: share of the velocity difference to the '
-                       'neighbours removed per step', 0.1, low=0.0, high=1.0),
+                       'neighbours removed per step', 0.1, low=0.0, high=1.0, tested=(0.0, 0.5)),
 })
 
 
@@ -96,7 +97,7 @@ class Effect(EffectBase):
         _eval_density_pressure(ctx.x, grid.table, grid.counts, ctx.model.mass, self.support,
                                self.rho0, self.c2, self.density, self.pressure)
         _eval_forces(ctx.x, ctx.v, grid.table, grid.counts, ctx.model.mass, self.density,
-                     self.pressure, self.support, ctx.dt, self.eps, self.weight, dv)
+                     self.pressure, self.support, ctx.h, self.eps * ctx.h / ctx.dt, self.weight, dv)
 
     def particle_arrays(self):
         return [(self.density, 0), (self.pressure, 0)]

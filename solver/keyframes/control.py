@@ -134,10 +134,19 @@ class Controller:
         self.pose = np.zeros((10, 3))   # scratch of _pose_error
         self.dv_physics = np.zeros_like(sim.x)  # dv before the control changed it
         self.agreement = np.zeros(3)            # running sums of _change_agreement
+        self._saved_agreement = np.zeros(3)     # save() / restore() for a redone step
         self.current = None       # (entry, t0, t_key, method) of the segment being steered
         self.key_tree = None
         self.reached = []         # metrics at each keyframe's target step
         self.metrics = {}
+
+    def save(self):
+        self._saved_agreement[...] = self.agreement
+        self._saved_metrics = self.metrics
+
+    def restore(self):
+        self.agreement[...] = self._saved_agreement
+        self.metrics = self._saved_metrics
 
     def add(self, kf):
         method = kf.method or self.params.method
@@ -204,7 +213,7 @@ class Controller:
         p = self.params
         self.dv_physics[:] = dv
         if method in ('direct', 'blend'):
-            _steer_direct(sim.x, sim.v, dv, self.targets, p.speed, sim.dt, 0.0 if method == 'direct' else p.beta)
+            _steer_direct(sim.x, sim.v, dv, self.targets, p.speed, sim.h, 0.0 if method == 'direct' else p.beta)
         elif p.steer_pose:
             _pose_error(sim.x, sim.v, dv, sim.model.mass, self.targets, self.quat, self.rot, self.pose)
             c, ct, u, ang, inertia = self.pose[0], self.pose[1], self.pose[2], self.pose[3], self.pose[7:10]

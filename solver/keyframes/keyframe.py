@@ -14,15 +14,16 @@ CONTROL = Section('keyframe control: how the body is steered toward its keyframe
     'method': Field('choice', 'direct (eq. 2), blend (eq. 3, method i) or reference (eq. 4, method ii); '
                     'a keyframe may override it', 'reference', choices=METHODS),
     'speed': Field('float', 'k of equation 2: speed toward the keyframe particle, m/s (direct, blend)', 0.2,
-                   low=0.0, open_low=True, high=100.0),
-    'beta': Field('float', 'equation 3: share of the viscoelastic velocity (blend)', 0.3, low=0.0, high=1.0),
+                   low=0.0, open_low=True, high=100.0, tested=(0.01, 10.0)),
+    'beta': Field('float', 'equation 3: share of the viscoelastic velocity (blend)', 0.3, low=0.0, high=1.0,
+                  tested=(0.0, 1.0)),
     'after_last': Field('choice', 'after the last keyframe: hold it, or release the body', 'hold',
                         choices=('hold', 'release')),
     'steer_pose': Field('bool', 'reference: also steer the centroid and orientation to the keyframe pose',
                         True),
     'pose_gain': Field('float', 'reference: share of the pose velocity error corrected per step, '
                        'ramped in as s^2 over the segment', 0.1,
-                       low=0.0, open_low=True, high=1.0),
+                       low=0.0, open_low=True, high=1.0, tested=(0.01, 1.0)),
     'principal_axes': Field('bool', 'correspondence: also align principal axes before pairing', False),
     'max_faces': Field('int', 'largest keyframe mesh accepted, in triangles', 500000, low=1),
     'chamfer_every': Field('int', 'measure the Chamfer distance every this many steps (and at every '

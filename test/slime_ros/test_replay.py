@@ -44,8 +44,9 @@ def recorded(path, topic):
 
 
 def start_replay(path, *args):
+    """Deep publisher queues, so that a test listener stalled by a busy machine still gets every message."""
     return subprocess.Popen([sys.executable, '-m', 'slime_ros.replay', str(path), '--wait-for-subscribers', '20',
-                             *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                             '--depth', '1000', *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
 def test_replay_sends_the_recorded_messages_in_order_with_their_timing(ros, log):
@@ -55,7 +56,8 @@ def test_replay_sends_the_recorded_messages_in_order_with_their_timing(ros, log)
     keyframe = Inbox(ros, PointCloud2, '/slime_sim/keyframe_points', LATCHED, raw=True)
     arrivals = []
     ros.create_subscription(PointCloud2, '/points', lambda m: arrivals.append(time.monotonic()), 100)
-    proc = start_replay(log, '--rate', '0.25')  # 30 steps of 2 ms at a quarter speed: 0.23 s between first and last
+    proc = start_replay(log, '--rate', '0.25', '--topics', '/points', '/clock', '/slime_sim/status',
+                        '/slime_sim/keyframe_points')  # 30 steps of 2 ms at a quarter speed: 0.23 s first to last
     assert spin_until(ros, lambda: len(clouds.items) >= 30 and len(clock.items) >= 30, timeout=60)
     assert proc.wait(timeout=30) == 0, proc.stderr.read()
     for topic, inbox in (('/points', clouds), ('/clock', clock)):

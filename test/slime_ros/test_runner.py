@@ -29,7 +29,7 @@ def test_run_writes_trajectory_and_summary(tmp_path, capsys):
     code = runner.main([write_scene(tmp_path, SMALL), '--out', str(out), '--save-every', '10', '--no-progress'])
     assert code == 0
     summary = json.loads((out / 'summary.json').read_text())
-    assert summary['steps'] == 30 and summary['non_finite_step'] is None
+    assert summary['steps'] == 30 and summary['unstable'] is None and summary['steps_redone'] == 0
     assert summary['simulated_seconds'] == 30 * 0.002
     assert summary['particles'] > 100 and summary['effects'] == ['gravity', 'sph', 'shape_matching', 'boundary']
     assert summary['max_speed'] > 0.1  # it fell
@@ -55,19 +55,21 @@ def test_bad_scene_exits_2_with_the_reason(tmp_path, capsys):
     assert 'spacng: unknown key' in capsys.readouterr().err
 
 
-def test_non_finite_step_stops_the_run_and_exits_1(tmp_path, capsys, monkeypatch):
+def test_a_failed_health_check_stops_the_run_and_exits_1_with_the_report(tmp_path, capsys, monkeypatch):
     class BlowsUpAtStep7(runner.Simulation):
-        def advance(self):
-            super().advance()
+        def _take_step(self, refine):
+            super()._take_step(refine)
             if self.step_index == 7:
                 self.v[3, 0] = np.nan
 
     monkeypatch.setattr(runner, 'Simulation', BlowsUpAtStep7)
     code = runner.main([write_scene(tmp_path, SMALL), '--out', str(tmp_path / 'w'), '--no-progress'])
     assert code == 1
-    assert 'non-finite positions or velocities at step 7' in capsys.readouterr().err
+    assert 'unstable at step 7: 1 particle(s) non-finite' in capsys.readouterr().err
     summary = json.loads((tmp_path / 'w' / 'summary.json').read_text())
-    assert summary['non_finite_step'] == 7 and summary['steps'] == 7
+    report = summary['unstable']
+    assert report['step'] == 7 and report['check'] == 'non-finite' and report['count'] == 1
+    assert summary['steps'] == 7
 
 
 def test_keyframe_scene_reports_the_rms_at_each_keyframe(tmp_path, capsys):

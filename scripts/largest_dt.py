@@ -1,0 +1,52 @@
+"""The largest time step a scene tolerates: run it at several dt and report where the health check fails.
+
+    .venv/bin/python scripts/largest_dt.py [SCENE] [--dts 0.002 0.003 ...] [--seconds 0.72]
+
+Each run simulates the same span of time (keyframe steps are converted to
+times, so the keyframe stays at the same moment); the table gives, per dt,
+whether it finished, the step and check that failed if not, the largest
+speed and the keyframe RMS. Slow for the 10k default scene (about a minute)."""
+import argparse
+import math
+import os
+import sys
+from dataclasses import replace
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+from solver.health import UnstableError  # noqa: E402
+from solver.scene import load_scene  # noqa: E402
+from solver.schema import Params  # noqa: E402
+from solver.simulation import Simulation  # noqa: E402
+
+
+def trial(base, dt, seconds):
+    keyframes = [replace(kf, step=None, time=kf.target_time(base.time.dt)) for kf in base.keyframes]
+    sim = Simulation(replace(base, time=Params(base.time, dt=dt), keyframes=keyframes))
+    top = 0.0
+    try:
+        for _ in range(int(math.ceil(seconds / dt - 1e-9))):
+            top = max(top, float(sim.step().fields['speed'].max()))
+    except UnstableError as exc:
+        return {'dt': dt, 'ok': False, 'failed': str(exc), 'max_speed': top}
+    reached = sim.control.reached if sim.control is not None else []
+    return {'dt': dt, 'ok': True, 'failed': '', 'max_speed': top,
+            'rms_spacings': reached[0]['rms_spacings'] if reached else None}
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument('scene', nargs='?', default='config/scenes/default.yaml')
+    p.add_argument('--dts', type=float, nargs='+', default=[0.002, 0.003, 0.004, 0.006, 0.008])
+    p.add_argument('--seconds', type=float, default=0.72)
+    args = p.parse_args()
+    base = load_scene(args.scene)
+    for dt in args.dts:
+        row = trial(base, dt, args.seconds)
+        rms = f"{row['rms_spacings']:.2f}" if row.get('rms_spacings') is not None else '-'
+        print(f"dt {dt:.4f}: {'ok' if row['ok'] else 'FAILED'}  max speed {row['max_speed']:.3f} m/s  "
+              f"keyframe RMS {rms} spacings  {row['failed']}", flush=True)
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,257 @@
+"""Hard cases that must stay numerically stable, each small enough to run in
+seconds and each asserting numbers ("finite" = no NaN or Inf at any step:
+Simulation.step() raises UnstableError at the first non-finite value, too
+fast a particle or one outside the domain, so every loop below also proves
+the health check passed at every step)."""
+import os
+
+import numpy as np
+import pytest
+import trimesh
+from simhelpers import best_fit_rms, scene
+
+from solver.keyframes.keyframe import Keyframe, KeyframeError
+from solver.metrics import angular_momentum, connected_components, kinetic_energy
+from solver.scene import scene_from_dict
+from solver.simulation import Simulation
+
+SPACING, DT = 0.01, 0.002
+BOX = {'box': {'min': [-0.1, -0.1, 0.0], 'max': [0.1, 0.1, 0.2]}, 'friction': 0.3}
+SLIME = {'gravity': {}, 'sph': {'sound_speed': 3.0, 'viscosity': 0.1},
+         'shape_matching': {'stiffness': 0.1, 'cluster_radius': 1.8, 'lag': 50, 'cluster_refresh': 5},
+         'boundary': BOX}  # the default scene's material
+STAR = os.path.abspath('config/meshes/star.stl')
+
+
+def run(sim, steps):
+    """Step and return the largest speed seen (each step health-checked)."""
+    top = 0.0
+    for _ in range(steps):
+        top = max(top, float(sim.step().fields['speed'].max()))
+    return top
+
+
+def inside(x, box=BOX['box'], tol=1e-6):
+    """Every particle in the box (up to float32 rounding of a position put back on a wall)."""
+    return bool(((x >= np.array(box['min']) - tol) & (x <= np.array(box['max']) + tol)).all())
+
+
+def test_01_a_resting_block_settles_for_2000_steps():
+    sim = Simulation(scene([{'shape': 'box', 'center': [0, 0, 0.03], 'size': [0.08, 0.08, 0.06]}], SLIME, alpha=0.2))
+    run(sim, 1500)
+    energies = []
+    for _ in range(500):
+        frame = sim.step()
+        energies.append(kinetic_energy(sim.model.mass, sim.v))
+        assert inside(frame.positions)
+    density_error = np.median(np.abs(sim.effects['sph'].density / sim.model.rest_density - 1.0))
+    assert max(energies) < 1e-5          # J, for 0.38 kg: rms speed under 7 mm/s (measured 1.8e-6)
+    assert density_error < 0.08          # median |rho / rho0 - 1|, surface included (measured 0.047)
+    assert frame.fields['speed'].max() < 0.02  # m/s (measured 0.008)
+
+
+@pytest.mark.parametrize('start', ['half spacing', 'duplicated particles'])
+def test_02_a_compressed_start_stays_finite_and_slow(start):
+    sim = Simulation(scene([{'shape': 'box', 'center': [0, 0, 0.05], 'size': [0.06, 0.06, 0.06]}], SLIME, alpha=0.2))
+    count = sim.model.count
+    centre = sim.x.mean(axis=0)
+    if start == 'half spacing':
+        sim.x[:] = centre + 0.5 * (sim.x - centre)
+    else:
+        sim.x[count // 2:2 * (count // 2)] = sim.x[:count // 2]  # half the particles on top of the others
+    top = run(sim, 300)
+    assert top < 1.0 * SPACING / DT        # never a spacing per step (measured 0.35 and 0.16 of it)
+    assert sim.x.shape[0] == count and inside(sim.x)
+
+
+@pytest.mark.parametrize('body', [
+    {'shape': 'box', 'size': [0.01, 0.01, 0.01]},        # one particle
+    {'shape': 'box', 'size': [0.08, 0.01, 0.01]},        # collinear
+    {'shape': 'box', 'size': [0.08, 0.08, 0.01]},        # planar
+], ids=['one particle', 'collinear', 'planar'])
+def test_03_degenerate_clusters_give_proper_rotations(body, rng):
+    sim = Simulation(scene([{**body, 'center': [0, 0, 0]}], {'shape_matching': {'stiffness': 0.5}}))
+    sim.v[:] = rng.normal(scale=0.2, size=sim.v.shape)
+    for _ in range(40):
+        sim.step()
+        rot = sim.effects['shape_matching'].rot[:sim.model.count]
+        assert np.isfinite(rot).all()
+        assert np.abs(np.linalg.det(rot) - 1.0).max() < 1e-6
+        assert np.abs(np.einsum('nji,njk->nik', rot, rot) - np.eye(3)).max() < 1e-6
+
+
+def test_03_coincident_particles_give_proper_rotations():
+    sim = Simulation(scene([{'shape': 'box', 'center': [0, 0, 0], 'size': [0.03, 0.03, 0.03]}],
+                           {'shape_matching': {'stiffness': 0.5}}))
+    sim.x[:] = sim.x.mean(axis=0)  # every particle at one point
+    for _ in range(20):
+        sim.step()
+        rot = sim.effects['shape_matching'].rot[:sim.model.count]
+        assert np.isfinite(rot).all() and np.abs(np.linalg.det(rot) - 1.0).max() < 1e-6
+    assert np.isfinite(sim.x).all()
+
+
+def test_04_a_mirrored_body_turns_back_into_its_rest_shape():
+    sim = Simulation(scene([{'shape': 'box', 'center': [0, 0, 0], 'size': [0.06, 0.04, 0.03]}],
+                           {'shape_matching': {'reference': 'rest', 'stiffness': 0.5}}))
+    rest = sim.model.rest_positions.copy()
+    sim.x[:, 0] = 2 * rest[:, 0].mean() - sim.x[:, 0]  # inverted: no rotation maps it onto the rest shape
+    start = best_fit_rms(rest, sim.x)
+    for step in range(1, 81):
+        sim.step()
+        rot = sim.effects['shape_matching'].rot[:sim.model.count]
+        assert np.abs(np.linalg.det(rot) - 1.0).max() < 1e-6
+        if step == 40:
+            assert best_fit_rms(rest, sim.x) < 0.05 * start   # measured 0.033
+    assert best_fit_rms(rest, sim.x) < 1e-3 * start           # measured 3.6e-4
+
+
+def test_05_a_spinning_elastic_body_keeps_its_shape_and_angular_momentum():
+    sim = Simulation(scene([{'shape': 'box', 'center': [0, 0, 0], 'size': [0.08, 0.04, 0.04]}],
+                           {'shape_matching': {'reference': 'rest', 'stiffness': 0.5}}))
+    rest = sim.model.rest_positions.copy()
+    centre = sim.x.mean(axis=0)
+    sim.v[:] = np.cross([0.0, 0.0, 2 * np.pi], sim.x - centre)  # one turn a second
+    l0 = angular_momentum(sim.model.mass, sim.x - centre, sim.v)[2]
+    for _ in range(500):  # 1 s
+        sim.step()
+    l1 = angular_momentum(sim.model.mass, sim.x - sim.x.mean(axis=0), sim.v)[2]
+    assert best_fit_rms(rest, sim.x) < 0.05 * SPACING       # measured 0.006 spacings
+    assert abs(l1 - l0) / l0 < 0.05                          # per second (measured 2.8%)
+
+
+def test_06_pulled_apart_fast_it_tears_into_pieces_with_few_strays():
+    bodies = [{'shape': 'box', 'center': [-0.02, 0, 0], 'size': [0.04, 0.03, 0.03], 'velocity': [-3.0, 0, 0]},
+              {'shape': 'box', 'center': [0.02, 0, 0], 'size': [0.04, 0.03, 0.03], 'velocity': [3.0, 0, 0]}]
+    effects = {k: v for k, v in SLIME.items() if k not in ('gravity', 'boundary')}
+    effects['shape_matching'] = {**effects['shape_matching'], 'lag': 5}
+    sim = Simulation(scene(bodies, effects, alpha=0.2))
+    assert len(connected_components(sim.x, 1.8 * SPACING)[1]) == 1
+    run(sim, 60)
+    sizes = connected_components(sim.x, 1.8 * SPACING)[1]
+    assert len(sizes) >= 2 and sorted(sizes)[-2] > 0.3 * sizes.sum()   # two real pieces
+    stranded = sizes[sizes < 5].sum()
+    assert stranded <= 0.02 * sizes.sum()
+
+
+def test_07_pressed_together_for_a_second_they_merge_without_a_speed_spike():
+    bodies = [{'shape': 'sphere', 'center': [-0.045, 0, 0], 'radius': 0.03, 'velocity': [0.2, 0, 0]},
+              {'shape': 'sphere', 'center': [0.045, 0, 0], 'radius': 0.03, 'velocity': [-0.2, 0, 0]}]
+    effects = {k: v for k, v in SLIME.items() if k not in ('gravity', 'boundary')}
+    sim = Simulation(scene(bodies, effects, alpha=0.2))
+    top = run(sim, 500)
+    assert len(connected_components(sim.x, 1.8 * SPACING)[1]) == 1
+    assert top < 0.4   # never faster than the two close on each other (measured 0.33 m/s, at contact)
+
+
+def keyframed(method, alpha=0.5, control=None, dt=DT, sm=None, keyframe=None):
+    data = {'spacing': SPACING, 'alpha': alpha,
+            'bodies': [{'shape': 'sphere', 'center': [0, 0, 0.06], 'radius': 0.03}], 'time': {'dt': dt},
+            'effects': {'gravity': {}, 'sph': {}, 'shape_matching': sm or {},
+                        'boundary': {'box': {'min': [-0.2, -0.2, 0], 'max': [0.2, 0.2, 0.3]}}},
+            'keyframes': [keyframe or {'id': 'star', 'mesh': STAR, 'time': 0.04, 'fit_volume': True,
+                                       'position': [0, 0, 0.03]}],
+            'control': {'method': method, **(control or {})}}
+    return Simulation(scene_from_dict(data))
+
+
+@pytest.mark.parametrize('alpha', [0.0, 1.0])
+@pytest.mark.parametrize('method, control', [('blend', {'beta': 0.0}), ('blend', {'beta': 1.0}),
+                                             ('direct', {'speed': 1e-3}), ('direct', {'speed': 100.0})])
+def test_08_parameter_corners_stay_finite(alpha, method, control):
+    sim = keyframed(method, alpha=alpha, control=control)
+    run(sim, 40)
+    assert np.isfinite(sim.control.reached[0]['rms'])
+
+
+def test_08_a_direct_speed_beyond_the_remaining_distance_lands_without_oscillating():
+    sim = keyframed('direct', control={'speed': 100.0, 'after_last': 'hold'})  # 0.2 m per step
+    distances = []
+    for _ in range(30):
+        sim.step()
+        distances.append(np.linalg.norm(sim.x - sim.control.targets, axis=1))
+    later = np.array(distances[5:])
+    assert later.max() < 0.01 * SPACING   # on the target, and it stays there: no overshoot either way
+
+
+def test_09_an_open_mesh_is_filled_by_winding_number_and_every_particle_paired(tmp_path):
+    box = trimesh.creation.box(extents=[0.06, 0.06, 0.06])
+    open_box = trimesh.Trimesh(box.vertices, box.faces[:-2])  # one side missing
+    path = tmp_path / 'open.stl'
+    open_box.export(path)
+    sim = keyframed('direct', keyframe={'id': 'open', 'mesh': str(path), 'time': 0.04, 'position': [0, 0, 0.03]})
+    run(sim, 20)
+    targets = sim.control.targets
+    assert len(np.unique(targets.round(6), axis=0)) == sim.model.count   # a one-to-one pairing
+    assert np.isfinite(sim.control.metrics['rms'])
+
+
+def test_09_a_mesh_far_bigger_than_the_body_is_sampled_to_the_body_count():
+    sim = keyframed('direct', keyframe={'id': 'big', 'mesh': STAR, 'time': 0.04, 'scale': 3.0,
+                                        'position': [0, 0, 0.1]})
+    run(sim, 20)
+    assert sim.control.targets.shape == sim.x.shape
+    info = sim.control.schedule.ordered()[0][2]
+    assert info['volume_ratio'] > 20 and info['spacing_ratio'] > 2   # spread out to cover the mesh
+    assert np.isfinite(sim.control.metrics['rms'])
+
+
+def test_09_a_target_a_hundred_body_sizes_away_stays_finite():
+    sim = keyframed('direct', control={'speed': 0.5},
+                    keyframe={'id': 'far', 'mesh': STAR, 'time': 0.04, 'fit_volume': True, 'position': [6.0, 0, 0.03]})
+    run(sim, 20)
+    assert np.isfinite(sim.control.metrics['rms']) and sim.control.metrics['rms'] > 5.0
+
+
+def test_09_a_missing_or_empty_mesh_is_a_clean_error(tmp_path):
+    sim = keyframed('direct')
+    with pytest.raises(KeyframeError, match='does not exist|cannot read|no such'):
+        sim.add_keyframe(Keyframe('gone', str(tmp_path / 'gone.stl'), step=100))
+    (tmp_path / 'empty.stl').write_text('solid empty\nendsolid empty\n')
+    with pytest.raises(KeyframeError):
+        sim.add_keyframe(Keyframe('empty', str(tmp_path / 'empty.stl'), step=100))
+
+
+def test_10_the_time_step_halved_and_doubled():
+    """direct and blend steer in time, so the keyframe RMS hardly moves with dt; under
+    reference control the step-counted shape-matching parameters (lag, stiffness,
+    damping per step) make the material itself depend on dt, so the bound is wider."""
+    for method, bound in (('direct', 0.02), ('blend', 0.05), ('reference', 0.5)):
+        rms = {}
+        for dt in (0.001, 0.002, 0.004):
+            sim = keyframed(method, dt=dt)
+            run(sim, int(round(0.04 / dt)))
+            rms[dt] = sim.control.reached[0]['rms_spacings']
+        for dt in (0.001, 0.004):
+            assert abs(rms[dt] - rms[0.002]) < bound * rms[0.002], (method, rms)
+
+
+def test_10_adaptive_substeps_keep_the_cfl_bound_and_save_a_stiff_scene():
+    stiff = {'spacing': SPACING, 'bodies': [{'shape': 'box', 'center': [0, 0, 0.03], 'size': [0.06, 0.06, 0.06]}],
+             'effects': {'gravity': {}, 'sph': {'sound_speed': 10.0}, 'boundary': BOX}}
+    from solver.health import UnstableError
+    fixed = Simulation(scene_from_dict({**stiff, 'time': {'dt': 0.004}}))
+    with pytest.raises(UnstableError, match='speed over'):
+        run(fixed, 300)  # 0.4 H / c is 0.8 ms: 4 ms is five times too long
+    adaptive = Simulation(scene_from_dict({**stiff, 'time': {'dt': 0.004, 'adaptive': {'cfl': 0.3}}}))
+    for _ in range(300):
+        adaptive.step()
+        assert adaptive.substeps < 16 and adaptive.cfl_number <= 0.3 + 1e-9
+    assert adaptive.substeps >= 5   # the sound-speed limit: 4 ms / 0.8 ms
+
+
+def test_11_a_body_thrown_at_a_wall_at_high_speed_stays_inside():
+    sim = Simulation(scene([{'shape': 'sphere', 'center': [0, 0, 0.1], 'radius': 0.03, 'velocity': [40.0, 0, 0]}],
+                           SLIME, alpha=0.2, guard={'max_speed': 100.0}))
+    for _ in range(100):
+        frame = sim.step()
+        assert inside(frame.positions)
+
+
+@pytest.mark.parametrize('factor', [4, 8])
+def test_12_the_same_scene_at_4x_and_8x_the_particles_stays_finite(factor):
+    radius = 0.03 * factor ** (1 / 3)
+    sim = Simulation(scene([{'shape': 'sphere', 'center': [0, 0, 0.1], 'radius': radius}], SLIME, alpha=0.2))
+    assert sim.model.count > factor * 100
+    top = run(sim, 100)
+    assert top < 2.0 and inside(sim.x)
