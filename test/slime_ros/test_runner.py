@@ -118,3 +118,13 @@ def test_mcap_recording_reads_back_with_rosbags_and_the_mcap_ros2_decoder(tmp_pa
         stamps = [reader.deserialize(raw, con.msgtype).clock.nanosec
                   for con, _, raw in reader.messages([c for c in reader.connections if c.topic == '/clock'])]
         assert stamps == sorted(stamps) and stamps[-1] == 24_000_000
+
+
+def test_rollback_redoes_failing_steps_with_more_substeps_and_the_summary_says_so(tmp_path):
+    stiff = dict(SMALL, time={'dt': 0.004, 'steps': 150}, guard={'on_failure': 'rollback'},
+                 effects=dict(SMALL['effects'], sph={'sound_speed': 30.0}))
+    assert runner.main([write_scene(tmp_path, dict(stiff, guard={'on_failure': 'stop'})), '--out',
+                        str(tmp_path / 'a'), '--no-progress']) == 1
+    assert runner.main([write_scene(tmp_path, stiff), '--out', str(tmp_path / 'b'), '--no-progress']) == 0
+    summary = json.loads((tmp_path / 'b' / 'summary.json').read_text())
+    assert summary['unstable'] is None and summary['steps_redone'] > 0 and summary['substeps']['max'] >= 2

@@ -273,3 +273,19 @@ def test_a_fast_body_draws_a_cfl_warning_on_the_status_topic(ros, tmp_path):
     finally:
         proc.send_signal(signal.SIGINT)
         proc.wait(timeout=20)
+
+
+def test_a_failed_health_check_is_an_unstable_status_with_the_report_and_exit_1(ros, tmp_path):
+    stiff = tmp_path / 'stiff.yaml'
+    stiff.write_text(SMALL.replace('time: {dt: 0.002}', 'time: {dt: 0.004}').replace('sph: {}', 'sph: {sound_speed: 30.0}'))
+    status = Inbox(ros, String, '/slime_sim/status', LATCHED)
+    proc = subprocess.Popen([sys.executable, '-m', 'slime_ros.sim_node', '--ros-args', '-p', f'scene:={stiff}',
+                             '-p', 'real_time_factor:=0.0', '-p', f'summary_path:={tmp_path / "s.json"}'],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert proc.wait(timeout=60) == 1, proc.stderr.read()
+    assert spin_until(ros, lambda: statuses(status, 'unstable'), timeout=30)
+    event = statuses(status, 'unstable')[0]
+    assert event['report']['check'] in ('speed', 'non-finite') and event['report']['particles']
+    assert 'lower time.dt' in event['reason']
+    summary = json.loads((tmp_path / 's.json').read_text())
+    assert summary['unstable']['step'] == event['report']['step']
