@@ -13,7 +13,6 @@ medians: compression runs once per chunk (every few steps), and rerun
 encodes on its own threads until the final flush, which is included. A
 benchmark, not a test: compare figures from one run only."""
 import argparse
-import csv
 import os
 import sys
 import tempfile
@@ -24,7 +23,8 @@ import numpy as np
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
-from bench_step import resized  # noqa: E402  (bench/ is the script's directory)
+import table  # noqa: E402  (bench/ is the script's directory)
+from bench_step import resized  # noqa: E402
 
 RECORDERS = ('mcap_zstd', 'mcap_lz4', 'mcap_none', 'rerun')
 
@@ -98,16 +98,7 @@ def main():
     args = p.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         rows = [measure(n, args.steps, args.skip, args.scene, tmp) for n in args.sizes]
-    keys = list(rows[0])
-    os.makedirs(os.path.dirname(args.csv), exist_ok=True)
-    with open(args.csv, 'w', newline='') as f:
-        writer = csv.DictWriter(f, fieldnames=keys)
-        writer.writeheader()
-        writer.writerows(rows)
-    print(f"{'':26s}" + ''.join(f'{r["particles"]:>12d}' for r in rows))
-    for k in keys[1:]:
-        print(f'{k:26s}' + ''.join(f'{r[k]:12.2f}' for r in rows))
-    print(f'csv: {args.csv}')
+    table.write(rows, args.csv, width=26)
 
 
 if __name__ == '__main__':

@@ -10,7 +10,6 @@ step), the warm-up time and the memory held in arrays per particle. A
 benchmark, not a test: these machines are shared, so compare figures from
 one run only."""
 import argparse
-import csv
 import json
 import os
 import subprocess
@@ -18,6 +17,7 @@ import sys
 from dataclasses import replace
 
 import numpy as np
+import table
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
@@ -92,16 +92,7 @@ def main():
                               str(args.steps), '--untimed', str(args.untimed)],
                              capture_output=True, text=True, check=True)
         rows.append(json.loads(out.stdout.strip().splitlines()[-1]))
-    keys = list(rows[0])
-    os.makedirs(os.path.dirname(args.csv), exist_ok=True)
-    with open(args.csv, 'w', newline='') as f:
-        writer = csv.DictWriter(f, fieldnames=keys)
-        writer.writeheader()
-        writer.writerows(rows)
-    print(f"{'':24s}" + ''.join(f'{r["particles"]:>12d}' for r in rows))
-    for k in keys[1:]:
-        print(f'{k:24s}' + ''.join(f'{r[k]:12.3f}' for r in rows))
-    print(f'csv: {args.csv}')
+    table.write(rows, args.csv)
 
 
 if __name__ == '__main__':

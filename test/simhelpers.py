@@ -33,3 +33,28 @@ def best_fit_rms(a, b):
     d = np.sign(np.linalg.det(u @ vt))
     r = u @ np.diag([1.0, 1.0, d]) @ vt
     return float(np.sqrt(np.mean(np.sum((b @ r - a) ** 2, axis=1))))
+
+
+def keyframed_ball(steps, star='config/meshes/star.stl'):
+    """A small ball (123 particles) dropped and steered into the star by step 20, as a scene mapping."""
+    import os
+    return {
+        'name': 'small', 'spacing': 0.01, 'alpha': 0.5,
+        'bodies': [{'shape': 'sphere', 'center': [0, 0, 0.06], 'radius': 0.03}],
+        'time': {'dt': 0.002, 'steps': steps},
+        'effects': {'gravity': {}, 'sph': {}, 'shape_matching': {},
+                    'boundary': {'box': {'min': [-0.2, -0.2, 0], 'max': [0.2, 0.2, 0.3]}}},
+        'keyframes': [{'id': 'star', 'mesh': os.path.abspath(star), 'step': 20, 'fit_volume': True,
+                       'position': [0, 0, 0.03]}],
+    }
+
+
+def record_keyframed_run(tmp, steps, *args):
+    """Run keyframed_ball through slime-sim in `tmp` with extra arguments; returns tmp (out in tmp/o)."""
+    import yaml
+
+    from slime_ros import runner
+    scene = tmp / 'scene.yaml'
+    scene.write_text(yaml.safe_dump(keyframed_ball(steps)))
+    assert runner.main([str(scene), '--out', str(tmp / 'o'), '--no-progress', *args]) == 0
+    return tmp

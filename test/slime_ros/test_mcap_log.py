@@ -2,37 +2,22 @@
 rerun conversion, and clear errors for files that cannot be read."""
 import io
 import json
-import os
 
 import numpy as np
 import pytest
-import yaml
 from mcap.reader import make_reader
 from mcap.records import Chunk, Message
 from mcap.stream_reader import StreamReader, breakup_chunk
 
-from slime_ros import mcap_log, runner
-
-KEYFRAMED = {
-    'name': 'small', 'spacing': 0.01, 'alpha': 0.5,
-    'bodies': [{'shape': 'sphere', 'center': [0, 0, 0.06], 'radius': 0.03}],
-    'time': {'dt': 0.002, 'steps': 40},
-    'effects': {'gravity': {}, 'sph': {}, 'shape_matching': {},
-                'boundary': {'box': {'min': [-0.2, -0.2, 0], 'max': [0.2, 0.2, 0.3]}}},
-    'keyframes': [{'id': 'star', 'mesh': os.path.abspath('config/meshes/star.stl'), 'step': 20,
-                   'fit_volume': True, 'position': [0, 0, 0.03]}],
-}
-
+from simhelpers import record_keyframed_run
+from slime_ros import mcap_log
 
 @pytest.fixture(scope='module')
 def recorded(tmp_path_factory):
     """A 40-step keyframed run recorded to MCAP (small chunks) and rerun, with its trajectory."""
     tmp = tmp_path_factory.mktemp('log')
-    scene = tmp / 'scene.yaml'
-    scene.write_text(yaml.safe_dump(KEYFRAMED))
-    code = runner.main([str(scene), '--out', str(tmp / 'o'), '--save-every', '1', '--mcap', str(tmp / 'run.mcap'),
-                        '--chunk-bytes', '8192', '--rrd', str(tmp / 'run.rrd'), '--no-progress'])
-    assert code == 0
+    record_keyframed_run(tmp, 40, '--save-every', '1', '--mcap', str(tmp / 'run.mcap'), '--chunk-bytes', '8192',
+                         '--rrd', str(tmp / 'run.rrd'))
     return {'mcap': tmp / 'run.mcap', 'rrd': tmp / 'run.rrd', 'summary': json.loads((tmp / 'o/summary.json').read_text()),
             'trajectory': np.load(tmp / 'o/trajectory.npz')}
 

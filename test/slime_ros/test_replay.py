@@ -1,41 +1,26 @@
 """The replay tool on a real ROS 2 graph, and a recording node killed with SIGKILL."""
 import json
 import math
-import os
 import signal
 import subprocess
 import sys
 import time
 
 import pytest
-import yaml
 from mcap.reader import make_reader
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import String
 
 from rosgraph import Inbox, spin_until, unpadded
-from slime_ros import mcap_log, replay, runner
+from simhelpers import record_keyframed_run
+from slime_ros import mcap_log, replay
 from slime_ros.sim_node import LATCHED
-
-KEYFRAMED = {
-    'name': 'small', 'spacing': 0.01, 'alpha': 0.5,
-    'bodies': [{'shape': 'sphere', 'center': [0, 0, 0.06], 'radius': 0.03}],
-    'time': {'dt': 0.002, 'steps': 30},
-    'effects': {'gravity': {}, 'sph': {}, 'shape_matching': {},
-                'boundary': {'box': {'min': [-0.2, -0.2, 0], 'max': [0.2, 0.2, 0.3]}}},
-    'keyframes': [{'id': 'star', 'mesh': os.path.abspath('config/meshes/star.stl'), 'step': 20,
-                   'fit_volume': True, 'position': [0, 0, 0.03]}],
-}
-
 
 @pytest.fixture(scope='module')
 def log(tmp_path_factory):
     tmp = tmp_path_factory.mktemp('replay')
-    scene = tmp / 'scene.yaml'
-    scene.write_text(yaml.safe_dump(KEYFRAMED))
-    assert runner.main([str(scene), '--out', str(tmp / 'o'), '--mcap', str(tmp / 'run.mcap'), '--no-progress']) == 0
-    return tmp / 'run.mcap'
+    return record_keyframed_run(tmp, 30, '--mcap', str(tmp / 'run.mcap')) / 'run.mcap'
 
 
 def recorded(path, topic):

@@ -1,0 +1,17 @@
+"""How every benchmark leaves its results: a CSV file and the same numbers as a table on stdout."""
+import csv
+import os
+
+
+def write(rows, path, width=24):
+    """Write rows (dicts with the same keys, the first one the column title) to CSV and print them."""
+    keys = list(rows[0])
+    os.makedirs(os.path.dirname(path), exist_ok=True)
+    with open(path, 'w', newline='') as f:
+        writer = csv.DictWriter(f, fieldnames=keys)
+        writer.writeheader()
+        writer.writerows(rows)
+    print(f"{'':{width}s}" + ''.join(f'{r[keys[0]]:>12d}' for r in rows))
+    for k in keys[1:]:
+        print(f'{k:{width}s}' + ''.join(f'{r[k]:12.3f}' for r in rows))
+    print(f'csv: {path}')
