@@ -46,9 +46,9 @@ TIME = Section('time stepping', {
                             'cfl': Field('float', 'a particle moves at most this many spacings in a substep',
                                          0.4, low=0.0, open_low=True, high=1.0, tested=(0.1, 1.0)),
                             'force': Field('float', 'substep <= force * sqrt(spacing / largest acceleration)',
-                                           0.25, low=0.0, open_low=True, high=1.0),
+                                           0.25, low=0.0, open_low=True, high=1.0, tested=(0.1, 1.0)),
                             'sound': Field('float', 'with sph: substep <= sound * kernel support / sound_speed',
-                                           0.4, low=0.0, open_low=True, high=1.0),
+                                           0.4, low=0.0, open_low=True, high=1.0, tested=(0.1, 1.0)),
                             'max_substeps': Field('int', 'most substeps in one output step', 16, low=1, high=1024),
                         }, optional=True),
 })
@@ -61,7 +61,8 @@ TOP = Section('a scene', {
     'alpha': Field('float', 'equation 1: v = alpha u_sph + (1 - alpha) v_shape_matching; '
                    'only with both sph and shape_matching', None, low=0.0, high=1.0, nullable=True,
                    tested=(0.0, 1.0)),
-    'reorder_every': Field('int', 'sort particles by grid cell every this many steps (0: never)', 25, low=0),
+    'reorder_every': Field('int', 'sort particles by grid cell every this many steps (0: never)', 25, low=0,
+                           tested=(0, 50)),
     'bodies': Field('list', 'the bodies, each a mapping with a shape and its keys', item=None),
     'time': TIME,
     'effects': Section('effect name -> its parameter block; only the named effects run'),

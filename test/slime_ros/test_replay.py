@@ -68,6 +68,16 @@ def test_replay_remaps_filters_and_starts_late_with_the_latched_state(ros, log):
     assert events == ['keyframe_started', 'keyframe_reached']  # both before step 24, sent first
 
 
+def test_replay_loops_until_interrupted(ros, log):
+    clouds = Inbox(ros, PointCloud2, '/points', 1000)
+    proc = start_replay(log, '--rate', '1', '--loop', '--topics', '/points')
+    assert spin_until(ros, lambda: len(clouds.items) >= 75, timeout=60)  # two and a half passes of 30
+    proc.send_signal(signal.SIGINT)
+    assert proc.wait(timeout=20) == 0, proc.stderr.read()
+    stamps = [m.header.stamp.nanosec for m in clouds.items[:61]]
+    assert stamps[:30] == stamps[30:60] and stamps[60] == stamps[0]  # each pass starts again from the first
+
+
 def test_replay_makes_a_clock_for_a_log_without_one(ros, log, tmp_path):
     from slime_ros.recording import McapRecorder
     bare = tmp_path / 'bare.mcap'

@@ -113,14 +113,22 @@ def test_live_parameter_change_takes_effect_and_invalid_ones_are_refused(ros, si
 
 
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
-def test_sigint_and_sigterm_shut_down_cleanly(ros, sim_node, tmp_path, sig):
+def test_sigint_and_sigterm_shut_down_cleanly_and_finish_the_recordings(ros, sim_node, tmp_path, sig):
+    from slime_ros.mcap_log import summarize
     clouds = Inbox(ros, PointCloud2, 'points')
-    proc = sim_node()
+    proc = sim_node(f'record_mcap:={tmp_path / "run.mcap"}', f'record_rrd:={tmp_path / "run.rrd"}')
     assert spin_until(ros, lambda: len(clouds.items) >= 10)
     proc.send_signal(sig)
     assert proc.wait(timeout=20) == 0, proc.stderr.read()
     summary = json.loads((tmp_path / 'summary.json').read_text())
     assert summary['steps'] >= 10
+    steps = summary['steps']  # the signal may land between a step and its publication: one may be missing
+    info = summarize(str(tmp_path / 'run.mcap'))  # finished: summary and index are there
+    assert steps - 1 <= info['topics']['/points']['count'] <= steps
+    from rerun.chunk import RrdReader
+    rows = sum(c.num_rows for c in RrdReader(str(tmp_path / 'run.rrd')).stream().collect().stream()
+               if c.entity_path == '/slime/points')
+    assert steps - 1 <= rows <= steps
 
 
 def test_max_steps_stops_the_node_with_exit_0(sim_node, tmp_path):

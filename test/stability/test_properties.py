@@ -31,7 +31,7 @@ def strategy(spec):
 
 
 PARAMS = st.fixed_dictionaries({f'{s}.{k}': strategy(spec) for (s, k), spec in TESTED.items()})
-REGRESSION = {  # c dt / H = 3.7 at a fixed step: blew up at step 11 before the adaptive rule
+REGRESSION = {  # c dt / H = 3.7 at a fixed step: blew up at step 11 before the adaptive rule (others: defaults)
     'top.alpha': 0.3676, 'top.spacing': 0.0073, 'top.density': 1919.5, 'time.dt': 0.0044, 'adaptive.cfl': 0.4,
     'sph.kernel_radius': 1.6, 'sph.sound_speed': 9.7435, 'sph.viscosity': 0.3377,
     'shape_matching.stiffness': 0.4466, 'shape_matching.cluster_radius': 1.6457, 'shape_matching.damping': 0.8467,
@@ -41,7 +41,7 @@ REGRESSION = {  # c dt / H = 3.7 at a fixed step: blew up at step 11 before the 
 
 
 def build(p, method):
-    block = {s: {k: p[f'{s}.{k}'] for (sec, k) in TESTED if sec == s} for s in SECTIONS}
+    block = {s: {k: p[f'{s}.{k}'] for (sec, k) in TESTED if sec == s and f'{s}.{k}' in p} for s in SECTIONS}
     sound = p['sph.sound_speed'] * p['time.dt'] / (p['sph.kernel_radius'] * p['top.spacing'])
     time = {'dt': p['time.dt'], **({'adaptive': block['adaptive']} if sound > 1.0 else {})}
     data = {**block['top'], 'time': time,
