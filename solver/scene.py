@@ -41,6 +41,8 @@ TIME = Section('time stepping', {
     'steps': Field('int', 'steps the runner takes when no --steps is given', 500, low=1),
     'cfl': Field('float', 'optional CFL cap: speeds are limited to cfl * spacing / dt (null: off)', None,
                  low=0.0, open_low=True, high=1.0, nullable=True),
+    'substeps': Field('int', 'fixed substeps inside each output step (time.adaptive, if given, chooses instead)',
+                      1, low=1, high=1024),
     'adaptive': Section('substeps inside each output step, chosen every step so that each limit below holds '
                         '(omit: one step of dt); the output rate stays 1 / dt', {
                             'cfl': Field('float', 'a particle moves at most this many spacings in a substep',

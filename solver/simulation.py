@@ -205,10 +205,10 @@ class Simulation:
             self.seconds['neighbors'] += time.perf_counter() - t0
 
     def substeps_needed(self):
-        """Substeps for the coming step under time.adaptive (1 without it)."""
+        """Substeps for the coming step: time.adaptive's choice, else time.substeps."""
         limits = self.scene.time.adaptive
         if limits is None:
-            return 1
+            return self.scene.time.substeps
         spacing = self.model.spacing
         h = self.dt
         vmax = math.sqrt(_max_norm2(self.v))

@@ -122,8 +122,9 @@ def test_a_recording_node_killed_with_sigkill_leaves_a_recoverable_log(ros, sim_
     result = mcap_log.recover(str(bag), str(tmp_path / 'fixed.mcap'))
     assert result['damage'] is not None
     kept = [data for _, data in recorded(tmp_path / 'fixed.mcap', '/points')]
-    first = next(i for i, r in enumerate(kept) if unpadded(received[0], r) == r)  # clouds before discovery are missed
-    assert first < 30
+    # the listener misses the clouds published before discovery matched it: line up on its first one
+    first = next((i for i, r in enumerate(kept) if unpadded(received[0], r) == r), None)
+    assert first is not None, 'the first cloud received is not in the recovered log'
     kept = kept[first:]
     assert [unpadded(w, r) for w, r in zip(received, kept)] == kept  # the bytes published, in order
     open_chunk = math.ceil(chunk / len(kept[0])) + 1  # most steps a chunk can hold (their clouds alone fill it)

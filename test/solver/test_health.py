@@ -42,6 +42,22 @@ def test_scan_flags_match_numpy_and_name_the_worst_particle(rng):
             assert which == pick[3]  # the fastest of the too-fast ones
 
 
+def test_fixed_substeps_split_the_step_and_leave_free_fall_exact():
+    def fall(substeps):
+        sim = Simulation(scene_from_dict({'spacing': 0.01, 'time': {'dt': 0.004, 'substeps': substeps},
+                                          'bodies': [{'shape': 'box', 'center': [0, 0, 1], 'size': [0.02] * 3}],
+                                          'effects': {'gravity': {}}}))
+        z0 = float(sim.x[:, 2].mean())
+        for _ in range(50):
+            sim.step()
+        return z0 - float(sim.x[:, 2].mean()), sim
+    t, g = 50 * 0.004, 9.81
+    for n in (1, 4):
+        drop, sim = fall(n)
+        assert sim.substeps == n and sim.time == pytest.approx(t)
+        assert drop == pytest.approx(g * t * t / 2 + g * t * (0.004 / n) / 2, rel=1e-4)  # symplectic Euler, h = dt / n
+
+
 def test_a_healthy_run_never_raises_and_takes_one_substep():
     sim = Simulation(scene([{'shape': 'sphere', 'center': [0, 0, 0.05], 'radius': 0.03}],
                            {'gravity': {}, 'sph': {}, 'boundary': BOX}))

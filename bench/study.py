@@ -1,0 +1,196 @@
+"""What accuracy costs in time: sweep the default keyframed slime and chart cost against accuracy.
+
+    .venv/bin/python bench/study.py [--quick] [--workers 2] [--out docs/study]
+
+One factor at a time around the default scene (config/scenes/default.yaml,
+10k particles steered into the star at 0.48 s): resolution (spacing), fixed
+substeps, SPH sound speed, shape-matching lag and cluster radius, and the
+control method. Each run goes to the keyframe and measures its cost (wall
+seconds per simulated second, ms per step by part) and its accuracy (RMS and
+Chamfer to the keyframe in spacings, median density error, the kinetic +
+potential energy left, and the Chamfer distance to a reference run at the
+finest resolution and substeps). Writes OUT/study.csv, OUT/frontier.png (cost
+against RMS with the Pareto set) and OUT/factors.png, and prints the table
+and the frontier. Runs are deterministic; their points run in a process pool
+(--workers), each worker with one numba thread so they do not fight over
+cores. --quick: a 1,000-particle ball and four points, for the tests."""
+import argparse
+import csv
+import math
+import os
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import replace
+
+import numpy as np
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, ROOT)
+
+DEFAULTS = {'spacing': 0.01, 'substeps': 1, 'sound_speed': 3.0, 'lag': 50, 'cluster_radius': 1.8,
+            'method': 'reference'}
+SWEEP = {'spacing': [0.016, 0.0126, 0.01, 0.0079], 'substeps': [1, 2, 4], 'sound_speed': [1.5, 3.0, 6.0],
+         'lag': [10, 25, 50, 100], 'cluster_radius': [1.5, 1.8, 2.5], 'method': ['direct', 'blend', 'reference']}
+REFERENCE = {'spacing': 0.0079, 'substeps': 4}  # the finest resolution and time step of the sweep
+QUICK = {'spacing': [0.02, 0.016], 'method': ['direct', 'reference']}
+
+
+def points(sweep):
+    """The sweep's settings, one factor changed at a time, each setting once."""
+    seen, out = set(), []
+    for factor, values in sweep.items():
+        for value in values:
+            setting = {**DEFAULTS, factor: value}
+            key = tuple(sorted(setting.items()))
+            if key not in seen:
+                seen.add(key)
+                out.append((factor, setting))
+    return out
+
+
+def build(setting, radius):
+    from solver.scene import load_scene
+    from solver.schema import Params
+    base = load_scene(os.path.join(ROOT, 'config/scenes/default.yaml'))
+    body = type(base.bodies[0])(base.bodies[0], radius=radius)
+    effects = dict(base.effects)
+    effects['sph'] = Params(effects['sph'], sound_speed=setting['sound_speed'])
+    effects['shape_matching'] = Params(effects['shape_matching'], lag=setting['lag'],
+                                       cluster_radius=setting['cluster_radius'])
+    keyframes = [replace(kf, step=None, time=kf.target_time(base.time.dt), fit_volume=True)
+                 for kf in base.keyframes]
+    return replace(base, spacing=setting['spacing'], bodies=[body], effects=effects, keyframes=keyframes,
+                   time=Params(base.time, substeps=setting['substeps']),
+                   control=Params(base.control, method=setting['method']))
+
+
+def run(job):
+    """One point: simulate to the keyframe and measure; returns (row, final positions)."""
+    factor, setting, radius = job
+    from solver.metrics import kinetic_energy
+    from solver.simulation import Simulation
+    sim = Simulation(build(setting, radius))
+    warm = sim.warm_up()
+    mass = sim.model.mass.astype(np.float64)
+    energy0 = float(np.sum(mass * 9.81 * sim.x[:, 2]))
+    steps = int(round(sim.control.schedule.ordered()[0][0].target_time(sim.dt) / sim.dt))
+    start = time.perf_counter()
+    for _ in range(steps):
+        sim.step()
+    wall = time.perf_counter() - start
+    hit = sim.control.reached[0]
+    density = sim.effects['sph'].density / sim.model.rest_density
+    energy = kinetic_energy(sim.model.mass, sim.v) + float(np.sum(mass * 9.81 * sim.x[:, 2]))
+    row = {'factor': factor, **setting, 'particles': sim.model.count, 'steps': steps,
+           'wall_s_per_sim_s': wall / sim.time, 'ms_per_step': 1e3 * wall / steps, 'warm_up_s': warm,
+           **{f'{k}_ms': 1e3 * v / steps for k, v in sim.seconds.items()},
+           'rms_spacings': hit['rms_spacings'], 'chamfer_spacings': hit['chamfer_spacings'],
+           'density_error': float(np.median(np.abs(density - 1.0))), 'energy_left': energy / energy0}
+    return row, sim.frame().positions
+
+
+def chamfer(a, b):
+    from scipy.spatial import cKDTree
+    return 0.5 * (float(cKDTree(b).query(a)[0].mean()) + float(cKDTree(a).query(b)[0].mean()))
+
+
+def pareto(rows, cost='wall_s_per_sim_s', error='rms_spacings'):
+    """Indices of the rows no other row beats on both cost and error (lower is better), cheapest first."""
+    keep = [i for i, r in enumerate(rows)
+            if not any((o[cost] <= r[cost] and o[error] <= r[error]) and (o[cost] < r[cost] or o[error] < r[error])
+                       for o in rows)]
+    return sorted(keep, key=lambda i: rows[i][cost])
+
+
+def cost_of_halving(rows, front, cost='wall_s_per_sim_s', error='rms_spacings'):
+    """Along the frontier, how many times the cost grows when the error halves (a log-log fit), or None."""
+    if len(front) < 2:
+        return None
+    c = np.log([rows[i][cost] for i in front])
+    e = np.log([rows[i][error] for i in front])
+    if np.ptp(e) == 0:
+        return None
+    slope = np.polyfit(e, c, 1)[0]  # d log cost / d log error, negative on a frontier
+    return float(2.0 ** (-slope))
+
+
+def plot(rows, front, out):
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(7, 5))
+    for factor in dict.fromkeys(r['factor'] for r in rows):
+        sel = [r for r in rows if r['factor'] == factor]
+        ax.scatter([r['wall_s_per_sim_s'] for r in sel], [r['rms_spacings'] for r in sel], label=factor)
+    ax.plot([rows[i]['wall_s_per_sim_s'] for i in front], [rows[i]['rms_spacings'] for i in front], 'k--',
+            label='Pareto frontier')
+    ax.set_xscale('log')
+    ax.set_xlabel('wall seconds per simulated second (lower is cheaper)')
+    ax.set_ylabel('keyframe RMS, spacings (lower is more accurate)')
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(os.path.join(out, 'frontier.png'), dpi=110)
+    factors = list(dict.fromkeys(r['factor'] for r in rows))
+    fig, axes = plt.subplots(1, len(factors), figsize=(3.2 * len(factors), 3.2), squeeze=False)
+    for ax, factor in zip(axes[0], factors):
+        sel = [r for r in rows if r['factor'] == factor]
+        labels = [str(r[factor]) for r in sel]
+        ax.bar(labels, [r['rms_spacings'] for r in sel], color='tab:blue')
+        ax.set_title(factor)
+        ax.set_ylabel('RMS, spacings')
+        twin = ax.twinx()
+        twin.plot(labels, [r['wall_s_per_sim_s'] for r in sel], 'o-', color='tab:red')
+        twin.set_ylabel('wall s / sim s', color='tab:red')
+    fig.tight_layout()
+    fig.savefig(os.path.join(out, 'factors.png'), dpi=110)
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument('--quick', action='store_true', help='a small ball and four points (for the tests)')
+    p.add_argument('--workers', type=int, default=2)
+    p.add_argument('--out', default=os.path.join(ROOT, 'docs/study'))
+    args = p.parse_args(argv)
+    radius = 0.06 if args.quick else 0.134
+    reference = dict(DEFAULTS, **REFERENCE) if not args.quick else dict(DEFAULTS, spacing=0.012, substeps=2)
+    jobs = [(f, s, radius) for f, s in points(QUICK if args.quick else SWEEP)] + [('reference', reference, radius)]
+    if args.workers > 1:
+        os.environ['NUMBA_NUM_THREADS'] = '1'  # inherited by the workers
+        with ProcessPoolExecutor(args.workers) as pool:
+            results = list(pool.map(run, jobs))
+    else:
+        results = [run(job) for job in jobs]
+    *measured, (ref_row, ref_x) = results
+    rows = []
+    for (row, x) in measured:
+        row['chamfer_to_reference_spacings'] = chamfer(x, ref_x) / DEFAULTS['spacing']
+        rows.append(row)
+    os.makedirs(args.out, exist_ok=True)
+    keys = list(dict.fromkeys(k for r in rows for k in r))
+    with open(os.path.join(args.out, 'study.csv'), 'w', newline='') as f:
+        writer = csv.DictWriter(f, fieldnames=keys)
+        writer.writeheader()
+        writer.writerows(rows)
+    front = pareto(rows)
+    plot(rows, front, args.out)
+    print(f"{'factor':15s}{'setting':>10s}{'particles':>10s}{'wall/sim':>10s}{'RMS':>8s}{'Chamfer':>9s}"
+          f"{'to ref':>8s}{'rho err':>8s}")
+    for i, r in enumerate(rows):
+        mark = ' *' if i in front else ''
+        print(f"{r['factor']:15s}{str(r[r['factor']]):>10s}{r['particles']:>10d}{r['wall_s_per_sim_s']:>10.2f}"
+              f"{r['rms_spacings']:>8.2f}{r['chamfer_spacings']:>9.2f}{r['chamfer_to_reference_spacings']:>8.2f}"
+              f"{r['density_error']:>8.3f}{mark}")
+    halving = cost_of_halving(rows, front)
+    print(f"reference run: {ref_row['particles']} particles, {ref_row['substeps']} substeps, "
+          f"{ref_row['wall_s_per_sim_s']:.1f} wall s per sim s")
+    print('Pareto frontier (* above), cheapest first: '
+          + '; '.join(f"{rows[i]['factor']}={rows[i][rows[i]['factor']]}" for i in front))
+    if halving is not None and math.isfinite(halving):
+        print(f'along the frontier, halving the keyframe RMS costs {halving:.1f}x the time')
+    print(f'csv and plots: {args.out}')
+    return rows, front
+
+
+if __name__ == '__main__':
+    main()
