@@ -1,6 +1,6 @@
 """Milliseconds per step, by part, for the default scene at several particle counts.
 
-    .venv/bin/python bench/bench_step.py [--sizes 10000 50000] [--steps 60] [--csv bench/results/step.csv]
+    .venv/bin/python bench/bench_step.py [--sizes 10000 50000 200000] [--steps 60] [--csv bench/results/step.csv]
 
 The default scene's ball is resized to each count (same spacing and
 parameters). Each size runs in its own process after the JIT warm-up, takes
@@ -14,6 +14,7 @@ import json
 import os
 import subprocess
 import sys
+import time
 from dataclasses import replace
 
 import numpy as np
@@ -56,28 +57,46 @@ def measure(scene_path, particles, steps, untimed):
         before = dict(sim.seconds)
         sim.advance()
         samples.append({k: sim.seconds[k] - before[k] for k in before})
-    frame_times, check_times = [], []
-    import time
-    for _ in range(10):
-        t = time.perf_counter()
-        sim.frame()
-        frame_times.append(time.perf_counter() - t)
-        t = time.perf_counter()
-        sim.guard.check(sim)
-        check_times.append(time.perf_counter() - t)
     parts = {k: 1e3 * float(np.median([s[k] for s in samples])) for k in samples[0]}
     total = 1e3 * float(np.median([sum(s.values()) for s in samples]))
     holders = [sim, sim.model, *sim.effects.values()] + [g for g in (sim.grid,) if g is not None]
     holders += [e.clusters for e in sim.effects.values() if hasattr(e, 'clusters')]
     return {'particles': sim.model.count, 'step_ms': total, **{f'{k}_ms': v for k, v in parts.items()},
-            'frame_ms': 1e3 * float(np.median(frame_times)), 'health_check_ms': 1e3 * float(np.median(check_times)), 'sim_s_per_wall_s': sim.dt / (total / 1e3),
+            'frame_ms': median_ms(sim.frame), 'health_check_ms': median_ms(lambda: sim.guard.check(sim)),
+            **sph_pair_rates(sim), 'sim_s_per_wall_s': sim.dt / (total / 1e3),
             'warm_up_s': warm, 'bytes_per_particle': array_bytes(*holders) / sim.model.count}
+
+
+def median_ms(call, repeats=10):
+    times = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        call()
+        times.append(time.perf_counter() - t)
+    return 1e3 * float(np.median(times))
+
+
+def sph_pair_rates(sim):
+    """Neighbour pairs per particle and millions of pair evaluations per second in SPH's density and force passes."""
+    if 'sph' not in sim.effects:
+        return {}
+    from solver.effects.sph import _eval_density_pressure, _eval_forces
+    sph, grid, m = sim.effects['sph'], sim.grid, sim.model
+    grid.build(sim.x)
+    pairs = float(grid.counts.sum())
+    density = median_ms(lambda: _eval_density_pressure(sim.x, grid.table, grid.counts, m.mass, sph.support, sph.rho0,
+                                                       sph.c2, sph.density, sph.pressure))
+    dv = np.zeros_like(sim.x)
+    forces = median_ms(lambda: _eval_forces(sim.x, sim.v, grid.table, grid.counts, m.mass, sph.density, sph.pressure,
+                                            sph.support, sim.dt, sph.eps, sph.weight, dv))
+    return {'pairs_per_particle': pairs / m.count, 'density_mpairs_per_s': pairs / density / 1e3,
+            'force_mpairs_per_s': pairs / forces / 1e3}
 
 
 def main():
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument('--scene', default=os.path.join(ROOT, 'config/scenes/drop.yaml'))
-    p.add_argument('--sizes', type=int, nargs='+', default=[10000, 50000])
+    p.add_argument('--sizes', type=int, nargs='+', default=[10000, 50000, 200000])
     p.add_argument('--steps', type=int, default=60)
     p.add_argument('--untimed', type=int, default=10)
     p.add_argument('--csv', default=os.path.join(ROOT, 'bench/results/step.csv'))

@@ -86,6 +86,7 @@ def run(job):
            'wall_s_per_sim_s': wall / sim.time, 'ms_per_step': 1e3 * wall / steps, 'warm_up_s': warm,
            **{f'{k}_ms': 1e3 * v / steps for k, v in sim.seconds.items()},
            'rms_spacings': hit['rms_spacings'], 'chamfer_spacings': hit['chamfer_spacings'],
+           'rms_mm': 1e3 * hit['rms'], 'chamfer_mm': 1e3 * hit['chamfer'],
            'density_error': float(np.median(np.abs(density - 1.0))), 'energy_left': energy / energy0}
     return row, sim.frame().positions
 
@@ -95,7 +96,7 @@ def chamfer(a, b):
     return 0.5 * (float(cKDTree(b).query(a)[0].mean()) + float(cKDTree(a).query(b)[0].mean()))
 
 
-def pareto(rows, cost='wall_s_per_sim_s', error='rms_spacings'):
+def pareto(rows, cost='wall_s_per_sim_s', error='rms_mm'):
     """Indices of the rows no other row beats on both cost and error (lower is better), cheapest first."""
     keep = [i for i, r in enumerate(rows)
             if not any((o[cost] <= r[cost] and o[error] <= r[error]) and (o[cost] < r[cost] or o[error] < r[error])
@@ -103,7 +104,7 @@ def pareto(rows, cost='wall_s_per_sim_s', error='rms_spacings'):
     return sorted(keep, key=lambda i: rows[i][cost])
 
 
-def cost_of_halving(rows, front, cost='wall_s_per_sim_s', error='rms_spacings'):
+def cost_of_halving(rows, front, cost='wall_s_per_sim_s', error='rms_mm'):
     """Along the frontier, how many times the cost grows when the error halves (a log-log fit), or None."""
     if len(front) < 2:
         return None
@@ -122,12 +123,12 @@ def plot(rows, front, out):
     fig, ax = plt.subplots(figsize=(7, 5))
     for factor in dict.fromkeys(r['factor'] for r in rows):
         sel = [r for r in rows if r['factor'] == factor]
-        ax.scatter([r['wall_s_per_sim_s'] for r in sel], [r['rms_spacings'] for r in sel], label=factor)
-    ax.plot([rows[i]['wall_s_per_sim_s'] for i in front], [rows[i]['rms_spacings'] for i in front], 'k--',
+        ax.scatter([r['wall_s_per_sim_s'] for r in sel], [r['rms_mm'] for r in sel], label=factor)
+    ax.plot([rows[i]['wall_s_per_sim_s'] for i in front], [rows[i]['rms_mm'] for i in front], 'k--',
             label='Pareto frontier')
     ax.set_xscale('log')
     ax.set_xlabel('wall seconds per simulated second (lower is cheaper)')
-    ax.set_ylabel('keyframe RMS, spacings (lower is more accurate)')
+    ax.set_ylabel('keyframe RMS, mm (lower is more accurate)')
     ax.legend()
     fig.tight_layout()
     fig.savefig(os.path.join(out, 'frontier.png'), dpi=110)
@@ -136,9 +137,9 @@ def plot(rows, front, out):
     for ax, factor in zip(axes[0], factors):
         sel = [r for r in rows if r['factor'] == factor]
         labels = [str(r[factor]) for r in sel]
-        ax.bar(labels, [r['rms_spacings'] for r in sel], color='tab:blue')
+        ax.bar(labels, [r['rms_mm'] for r in sel], color='tab:blue')
         ax.set_title(factor)
-        ax.set_ylabel('RMS, spacings')
+        ax.set_ylabel('RMS, mm')
         twin = ax.twinx()
         twin.plot(labels, [r['wall_s_per_sim_s'] for r in sel], 'o-', color='tab:red')
         twin.set_ylabel('wall s / sim s', color='tab:red')
@@ -151,7 +152,12 @@ def main(argv=None):
     p.add_argument('--quick', action='store_true', help='a small ball and four points (for the tests)')
     p.add_argument('--workers', type=int, default=2)
     p.add_argument('--out', default=os.path.join(ROOT, 'docs/study'))
+    p.add_argument('--from-csv', metavar='CSV', help='redraw the plots and the frontier of an earlier study.csv')
     args = p.parse_args(argv)
+    if args.from_csv:
+        with open(args.from_csv, newline='') as f:
+            rows = [{k: number(v) for k, v in r.items()} for r in csv.DictReader(f)]
+        return finish(rows, None, args.out)
     radius = 0.06 if args.quick else 0.134
     reference = dict(DEFAULTS, **REFERENCE) if not args.quick else dict(DEFAULTS, spacing=0.012, substeps=2)
     jobs = [(f, s, radius) for f, s in points(QUICK if args.quick else SWEEP)] + [('reference', reference, radius)]
@@ -172,23 +178,40 @@ def main(argv=None):
         writer = csv.DictWriter(f, fieldnames=keys)
         writer.writeheader()
         writer.writerows(rows)
+    return finish(rows, ref_row, args.out)
+
+
+def number(text):
+    """A CSV cell back as int, float or str."""
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            pass
+    return text
+
+
+def finish(rows, ref_row, out):
+    """Plots, table and frontier of the measured rows."""
+    os.makedirs(out, exist_ok=True)
     front = pareto(rows)
-    plot(rows, front, args.out)
-    print(f"{'factor':15s}{'setting':>10s}{'particles':>10s}{'wall/sim':>10s}{'RMS':>8s}{'Chamfer':>9s}"
-          f"{'to ref':>8s}{'rho err':>8s}")
+    plot(rows, front, out)
+    print(f"{'factor':15s}{'setting':>10s}{'particles':>10s}{'wall/sim':>10s}{'RMS mm':>8s}{'spacings':>9s}"
+          f"{'Chamfer':>8s}{'to ref':>8s}{'rho err':>8s}")
     for i, r in enumerate(rows):
         mark = ' *' if i in front else ''
         print(f"{r['factor']:15s}{str(r[r['factor']]):>10s}{r['particles']:>10d}{r['wall_s_per_sim_s']:>10.2f}"
-              f"{r['rms_spacings']:>8.2f}{r['chamfer_spacings']:>9.2f}{r['chamfer_to_reference_spacings']:>8.2f}"
-              f"{r['density_error']:>8.3f}{mark}")
+              f"{r['rms_mm']:>8.2f}{r['rms_spacings']:>9.2f}{r['chamfer_spacings']:>8.2f}"
+              f"{r['chamfer_to_reference_spacings']:>8.2f}{r['density_error']:>8.3f}{mark}")
     halving = cost_of_halving(rows, front)
-    print(f"reference run: {ref_row['particles']} particles, {ref_row['substeps']} substeps, "
-          f"{ref_row['wall_s_per_sim_s']:.1f} wall s per sim s")
+    if ref_row is not None:
+        print(f"reference run: {ref_row['particles']} particles, {ref_row['substeps']} substeps, "
+              f"{ref_row['wall_s_per_sim_s']:.1f} wall s per sim s")
     print('Pareto frontier (* above), cheapest first: '
           + '; '.join(f"{rows[i]['factor']}={rows[i][rows[i]['factor']]}" for i in front))
     if halving is not None and math.isfinite(halving):
         print(f'along the frontier, halving the keyframe RMS costs {halving:.1f}x the time')
-    print(f'csv and plots: {args.out}')
+    print(f'csv and plots: {out}')
     return rows, front
 
 

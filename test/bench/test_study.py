@@ -1,0 +1,49 @@
+"""The accuracy/time study: its Pareto set and frontier slope against brute force, and a quick run end to end."""
+import csv
+import importlib.util
+import itertools
+import os
+
+import numpy as np
+import pytest
+
+SPEC = importlib.util.spec_from_file_location('study', os.path.join('bench', 'study.py'))
+study = importlib.util.module_from_spec(SPEC)
+SPEC.loader.exec_module(study)
+
+
+def test_pareto_set_is_what_brute_force_says(rng):
+    for _ in range(20):
+        rows = [{'wall_s_per_sim_s': float(c), 'rms_spacings': float(e)}
+                for c, e in rng.integers(1, 8, size=(25, 2))]  # integers: ties on purpose
+        dominated = {i for i, j in itertools.permutations(range(len(rows)), 2)
+                     if all(rows[j][k] <= rows[i][k] for k in rows[i]) and any(rows[j][k] < rows[i][k] for k in rows[i])}
+        front = study.pareto(rows)
+        assert set(front) == set(range(len(rows))) - dominated
+        assert [rows[i]['wall_s_per_sim_s'] for i in front] == sorted(rows[i]['wall_s_per_sim_s'] for i in front)
+
+
+def test_cost_of_halving_reads_the_frontier_slope():
+    rows = [{'wall_s_per_sim_s': 3.0 * e ** -2.0, 'rms_spacings': e} for e in (0.5, 1.0, 2.0, 4.0)]
+    assert study.cost_of_halving(rows, study.pareto(rows)) == pytest.approx(4.0)  # cost ~ error^-2
+    assert study.cost_of_halving(rows[:1], [0]) is None
+
+
+def test_points_change_one_factor_at_a_time_and_never_repeat():
+    pts = study.points(study.SWEEP)
+    settings = [tuple(sorted(s.items())) for _, s in pts]
+    assert len(settings) == len(set(settings))
+    for factor, setting in pts:
+        assert all(setting[k] == v for k, v in study.DEFAULTS.items() if k != factor)
+    assert sum(1 for _, s in pts if s == study.DEFAULTS) == 1
+
+
+def test_a_quick_study_writes_its_table_and_plots(tmp_path):
+    rows, front = study.main(['--quick', '--workers', '1', '--out', str(tmp_path)])
+    with open(tmp_path / 'study.csv') as f:
+        table = list(csv.DictReader(f))
+    assert len(table) == len(rows) == 4 and front
+    for row in table:
+        assert float(row['wall_s_per_sim_s']) > 0 and np.isfinite(float(row['rms_spacings']))
+        assert float(row['chamfer_to_reference_spacings']) >= 0
+    assert (tmp_path / 'frontier.png').stat().st_size > 0 and (tmp_path / 'factors.png').stat().st_size > 0
