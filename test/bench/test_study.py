@@ -14,7 +14,7 @@ SPEC.loader.exec_module(study)
 
 def test_pareto_set_is_what_brute_force_says(rng):
     for _ in range(20):
-        rows = [{'wall_s_per_sim_s': float(c), 'rms_spacings': float(e)}
+        rows = [{'wall_s_per_sim_s': float(c), 'rms_mm': float(e)}
                 for c, e in rng.integers(1, 8, size=(25, 2))]  # integers: ties on purpose
         dominated = {i for i, j in itertools.permutations(range(len(rows)), 2)
                      if all(rows[j][k] <= rows[i][k] for k in rows[i]) and any(rows[j][k] < rows[i][k] for k in rows[i])}
@@ -24,7 +24,7 @@ def test_pareto_set_is_what_brute_force_says(rng):
 
 
 def test_cost_of_halving_reads_the_frontier_slope():
-    rows = [{'wall_s_per_sim_s': 3.0 * e ** -2.0, 'rms_spacings': e} for e in (0.5, 1.0, 2.0, 4.0)]
+    rows = [{'wall_s_per_sim_s': 3.0 * e ** -2.0, 'rms_mm': e} for e in (0.5, 1.0, 2.0, 4.0)]
     assert study.cost_of_halving(rows, study.pareto(rows)) == pytest.approx(4.0)  # cost ~ error^-2
     assert study.cost_of_halving(rows[:1], [0]) is None
 
