@@ -185,14 +185,13 @@ class Simulation:
         for effect in self.effects.values():
             effect.reordered()
 
-    def advance(self, refine=1):
+    def advance(self):
         """One output step, unchecked and without a Frame (step() checks and builds one).
 
-        `refine` multiplies the substeps (a retry after a failed check).
         `seconds` accumulates the wall time of each part of the step (neighbours,
         each effect by name, integration) for benchmarks and summaries."""
         self._reorder_if_due()
-        self._take_step(refine)
+        self._take_step(1)
         if self.control is not None:
             self.control.after_step(self)
 
@@ -224,6 +223,7 @@ class Simulation:
         return int(min(limits.max_substeps, max(1, math.ceil(self.dt / h - 1e-9))))
 
     def _take_step(self, refine):
+        """The substeps of one output step; `refine` multiplies their number (a retry)."""
         clock = time.perf_counter
         n = self.substeps_needed() * refine
         h = self.dt / n
