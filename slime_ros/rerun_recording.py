@@ -5,6 +5,8 @@ and `keyframe/mesh` (Mesh3D) when a keyframe starts, `metrics/<name>`
 scalars (RMS to the keyframe, kinetic energy). Timelines: `step` (sequence)
 and `sim_time` (duration, seconds). Colours use a fixed speed scale, so a
 colour means the same speed at every step."""
+import os
+
 import numpy as np
 import rerun as rr
 
@@ -39,6 +41,7 @@ class RerunRecorder:
             raise ValueError(f'speed_scale must be positive, got {speed_scale}')
         self.path = path
         self.speed_scale = speed_scale
+        os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
         self._rec = rr.RecordingStream(app_id)
         self._rec.save(path)
         self.finished = False

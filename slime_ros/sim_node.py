@@ -6,14 +6,14 @@ Each tick of a steady-clock timer takes one solver step and publishes
 `points` (PointCloud2), `/clock` (simulation time, so `use_sim_time` nodes
 follow), `~/kinetic_energy` (Float64, J), `~/rms` (Float64, metres, to the
 keyframe in force) and, when a keyframe starts, `~/keyframe_points`
-(latched). With `record_mcap` / `record_rrd` the run goes to an MCAP log (the
-very bytes published, and every keyframe marker received) and a rerun file. Keyframes arrive as
-visualization_msgs/Marker (MESH_RESOURCE) on `keyframes` (reliable +
-transient_local, so ones sent before the node starts are kept); every
-accepted or rejected keyframe, the step rate, instability warnings and a failed
-health check (which stops the node with exit code 1) go to `~/status` as JSON
-strings. The node never dies of a bad message: it logs the
-reason, says it on the status topic and keeps simulating."""
+(latched). With `record_mcap` / `record_rrd` the run goes to an MCAP log
+(the very bytes published, and every keyframe marker received) and a rerun
+file. Keyframes arrive as visualization_msgs/Marker (MESH_RESOURCE) on
+`keyframes` (reliable + transient_local, so ones sent before the node starts
+are kept); every accepted or rejected keyframe, the step rate, instability
+warnings and a failed health check (which stops the node with exit code 1)
+go to `~/status` as JSON strings. The node never dies of a bad message: it
+logs the reason, says it on the status topic and keeps simulating."""
 import json
 import os
 import sys

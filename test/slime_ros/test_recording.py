@@ -56,6 +56,17 @@ def test_qos_and_bag_metadata_are_what_rosbag2_jazzy_reads(tmp_path):
     (record,) = [m for m in reader.iter_metadata() if m.name == 'rosbag2']
     assert record.metadata['ROS_DISTRO'] == 'jazzy'
     bag = yaml.safe_load(record.metadata['serialized_metadata'])
+    # every field rosbag2's BagMetadata decoder reads at version 9 (rosbag2_storage/yaml.hpp)
+    assert set(bag) == {'version', 'storage_identifier', 'duration', 'starting_time', 'message_count',
+                        'topics_with_message_count', 'relative_file_paths', 'compression_format', 'compression_mode',
+                        'files', 'custom_data', 'ros_distro'}
+    assert isinstance(bag['custom_data'], dict) and bag['ros_distro'] == 'jazzy'
+    assert set(bag['files'][0]) == {'path', 'starting_time', 'duration', 'message_count'}
+    meta = bag['topics_with_message_count'][0]['topic_metadata']
+    assert set(meta) == {'name', 'type', 'serialization_format', 'offered_qos_profiles', 'type_description_hash'}
+    assert set(meta['offered_qos_profiles'][0]) == {'history', 'depth', 'reliability', 'durability', 'deadline',
+                                                   'lifespan', 'liveliness', 'liveliness_lease_duration',
+                                                   'avoid_ros_namespace_conventions'}
     assert bag['version'] == 9 and bag['storage_identifier'] == 'mcap' and bag['message_count'] == 4
     assert bag['starting_time'] == {'nanoseconds_since_epoch': 1000} and bag['duration'] == {'nanoseconds': 2000}
     topics = {t['topic_metadata']['name']: t for t in bag['topics_with_message_count']}
