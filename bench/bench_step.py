@@ -63,6 +63,7 @@ def measure(scene_path, particles, steps, untimed):
     holders += [e.clusters for e in sim.effects.values() if hasattr(e, 'clusters')]
     return {'particles': sim.model.count, 'step_ms': total, **{f'{k}_ms': v for k, v in parts.items()},
             'frame_ms': median_ms(sim.frame), 'health_check_ms': median_ms(lambda: sim.guard.check(sim)),
+            'step_save_ms': median_ms(sim._save),
             **sph_pair_rates(sim), 'sim_s_per_wall_s': sim.dt / (total / 1e3),
             'warm_up_s': warm, 'bytes_per_particle': array_bytes(*holders) / sim.model.count}
 

@@ -4,7 +4,9 @@ particles outside the domain.
 One serial pass over the particles (no allocation), so it runs every step. A
 failure becomes a report that names the step, the check, the worst
 particles (by their step-0 index) and, for a non-finite value, the effect
-whose velocity change first turned non-finite; the simulation then stops or
+whose velocity change first turned non-finite or, for a speed or domain
+failure, the one that changed the worst particle's velocity most when the
+step is run again from its start; the simulation then stops or
 rolls the step back and retries it with smaller substeps, as the scene's
 `guard` block says. It never continues silently with garbage."""
 import math
@@ -79,6 +81,7 @@ class Guard:
     def check(self, sim, bad_effect=None):
         """None if the state is healthy, else the failure report."""
         worst, which = _scan(sim.x, sim.v, self.max_speed ** 2, self.lo, self.hi, self.flags)
+        self.worst = which  # its index in the simulation's current particle order
         if worst == OK:
             return None
         failed = np.flatnonzero(self.flags == worst)
@@ -99,7 +102,10 @@ def describe(report):
     what = {'non-finite': 'non-finite position or velocity',
             'speed': f"speed over {report['max_speed_allowed']:.3g} m/s",
             'domain': 'outside the domain (the boundary box plus guard.domain_margin)'}[report['check']]
-    effect = f", first in {report['effect']}'s velocity change" if report.get('effect') else ''
+    effect = ''
+    if report.get('effect'):
+        effect = (f", first in {report['effect']}'s velocity change" if report['check'] == 'non-finite'
+                  else f", mostly from {report['effect']}'s velocity change")
     hint = {'non-finite': 'lower time.dt, or add time.adaptive',
             'speed': 'lower time.dt, add time.adaptive, or raise guard.max_speed',
             'domain': 'lower time.dt or check the walls'}[report['check']]

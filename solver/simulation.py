@@ -111,7 +111,8 @@ class Simulation:
         self.dv = np.zeros_like(self.x)
         self.guard = Guard(scene, self.model.count)
         self.rollback = self.guard.params['on_failure'] == 'rollback'
-        self._saved = (np.empty_like(self.x), np.empty_like(self.v)) if self.rollback else None
+        self._saved = (np.empty_like(self.x), np.empty_like(self.v))
+        self._watch = None  # (particle, {effect: |dv| summed}) while a failed step is diagnosed
         self.retries = 0  # steps redone with more substeps so far
         self.control = None
         self._track_particle_arrays()
@@ -244,14 +245,18 @@ class Simulation:
             self.seconds['neighbors'] += t2 - t1
             t1 = t2
             for name, effect in self.velocity_effects:
+                before = self._watched_dv()
                 effect.add_velocity(self, self.dv)
                 if self._bad_effect is None and not math.isfinite(_max_norm2(self.dv)):
                     self._bad_effect = name
+                self._blame(name, before)
                 t2 = clock()
                 self.seconds[name] += t2 - t1
                 t1 = t2
             if self.control is not None:
+                before = self._watched_dv()
                 self.control.adjust_velocity(self, self.dv)
+                self._blame('keyframes', before)
                 t2 = clock()
                 self.seconds['keyframes'] += t2 - t1
                 t1 = t2
@@ -270,6 +275,14 @@ class Simulation:
         self.step_index += 1
         self.time = self.step_index * self.dt
 
+    def _watched_dv(self):
+        return None if self._watch is None else self.dv[self._watch[0]].astype(np.float64)
+
+    def _blame(self, name, before):
+        if before is not None:
+            change = float(np.linalg.norm(self.dv[self._watch[0]] - before))
+            self._watch[1][name] = self._watch[1].get(name, 0.0) + change
+
     def step(self):
         """One output step, health-checked; returns its Frame.
 
@@ -277,8 +290,7 @@ class Simulation:
         guard.on_failure rollback first redoes the step from its start with
         2x, 4x ... the substeps, up to guard.max_retries times."""
         self._reorder_if_due()
-        if self.rollback:
-            self._save()
+        self._save()
         retries = self.guard.params['max_retries'] if self.rollback else 0
         for attempt in range(retries + 1):
             self._take_step(2 ** attempt)
@@ -286,12 +298,25 @@ class Simulation:
             if report is None:
                 break
             if attempt == retries:
+                if report['effect'] is None:
+                    report['effect'] = self._diagnose(self.guard.worst, 2 ** attempt)
                 raise UnstableError(report)
             self._restore()
             self.retries += 1
         if self.control is not None:
             self.control.after_step(self)
         return self.frame()
+
+    def _diagnose(self, particle, refine):
+        """Run the failed step again from its start, summing each effect's velocity change
+        on `particle`; the name of the largest (the state is left as that run ends)."""
+        self._restore()
+        self._watch = (particle, {})
+        try:
+            self._take_step(refine)
+        finally:
+            blame, self._watch = self._watch[1], None
+        return max(blame, key=blame.get) if blame else None
 
     def _save(self):
         x, v = self._saved

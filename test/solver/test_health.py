@@ -98,6 +98,8 @@ def test_a_stiff_scene_stops_or_is_saved_by_rolling_back_with_more_substeps():
         for _ in range(300):
             fixed.step()
     assert err.value.report['substeps'] == 1
+    assert err.value.report['effect'] == 'sph'  # the pressure, too stiff for the step
+    assert "mostly from sph's velocity change" in str(err.value)
     rolled = Simulation(scene_from_dict({**STIFF, 'guard': {'on_failure': 'rollback'}}))
     for _ in range(300):
         frame = rolled.step()
