@@ -267,6 +267,15 @@ def test_the_node_records_what_it_publishes_to_mcap(ros, sim_node, tmp_path):
         con = next(c for c in reader.connections if c.topic == '/points')
         first = reader.deserialize(next(raw for c, _, raw in reader.messages([con])), con.msgtype)
         assert first.width == 257
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    with open(bag, 'rb') as f:  # the second reader: mcap_ros2 decodes every message from the schemas in the file
+        decoded = [(c.topic, d) for _, c, _, d in make_reader(f, decoder_factories=[DecoderFactory()])
+                   .iter_decoded_messages()]
+    assert sum(1 for t, _ in decoded if t == '/points') == 30
+    assert all(d.width == 257 for t, d in decoded if t == '/points')
+    assert {t for t, _ in decoded} >= {'/points', '/clock', '/keyframes', '/slime_sim/status', '/slime_sim/rms',
+                                       '/slime_sim/kinetic_energy', '/slime_sim/keyframe_points'}
 
 
 def test_a_fast_body_draws_a_cfl_warning_on_the_status_topic(ros, tmp_path):
