@@ -22,6 +22,7 @@ import time
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
@@ -220,6 +221,7 @@ class SimNode(Node):
             self.unstable = exc.report
             self.status('unstable', reason=f'{exc}; stopping', report=exc.report)
             self.get_logger().error(f'unstable at {exc}; stopping')
+            self.pubs['status'].wait_for_all_acked(Duration(seconds=2.0))  # the last word reaches who listens
             self._stop(1)
         self.outputs.frame_id = self.get_parameter('frame_id').value
         started = self.outputs.keyframe_started()

@@ -292,16 +292,19 @@ def test_a_fast_body_draws_a_cfl_warning_on_the_status_topic(ros, tmp_path):
         proc.wait(timeout=20)
 
 
-def test_a_failed_health_check_is_an_unstable_status_with_the_report_and_exit_1(ros, tmp_path):
+def test_a_failed_health_check_is_an_unstable_status_with_the_report_and_exit_1(tmp_path):
+    """The status is read from the node's own log of what it published: a listener may not have
+    been matched yet when a run blows up in its first steps."""
+    from slime_ros.mcap_log import decode, messages as logged
     stiff = tmp_path / 'stiff.yaml'
     stiff.write_text(SMALL.replace('time: {dt: 0.002}', 'time: {dt: 0.004}').replace('sph: {}', 'sph: {sound_speed: 30.0}'))
-    status = Inbox(ros, String, '/slime_sim/status', LATCHED)
     proc = subprocess.Popen([sys.executable, '-m', 'slime_ros.sim_node', '--ros-args', '-p', f'scene:={stiff}',
-                             '-p', 'real_time_factor:=0.0', '-p', f'summary_path:={tmp_path / "s.json"}'],
+                             '-p', 'real_time_factor:=0.0', '-p', f'summary_path:={tmp_path / "s.json"}',
+                             '-p', f'record_mcap:={tmp_path / "run.mcap"}'],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     assert proc.wait(timeout=60) == 1, proc.stderr.read()
-    assert spin_until(ros, lambda: statuses(status, 'unstable'), timeout=30)
-    event = statuses(status, 'unstable')[0]
+    events = [json.loads(decode(s, m).data) for _, s, m in logged(str(tmp_path / 'run.mcap'), ['/slime_sim/status'])]
+    event = next(e for e in events if e['event'] == 'unstable')
     assert event['report']['check'] in ('speed', 'non-finite') and event['report']['particles']
     assert 'lower time.dt' in event['reason']
     summary = json.loads((tmp_path / 's.json').read_text())
