@@ -96,7 +96,7 @@ class Player:
             self.clock = node.create_publisher(Clock, args.remap.get('/clock', '/clock'), 10)
         self.sent = 0
 
-    def wait_for_subscribers(self, seconds, settle=0.5):
+    def wait_for_subscribers(self, seconds, settle=1.0):
         """Until every topic has a subscriber (at most `seconds`), then `settle` seconds more: a
         publisher counts a subscriber before that subscriber has matched it, and what is sent in
         between is dropped."""
