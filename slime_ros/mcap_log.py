@@ -41,7 +41,8 @@ def offered_qos(channel):
 
 
 def open_log(path):
-    """(reader, summary) of a finished log; LogError for a missing, foreign or unfinished file."""
+    """(reader, summary, open file) of a finished log, the caller closing the file; LogError for a
+    missing, foreign or unfinished file."""
     try:
         f = open(path, 'rb')
     except OSError as exc:
@@ -57,14 +58,22 @@ def open_log(path):
         f.close()
         raise LogError(f'{path} has no summary (its writer did not finish); rescue it with '
                        f'`replay {path} --recover FIXED.mcap`')
-    return reader, summary
+    return reader, summary, f
+
+
+def read_summary(path):
+    """The summary of a finished log (the file closed again)."""
+    _, summary, f = open_log(path)
+    f.close()
+    return summary
 
 
 def messages(path, topics=None):
     """(channel, schema, message) of a finished log in log-time order, optionally only some topics."""
-    reader, _ = open_log(path)
-    yield from ((channel, schema, message) for schema, channel, message
-                in reader.iter_messages(topics=topics, log_time_order=True))
+    reader, _, f = open_log(path)
+    with f:
+        yield from ((channel, schema, message)
+                    for schema, channel, message in reader.iter_messages(topics=topics, log_time_order=True))
 
 
 def decode(schema, message):
@@ -74,7 +83,7 @@ def decode(schema, message):
 
 def summarize(path):
     """Topics (type, count), message count, duration and the keyframe results a log holds."""
-    _, summary = open_log(path)
+    summary = read_summary(path)
     stats = summary.statistics
     topics = {}
     for cid, channel in sorted(summary.channels.items()):

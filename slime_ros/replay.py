@@ -19,7 +19,8 @@ import sys
 import time
 from collections import deque
 
-from slime_ros.mcap_log import LogError, messages, offered_qos, open_log, print_summary, recover, summarize, to_rerun
+from slime_ros.mcap_log import (LogError, messages, offered_qos, print_summary, read_summary, recover, summarize,
+                                to_rerun)
 
 
 def parse_args(argv):
@@ -72,7 +73,7 @@ class Player:
         from rosgraph_msgs.msg import Clock
 
         from slime_ros.mcap_log import message_class
-        _, summary = open_log(path)
+        summary = read_summary(path)
         self.node, self.path, self.args = node, path, args
         self.start_ns = summary.statistics.message_start_time + int(round(args.start * 1e9))
         wanted = set(args.topics) if args.topics else None
