@@ -73,6 +73,8 @@ class Player:
         from rosgraph_msgs.msg import Clock
 
         from slime_ros.mcap_log import message_class
+        from slime_ros.messages import stamp
+        self._clock_msg = lambda ns: Clock(clock=stamp(ns * 1e-9))
         summary = read_summary(path)
         self.node, self.path, self.args = node, path, args
         self.start_ns = summary.statistics.message_start_time + int(round(args.start * 1e9))
@@ -92,9 +94,10 @@ class Player:
         if wanted is not None and wanted - set(self.pubs):
             raise LogError(f"no topic {', '.join(sorted(wanted - set(self.pubs)))} in {path}; it has "
                            f"{', '.join(sorted(c.topic for c in summary.channels.values()))}")
-        self.clock = None
+        self.clock = None  # a /clock made from the log times, for a log without one
         if '/clock' not in {c.topic for c in summary.channels.values()}:
             self.clock = node.create_publisher(Clock, args.remap.get('/clock', '/clock'), 10)
+        self._last_clock = None
         self.sent = 0
 
     def wait_for_subscribers(self, seconds, settle=1.0):
@@ -109,12 +112,19 @@ class Player:
 
     def _send(self, channel, message):
         self.pubs[channel.topic].publish(message.data)
-        if self.clock is not None:
-            from rosgraph_msgs.msg import Clock
-
-            from slime_ros.messages import stamp
-            self.clock.publish(Clock(clock=stamp(message.log_time * 1e-9)))
+        if self.clock is not None and message.log_time != self._last_clock:  # once per time, not per message
+            self._last_clock = message.log_time
+            self.clock.publish(self._clock_msg(message.log_time))
         self.sent += 1
+
+    def wait_for_acks(self, seconds=5.0):
+        """Before exiting, until every subscriber has acknowledged what it was sent (at most
+        `seconds`): a process that exits right after publishing may take undelivered messages
+        with it, latched ones included."""
+        from rclpy.duration import Duration
+        deadline = time.monotonic() + seconds
+        for pub in [*self.pubs.values(), *([self.clock] if self.clock is not None else [])]:
+            pub.wait_for_all_acked(Duration(seconds=max(deadline - time.monotonic(), 0.0)))
 
     def play_once(self):
         rate = self.args.rate
@@ -150,6 +160,7 @@ def play(path, args, ros_args):
             player.play_once()
             if not args.loop:
                 break
+        player.wait_for_acks()
         print(f'replay: {player.sent} messages from {path}', flush=True)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

@@ -10,7 +10,7 @@ import pytest
 from mcap.reader import make_reader
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import PointCloud2
-from std_msgs.msg import String
+from std_msgs.msg import Float64, String
 
 from rosgraph import Inbox, spin_until, unpadded
 from simhelpers import record_keyframed_run
@@ -60,7 +60,8 @@ def test_replay_remaps_filters_and_starts_late_with_the_latched_state(ros, log):
     status = Inbox(ros, String, '/slime_sim/status', LATCHED)
     proc = start_replay(log, '--rate', '0.25', '--start', '0.045', '--remap', '/points:=/slime/points',
                         '--topics', '/points', '/slime_sim/status')
-    assert spin_until(ros, lambda: len(clouds.items) >= 7 and len(status.items) >= 2, timeout=60)
+    done = spin_until(ros, lambda: len(clouds.items) >= 7 and len(status.items) >= 2, timeout=60)
+    assert done, (len(clouds.items), [json.loads(m.data)['event'] for m in status.items], proc.poll())
     assert proc.wait(timeout=30) == 0, proc.stderr.read()
     late = [data for t, data in recorded(log, '/points') if t >= 2_000_000 + 45_000_000]  # 45 ms after the first
     assert len(late) == 7 and [unpadded(w, r) for w, r in zip(clouds.items, late)] == late  # steps 24..30
@@ -81,13 +82,17 @@ def test_replay_loops_until_interrupted(ros, log):
 def test_replay_makes_a_clock_for_a_log_without_one(ros, log, tmp_path):
     from slime_ros.recording import McapRecorder
     bare = tmp_path / 'bare.mcap'
-    with McapRecorder(str(bare)) as rec:
+    energies = dict(recorded(log, '/slime_sim/kinetic_energy'))
+    with McapRecorder(str(bare)) as rec:  # two messages at each time: one clock for each time
         for t, data in recorded(log, '/points')[:5]:
             rec.write('/points', 'sensor_msgs/msg/PointCloud2', data, t)
+            rec.write('/slime_sim/kinetic_energy', 'std_msgs/msg/Float64', energies[t], t)
     clock = Inbox(ros, Clock, '/clock', 100)
+    energy = Inbox(ros, Float64, '/slime_sim/kinetic_energy', 100)
     proc = start_replay(bare, '--rate', '0')
     assert spin_until(ros, lambda: len(clock.items) >= 5, timeout=60)
     assert proc.wait(timeout=30) == 0
+    assert spin_until(ros, lambda: len(energy.items) >= 5, timeout=10)
     assert [c.clock.nanosec for c in clock.items] == [t for t, _ in recorded(log, '/points')[:5]]
 
 
