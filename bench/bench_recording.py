@@ -45,7 +45,7 @@ def record_all(sim, frames, kind, path):
     start = time.perf_counter()
     for frame, step in zip(frames, serialized):
         if kind == 'rerun':
-            log.step(sim, frame, None)
+            log.step(sim, frame, None, outputs.kinetic_energy)
         else:
             for topic, kind_name, data, latched in step:
                 log.message(topic, kind_name, data, frame.time, latched)

@@ -91,11 +91,6 @@ def run(job):
     return row, sim.frame().positions
 
 
-def chamfer(a, b):
-    from scipy.spatial import cKDTree
-    return 0.5 * (float(cKDTree(b).query(a)[0].mean()) + float(cKDTree(a).query(b)[0].mean()))
-
-
 def pareto(rows, cost='wall_s_per_sim_s', error='rms_mm'):
     """Indices of the rows no other row beats on both cost and error (lower is better), cheapest first."""
     keep = [i for i, r in enumerate(rows)
@@ -167,6 +162,7 @@ def main(argv=None):
             results = list(pool.map(run, jobs))
     else:
         results = [run(job) for job in jobs]
+    from solver.metrics import chamfer
     *measured, (ref_row, ref_x) = results
     rows = []
     for (row, x) in measured:

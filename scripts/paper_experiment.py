@@ -23,9 +23,7 @@ import numpy as np
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
-from solver.keyframes.correspondence import correspond  # noqa: E402
 from solver.keyframes.keyframe import Keyframe  # noqa: E402
-from solver.keyframes.schedule import Schedule  # noqa: E402
 from solver.scene import load_scene  # noqa: E402
 from solver.schema import Params  # noqa: E402
 from solver.simulation import Simulation  # noqa: E402
@@ -42,59 +40,27 @@ def variants(scene):
     return {'one keyframe': ([star], 300), 'two keyframes': ([star, torus], 540)}
 
 
-class Uncontrolled:
-    """RMS of a free run to the same keyframes, paired as the controller pairs them."""
-
-    def __init__(self, sim, keyframes):
-        self.sim, self.targets, self.next = sim, None, 0
-        self.schedule = Schedule(sim.model.count, sim.model.spacing, sim.dt)
-        for kf in keyframes:
-            self.schedule.add(kf, 0.0)
-        self.entries = self.schedule.ordered()
-
-    def measure(self):
-        """Before each step: pair with the next keyframe once the previous one is passed."""
-        sim = self.sim
-        t_end = sim.time + sim.dt
-        passed = self.next > 0 and self.entries[self.next - 1][0].target_time(sim.dt) <= t_end - 0.5 * sim.dt
-        if self.next < len(self.entries) and (self.next == 0 or passed):
-            entry = self.entries[self.next]
-            centre = sim.x.mean(axis=0)
-            world = self.schedule.world_particles(entry, centre)
-            self.targets = np.empty_like(world)  # by particle id, as Frames list particles
-            self.targets[sim.model.ids] = world[correspond(sim.x, world)]
-            self.next += 1
-
-
 def run(scene, keyframes, method, extra, steps):
-    if method == 'none':
-        sim = Simulation(replace(scene, keyframes=[]))
-        free = Uncontrolled(sim, keyframes)
-    else:
-        control = Params(scene.control, method=method.split()[0], **extra)
-        sim = Simulation(replace(scene, keyframes=keyframes, control=control))
-        free = None
+    control = Params(scene.control, method='direct' if method == 'none' else method.split()[0], **extra)
+    sim = Simulation(replace(scene, keyframes=keyframes, control=control))
+    if method == 'none':  # the controller pairs and measures as for the others, but never steers
+        sim.control.adjust_velocity = lambda sim, dv: None
     sim.warm_up()
     key_steps = [round(kf.target_time(sim.dt) / sim.dt) for kf in keyframes]
     rows, snaps, at_keys = [], {}, {}
     wall = 0.0
     for _ in range(steps):
-        if free is not None:
-            free.measure()
         start = time.perf_counter()
         frame = sim.step()
         wall += time.perf_counter() - start
-        if free is not None:
-            rms = float(np.sqrt(np.mean(np.sum((frame.positions - free.targets) ** 2, axis=1)))) / sim.model.spacing
-        else:
-            rms = frame.metrics['rms_spacings']
+        rms = frame.metrics['rms_spacings']
         rows.append((frame.step, frame.time, rms))
         if frame.step in key_steps:
             at_keys[frame.step] = rms
         if frame.step in SNAPSHOTS:
             snaps[frame.step] = frame.positions
     snaps[0] = sim.model.rest_positions[np.argsort(sim.model.ids)]
-    kept = sim.control.character_kept() if sim.control is not None else 1.0
+    kept = sim.control.character_kept()
     return rows, snaps, at_keys, kept, 1e3 * wall / steps
 
 

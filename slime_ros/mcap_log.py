@@ -5,7 +5,6 @@ A finished file is read through its summary and index. A killed writer
 leaves no summary: `recover` streams the file record by record (mcap's
 non-seeking reader), keeps every complete chunk and rewrites them as a clean,
 indexed file; the chunk being written when the process died is the loss."""
-import importlib
 import json
 import struct
 
@@ -24,13 +23,12 @@ class LogError(ValueError):
 
 
 def message_class(type_name):
-    """The rclpy message class of `pkg/msg/Type`."""
-    package, _, name = type_name.split('/')
+    """The rclpy message class of a logged `pkg/msg/Type`, or a LogError."""
+    from slime_ros.outputs import message_class as find
     try:
-        return getattr(importlib.import_module(f'{package}.msg'), name)
-    except (ImportError, AttributeError) as exc:
-        raise LogError(f'message type {type_name} is not installed here ({exc}); install its interface '
-                       'package') from None
+        return find(type_name)
+    except ImportError as exc:
+        raise LogError(str(exc)) from None
 
 
 def offered_qos(channel):

@@ -3,9 +3,11 @@
 sim_node publishes these (and records the published bytes); slime-sim
 records the same messages without a ROS graph, so a log from either one
 has the same topics, types and QoS and the replay tool treats them alike."""
+import importlib
 import json
 
 import numpy as np
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64, String
 
@@ -23,6 +25,9 @@ TOPICS = {
     'status': ('~/status', 'std_msgs/msg/String', True),
 }
 STREAM_DEPTH, LATCHED_DEPTH = 5, 100
+STREAM = QoSProfile(depth=STREAM_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
+LATCHED = QoSProfile(depth=LATCHED_DEPTH, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)  # late joiners get the history
 
 
 def resolve(name, node=NODE_NAME):
@@ -38,6 +43,16 @@ def type_name(msg):
     return f"{kind.__module__.split('.')[0]}/msg/{kind.__name__}"
 
 
+def message_class(name):
+    """The rclpy message class of `pkg/msg/Type`; ImportError names the type if it is not installed."""
+    package, _, kind = name.split('/')
+    try:
+        return getattr(importlib.import_module(f'{package}.msg'), kind)
+    except (ImportError, AttributeError) as exc:
+        raise ImportError(f'message type {name} is not installed here ({exc}); install its interface package') \
+            from None
+
+
 class StepOutputs:
     """Builds each step's messages; remembers which keyframe segment and which
     reached keyframes it has already announced."""
@@ -47,6 +62,7 @@ class StepOutputs:
         self.frame_id = frame_id
         self._segment = None
         self._reached = 0
+        self.kinetic_energy = None  # of the last frame messages() was given
 
     def status(self, event, **fields):
         sim = self.sim
@@ -70,9 +86,10 @@ class StepOutputs:
     def messages(self, frame, started=None):
         """[(key, message)] for one frame; `started` is keyframe_started()'s answer for this step."""
         sim = self.sim
+        self.kinetic_energy = kinetic_energy(sim.model.mass, sim.v)  # for the rerun log too
         out = [('points', messages.frame_to_cloud(frame, self.frame_id)),
                ('clock', Clock(clock=messages.stamp(frame.time))),
-               ('kinetic_energy', Float64(data=kinetic_energy(sim.model.mass, sim.v)))]
+               ('kinetic_energy', Float64(data=self.kinetic_energy))]
         if frame.metrics:
             out.append(('rms', Float64(data=frame.metrics['rms'])))
         if started is not None:

@@ -76,11 +76,6 @@ def qos_profile(reliable=True, transient_local=False, depth=5):
             'avoid_ros_namespace_conventions': False}
 
 
-def qos_yaml(reliable=True, transient_local=False, depth=5):
-    """The `offered_qos_profiles` channel metadata: a YAML list of one profile."""
-    return yaml.safe_dump([qos_profile(reliable, transient_local, depth)], default_flow_style=False, sort_keys=False)
-
-
 COMPRESSION = {'zstd': CompressionType.ZSTD, 'lz4': CompressionType.LZ4, 'none': CompressionType.NONE}
 
 
@@ -97,9 +92,9 @@ class McapRecorder:
         self._file = open(path, 'wb')
         self._writer = Writer(self._file, chunk_size=chunk_size, compression=COMPRESSION[compression])
         self._writer.start(profile='ros2', library='slime_ros')
-        self._schemas, self._channels, self._sequence = {}, {}, {}
-        self._topics = {}  # topic -> (type, qos profile, count)
-        self._times = [None, None]
+        self._schemas, self._channels = {}, {}
+        self._topics = {}  # topic -> [type, qos profile, messages so far (also the sequence number)]
+        self._start, self._end = None, 0
         self.finished = False
 
     def channel(self, topic, type_name, qos=None, definition=None):
@@ -112,24 +107,23 @@ class McapRecorder:
             self._channels[topic] = self._writer.register_channel(
                 topic, 'cdr', self._schemas[type_name],
                 {'offered_qos_profiles': yaml.safe_dump([qos], default_flow_style=False, sort_keys=False)})
-            self._sequence[topic] = 0
             self._topics[topic] = [type_name, qos, 0]
         return self._channels[topic]
 
     def write(self, topic, type_name, data, t_ns, qos=None):
         channel = self.channel(topic, type_name, qos)
-        self._sequence[topic] += 1
         self._topics[topic][2] += 1
-        self._times = [t_ns if self._times[0] is None else min(self._times[0], t_ns), max(self._times[1] or 0, t_ns)]
+        self._start = t_ns if self._start is None else min(self._start, t_ns)
+        self._end = max(self._end, t_ns)
         before = self._file.tell()
         self._writer.add_message(channel, log_time=t_ns, data=data, publish_time=t_ns,
-                                 sequence=self._sequence[topic])
+                                 sequence=self._topics[topic][2])
         if self._file.tell() != before:  # a chunk was written: hand it to the OS now
             self._file.flush()
 
     def bag_metadata(self):
         """rosbag2's BagMetadata (version 9), as `ros2 bag record` stores it in the file."""
-        start, end = (self._times[0] or 0), (self._times[1] or 0)
+        start, end = self._start or 0, self._end
         count = sum(n for _, _, n in self._topics.values())
         name = os.path.basename(self.path)
         return {

@@ -3,7 +3,6 @@
 also publishes the bytes it hands over here."""
 from slime_ros.outputs import LATCHED_DEPTH, STREAM_DEPTH
 from slime_ros.recording import McapRecorder, qos_profile
-from solver.metrics import kinetic_energy
 
 
 class RunLog:
@@ -24,13 +23,14 @@ class RunLog:
             self.mcap.write(topic, type_name, data, int(round(t * 1e9)),
                             qos_profile(transient_local=latched, depth=depth))
 
-    def step(self, sim, frame, started):
-        """rerun entities for one frame; `started` is the keyframe entry whose segment began, or None."""
+    def step(self, sim, frame, started, energy):
+        """rerun entities for one frame; `started` is the keyframe entry whose segment began, or None;
+        `energy` the kinetic energy (J) the step's messages carry."""
         if self.rerun is None:
             return
         radius = 0.5 * sim.model.spacing
         self.rerun.points(frame.step, frame.time, frame.positions, frame.fields['speed'], radius)
-        values = {'kinetic_energy': kinetic_energy(sim.model.mass, sim.v)}
+        values = {'kinetic_energy': energy}
         if frame.metrics:
             values['rms'] = frame.metrics['rms']
         self.rerun.scalars(frame.step, frame.time, **values)

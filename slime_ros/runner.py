@@ -67,7 +67,7 @@ def run_log(args, sim):
         for key, msg in outputs.messages(frame, started):
             name, _, latched = TOPICS[key]
             log.message(resolve(name), type_name(msg), serialize_message(msg), frame.time, latched)
-        log.step(sim, frame, started)
+        log.step(sim, frame, started, outputs.kinetic_energy)
     return log, record
 
 

@@ -18,7 +18,7 @@ from std_msgs.msg import String
 from visualization_msgs.msg import Marker
 
 from slime_ros.messages import stamp
-from slime_ros.sim_node import LATCHED
+from slime_ros.outputs import LATCHED
 
 
 def parse_args(argv):

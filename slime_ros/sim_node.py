@@ -26,15 +26,11 @@ from rclpy.duration import Duration
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import serialize_message
-from rosgraph_msgs.msg import Clock as ClockMsg
-from sensor_msgs.msg import PointCloud2
-from std_msgs.msg import Float64, String
 from visualization_msgs.msg import Marker
 
 from slime_ros import messages
-from slime_ros.outputs import LATCHED_DEPTH, STREAM_DEPTH, TOPICS, StepOutputs, type_name
+from slime_ros.outputs import LATCHED, STREAM, TOPICS, StepOutputs, message_class, type_name
 from slime_ros.recording import COMPRESSION
 from slime_ros.run_log import RunLog
 from solver.health import UnstableError
@@ -55,11 +51,6 @@ def default_config(*parts):
     return os.path.join(REPO, 'config', *parts)
 
 
-STREAM = QoSProfile(depth=STREAM_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
-LATCHED = QoSProfile(depth=LATCHED_DEPTH, reliability=ReliabilityPolicy.RELIABLE,
-                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
-CLASSES = {'sensor_msgs/msg/PointCloud2': PointCloud2, 'rosgraph_msgs/msg/Clock': ClockMsg,
-           'std_msgs/msg/Float64': Float64, 'std_msgs/msg/String': String}
 
 
 def _describe(text, read_only=False, low=None, high=None, integer=False):
@@ -117,7 +108,7 @@ class SimNode(Node):
         self.warm_up_seconds = self.sim.warm_up()
         names = {key: name for key, (name, _, _) in TOPICS.items()}
         names['points'] = self.get_parameter('topic').value
-        self.pubs = {key: self.create_publisher(CLASSES[kind], names[key], LATCHED if latched else STREAM)
+        self.pubs = {key: self.create_publisher(message_class(kind), names[key], LATCHED if latched else STREAM)
                      for key, (_, kind, latched) in TOPICS.items()}
         self.create_subscription(Marker, self.get_parameter('keyframe_topic').value, self._on_marker, LATCHED)
         compression = self.get_parameter('record_compression').value
@@ -227,7 +218,7 @@ class SimNode(Node):
         started = self.outputs.keyframe_started()
         for key, msg in self.outputs.messages(frame, started):
             self.send(key, msg)
-        self.log.step(self.sim, frame, started)
+        self.log.step(self.sim, frame, started, self.outputs.kinetic_energy)
         every = self.get_parameter('status_every').value
         cfl = float(frame.fields['speed'].max()) * self.sim.dt / self.sim.model.spacing
         if cfl > 0.5 and frame.step - self._warned >= every:

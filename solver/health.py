@@ -87,11 +87,12 @@ class Guard:
         failed = np.flatnonzero(self.flags == worst)
         ids = sim.model.ids
         speeds = np.linalg.norm(sim.v[failed].astype(np.float64), axis=1)
-        order = failed[np.argsort(-np.nan_to_num(speeds, nan=np.inf))][:10]
+        top = np.argsort(-np.nan_to_num(speeds, nan=np.inf))[:10]
+        order = failed[top]
         return {'step': sim.step_index, 'time': sim.time, 'check': CHECKS[worst], 'count': int(failed.size),
                 'particles': [int(ids[i]) for i in order],
                 'positions': sim.x[order].astype(np.float64).tolist(),
-                'speeds': np.linalg.norm(sim.v[order].astype(np.float64), axis=1).tolist(),
+                'speeds': speeds[top].tolist(),
                 'worst_particle': int(ids[which]), 'max_speed_allowed': self.max_speed,
                 'domain': [self.lo.tolist(), self.hi.tolist()], 'effect': bad_effect,
                 'substeps': sim.substeps}

@@ -6,6 +6,14 @@ from numba import njit
 from .neighbors import NeighborGrid
 
 
+def chamfer(a, b, tree_b=None):
+    """Chamfer distance: the mean distance from each point of a to the nearest of b and back,
+    averaged; pairing-free, so it compares shapes. `tree_b`: a k-d tree of b already built."""
+    from scipy.spatial import cKDTree
+    tree_b = cKDTree(b) if tree_b is None else tree_b
+    return 0.5 * (float(tree_b.query(a)[0].mean()) + float(cKDTree(a).query(b)[0].mean()))
+
+
 def kinetic_energy(mass, velocities):
     return 0.5 * float(np.sum(mass.astype(np.float64) * np.sum(velocities.astype(np.float64) ** 2, axis=1)))
 

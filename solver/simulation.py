@@ -204,14 +204,14 @@ class Simulation:
             self.reorder(self.grid.order)
             self.seconds['neighbors'] += time.perf_counter() - t0
 
-    def substeps_needed(self):
-        """Substeps for the coming step: time.adaptive's choice, else time.substeps."""
+    def substeps_needed(self, vmax):
+        """Substeps for the coming step (vmax: the largest speed now): time.adaptive's
+        choice, else time.substeps."""
         limits = self.scene.time.adaptive
         if limits is None:
             return self.scene.time.substeps
         spacing = self.model.spacing
         h = self.dt
-        vmax = math.sqrt(_max_norm2(self.v))
         if vmax > 0.0:
             h = min(h, limits.cfl * spacing / vmax)
         if self._max_accel > 0.0:
@@ -226,10 +226,11 @@ class Simulation:
     def _take_step(self, refine):
         """The substeps of one output step; `refine` multiplies their number (a retry)."""
         clock = time.perf_counter
-        n = self.substeps_needed() * refine
+        speed = math.sqrt(_max_norm2(self.v))
+        n = self.substeps_needed(speed) * refine
         h = self.dt / n
         self.substeps, self.h = n, h
-        self.cfl_number = math.sqrt(_max_norm2(self.v)) * h / self.model.spacing
+        self.cfl_number = speed * h / self.model.spacing
         vmax = math.inf if self.scene.time.cfl is None else self.scene.time.cfl * self.model.spacing / h
         self._bad_effect = None
         if self.control is not None:

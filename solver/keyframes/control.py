@@ -26,6 +26,7 @@ import numpy as np
 from numba import njit, prange
 from scipy.spatial import cKDTree
 
+from ..metrics import chamfer
 from ..rotation import extract_rotation
 from .correspondence import correspond
 from .keyframe import KeyframeError
@@ -240,10 +241,8 @@ class Controller:
         at_key = entry is not None and abs(sim.time - self.current[2]) < 0.5 * sim.dt
         metrics = {'keyframe': entry[0].id if entry is not None else None, 'rms': rms, 'rms_spacings': rms / spacing}
         if at_key or sim.step_index % self.params.chamfer_every == 0:
-            to_key = self.key_tree.query(x)[0]
-            to_body = cKDTree(x).query(self.key_tree.data)[0]
-            chamfer = 0.5 * (float(to_key.mean()) + float(to_body.mean()))
-            metrics.update(chamfer=chamfer, chamfer_spacings=chamfer / spacing)
+            distance = chamfer(x, self.key_tree.data, self.key_tree)
+            metrics.update(chamfer=distance, chamfer_spacings=distance / spacing)
         self.metrics = metrics
         if at_key:
             self.reached.append({'step': sim.step_index, 'time': sim.time, **metrics})

@@ -125,14 +125,17 @@ def sample_exact(mesh, count, spacing):
     else:
         volume = len(probe) * spacing ** 3
     lo = hi = (volume / count) ** (1.0 / 3.0)
-    while len(fill(mesh, lo)) < count:   # a spacing whose fill is large enough
+    held = fill(mesh, lo)                # the fill at lo, kept so it is not computed again
+    while len(held) < count:             # a spacing whose fill is large enough
         lo *= 0.9
+        held = fill(mesh, lo)
     while len(fill(mesh, hi)) >= count:  # and one whose fill is too small
         hi *= 1.1
     for _ in range(14):                  # bisect: the largest spacing that still holds count
         mid = 0.5 * (lo + hi)
-        if len(fill(mesh, mid)) >= count:
-            lo = mid
+        points = fill(mesh, mid)
+        if len(points) >= count:
+            lo, held = mid, points
         else:
             hi = mid
-    return _trim_to(fill(mesh, lo), lo, count), lo
+    return _trim_to(held, lo, count), lo
