@@ -6,12 +6,19 @@ import os
 def write(rows, path, width=24):
     """Write rows (dicts with the same keys, the first one the column title) to CSV and print them."""
     keys = list(rows[0])
-    os.makedirs(os.path.dirname(path), exist_ok=True)
-    with open(path, 'w', newline='') as f:
-        writer = csv.DictWriter(f, fieldnames=keys)
-        writer.writeheader()
-        writer.writerows(rows)
+    write_csv(rows, path, echo=False)
     print(f"{'':{width}s}" + ''.join(f'{r[keys[0]]:>12d}' for r in rows))
     for k in keys[1:]:
         print(f'{k:{width}s}' + ''.join(f'{r[k]:12.3f}' for r in rows))
     print(f'csv: {path}')
+
+
+def write_csv(rows, path, echo=True):
+    """Just the CSV (for a benchmark that prints its own table)."""
+    os.makedirs(os.path.dirname(path), exist_ok=True)
+    with open(path, 'w', newline='') as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    if echo:
+        print(f'csv: {path}')

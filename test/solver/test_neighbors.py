@@ -44,8 +44,25 @@ def test_order_is_a_permutation_grouping_each_cell():
     x = np.random.default_rng(1).random((1000, 3)).astype(np.float32)
     g = NeighborGrid(1000, 0.1).build(x)
     assert sorted(g.order.tolist()) == list(range(1000))
-    h = g.hashes[g.order]
+    h = g.slots[g.order]
     assert np.all(np.diff(h) >= 0)
+
+
+def test_cells_far_apart_wrap_onto_shared_slots_and_still_match_brute_force(rng):
+    blobs = rng.random((60, 3)) * 8.0 - 4.0  # 60 blobs of 50 points scattered over 400 cells a side
+    x = (blobs[:, None, :] + rng.random((60, 50, 3)) * 0.05).reshape(-1, 3).astype(np.float32)
+    got, g = grid_sets(x, 0.02)
+    box = np.prod(g.box[1] - g.box[0] + 1)
+    assert g.n_slots < box
+    assert len(np.unique(g.slots)) < len(np.unique(g.keys))  # some slot holds more than one cell
+    assert got == brute_force(x, 0.02)
+
+
+def test_a_compact_body_gets_one_slot_per_cell():
+    k = np.arange(20) * 0.01
+    x = np.stack(np.meshgrid(k, k, k, indexing='ij'), -1).reshape(-1, 3).astype(np.float32)
+    g = NeighborGrid(len(x), 0.02).build(x)
+    assert len(np.unique(g.slots)) == len(np.unique(g.keys)) == g.runs
 
 
 def test_wrong_shape_and_radius_are_refused():

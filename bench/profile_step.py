@@ -1,0 +1,104 @@
+"""Where a step's time goes, kernel by kernel: the profile to read before optimising.
+
+    .venv/bin/python bench/profile_step.py [--scene config/scenes/default.yaml] [--particles 10000]
+        [--untimed 30] [--repeats 15] [--csv bench/results/profile.csv]
+
+Runs the scene (its ball resized to --particles) for --untimed steps, then
+calls each kernel of a step on that state --repeats times and reports the
+median in ms, with how often a step calls it (cluster rebuilds happen every
+cluster_refresh steps), so `ms_per_step` adds up to a step. The neighbour
+rows split the grid build into its stages. A benchmark, not a test."""
+import argparse
+import os
+import sys
+
+import numpy as np
+import table
+from bench_step import ROOT, median_ms, resized
+
+
+def kernels(sim):
+    """(name, calls per step, zero-argument callable) for each kernel the scene's step runs."""
+    from solver import neighbors as nb
+    from solver.effects import shape_matching as sm_mod
+    from solver.effects import sph as sph_mod
+    from solver.simulation import _integrate
+    x, v, mass, dt = sim.x, sim.v, sim.model.mass, sim.dt
+    dv = np.zeros_like(x)
+    rows = []
+    if sim.grid is not None:
+        rows += grid_stages('neighbors', sim.grid, x, nb)
+    if 'sph' in sim.effects:
+        s, g = sim.effects['sph'], sim.grid
+        rows += [('sph density', 1, lambda: sph_mod._eval_density_pressure(
+                     x, g.table, g.counts, mass, s.support, s.rho0, s.c2, s.density, s.pressure)),
+                 ('sph forces', 1, lambda: sph_mod._eval_forces(
+                     x, v, g.table, g.counts, mass, s.density, s.pressure, s.support, dt, s.eps, s.weight, dv))]
+    if 'shape_matching' in sim.effects:
+        e = sim.effects['shape_matching']
+        ref = np.ascontiguousarray(e.reference(sim.step_index))
+        c = e.clusters
+        rows += grid_stages('sm clusters', c, ref, nb, 1.0 / e.refresh)
+        c.build(ref)
+        rows += [('sm drop torn', 1, lambda: sm_mod._drop_torn_members(x, c.table, c.counts, e.tear_radius)),
+                 ('sm weights', 1, lambda: sm_mod._eval_member_weights(c.counts, mass, e.weights)),
+                 ('sm solve clusters', 1, lambda: sm_mod._solve_clusters(
+                     x, v, ref, c.table, c.counts, e.weights, e.moment, e.quats, e.rot, e.c_ref, e.c_cur,
+                     e.vel, e.spin, e.iterations)),
+                 ('sm goal velocity', 1, lambda: sm_mod._eval_goal_velocity(
+                     x, v, ref, c.table, c.counts, e.rot, e.c_ref, e.c_cur, e.vel, e.spin,
+                     e.stiffness / dt, e.damping, e.weight, dv))]
+    if sim.control is not None:
+        rows.append(('keyframe control', 1, lambda: sim.control.adjust_velocity(sim, dv.copy())))
+    xc, vc = x.copy(), v.copy()
+    rows.append(('integrate', 1, lambda: _integrate(xc, vc, dv, dt, np.inf)))
+    for name, effect in sim.collision_effects:
+        rows.append((name, 1, lambda effect=effect: effect.collide(sim)))
+    rows.append(('health check', 1, lambda: sim.guard.check(sim)))
+    return rows
+
+
+def grid_stages(label, grid, x, nb, per_step=1.0):
+    g = grid
+    return [(f'{label}: cells', per_step, lambda: nb._assign_cells(x, g.inv_cell, g.cells, g.keys)),
+            (f'{label}: sort', per_step, lambda: (nb._bounds(g.cells, g.box), g._fit_table(),
+                                                  nb._assign_slots(g.cells, g.geometry, g.slots),
+                                                  nb._counting_sort(g.slots, g.keys, g.n_slots, g.bucket_start,
+                                                                    g.cursor, g.order))),
+            (f'{label}: runs', per_step, lambda: (
+                nb._find_runs(x, g.order, g.keys, g.sorted_x, g.sorted_keys, g.run_start),
+                nb._count_candidates(g.runs, g.run_start, g.order, g.cells, g.geometry, g.bucket_start,
+                                     g.sorted_keys, g.candidates))),
+            (f'{label}: query', per_step, g._query)]
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument('--scene', default=os.path.join(ROOT, 'config/scenes/default.yaml'))
+    p.add_argument('--particles', type=int, default=10000)
+    p.add_argument('--untimed', type=int, default=30)
+    p.add_argument('--repeats', type=int, default=15)
+    p.add_argument('--csv', default=os.path.join(ROOT, 'bench/results/profile.csv'))
+    args = p.parse_args()
+    sim = resized(args.scene, args.particles)
+    sim.warm_up()
+    for _ in range(args.untimed):
+        sim.advance()
+    rows = []
+    for name, per_step, call in kernels(sim):
+        call()  # compile outside the timing
+        ms = median_ms(call, args.repeats)
+        rows.append({'kernel': name, 'calls_per_step': per_step, 'ms_per_call': ms, 'ms_per_step': ms * per_step})
+    total = sum(r['ms_per_step'] for r in rows)
+    rows.append({'kernel': 'total', 'calls_per_step': 1.0, 'ms_per_call': total, 'ms_per_step': total})
+    os.makedirs(os.path.dirname(args.csv), exist_ok=True)
+    print(f'{sim.model.count} particles, {args.scene}, after {args.untimed} steps')
+    print(f"{'kernel':28s}{'calls/step':>12s}{'ms/call':>10s}{'ms/step':>10s}{'share':>8s}")
+    for r in rows:
+        print(f"{r['kernel']:28s}{r['calls_per_step']:12.2f}{r['ms_per_call']:10.3f}{r['ms_per_step']:10.3f}"
+              f"{100 * r['ms_per_step'] / total:7.1f}%")
+    table.write_csv(rows, args.csv)
+
+
+if __name__ == '__main__':
+    sys.exit(main())
