@@ -47,3 +47,16 @@ def test_a_quick_study_writes_its_table_and_plots(tmp_path):
         assert float(row['wall_s_per_sim_s']) > 0 and np.isfinite(float(row['rms_spacings']))
         assert float(row['chamfer_to_reference_spacings']) >= 0
     assert (tmp_path / 'frontier.png').stat().st_size > 0 and (tmp_path / 'factors.png').stat().st_size > 0
+
+
+def test_a_longer_dt_keeps_the_per_second_material():
+    base = study.build(study.DEFAULTS, 0.05)
+    double = study.build({**study.DEFAULTS, 'dt': 0.004}, 0.05)
+    assert double.time.dt == 0.004 and base.time.dt == 0.002
+    sm0, sm1 = base.effects['shape_matching'], double.effects['shape_matching']
+    assert (sm1.lag, sm1.cluster_refresh) == (sm0.lag // 2, round(sm0.cluster_refresh / 2))
+    for before, after in [(sm0.stiffness, sm1.stiffness), (base.effects['sph'].viscosity, double.effects['sph'].viscosity),
+                          (base.control.pose_gain, double.control.pose_gain)]:
+        assert (1 - after) == pytest.approx((1 - before) ** 2)  # two default steps' worth per step
+    assert sm1.damping == 1.0 and sm1.rotation_iterations == sm0.rotation_iterations
+    assert double.keyframes[0].time == base.keyframes[0].time == pytest.approx(0.48)

@@ -256,7 +256,8 @@ def test_the_node_records_what_it_publishes_to_mcap(ros, sim_node, tmp_path):
     bag = tmp_path / 'node.mcap'
     pub = ros.create_publisher(Marker, 'keyframes', LATCHED)
     pub.publish(marker(step=100_000, mid=5))
-    proc = sim_node('max_steps:=30', f'record_mcap:={bag}', rtf='0.0')
+    # 30 steps in 3 s of wall time: the latched marker must be discovered before the run ends
+    proc = sim_node('max_steps:=30', f'record_mcap:={bag}', rtf='0.02')
     assert proc.wait(timeout=60) == 0, proc.stderr.read()
     with AnyReader([Path(bag)]) as reader:
         counts = {c.topic: c.msgcount for c in reader.connections}
