@@ -43,7 +43,7 @@ def kernels(sim):
         rows += [('sm drop torn', 1, lambda: sm_mod._drop_torn_members(x, c.table, c.counts, e.tear_radius)),
                  ('sm weights', 1, lambda: sm_mod._eval_member_weights(c.counts, mass, e.weights)),
                  ('sm solve clusters', 1, lambda: sm_mod._solve_clusters(
-                     x, v, ref, c.table, c.counts, e.weights, e.moment, e.quats, e.rot, e.c_ref, e.c_cur,
+                     x, v, ref, c.table, c.counts, e.weights, e.moment, e.quats, e.last_quats, e.rot, e.c_ref, e.c_cur,
                      e.vel, e.spin, e.iterations)),
                  ('sm goal velocity', 1, lambda: sm_mod._eval_goal_velocity(
                      x, v, ref, c.table, c.counts, e.rot, e.c_ref, e.c_cur, e.vel, e.spin,

@@ -32,10 +32,10 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
 DEFAULTS = {'spacing': 0.01, 'substeps': 1, 'dt': 0.002, 'sound_speed': 3.0, 'lag': 50, 'cluster_radius': 1.8,
-            'rotation_iterations': 8, 'method': 'reference'}
+            'rotation_iterations': 3, 'method': 'reference'}
 SWEEP = {'spacing': [0.016, 0.0126, 0.01, 0.0079], 'substeps': [1, 2, 4], 'dt': [0.002, 0.004, 0.006],
          'sound_speed': [1.5, 3.0, 6.0], 'lag': [10, 25, 50, 100], 'cluster_radius': [1.5, 1.8, 2.5],
-         'rotation_iterations': [2, 4, 8], 'method': ['direct', 'blend', 'reference']}
+         'rotation_iterations': [1, 2, 3, 8], 'method': ['direct', 'blend', 'reference']}
 REFERENCE = {'spacing': 0.0079, 'substeps': 4}  # the finest resolution and time step of the sweep
 QUICK = {'spacing': [0.02, 0.016], 'method': ['direct', 'reference']}
 

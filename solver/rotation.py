@@ -5,8 +5,8 @@ Rotational Part of Deformations": iterate on a unit quaternion q, rotating it
 by the axis-angle that best aligns its rotation with the columns of A. The
 result is a unit quaternion at every iteration, so R is always a proper
 rotation (det R = +1) and finite, even for a zero, rank-1 (collinear), rank-2
-(planar) or inverted A; warm-starting from the previous step's q makes one or
-two iterations enough in a running simulation. For a well-conditioned A with
+(planar) or inverted A; warm-started by extrapolating the last two steps'
+rotations (`extrapolate`), a few iterations are enough in a running simulation. For a well-conditioned A with
 det A > 0 it converges to the rotation of the polar decomposition A = R S.
 """
 import math
@@ -27,6 +27,34 @@ def quat_to_matrix(q, r):
     r[2, 0] = 2.0 * (x * z - w * y)
     r[2, 1] = 2.0 * (y * z + w * x)
     r[2, 2] = 1.0 - 2.0 * (x * x + y * y)
+
+
+@njit(cache=True, inline='always')
+def extrapolate(q, last):
+    """q <- (q last^-1) q, and last <- the old q: repeat the last step's change
+    of a unit quaternion (q, the latest; last, the one before).
+
+    Shape matching warm-starts each cluster's rotation this way, so that the
+    start is off only by how the change varies from step to step. Starting from
+    the last rotation instead lags a steadily turning cluster by a step's turn,
+    which the few iterations never quite remove: it acts as a drag (a bar
+    spinning once a second against its rest shape kept 17% of its angular
+    momentum after 1 s with 3 iterations, 97% with 8; with this start 99.6%
+    and 100.0%). Extrapolating from the rotation, not from the angular
+    velocity, is also right for a lagged reference, which turns with the body."""
+    w, x, y, z = q[0], q[1], q[2], q[3]
+    a, b, c, d = last[0], -last[1], -last[2], -last[3]  # last^-1 (unit: the conjugate)
+    dw = w * a - x * b - y * c - z * d
+    dx = w * b + x * a + y * d - z * c
+    dy = w * c - x * d + y * a + z * b
+    dz = w * d + x * c - y * b + z * a
+    last[0], last[1], last[2], last[3] = w, x, y, z
+    nw = dw * w - dx * x - dy * y - dz * z
+    nx = dw * x + dx * w + dy * z - dz * y
+    ny = dw * y - dx * z + dy * w + dz * x
+    nz = dw * z + dx * y - dy * x + dz * w
+    norm = math.sqrt(nw * nw + nx * nx + ny * ny + nz * nz)
+    q[0], q[1], q[2], q[3] = nw / norm, nx / norm, ny / norm, nz / norm
 
 
 @njit(cache=True)

@@ -33,7 +33,7 @@ import numpy as np
 from numba import njit, prange
 
 from ..neighbors import NeighborGrid
-from ..rotation import extract_rotation
+from ..rotation import extract_rotation, extrapolate
 from .base import EffectBase
 from ..schema import Field, Section
 
@@ -58,8 +58,8 @@ PARAMS = Section('shape matching, the elastic velocity v', {
     'reference': Field('choice', 'lagged: the viscoelastic memory; rest: the initial shape forever '
                        '(a purely elastic body)', 'lagged', choices=('lagged', 'rest')),
     'rotation_iterations': Field('int', 'most iterations of the rotation extraction per cluster and '
-                                 'step (warm-started from the step before)', 8, low=1, high=100,
-                                 tested=(1, 20)),
+                                 'step (warm-started by extrapolating the two steps before)', 3, low=1,
+                                 high=100, tested=(1, 20)),
 })
 
 
@@ -108,11 +108,12 @@ def _spin(ixx, iyy, izz, ixy, ixz, iyz, l0, l1, l2):
 
 
 @njit(cache=True, parallel=True)
-def _solve_clusters(x, v, ref, table, counts, weights, moment, quats, rot, c_ref, c_cur, vel, spin,
-                    iterations):
+def _solve_clusters(x, v, ref, table, counts, weights, moment, quats, last_quats, rot, c_ref, c_cur, vel,
+                    spin, iterations):
     """Per cluster j: weighted centres of its reference and current members, the
-    moment matrix A = sum w (x - c)(x_ref - c_ref)^T and its rotation, and the
-    cluster's rigid motion (mean velocity, angular velocity I^-1 L)."""
+    moment matrix A = sum w (x - c)(x_ref - c_ref)^T and its rotation (warm-started
+    by extrapolating the last two), and the cluster's rigid motion (mean
+    velocity, angular velocity I^-1 L)."""
     for j in prange(x.shape[0]):
         wsum = 0.0
         cr0 = 0.0
@@ -200,6 +201,7 @@ def _solve_clusters(x, v, ref, table, counts, weights, moment, quats, rot, c_ref
         a[0, 0], a[0, 1], a[0, 2] = a00, a01, a02
         a[1, 0], a[1, 1], a[1, 2] = a10, a11, a12
         a[2, 0], a[2, 1], a[2, 2] = a20, a21, a22
+        extrapolate(quats[j], last_quats[j])
         extract_rotation(a, quats[j], rot[j], iterations, 1e-7)
         w0, w1, w2 = _spin(ixx, iyy, izz, ixy, ixz, iyz, l0, l1, l2)
         c_ref[j, 0] = cr0
@@ -280,6 +282,7 @@ class Effect(EffectBase):
         self.weights = np.empty(n, dtype=np.float64)
         self.quats = np.zeros((n, 4), dtype=np.float64)
         self.quats[:, 0] = 1.0
+        self.last_quats = self.quats.copy()  # the rotations of the solve before, for the warm start
         self.rot = np.empty((n, 3, 3), dtype=np.float64)
         self.moment = np.empty((n, 3, 3), dtype=np.float64)
         self.c_ref = np.empty((n, 3), dtype=np.float64)
@@ -312,11 +315,13 @@ class Effect(EffectBase):
 
     def save(self):
         if self._saved_quats is None:
-            self._saved_quats = np.empty_like(self.quats)
-        self._saved_quats[...] = self.quats
+            self._saved_quats = np.empty((2, *self.quats.shape))
+        self._saved_quats[0] = self.quats
+        self._saved_quats[1] = self.last_quats
 
     def restore(self):
-        self.quats[...] = self._saved_quats
+        self.quats[...] = self._saved_quats[0]
+        self.last_quats[...] = self._saved_quats[1]
         self._clusters_stale = True  # torn links were dropped from the table: rebuild it
 
     def add_velocity(self, ctx, dv):
@@ -336,12 +341,12 @@ class Effect(EffectBase):
         _eval_member_weights(self.clusters.counts, ctx.model.mass, self.weights)
         table, counts = self.clusters.table, self.clusters.counts
         _solve_clusters(ctx.x, ctx.v, ref, table, counts, self.weights, self.moment, self.quats,
-                        self.rot, self.c_ref, self.c_cur, self.vel, self.spin, self.iterations)
+                        self.last_quats, self.rot, self.c_ref, self.c_cur, self.vel, self.spin, self.iterations)
         _eval_goal_velocity(ctx.x, ctx.v, ref, table, counts, self.rot, self.c_ref, self.c_cur,
                             self.vel, self.spin, self.stiffness / ctx.dt, self.damping, self.weight, dv)
 
     def particle_arrays(self):
-        return [(self.history, 1), (self.quats, 0)]
+        return [(self.history, 1), (self.quats, 0), (self.last_quats, 0)]
 
     def reordered(self):
         self._clusters_stale = True

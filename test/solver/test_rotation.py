@@ -3,7 +3,7 @@ a proper finite rotation for degenerate input."""
 import numpy as np
 import pytest
 
-from solver.rotation import extract_rotation
+from solver.rotation import extract_rotation, extrapolate, quat_to_matrix
 
 
 def polar_rotation(a):
@@ -60,3 +60,28 @@ def test_warm_start_converges_in_few_iterations(rng):
     used = extract_rotation(rot, q, r, 200, 1e-12)  # same input again, warm
     assert used <= 1
     assert np.abs(r - rot).max() < 1e-9
+
+
+def matrix(q):
+    r = np.empty((3, 3))
+    quat_to_matrix(q, r)
+    return r
+
+
+def test_extrapolation_repeats_the_last_change_of_rotation(rng):
+    for _ in range(20):
+        q0, q1 = (v / np.linalg.norm(v) for v in rng.normal(size=(2, 4)))
+        r0, r1 = matrix(q0), matrix(q1)
+        q, last = q1.copy(), q0.copy()
+        extrapolate(q, last)
+        assert np.allclose(matrix(q), r1 @ r0.T @ r1, atol=1e-12)  # the change r1 r0^T applied once more
+        assert np.allclose(last, q1) and np.linalg.norm(q) == pytest.approx(1.0)
+
+
+def test_extrapolating_from_a_steady_turn_lands_on_the_next_rotation():
+    def turn(angle):  # about a fixed tilted axis
+        axis = np.array([1.0, 2.0, 2.0]) / 3.0
+        return np.array([np.cos(angle / 2), *(np.sin(angle / 2) * axis)])
+    q, last = turn(0.3), turn(0.2)
+    extrapolate(q, last)
+    assert np.allclose(matrix(q), matrix(turn(0.4)), atol=1e-12)

@@ -117,7 +117,7 @@ def test_05_a_spinning_elastic_body_keeps_its_shape_and_angular_momentum():
         sim.step()
     l1 = angular_momentum(sim.model.mass, sim.x - sim.x.mean(axis=0), sim.v)[2]
     assert best_fit_rms(rest, sim.x) < 0.05 * SPACING       # measured 0.006 spacings
-    assert abs(l1 - l0) / l0 < 0.05                          # per second (measured 2.8%)
+    assert abs(l1 - l0) / l0 < 0.02  # per second (measured 0.4%; 83% lost with 3 iterations from the last rotation)
 
 
 def test_06_pulled_apart_fast_it_tears_into_pieces_with_few_strays():
