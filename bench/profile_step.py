@@ -65,10 +65,8 @@ def grid_stages(label, grid, x, nb, per_step=1.0):
                                                   nb._assign_slots(g.cells, g.geometry, g.slots),
                                                   nb._counting_sort(g.slots, g.keys, g.n_slots, g.bucket_start,
                                                                     g.cursor, g.order))),
-            (f'{label}: runs', per_step, lambda: (
-                nb._find_runs(x, g.order, g.keys, g.sorted_x, g.sorted_keys, g.run_start),
-                nb._count_candidates(g.runs, g.run_start, g.order, g.cells, g.geometry, g.bucket_start,
-                                     g.sorted_keys, g.candidates))),
+            (f'{label}: runs', per_step, lambda: nb._find_runs(x, g.order, g.keys, g.sorted_x, g.sorted_keys,
+                                                                g.run_start)),
             (f'{label}: query', per_step, g._query)]
 
 

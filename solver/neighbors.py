@@ -102,7 +102,7 @@ def _counting_sort(slots, keys, n_slots, bucket_start, cursor, order):
 @njit(cache=True)
 def _find_runs(x, order, keys, xs, sorted_keys, run_start):
     """Gather positions and keys in sorted order; mark where each cell's run starts.
-    Returns the number of runs (occupied cells)."""
+    Returns the number of runs (occupied cells) and the longest."""
     runs = 0
     for k in range(order.shape[0]):
         i = order[k]
@@ -114,7 +114,10 @@ def _find_runs(x, order, keys, xs, sorted_keys, run_start):
             run_start[runs] = k
             runs += 1
     run_start[runs] = order.shape[0]
-    return runs
+    longest = 0
+    for r in range(runs):
+        longest = max(longest, run_start[r + 1] - run_start[r])
+    return runs, longest
 
 
 @njit(cache=True, inline='always')
@@ -129,22 +132,6 @@ def _cell_range(cx, cy, cz, g, bucket_start, sorted_keys):
     while end < k1 and sorted_keys[end] == key:
         end += 1
     return k0, end
-
-
-@njit(cache=True, parallel=True)
-def _count_candidates(runs, run_start, order, cells, g, bucket_start, sorted_keys, candidates):
-    """Particles in the 27 cells around each occupied cell; returns the most."""
-    for r in prange(runs):
-        i = order[run_start[r]]
-        total = 0
-        for dx in range(-1, 2):
-            for dy in range(-1, 2):
-                for dz in range(-1, 2):
-                    k0, k1 = _cell_range(cells[i, 0] + dx, cells[i, 1] + dy, cells[i, 2] + dz,
-                                         g, bucket_start, sorted_keys)
-                    total += k1 - k0
-        candidates[r] = total
-    return candidates[:runs].max()
 
 
 @njit(cache=True, parallel=True)
@@ -215,7 +202,6 @@ class NeighborGrid:
         self.sorted_x = np.empty((n, 3), dtype=np.float32)
         self.sorted_keys = np.empty(n, dtype=np.int64)
         self.run_start = np.empty(n + 1, dtype=np.int64)
-        self.candidates = np.empty(n, dtype=np.int64)
         self.runs = 0
         self._buffers(64)
         self.table = np.empty((n, capacity), dtype=np.int32)
@@ -250,11 +236,10 @@ class NeighborGrid:
         self._fit_table()
         _assign_slots(self.cells, self.geometry, self.slots)
         _counting_sort(self.slots, self.keys, self.n_slots, self.bucket_start, self.cursor, self.order)
-        self.runs = _find_runs(x, self.order, self.keys, self.sorted_x, self.sorted_keys, self.run_start)
-        most = _count_candidates(self.runs, self.run_start, self.order, self.cells, self.geometry,
-                                 self.bucket_start, self.sorted_keys, self.candidates)
-        if most > self.buf_i.shape[1]:
-            self._buffers(2 * most)
+        self.runs, longest = _find_runs(x, self.order, self.keys, self.sorted_x, self.sorted_keys,
+                                        self.run_start)
+        if 27 * longest > self.buf_i.shape[1]:  # no 27 cells hold more than 27 of the longest run
+            self._buffers(2 * 27 * longest)
         most = self._query()
         if most > self.table.shape[1]:
             capacity = self.table.shape[1]
