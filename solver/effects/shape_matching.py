@@ -113,41 +113,25 @@ def _solve_clusters(x, v, ref, table, counts, weights, moment, quats, last_quats
     """Per cluster j: weighted centres of its reference and current members, the
     moment matrix A = sum w (x - c)(x_ref - c_ref)^T and its rotation (warm-started
     by extrapolating the last two), and the cluster's rigid motion (mean
-    velocity, angular velocity I^-1 L)."""
+    velocity, angular velocity I^-1 L).
+
+    One pass over the members: the sums are taken about the owner particle
+    (small offsets, so subtracting the centre's share afterwards loses nothing
+    that float32 positions hold) and centred at the end, where a second pass
+    about the centres would read every member again."""
     for j in prange(x.shape[0]):
+        o0, o1, o2 = x[j, 0], x[j, 1], x[j, 2]
+        r0, r1, r2 = ref[j, 0], ref[j, 1], ref[j, 2]
         wsum = 0.0
-        cr0 = 0.0
-        cr1 = 0.0
-        cr2 = 0.0
-        cc0 = 0.0
-        cc1 = 0.0
-        cc2 = 0.0
+        sq0 = 0.0
+        sq1 = 0.0
+        sq2 = 0.0
+        sp0 = 0.0
+        sp1 = 0.0
+        sp2 = 0.0
         u0 = 0.0
         u1 = 0.0
         u2 = 0.0
-        for kk in range(counts[j]):
-            i = table[j, kk]
-            wi = weights[i]
-            wsum += wi
-            cr0 += wi * ref[i, 0]
-            cr1 += wi * ref[i, 1]
-            cr2 += wi * ref[i, 2]
-            cc0 += wi * x[i, 0]
-            cc1 += wi * x[i, 1]
-            cc2 += wi * x[i, 2]
-            u0 += wi * v[i, 0]
-            u1 += wi * v[i, 1]
-            u2 += wi * v[i, 2]
-        inv = 1.0 / wsum
-        cr0 *= inv
-        cr1 *= inv
-        cr2 *= inv
-        cc0 *= inv
-        cc1 *= inv
-        cc2 *= inv
-        u0 *= inv
-        u1 *= inv
-        u2 *= inv
         a00 = 0.0
         a01 = 0.0
         a02 = 0.0
@@ -157,65 +141,98 @@ def _solve_clusters(x, v, ref, table, counts, weights, moment, quats, last_quats
         a20 = 0.0
         a21 = 0.0
         a22 = 0.0
-        ixx = 0.0
-        iyy = 0.0
-        izz = 0.0
-        ixy = 0.0
-        ixz = 0.0
-        iyz = 0.0
+        q00 = 0.0
+        q11 = 0.0
+        q22 = 0.0
+        q01 = 0.0
+        q02 = 0.0
+        q12 = 0.0
         l0 = 0.0
         l1 = 0.0
         l2 = 0.0
         for kk in range(counts[j]):
             i = table[j, kk]
             wi = weights[i]
-            q0 = x[i, 0] - cc0
-            q1 = x[i, 1] - cc1
-            q2 = x[i, 2] - cc2
-            p0 = ref[i, 0] - cr0
-            p1 = ref[i, 1] - cr1
-            p2 = ref[i, 2] - cr2
-            a00 += wi * q0 * p0
-            a01 += wi * q0 * p1
-            a02 += wi * q0 * p2
-            a10 += wi * q1 * p0
-            a11 += wi * q1 * p1
-            a12 += wi * q1 * p2
-            a20 += wi * q2 * p0
-            a21 += wi * q2 * p1
-            a22 += wi * q2 * p2
-            r2 = q0 * q0 + q1 * q1 + q2 * q2
-            ixx += wi * (r2 - q0 * q0)
-            iyy += wi * (r2 - q1 * q1)
-            izz += wi * (r2 - q2 * q2)
-            ixy -= wi * q0 * q1
-            ixz -= wi * q0 * q2
-            iyz -= wi * q1 * q2
-            d0 = v[i, 0] - u0
-            d1 = v[i, 1] - u1
-            d2 = v[i, 2] - u2
-            l0 += wi * (q1 * d2 - q2 * d1)
-            l1 += wi * (q2 * d0 - q0 * d2)
-            l2 += wi * (q0 * d1 - q1 * d0)
-        a = moment[j]  # summed in registers (an array accumulator is a store per member)
-        a[0, 0], a[0, 1], a[0, 2] = a00, a01, a02
-        a[1, 0], a[1, 1], a[1, 2] = a10, a11, a12
-        a[2, 0], a[2, 1], a[2, 2] = a20, a21, a22
+            q0 = x[i, 0] - o0
+            q1 = x[i, 1] - o1
+            q2 = x[i, 2] - o2
+            p0 = ref[i, 0] - r0
+            p1 = ref[i, 1] - r1
+            p2 = ref[i, 2] - r2
+            w0 = wi * v[i, 0]
+            w1 = wi * v[i, 1]
+            w2 = wi * v[i, 2]
+            wq0 = wi * q0
+            wq1 = wi * q1
+            wq2 = wi * q2
+            wsum += wi
+            sq0 += wq0
+            sq1 += wq1
+            sq2 += wq2
+            sp0 += wi * p0
+            sp1 += wi * p1
+            sp2 += wi * p2
+            u0 += w0
+            u1 += w1
+            u2 += w2
+            a00 += wq0 * p0
+            a01 += wq0 * p1
+            a02 += wq0 * p2
+            a10 += wq1 * p0
+            a11 += wq1 * p1
+            a12 += wq1 * p2
+            a20 += wq2 * p0
+            a21 += wq2 * p1
+            a22 += wq2 * p2
+            q00 += wq0 * q0
+            q11 += wq1 * q1
+            q22 += wq2 * q2
+            q01 += wq0 * q1
+            q02 += wq0 * q2
+            q12 += wq1 * q2
+            l0 += q1 * w2 - q2 * w1
+            l1 += q2 * w0 - q0 * w2
+            l2 += q0 * w1 - q1 * w0
+        inv = 1.0 / wsum
+        m0, m1, m2 = sq0 * inv, sq1 * inv, sq2 * inv  # current centre, about the owner
+        n0, n1, n2 = sp0 * inv, sp1 * inv, sp2 * inv  # reference centre, about the owner
+        u0 *= inv
+        u1 *= inv
+        u2 *= inv
+        a = moment[j]  # sum w (q - m)(p - n)^T = sum w q p^T - W m n^T
+        a[0, 0] = a00 - wsum * m0 * n0
+        a[0, 1] = a01 - wsum * m0 * n1
+        a[0, 2] = a02 - wsum * m0 * n2
+        a[1, 0] = a10 - wsum * m1 * n0
+        a[1, 1] = a11 - wsum * m1 * n1
+        a[1, 2] = a12 - wsum * m1 * n2
+        a[2, 0] = a20 - wsum * m2 * n0
+        a[2, 1] = a21 - wsum * m2 * n1
+        a[2, 2] = a22 - wsum * m2 * n2
+        c00 = q00 - wsum * m0 * m0  # the centred second moments sum w (q - m)(q - m)^T
+        c11 = q11 - wsum * m1 * m1
+        c22 = q22 - wsum * m2 * m2
+        trace = c00 + c11 + c22
+        # L = sum w (q - m) x (v - u) = sum w q x v - W m x u
+        l0 -= wsum * (m1 * u2 - m2 * u1)
+        l1 -= wsum * (m2 * u0 - m0 * u2)
+        l2 -= wsum * (m0 * u1 - m1 * u0)
         extrapolate(quats[j], last_quats[j])
         extract_rotation(a, quats[j], rot[j], iterations, 1e-7)
-        w0, w1, w2 = _spin(ixx, iyy, izz, ixy, ixz, iyz, l0, l1, l2)
-        c_ref[j, 0] = cr0
-        c_ref[j, 1] = cr1
-        c_ref[j, 2] = cr2
-        c_cur[j, 0] = cc0
-        c_cur[j, 1] = cc1
-        c_cur[j, 2] = cc2
+        s0, s1, s2 = _spin(trace - c00, trace - c11, trace - c22, -(q01 - wsum * m0 * m1),
+                           -(q02 - wsum * m0 * m2), -(q12 - wsum * m1 * m2), l0, l1, l2)
+        c_ref[j, 0] = r0 + n0
+        c_ref[j, 1] = r1 + n1
+        c_ref[j, 2] = r2 + n2
+        c_cur[j, 0] = o0 + m0
+        c_cur[j, 1] = o1 + m1
+        c_cur[j, 2] = o2 + m2
         vel[j, 0] = u0
         vel[j, 1] = u1
         vel[j, 2] = u2
-        spin[j, 0] = w0
-        spin[j, 1] = w1
-        spin[j, 2] = w2
+        spin[j, 0] = s0
+        spin[j, 1] = s1
+        spin[j, 2] = s2
 
 
 @njit(cache=True, parallel=True)
