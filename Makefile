@@ -46,6 +46,7 @@ test-solver-only: $(SOLVER_VENV)/.stamp
 
 bench: $(VENV)/.stamp
 	$(VENV)/bin/python bench/bench_step.py
+	$(VENV)/bin/python bench/profile_step.py
 	$(VENV)/bin/python bench/bench_recording.py
 	$(VENV)/bin/python bench/study.py
 

@@ -2,8 +2,10 @@
 
     .venv/bin/python bench/bench_step.py [--sizes 10000 50000 200000] [--steps 60] [--csv bench/results/step.csv]
 
-The default scene's ball is resized to each count (same spacing and
-parameters). Each size runs in its own process after the JIT warm-up, takes
+The scene's ball (default: config/scenes/default.yaml, the keyframed slime)
+is resized to each count (same spacing and parameters; the ball keeps its
+clearance above the floor and the keyframe is scaled to its volume, resting
+on the floor as before). Each size runs in its own process after the JIT warm-up, takes
 a few untimed steps, then times --steps steps; the table gives the median of
 each part of a step, the simulated seconds per wall second (dt / median
 step), the warm-up time and the memory held in arrays per particle. A
@@ -43,8 +45,13 @@ def resized(scene_path, particles):
     scene = load_scene(scene_path)
     body = scene.bodies[0]
     n0 = len(sample(body, scene.spacing, scene.base_dir))
-    radius = body.radius * (particles / n0) ** (1 / 3)
-    return Simulation(replace(scene, bodies=[type(body)(body, radius=radius)]))
+    ratio = (particles / n0) ** (1 / 3)
+    x, y, z = body.center
+    ball = type(body)(body, radius=body.radius * ratio, center=(x, y, z + body.radius * (ratio - 1.0)))
+    keyframes = [replace(kf, fit_volume=True,
+                         position=None if kf.position is None else (*kf.position[:2], kf.position[2] * ratio))
+                 for kf in scene.keyframes]
+    return Simulation(replace(scene, bodies=[ball], keyframes=keyframes))
 
 
 def measure(scene_path, particles, steps, untimed):
@@ -96,7 +103,7 @@ def sph_pair_rates(sim):
 
 def main():
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument('--scene', default=os.path.join(ROOT, 'config/scenes/drop.yaml'))
+    p.add_argument('--scene', default=os.path.join(ROOT, 'config/scenes/default.yaml'))
     p.add_argument('--sizes', type=int, nargs='+', default=[10000, 50000, 200000])
     p.add_argument('--steps', type=int, default=60)
     p.add_argument('--untimed', type=int, default=10)

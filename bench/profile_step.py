@@ -10,7 +10,6 @@ cluster_refresh steps), so `ms_per_step` adds up to a step. The neighbour
 rows split the grid build into its stages. A benchmark, not a test."""
 import argparse
 import os
-import sys
 
 import numpy as np
 import table
@@ -70,14 +69,14 @@ def grid_stages(label, grid, x, nb, per_step=1.0):
             (f'{label}: query', per_step, g._query)]
 
 
-def main():
+def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument('--scene', default=os.path.join(ROOT, 'config/scenes/default.yaml'))
     p.add_argument('--particles', type=int, default=10000)
     p.add_argument('--untimed', type=int, default=30)
     p.add_argument('--repeats', type=int, default=15)
     p.add_argument('--csv', default=os.path.join(ROOT, 'bench/results/profile.csv'))
-    args = p.parse_args()
+    args = p.parse_args(argv)
     sim = resized(args.scene, args.particles)
     sim.warm_up()
     for _ in range(args.untimed):
@@ -96,7 +95,8 @@ def main():
         print(f"{r['kernel']:28s}{r['calls_per_step']:12.2f}{r['ms_per_call']:10.3f}{r['ms_per_step']:10.3f}"
               f"{100 * r['ms_per_step'] / total:7.1f}%")
     table.write_csv(rows, args.csv)
+    return rows
 
 
 if __name__ == '__main__':
-    sys.exit(main())
+    main()

@@ -127,6 +127,14 @@ def cost_of_halving(rows, front, cost='wall_s_per_sim_s', error='rms_mm'):
     return float(2.0 ** (-slope))
 
 
+def panel(rows, factor):
+    """The rows that vary `factor`, with the default setting's row in its place in the sweep."""
+    default = [r for r in rows if all(r.get(k) == v for k, v in DEFAULTS.items())]
+    sel = [r for r in rows if r['factor'] == factor] + [r for r in default if r['factor'] != factor]
+    order = {v: k for k, v in enumerate(SWEEP.get(factor, []))}
+    return sorted(sel, key=lambda r: order.get(r[factor], len(order)))
+
+
 def plot(rows, front, out):
     import matplotlib
     matplotlib.use('Agg')
@@ -146,7 +154,7 @@ def plot(rows, front, out):
     factors = list(dict.fromkeys(r['factor'] for r in rows))
     fig, axes = plt.subplots(1, len(factors), figsize=(3.2 * len(factors), 3.2), squeeze=False)
     for ax, factor in zip(axes[0], factors):
-        sel = [r for r in rows if r['factor'] == factor]
+        sel = panel(rows, factor)
         labels = [str(r[factor]) for r in sel]
         ax.bar(labels, [r['rms_mm'] for r in sel], color='tab:blue')
         ax.set_title(factor)
@@ -154,6 +162,7 @@ def plot(rows, front, out):
         twin = ax.twinx()
         twin.plot(labels, [r['wall_s_per_sim_s'] for r in sel], 'o-', color='tab:red')
         twin.set_ylabel('wall s / sim s', color='tab:red')
+        twin.set_ylim(bottom=0)
     fig.tight_layout()
     fig.savefig(os.path.join(out, 'factors.png'), dpi=110)
 
@@ -208,11 +217,11 @@ def finish(rows, ref_row, out):
     os.makedirs(out, exist_ok=True)
     front = pareto(rows)
     plot(rows, front, out)
-    print(f"{'factor':15s}{'setting':>10s}{'particles':>10s}{'wall/sim':>10s}{'RMS mm':>8s}{'spacings':>9s}"
+    print(f"{'factor':20s}{'setting':>10s}{'particles':>10s}{'wall/sim':>10s}{'RMS mm':>8s}{'spacings':>9s}"
           f"{'Chamfer':>8s}{'to ref':>8s}{'rho err':>8s}")
     for i, r in enumerate(rows):
         mark = ' *' if i in front else ''
-        print(f"{r['factor']:15s}{str(r[r['factor']]):>10s}{r['particles']:>10d}{r['wall_s_per_sim_s']:>10.2f}"
+        print(f"{r['factor']:20s}{str(r[r['factor']]):>10s}{r['particles']:>10d}{r['wall_s_per_sim_s']:>10.2f}"
               f"{r['rms_mm']:>8.2f}{r['rms_spacings']:>9.2f}{r['chamfer_spacings']:>8.2f}"
               f"{r['chamfer_to_reference_spacings']:>8.2f}{r['density_error']:>8.3f}{mark}")
     halving = cost_of_halving(rows, front)

@@ -60,3 +60,9 @@ def test_a_longer_dt_keeps_the_per_second_material():
         assert (1 - after) == pytest.approx((1 - before) ** 2)  # two default steps' worth per step
     assert sm1.damping == 1.0 and sm1.rotation_iterations == sm0.rotation_iterations
     assert double.keyframes[0].time == base.keyframes[0].time == pytest.approx(0.48)
+
+
+def test_each_factor_panel_shows_the_default_in_its_place():
+    rows = [{'factor': f, **s} for f, s in study.points(study.SWEEP)]
+    for factor, values in study.SWEEP.items():
+        assert [r[factor] for r in study.panel(rows, factor)] == values
