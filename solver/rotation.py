@@ -30,6 +30,23 @@ def quat_to_matrix(q, r):
 
 
 @njit(cache=True, inline='always')
+def _product(aw, ax, ay, az, bw, bx, by, bz):
+    """The Hamilton product a b of two quaternions."""
+    return (aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw)
+
+
+@njit(cache=True, inline='always')
+def _turn(q, dw, dx, dy, dz):
+    """q <- d q, renormalised (in place)."""
+    nw, nx, ny, nz = _product(dw, dx, dy, dz, q[0], q[1], q[2], q[3])
+    norm = math.sqrt(nw * nw + nx * nx + ny * ny + nz * nz)
+    q[0], q[1], q[2], q[3] = nw / norm, nx / norm, ny / norm, nz / norm
+
+
+@njit(cache=True, inline='always')
 def extrapolate(q, last):
     """q <- (q last^-1) q, and last <- the old q: repeat the last step's change
     of a unit quaternion (q, the latest; last, the one before).
@@ -43,18 +60,9 @@ def extrapolate(q, last):
     and 100.0%). Extrapolating from the rotation, not from the angular
     velocity, is also right for a lagged reference, which turns with the body."""
     w, x, y, z = q[0], q[1], q[2], q[3]
-    a, b, c, d = last[0], -last[1], -last[2], -last[3]  # last^-1 (unit: the conjugate)
-    dw = w * a - x * b - y * c - z * d
-    dx = w * b + x * a + y * d - z * c
-    dy = w * c - x * d + y * a + z * b
-    dz = w * d + x * c - y * b + z * a
+    dw, dx, dy, dz = _product(w, x, y, z, last[0], -last[1], -last[2], -last[3])  # q last^-1 (conjugate)
     last[0], last[1], last[2], last[3] = w, x, y, z
-    nw = dw * w - dx * x - dy * y - dz * z
-    nx = dw * x + dx * w + dy * z - dz * y
-    ny = dw * y - dx * z + dy * w + dz * x
-    nz = dw * z + dx * y - dy * x + dz * w
-    norm = math.sqrt(nw * nw + nx * nx + ny * ny + nz * nz)
-    q[0], q[1], q[2], q[3] = nw / norm, nx / norm, ny / norm, nz / norm
+    _turn(q, dw, dx, dy, dz)
 
 
 @njit(cache=True)
@@ -86,13 +94,6 @@ def extract_rotation(a, q, r, max_iter, tol):
         if angle < tol:
             return it
         s = math.sin(0.5 * angle) / angle
-        dw, dx, dy, dz = math.cos(0.5 * angle), ox * s, oy * s, oz * s
-        w, x, y, z = q[0], q[1], q[2], q[3]
-        nw = dw * w - dx * x - dy * y - dz * z
-        nx = dw * x + dx * w + dy * z - dz * y
-        ny = dw * y - dx * z + dy * w + dz * x
-        nz = dw * z + dx * y - dy * x + dz * w
-        norm = math.sqrt(nw * nw + nx * nx + ny * ny + nz * nz)
-        q[0], q[1], q[2], q[3] = nw / norm, nx / norm, ny / norm, nz / norm
+        _turn(q, math.cos(0.5 * angle), ox * s, oy * s, oz * s)
     quat_to_matrix(q, r)
     return it + 1
