@@ -60,7 +60,8 @@ def kernels(sim):
 def grid_stages(label, grid, x, nb, per_step=1.0):
     g = grid
     return [(f'{label}: cells', per_step, lambda: nb._assign_cells(x, g.inv_cell, g.cells, g.keys)),
-            (f'{label}: sort', per_step, lambda: (nb._bounds(g.cells, g.box), g._fit_table(),
+            (f'{label}: sort', per_step, lambda: (nb._bounds(g.cells, g.box),
+                                                  nb._fit_table(g.box, g.table_bits, g.geometry),
                                                   nb._assign_slots(g.cells, g.geometry, g.slots),
                                                   nb._counting_sort(g.slots, g.keys, g.n_slots, g.bucket_start,
                                                                     g.cursor, g.order))),

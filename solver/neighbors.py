@@ -22,6 +22,7 @@ import numba
 import numpy as np
 from numba import njit, prange
 
+
 @njit(cache=True, inline='always')
 def _slot(cx, cy, cz, g):
     """The table slot of a cell: its coordinates relative to the grid's corner,
@@ -60,6 +61,35 @@ def _bounds(cells, box):
         for a in range(3):
             box[0, a] = min(box[0, a], cells[i, a])
             box[1, a] = max(box[1, a], cells[i, a])
+
+
+@njit(cache=True, inline='always')
+def _bits_for(extent):
+    b = 0
+    while (1 << b) < extent:
+        b += 1
+    return b
+
+
+@njit(cache=True)
+def _fit_table(box, table_bits, g):
+    """Lay the table over the cell box plus one cell each side: a power of two
+    per axis, halving the longest axis (it then wraps) while the table has too
+    few slots. Writes the geometry g that _slot reads; returns the slots used."""
+    bx = _bits_for(box[1, 0] - box[0, 0] + 3)
+    by = _bits_for(box[1, 1] - box[0, 1] + 3)
+    bz = _bits_for(box[1, 2] - box[0, 2] + 3)
+    while bx + by + bz > table_bits:
+        if bx >= by and bx >= bz:
+            bx -= 1
+        elif by >= bz:
+            by -= 1
+        else:
+            bz -= 1
+    g[0], g[1], g[2] = box[0, 0] - 1, box[0, 1] - 1, box[0, 2] - 1
+    g[3], g[4], g[5] = (1 << bx) - 1, (1 << by) - 1, (1 << bz) - 1
+    g[6], g[7] = by + bz, bz
+    return 1 << (bx + by + bz)
 
 
 @njit(cache=True, parallel=True)
@@ -207,17 +237,6 @@ class NeighborGrid:
         self.table = np.empty((n, capacity), dtype=np.int32)
         self.counts = np.empty(n, dtype=np.int32)
 
-    def _fit_table(self):
-        """Lay the table over the particles' cell box plus one cell each side: a
-        power of two per axis, halving the longest axis (it then wraps) while
-        the table has too few slots."""
-        lo, hi = self.box
-        bits = [int(np.ceil(np.log2(e))) for e in (hi - lo + 3)]
-        while sum(bits) > self.table_bits:
-            bits[int(np.argmax(bits))] -= 1
-        self.geometry[:] = [*(lo - 1), *((1 << b) - 1 for b in bits), bits[1] + bits[2], bits[2]]
-        self.n_slots = 1 << sum(bits)
-
     def _buffers(self, size):
         """Per-thread candidate scratch (coordinates as rows, so each loop reads one stream)."""
         threads = numba.config.NUMBA_NUM_THREADS
@@ -233,7 +252,7 @@ class NeighborGrid:
             return self
         _assign_cells(x, self.inv_cell, self.cells, self.keys)
         _bounds(self.cells, self.box)
-        self._fit_table()
+        self.n_slots = _fit_table(self.box, self.table_bits, self.geometry)
         _assign_slots(self.cells, self.geometry, self.slots)
         _counting_sort(self.slots, self.keys, self.n_slots, self.bucket_start, self.cursor, self.order)
         self.runs, longest = _find_runs(x, self.order, self.keys, self.sorted_x, self.sorted_keys,
