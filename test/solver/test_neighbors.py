@@ -1,6 +1,8 @@
 """The hashed grid finds exactly the brute-force neighbour sets."""
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from solver.neighbors import NeighborGrid
 
@@ -63,6 +65,18 @@ def test_a_compact_body_gets_one_slot_per_cell():
     x = np.stack(np.meshgrid(k, k, k, indexing='ij'), -1).reshape(-1, 3).astype(np.float32)
     g = NeighborGrid(len(x), 0.02).build(x)
     assert len(np.unique(g.slots)) == len(np.unique(g.keys)) == g.runs
+
+
+@settings(max_examples=60, deadline=None, derandomize=True)
+@given(n=st.integers(1, 400), blobs=st.integers(1, 6), spread=st.floats(1e-3, 50.0), offset=st.floats(-1e3, 1e3),
+       radius=st.floats(0.005, 0.2), seed=st.integers(0, 2**31))
+def test_any_point_set_matches_brute_force(n, blobs, spread, offset, radius, seed):
+    """Clustered or scattered, compact or far wider than the table, near the origin or not."""
+    rng = np.random.default_rng(seed)
+    centres = rng.normal(size=(blobs, 3)) * spread + offset
+    x = (centres[rng.integers(0, blobs, n)] + rng.normal(size=(n, 3)) * 0.05).astype(np.float32)
+    got, _ = grid_sets(x, radius, capacity=4)
+    assert got == brute_force(x, radius)
 
 
 def test_wrong_shape_and_radius_are_refused():
