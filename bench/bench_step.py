@@ -93,10 +93,10 @@ def sph_pair_rates(sim):
     grid.build(sim.x)
     pairs = float(grid.counts.sum())
     density = median_ms(lambda: _eval_density_pressure(sim.x, grid.table, grid.counts, m.mass, sph.support, sph.rho0,
-                                                       sph.c2, sph.density, sph.pressure))
+                                                       sph.c2, sph.density, sph.pressure, sph.pressure_term))
     dv = np.zeros_like(sim.x)
-    forces = median_ms(lambda: _eval_forces(sim.x, sim.v, grid.table, grid.counts, m.mass, sph.density, sph.pressure,
-                                            sph.support, sim.dt, sph.eps, sph.weight, dv))
+    forces = median_ms(lambda: _eval_forces(sim.x, sim.v, grid.table, grid.counts, m.mass, sph.density,
+                                            sph.pressure_term, sph.support, sim.dt, sph.eps, sph.weight, dv))
     return {'pairs_per_particle': pairs / m.count, 'density_mpairs_per_s': pairs / density / 1e3,
             'force_mpairs_per_s': pairs / forces / 1e3}
 

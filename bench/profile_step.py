@@ -30,9 +30,10 @@ def kernels(sim):
     if 'sph' in sim.effects:
         s, g = sim.effects['sph'], sim.grid
         rows += [('sph density', 1, lambda: sph_mod._eval_density_pressure(
-                     x, g.table, g.counts, mass, s.support, s.rho0, s.c2, s.density, s.pressure)),
+                     x, g.table, g.counts, mass, s.support, s.rho0, s.c2, s.density, s.pressure, s.pressure_term)),
                  ('sph forces', 1, lambda: sph_mod._eval_forces(
-                     x, v, g.table, g.counts, mass, s.density, s.pressure, s.support, dt, s.eps, s.weight, dv))]
+                     x, v, g.table, g.counts, mass, s.density, s.pressure_term, s.support, dt, s.eps, s.weight,
+                     dv))]
     if 'shape_matching' in sim.effects:
         e = sim.effects['shape_matching']
         ref = np.ascontiguousarray(e.reference(sim.step_index))

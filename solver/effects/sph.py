@@ -19,7 +19,7 @@ from numba import njit, prange
 
 from .base import EffectBase
 from ..schema import Field, Section
-from ..sph_kernel import dw_dr, w
+from ..sph_kernel import SIGMA, cubic
 
 PARAMS = Section('SPH, the viscous velocity u', {
     'kernel_radius': Field('float', 'support radius H of the cubic spline kernel, in spacings', 2.0,
@@ -33,21 +33,30 @@ PARAMS = Section('SPH, the viscous velocity u', {
 
 
 @njit(cache=True, parallel=True)
-def _eval_density_pressure(x, table, counts, mass, support, rho0, c2, rho, p):
+def _eval_density_pressure(x, table, counts, mass, support, rho0, c2, rho, p, p_term):
+    """rho_i, p_i, and p_i / rho_i^2 (the force pass's pressure term, once per particle)."""
+    inv_h = 1.0 / support
+    norm = SIGMA * inv_h * inv_h * inv_h
     for i in prange(x.shape[0]):
         acc = 0.0
+        xi0, xi1, xi2 = x[i, 0], x[i, 1], x[i, 2]
         for jj in range(counts[i]):
             j = table[i, jj]
-            d0 = x[i, 0] - x[j, 0]
-            d1 = x[i, 1] - x[j, 1]
-            d2 = x[i, 2] - x[j, 2]
-            acc += mass[j] * w(np.sqrt(d0 * d0 + d1 * d1 + d2 * d2), support)
+            d0 = xi0 - x[j, 0]
+            d1 = xi1 - x[j, 1]
+            d2 = xi2 - x[j, 2]
+            acc += mass[j] * cubic(np.sqrt(d0 * d0 + d1 * d1 + d2 * d2) * inv_h)[0]
+        acc *= norm
+        pressure = max(0.0, c2 * (acc - rho0))
         rho[i] = acc
-        p[i] = max(0.0, c2 * (acc - rho0))
+        p[i] = pressure
+        p_term[i] = pressure / (acc * acc)
 
 
 @njit(cache=True, parallel=True)
-def _eval_forces(x, v, table, counts, mass, rho, p, support, dt, eps, weight, dv):
+def _eval_forces(x, v, table, counts, mass, rho, p_term, support, dt, eps, weight, dv):
+    inv_h = 1.0 / support
+    norm = SIGMA * inv_h * inv_h * inv_h
     tiny = 1e-9 * support
     for i in prange(x.shape[0]):
         a0 = 0.0
@@ -56,24 +65,28 @@ def _eval_forces(x, v, table, counts, mass, rho, p, support, dt, eps, weight, dv
         s0 = 0.0
         s1 = 0.0
         s2 = 0.0
-        pi_term = p[i] / (rho[i] * rho[i])
+        pi_term = p_term[i]
+        rho_i = rho[i]
+        xi0, xi1, xi2 = x[i, 0], x[i, 1], x[i, 2]
+        vi0, vi1, vi2 = v[i, 0], v[i, 1], v[i, 2]
         for jj in range(counts[i]):
             j = table[i, jj]
             if j == i:
                 continue
-            d0 = x[i, 0] - x[j, 0]
-            d1 = x[i, 1] - x[j, 1]
-            d2 = x[i, 2] - x[j, 2]
+            d0 = xi0 - x[j, 0]
+            d1 = xi1 - x[j, 1]
+            d2 = xi2 - x[j, 2]
             r = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+            shape, slope = cubic(r * inv_h)
             if r > tiny:
-                f = -mass[j] * (pi_term + p[j] / (rho[j] * rho[j])) * dw_dr(r, support) / r
+                f = -mass[j] * (pi_term + p_term[j]) * norm * inv_h * slope / r
                 a0 += f * d0
                 a1 += f * d1
                 a2 += f * d2
-            s = 2.0 * mass[j] / (rho[i] + rho[j]) * w(r, support)
-            s0 += s * (v[j, 0] - v[i, 0])
-            s1 += s * (v[j, 1] - v[i, 1])
-            s2 += s * (v[j, 2] - v[i, 2])
+            s = 2.0 * mass[j] / (rho_i + rho[j]) * norm * shape
+            s0 += s * (v[j, 0] - vi0)
+            s1 += s * (v[j, 1] - vi1)
+            s2 += s * (v[j, 2] - vi2)
         dv[i, 0] += weight * (dt * a0 + eps * s0)
         dv[i, 1] += weight * (dt * a1 + eps * s1)
         dv[i, 2] += weight * (dt * a2 + eps * s2)
@@ -91,16 +104,17 @@ class Effect(EffectBase):
         self.eps = params.viscosity
         self.density = np.empty(n, dtype=np.float32)
         self.pressure = np.empty(n, dtype=np.float32)
+        self.pressure_term = np.empty(n, dtype=np.float64)  # p / rho^2
 
     def add_velocity(self, ctx, dv):
         grid = ctx.grid
         _eval_density_pressure(ctx.x, grid.table, grid.counts, ctx.model.mass, self.support,
-                               self.rho0, self.c2, self.density, self.pressure)
+                               self.rho0, self.c2, self.density, self.pressure, self.pressure_term)
         _eval_forces(ctx.x, ctx.v, grid.table, grid.counts, ctx.model.mass, self.density,
-                     self.pressure, self.support, ctx.h, self.eps * ctx.h / ctx.dt, self.weight, dv)
+                     self.pressure_term, self.support, ctx.h, self.eps * ctx.h / ctx.dt, self.weight, dv)
 
     def particle_arrays(self):
-        return [(self.density, 0), (self.pressure, 0)]
+        return [(self.density, 0), (self.pressure, 0), (self.pressure_term, 0)]
 
     def fields(self):
         return {'density': self.density}

@@ -39,13 +39,15 @@ def test_density_pressure_and_forces_match_brute_force(rng):
     grid = NeighborGrid(n, support).build(x)
     rho = np.empty(n, dtype=np.float32)
     p = np.empty(n, dtype=np.float32)
+    p_term = np.empty(n)
     dv = np.zeros((n, 3), dtype=np.float32)
-    sph._eval_density_pressure(x, grid.table, grid.counts, mass, support, rho0, c2, rho, p)
-    sph._eval_forces(x, v, grid.table, grid.counts, mass, rho, p, support, dt, eps, 0.5, dv)
+    sph._eval_density_pressure(x, grid.table, grid.counts, mass, support, rho0, c2, rho, p, p_term)
+    sph._eval_forces(x, v, grid.table, grid.counts, mass, rho, p_term, support, dt, eps, 0.5, dv)
     rho_ref, p_ref, dv_ref = numpy_sph(x, v, mass.astype(np.float64), support, rho0, c2, eps, dt)
     assert (p_ref > 0).mean() > 0.3
     assert np.allclose(rho, rho_ref, rtol=1e-5)
     assert np.allclose(p, p_ref, rtol=1e-4, atol=1e-3)
+    assert np.allclose(p_term, p_ref / rho_ref ** 2, rtol=1e-4, atol=1e-3 / rho0 ** 2)
     assert np.allclose(dv, 0.5 * dv_ref, rtol=1e-4, atol=1e-5 * np.abs(dv_ref).max())
 
 
