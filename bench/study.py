@@ -8,7 +8,8 @@ substeps, the output time step dt, SPH sound speed, shape-matching lag,
 cluster radius and rotation iterations, and the control method. The material
 parameters that count steps (shape-matching stiffness, damping, lag, cluster
 refresh, SPH viscosity, pose gain) are converted to the same per-second
-values when dt changes, so that dt compares time steps rather than materials. Each run goes to the keyframe and measures its cost (wall
+values when dt changes, so that dt compares time steps rather than
+materials. Each run goes to the keyframe and measures its cost (wall
 seconds per simulated second, ms per step by part) and its accuracy (RMS and
 Chamfer to the keyframe in spacings, median density error, the kinetic +
 potential energy left, and the Chamfer distance to a reference run at the

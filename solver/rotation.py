@@ -6,8 +6,9 @@ by the axis-angle that best aligns its rotation with the columns of A. The
 result is a unit quaternion at every iteration, so R is always a proper
 rotation (det R = +1) and finite, even for a zero, rank-1 (collinear), rank-2
 (planar) or inverted A; warm-started by extrapolating the last two steps'
-rotations (`extrapolate`), a few iterations are enough in a running simulation. For a well-conditioned A with
-det A > 0 it converges to the rotation of the polar decomposition A = R S.
+rotations (`extrapolate`), a few iterations are enough in a running
+simulation. For a well-conditioned A with det A > 0 it converges to the
+rotation of the polar decomposition A = R S.
 """
 import math
 
