@@ -88,15 +88,12 @@ def sph_pair_rates(sim):
     """Neighbour pairs per particle and millions of pair evaluations per second in SPH's density and force passes."""
     if 'sph' not in sim.effects:
         return {}
-    from solver.effects.sph import _eval_density_pressure, _eval_forces
-    sph, grid, m = sim.effects['sph'], sim.grid, sim.model
-    grid.build(sim.x)
-    pairs = float(grid.counts.sum())
-    density = median_ms(lambda: _eval_density_pressure(sim.x, grid.table, grid.counts, m.mass, sph.support, sph.rho0,
-                                                       sph.c2, sph.density, sph.pressure, sph.pressure_term))
+    sph, m = sim.effects['sph'], sim.model
+    sim.grid.build(sim.x)
+    pairs = float(sim.grid.counts.sum())
+    density = median_ms(lambda: sph.density_pass(sim))
     dv = np.zeros_like(sim.x)
-    forces = median_ms(lambda: _eval_forces(sim.x, sim.v, grid.table, grid.counts, m.mass, sph.density,
-                                            sph.pressure_term, sph.support, sim.dt, sph.eps, sph.weight, dv))
+    forces = median_ms(lambda: sph.force_pass(sim, dv))
     return {'pairs_per_particle': pairs / m.count, 'density_mpairs_per_s': pairs / density / 1e3,
             'force_mpairs_per_s': pairs / forces / 1e3}
 

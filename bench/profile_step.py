@@ -7,7 +7,8 @@ Runs the scene (its ball resized to --particles) for --untimed steps, then
 calls each kernel of a step on that state --repeats times and reports the
 median in ms, with how often a step calls it (cluster rebuilds happen every
 cluster_refresh steps), so `ms_per_step` adds up to a step. The neighbour
-rows split the grid build into its stages. A benchmark, not a test."""
+rows split the grid build into its two halves (sort into cells, query). A
+benchmark, not a test."""
 import argparse
 import os
 
@@ -18,27 +19,21 @@ from bench_step import ROOT, median_ms, resized
 
 def kernels(sim):
     """(name, calls per step, zero-argument callable) for each kernel the scene's step runs."""
-    from solver import neighbors as nb
     from solver.effects import shape_matching as sm_mod
-    from solver.effects import sph as sph_mod
     from solver.simulation import _integrate
     x, v, mass, dt = sim.x, sim.v, sim.model.mass, sim.dt
     dv = np.zeros_like(x)
     rows = []
     if sim.grid is not None:
-        rows += grid_stages('neighbors', sim.grid, x, nb)
+        rows += grid_stages('neighbors', sim.grid, x)
     if 'sph' in sim.effects:
-        s, g = sim.effects['sph'], sim.grid
-        rows += [('sph density', 1, lambda: sph_mod._eval_density_pressure(
-                     x, g.table, g.counts, mass, s.support, s.rho0, s.c2, s.density, s.pressure, s.pressure_term)),
-                 ('sph forces', 1, lambda: sph_mod._eval_forces(
-                     x, v, g.table, g.counts, mass, s.density, s.pressure_term, s.support, dt, s.eps, s.weight,
-                     dv))]
+        s = sim.effects['sph']
+        rows += [('sph density', 1, lambda: s.density_pass(sim)), ('sph forces', 1, lambda: s.force_pass(sim, dv))]
     if 'shape_matching' in sim.effects:
         e = sim.effects['shape_matching']
         ref = np.ascontiguousarray(e.reference(sim.step_index))
         c = e.clusters
-        rows += grid_stages('sm clusters', c, ref, nb, 1.0 / e.refresh)
+        rows += grid_stages('sm clusters', c, ref, 1.0 / e.refresh)
         c.build(ref)
         rows += [('sm drop torn', 1, lambda: sm_mod._drop_torn_members(x, c.table, c.counts, e.tear_radius)),
                  ('sm weights', 1, lambda: sm_mod._eval_member_weights(c.counts, mass, e.weights)),
@@ -58,17 +53,9 @@ def kernels(sim):
     return rows
 
 
-def grid_stages(label, grid, x, nb, per_step=1.0):
-    g = grid
-    return [(f'{label}: cells', per_step, lambda: nb._assign_cells(x, g.inv_cell, g.cells, g.keys)),
-            (f'{label}: sort', per_step, lambda: (nb._bounds(g.cells, g.box),
-                                                  nb._fit_table(g.box, g.table_bits, g.geometry),
-                                                  nb._assign_slots(g.cells, g.geometry, g.slots),
-                                                  nb._counting_sort(g.slots, g.keys, g.n_slots, g.bucket_start,
-                                                                    g.cursor, g.order))),
-            (f'{label}: runs', per_step, lambda: nb._find_runs(x, g.order, g.keys, g.sorted_x, g.sorted_keys,
-                                                                g.run_start)),
-            (f'{label}: query', per_step, g._query)]
+def grid_stages(label, grid, x, per_step=1.0):
+    """A grid build in its two halves: sorting into cells, and the query."""
+    return [(f'{label}: sort', per_step, lambda: grid.sort(x)), (f'{label}: query', per_step, grid.query)]
 
 
 def main(argv=None):

@@ -250,6 +250,12 @@ class NeighborGrid:
             raise ValueError(f'positions must have shape ({n}, 3), got {x.shape}')
         if n == 0:
             return self
+        self.sort(x)
+        self.query()
+        return self
+
+    def sort(self, x):
+        """The first half of build: particles sorted into cell runs, positions gathered."""
         _assign_cells(x, self.inv_cell, self.cells, self.keys)
         _bounds(self.cells, self.box)
         self.n_slots = _fit_table(self.box, self.table_bits, self.geometry)
@@ -259,14 +265,16 @@ class NeighborGrid:
                                         self.run_start)
         if 27 * longest > self.buf_i.shape[1]:  # no 27 cells hold more than 27 of the longest run
             self._buffers(2 * 27 * longest)
+
+    def query(self):
+        """The second half of build: each particle's row of the table (grown if too narrow)."""
         most = self._query()
         if most > self.table.shape[1]:
             capacity = self.table.shape[1]
             while capacity < most:
                 capacity *= 2
-            self.table = np.empty((n, capacity), dtype=np.int32)
+            self.table = np.empty((self.cells.shape[0], capacity), dtype=np.int32)
             self._query()
-        return self
 
     def _query(self):
         return _query(self.radius, self.runs, self.run_start, self.order, self.cells, self.geometry,

@@ -193,8 +193,14 @@ class Simulation:
         each effect by name, integration) for benchmarks and summaries."""
         self._reorder_if_due()
         self._take_step(1)
+        self._after_step()
+
+    def _after_step(self):
+        """The keyframe controller's end of step (metrics, reached keyframes), timed."""
         if self.control is not None:
+            t0 = time.perf_counter()
             self.control.after_step(self)
+            self.seconds['keyframe_metrics'] += time.perf_counter() - t0
 
     def _reorder_if_due(self):
         every = self.scene.reorder_every
@@ -304,8 +310,7 @@ class Simulation:
                 raise UnstableError(report)
             self._restore()
             self.retries += 1
-        if self.control is not None:
-            self.control.after_step(self)
+        self._after_step()
         return self.frame()
 
     def _diagnose(self, particle, refine):

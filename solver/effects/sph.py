@@ -107,9 +107,18 @@ class Effect(EffectBase):
         self.pressure_term = np.empty(n, dtype=np.float64)  # p / rho^2
 
     def add_velocity(self, ctx, dv):
+        self.density_pass(ctx)
+        self.force_pass(ctx, dv)
+
+    def density_pass(self, ctx):
+        """Density, pressure and p / rho^2 of every particle (the first of the two pair passes)."""
         grid = ctx.grid
         _eval_density_pressure(ctx.x, grid.table, grid.counts, ctx.model.mass, self.support,
                                self.rho0, self.c2, self.density, self.pressure, self.pressure_term)
+
+    def force_pass(self, ctx, dv):
+        """Pressure and XSPH velocity change from the densities of density_pass."""
+        grid = ctx.grid
         _eval_forces(ctx.x, ctx.v, grid.table, grid.counts, ctx.model.mass, self.density,
                      self.pressure_term, self.support, ctx.h, self.eps * ctx.h / ctx.dt, self.weight, dv)
 
