@@ -47,8 +47,8 @@ def record_all(sim, frames, kind, path):
         if kind == 'rerun':
             log.step(sim, frame, None, outputs.kinetic_energy)
         else:
-            for topic, kind_name, data, latched in step:
-                log.message(topic, kind_name, data, frame.time, latched)
+            for topic, kind_name, data, qos in step:
+                log.message(topic, kind_name, data, frame.time, qos)
     log.finish()
     return time.perf_counter() - start, os.path.getsize(path)
 

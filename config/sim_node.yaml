@@ -10,25 +10,39 @@ slime_sim:
     keyframe_topic: keyframes
     # frame_id stamped on everything published. Live.
     frame_id: world
-    # Equation 1 blend: 1 = fluid, 0 = elastic; -1 keeps the scene's alpha. Live (both sph and
-    # shape_matching must run in the scene).
+    # Equation 1 blend: 1 = fluid, 0 = elastic, in [0, 1]; -1 = the scene's alpha (setting -1 live
+    # restores it). Live (both sph and shape_matching must run in the scene).
     alpha: -1.0
-    # Keyframe method: direct, blend or reference; '' keeps the scene's. Live.
+    # Keyframe method: direct, blend or reference; '' = the scene's. Live.
     control_method: ''
-    # Blend beta (equation 3), -1 keeps the scene's. Live.
+    # Blend beta (equation 3) in [0, 1]; -1 = the scene's. Live.
     control_beta: -1.0
-    # Direct speed k in m/s (equation 2), -1 keeps the scene's. Live.
+    # Direct speed k in m/s (equation 2), in (0, 100]; -1 = the scene's. Live.
     control_speed: -1.0
-    # Simulated seconds per wall second (the step timer runs on the steady clock); 0 = as fast as
-    # possible. Live.
+    # Simulated seconds per wall second (the step timer runs on the steady clock): 0 = as fast as
+    # possible, else in [0.001, 100]. Live.
     real_time_factor: 1.0
     # Stop after this many steps; 0 = run until shut down. Live.
     max_steps: 0
-    # Keyframe meshes are read only below these directories (no URL is ever fetched). Read-only.
-    # Default: the package's config/meshes and the current directory.
+    # Keyframe meshes, and every file they reference (glTF buffers, OBJ materials), are read only
+    # below these directories, and only regular files (no URL is ever fetched). '.' is the working
+    # directory at start (named in the `started` status); '/' and system directories are refused.
+    # Read-only. Default: the package's config/meshes only.
     allowed_mesh_roots: [config/meshes]
-    # Largest keyframe mesh file accepted, in bytes. Live.
+    # Largest keyframe mesh accepted, in bytes, counting every file it references. Live.
     max_mesh_bytes: 50000000
+    # Wall time a keyframe mesh may take to load and sample in the mesh worker process, s; a slower
+    # one is stopped and rejected. Live.
+    max_mesh_seconds: 30.0
+    # Memory the mesh worker may take beyond its own (address space), MiB; a mesh that needs more is
+    # rejected. Read-only.
+    max_mesh_memory_mb: 1024
+    # Keyframes scheduled or loading at once; a marker beyond it is rejected ("too many pending
+    # keyframes"). Live.
+    max_keyframes: 32
+    # Keyframe markers the subscription holds before the node takes them (a burst larger than this,
+    # arriving faster than the node takes them, can be dropped by the middleware). Read-only.
+    keyframe_queue_depth: 1000
     # Publish a status line (JSON on ~/status) every this many steps. Live.
     status_every: 50
     # Write a JSON summary (steps, keyframes accepted, rejected and reached) here at shutdown;

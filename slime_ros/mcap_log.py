@@ -156,7 +156,7 @@ def to_rerun(path, out, speed_scale=1.0):
     """Convert a log to a rerun .rrd: clouds, keyframes (with their meshes when the
     files exist here), RMS and kinetic energy. Returns the number of clouds."""
     from slime_ros.messages import cloud_to_array
-    from slime_ros.rerun_recording import RerunRecorder, posed_mesh
+    from slime_ros.rerun_recording import RerunRecorder, file_outline, posed_mesh
     rec = RerunRecorder(out, speed_scale)
     clouds, radius, targets = 0, None, None  # the n-th cloud is step n: both writers record every step from 1
     try:
@@ -180,8 +180,8 @@ def to_rerun(path, out, speed_scale=1.0):
                 if event.get('event') == 'keyframe_started' and targets is not None:
                     mesh = None
                     try:
-                        mesh = posed_mesh(event['mesh'], event['scale'], event['orientation'], targets.mean(axis=0),
-                                          event.get('mesh_volume'))
+                        outline = file_outline(event['mesh'], event['scale'], event.get('mesh_volume'))
+                        mesh = posed_mesh(outline, event['orientation'], targets.mean(axis=0))
                     except (KeyError, OSError, ValueError):
                         pass  # the mesh file is not here: the keyframe particles still show its shape
                     rec.keyframe(clouds, t, targets, radius, mesh)

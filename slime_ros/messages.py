@@ -12,6 +12,7 @@
 """
 import math
 import os
+import stat
 from array import array
 from urllib.parse import unquote, urlparse
 
@@ -21,6 +22,10 @@ from sensor_msgs.msg import PointCloud2, PointField
 from visualization_msgs.msg import Marker
 
 from solver.keyframes.keyframe import Keyframe, KeyframeError
+
+MAX_NAME = 256   # longest marker ns and text accepted (they name the keyframe in every status line)
+MAX_URI = 4096   # longest mesh_resource (PATH_MAX)
+MAX_ITEMS = 1024  # longest points, colors, texture or embedded mesh data a keyframe marker may carry (unused)
 
 FIELDS = (('x', PointField.FLOAT32), ('y', PointField.FLOAT32), ('z', PointField.FLOAT32),
           ('speed', PointField.FLOAT32), ('density', PointField.FLOAT32), ('body', PointField.UINT32))
@@ -95,8 +100,23 @@ def mesh_path(uri, allowed_roots):
     return path
 
 
+def check_size(marker):
+    """KeyframeError if a field of the marker is too long to be a keyframe (checked before anything is
+    copied: a hostile sender's megabytes are never kept)."""
+    for name, value, limit in (('ns', marker.ns, MAX_NAME), ('text', marker.text, MAX_NAME),
+                               ('mesh_resource', marker.mesh_resource, MAX_URI),
+                               ('points', marker.points, MAX_ITEMS), ('colors', marker.colors, MAX_ITEMS),
+                               ('uv_coordinates', marker.uv_coordinates, MAX_ITEMS),
+                               ('texture.data', marker.texture.data, MAX_ITEMS),
+                               ('mesh_file.data', marker.mesh_file.data, MAX_ITEMS)):
+        if len(value) > limit:
+            raise KeyframeError(f'keyframe {marker.ns[:32]!r}/{marker.id}: marker {name} has {len(value)} items, '
+                                f'over {limit}; a keyframe marker names its mesh by path (keep {name} short)')
+
+
 def marker_to_request(marker, allowed_roots, dt, max_bytes):
     """('add', Keyframe) | ('delete', id) | ('clear', None) from a Marker, or KeyframeError."""
+    check_size(marker)
     kf_id = f'{marker.ns}/{marker.id}'
     if marker.action == Marker.DELETEALL:
         return 'clear', None
@@ -108,8 +128,16 @@ def marker_to_request(marker, allowed_roots, dt, max_bytes):
         raise KeyframeError(f'keyframe {kf_id!r}: marker type {marker.type} is not MESH_RESOURCE '
                             f'({Marker.MESH_RESOURCE})')
     path = mesh_path(marker.mesh_resource, allowed_roots)
-    if os.path.isfile(path) and os.path.getsize(path) > max_bytes:
-        raise KeyframeError(f'keyframe {kf_id!r}: mesh file is {os.path.getsize(path)} bytes, over '
+    try:
+        info = os.stat(path)
+    except OSError as exc:
+        raise KeyframeError(f'keyframe {kf_id!r}: mesh {path!r} does not exist or cannot be read ({exc.strerror}); '
+                            'give a local file path') from None
+    if not stat.S_ISREG(info.st_mode):
+        raise KeyframeError(f'keyframe {kf_id!r}: mesh {path!r} is not a regular file (a FIFO, device, socket or '
+                            'directory); only regular files are read')
+    if info.st_size > max_bytes:
+        raise KeyframeError(f'keyframe {kf_id!r}: mesh file is {info.st_size} bytes, over '
                             f'max_mesh_bytes = {max_bytes}')
     scale = (marker.scale.x, marker.scale.y, marker.scale.z)
     if not all(math.isfinite(s) for s in scale) or max(scale) - min(scale) > 1e-9 * max(abs(s) for s in scale):

@@ -15,19 +15,22 @@ from slime_ros import messages
 from solver.metrics import kinetic_energy
 
 NODE_NAME = 'slime_sim'
-# key: (topic as the node names it, message type, latched: reliable + transient_local)
-TOPICS = {
-    'points': ('points', 'sensor_msgs/msg/PointCloud2', False),
-    'clock': ('/clock', 'rosgraph_msgs/msg/Clock', False),
-    'rms': ('~/rms', 'std_msgs/msg/Float64', False),
-    'kinetic_energy': ('~/kinetic_energy', 'std_msgs/msg/Float64', False),
-    'keyframe_points': ('~/keyframe_points', 'sensor_msgs/msg/PointCloud2', True),
-    'status': ('~/status', 'std_msgs/msg/String', True),
-}
-STREAM_DEPTH, LATCHED_DEPTH = 5, 100
+STREAM_DEPTH, LATCHED_DEPTH, STATUS_DEPTH = 5, 100, 1000
 STREAM = QoSProfile(depth=STREAM_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
 LATCHED = QoSProfile(depth=LATCHED_DEPTH, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)  # late joiners get the history
+# the status history is deeper: a burst of keyframe verdicts must not overwrite unacknowledged ones
+STATUS = QoSProfile(depth=STATUS_DEPTH, reliability=ReliabilityPolicy.RELIABLE,
+                    durability=DurabilityPolicy.TRANSIENT_LOCAL)
+# key: (topic as the node names it, message type, QoS)
+TOPICS = {
+    'points': ('points', 'sensor_msgs/msg/PointCloud2', STREAM),
+    'clock': ('/clock', 'rosgraph_msgs/msg/Clock', STREAM),
+    'rms': ('~/rms', 'std_msgs/msg/Float64', STREAM),
+    'kinetic_energy': ('~/kinetic_energy', 'std_msgs/msg/Float64', STREAM),
+    'keyframe_points': ('~/keyframe_points', 'sensor_msgs/msg/PointCloud2', LATCHED),
+    'status': ('~/status', 'std_msgs/msg/String', STATUS),
+}
 
 
 def resolve(name, node=NODE_NAME):
@@ -74,7 +77,7 @@ class StepOutputs:
         if control is None or control.current is None or control.current is self._segment:
             return None
         self._segment = control.current
-        return control.current[0]
+        return control.current[0]  # a keyframes.schedule.Entry
 
     def target_positions(self):
         """The keyframe particles in step-0 particle order."""
@@ -95,12 +98,15 @@ class StepOutputs:
         if started is not None:
             out.append(('keyframe_points', messages.positions_to_cloud(self.target_positions(), self.frame_id,
                                                                        frame.time)))
-            kf, _, info = started
+            kf, info = started.keyframe, started.info
             out.append(('status', self.status('keyframe_started', id=kf.id, target_time=kf.target_time(sim.dt),
                                               mesh=kf.mesh, scale=kf.scale, orientation=list(kf.orientation),
                                               mesh_volume=info.get('mesh_volume'))))
         control = sim.control
         if control is not None:
+            while control.notices:
+                notice = control.notices.pop(0)
+                out.append(('status', self.status(notice.pop('event'), **notice)))
             for hit in control.reached[self._reached:]:
                 out.append(('status', self.status('keyframe_reached', **hit)))
             self._reached = len(control.reached)

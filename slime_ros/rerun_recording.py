@@ -10,7 +10,7 @@ import os
 import numpy as np
 import rerun as rr
 
-from solver.keyframes.mesh_fill import load_mesh
+from solver.keyframes.mesh_files import load_mesh
 from solver.keyframes.schedule import rotation_matrix
 
 STILL, FAST = np.array([40, 90, 220], np.float32), np.array([230, 40, 30], np.float32)
@@ -22,17 +22,23 @@ def speed_colors(speed, top):
     return ((1.0 - s) * STILL + s * FAST).astype(np.uint8)
 
 
-def posed_mesh(path, scale, orientation, centre, volume=None):
-    """(vertices, faces) of a mesh file scaled (to `volume` if given and the
-    mesh is watertight), rotated and moved so that its centroid sits at
-    `centre` (the keyframe particles' centroid)."""
+def file_outline(path, scale, volume=None):
+    """The outline of a mesh file (for a log converted later, when only the path is known): scaled (to
+    `volume` if given and the mesh is watertight), about its centre of mass (else its vertices' mean)."""
     mesh = load_mesh(path, 2_000_000)
     if volume is not None and mesh.is_watertight and mesh.volume > 0:
         scale = (volume / mesh.volume) ** (1.0 / 3.0)
     vertices = np.asarray(mesh.vertices, np.float64) * scale
     middle = mesh.center_mass * scale if mesh.is_watertight else vertices.mean(axis=0)
-    vertices = (vertices - middle) @ rotation_matrix(orientation).T + np.asarray(centre, np.float64)
-    return vertices.astype(np.float32), np.asarray(mesh.faces, np.uint32)
+    return (vertices - middle).astype(np.float32), np.asarray(mesh.faces, np.uint32)
+
+
+def posed_mesh(outline, orientation, centre):
+    """(vertices, faces) of a keyframe's outline (the scaled mesh about its
+    particles' centroid) turned by `orientation` and moved to `centre`."""
+    vertices, faces = outline
+    posed = np.asarray(vertices, np.float64) @ rotation_matrix(orientation).T + np.asarray(centre, np.float64)
+    return posed.astype(np.float32), faces
 
 
 class RerunRecorder:

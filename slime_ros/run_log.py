@@ -1,7 +1,8 @@
 """The files one run leaves: an MCAP log of the messages it emits and a rerun
 `.rrd`, either or both. sim_node and slime-sim feed it the same way; the node
 also publishes the bytes it hands over here."""
-from slime_ros.outputs import LATCHED_DEPTH, STREAM_DEPTH
+from rclpy.qos import DurabilityPolicy
+
 from slime_ros.recording import McapRecorder, qos_profile
 
 
@@ -16,12 +17,12 @@ class RunLog:
     def paths(self):
         return {'mcap': self.mcap.path if self.mcap else None, 'rrd': self.rerun.path if self.rerun else None}
 
-    def message(self, topic, type_name, data, t, latched=False):
-        """Record serialized bytes at simulation time t (seconds)."""
+    def message(self, topic, type_name, data, t, qos):
+        """Record serialized bytes at simulation time t (seconds), offered with `qos` (an rclpy QoSProfile)."""
         if self.mcap is not None:
-            depth = LATCHED_DEPTH if latched else STREAM_DEPTH
+            latched = qos.durability == DurabilityPolicy.TRANSIENT_LOCAL
             self.mcap.write(topic, type_name, data, int(round(t * 1e9)),
-                            qos_profile(transient_local=latched, depth=depth))
+                            qos_profile(transient_local=latched, depth=qos.depth))
 
     def step(self, sim, frame, started, energy):
         """rerun entities for one frame; `started` is the keyframe entry whose segment began, or None;
@@ -36,9 +37,8 @@ class RunLog:
         self.rerun.scalars(frame.step, frame.time, **values)
         if started is not None:
             from slime_ros.rerun_recording import posed_mesh
-            kf, _, info = started
             targets = sim.control.targets
-            mesh = posed_mesh(kf.mesh, kf.scale, kf.orientation, targets.mean(axis=0), info.get('mesh_volume'))
+            mesh = posed_mesh(started.outline, started.keyframe.orientation, targets.mean(axis=0))
             self.rerun.keyframe(frame.step, frame.time, targets, radius, mesh)
 
     def finish(self):

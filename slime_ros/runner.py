@@ -65,8 +65,8 @@ def run_log(args, sim):
     def record(frame):
         started = outputs.keyframe_started()
         for key, msg in outputs.messages(frame, started):
-            name, _, latched = TOPICS[key]
-            log.message(resolve(name), type_name(msg), serialize_message(msg), frame.time, latched)
+            name, _, qos = TOPICS[key]
+            log.message(resolve(name), type_name(msg), serialize_message(msg), frame.time, qos)
         log.step(sim, frame, started, outputs.kinetic_energy)
     return log, record
 
@@ -109,7 +109,7 @@ def run(sim, steps, save_every, progress=True, on_frame=None):
         summary['keyframes'] = {
             'reached': sim.control.reached,
             'character_kept': sim.control.character_kept(),
-            'sampling': {kf.id: info for kf, _, info in sim.control.schedule.ordered()},
+            'sampling': {e.keyframe.id: e.info for e in sim.control.schedule.ordered()},
         }
     return summary, np.array(saved_steps), np.stack(saved)
 

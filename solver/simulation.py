@@ -115,6 +115,7 @@ class Simulation:
         self._watch = None  # (particle, {effect: |dv| summed}) while a failed step is diagnosed
         self.retries = 0  # steps redone with more substeps so far
         self.control = None
+        self._pairing = None  # control_pairing()
         self._track_particle_arrays()
         for kf in scene.keyframes:
             self.add_keyframe(kf)
@@ -131,41 +132,85 @@ class Simulation:
         self._arrays = arrays
         self._scratch = np.empty(max(a.nbytes for a, _ in arrays), dtype=np.uint8)
 
-    def add_keyframe(self, keyframe):
+    def add_keyframe(self, keyframe, sampled=None):
         """Schedule (or replace, by id) a keyframe; returns its sampling info.
 
-        Raises KeyframeError, leaving the schedule as it was, if it cannot be
-        used. The keyframe machinery is built on the first call only."""
+        `sampled`: its particles sampled elsewhere (keyframes.sampling.Sampled,
+        from the node's mesh worker). Raises KeyframeError, leaving the
+        schedule as it was, if it cannot be used. The keyframe machinery is
+        built on the first call only."""
         if self.control is None:
             from .keyframes.control import Controller
             from .keyframes.keyframe import CONTROL
             params = self.scene.control or check_section({}, CONTROL, self.scene.source, 'control')
             self.control = Controller(self, params)
+            self.control.pairing = self._pairing
             self._track_particle_arrays()
             self.seconds.update(keyframes=0.0, keyframe_metrics=0.0)
-        return self.control.add(keyframe)
+        return self.control.add(keyframe, sampled)
 
-    def set_alpha(self, alpha):
-        """Change equation 1's blend while running; both blended effects must exist."""
+    def check_alpha(self, alpha):
+        """ValueError unless set_alpha(alpha) would work (None: back to the scene's blend)."""
+        if alpha is None:
+            return
         if not 0.0 <= alpha <= 1.0:
             raise ValueError(f'alpha must be in [0, 1], got {alpha}')
         if 'sph' not in self.effects or 'shape_matching' not in self.effects:
             raise ValueError('alpha can change only in a scene that runs both sph and shape_matching '
                              '(an effect with weight 0 at the start was never built)')
-        self.effects['sph'].weight = alpha
-        self.effects['shape_matching'].weight = 1.0 - alpha
+
+    def set_alpha(self, alpha):
+        """Change equation 1's blend while running (None: the scene's weights again); both blended effects
+        must exist."""
+        self.check_alpha(alpha)
+        weights = blend_weights(self.scene)
+        for name in ('sph', 'shape_matching'):
+            if name in self.effects:
+                self.effects[name].weight = weights[name] if alpha is None else \
+                    (alpha if name == 'sph' else 1.0 - alpha)
+
+    def weights(self):
+        """The weights in force of the effects that are blended (equation 1): effect name -> weight."""
+        return {name: effect.weight for name, effect in self.effects.items() if hasattr(effect, 'weight')}
+
+    def control_settings(self, keys=None):
+        """The keyframe control parameters in force (only `keys`, if given)."""
+        from .keyframes.keyframe import CONTROL
+        params = self.control.params if self.control is not None else \
+            (self.scene.control or check_section({}, CONTROL, self.scene.source, 'control'))
+        return dict(params) if keys is None else {k: params[k] for k in keys}
+
+    def check_control(self, **changes):
+        """The control parameters with `changes` applied, checked; SceneError or ValueError if invalid."""
+        from .keyframes.keyframe import CONTROL
+        merged = check_section({**self.control_settings(), **changes}, CONTROL, 'parameter', 'control')
+        if merged.method == 'reference' and 'shape_matching' not in self.effects:
+            raise ValueError('method reference needs shape_matching, which this scene does not run')
+        return merged
 
     def set_control(self, **changes):
         """Change keyframe control parameters (method, speed, beta, ...) while running."""
-        from .keyframes.keyframe import CONTROL
-        base = self.control.params if self.control is not None else (self.scene.control or {})
-        merged = check_section({**base, **changes}, CONTROL, 'parameter', 'control')
+        merged = self.check_control(**changes)
         if self.control is not None:
-            if merged.method == 'reference' and 'shape_matching' not in self.effects:
-                raise ValueError('method reference needs shape_matching, which this scene does not run')
             self.control.params = merged
             self.control.current = None  # the next step restarts the segment with the new settings
         self.scene = replace(self.scene, control=merged)
+
+    def control_pairing(self, pairing):
+        """Pair keyframes sampled elsewhere (add_keyframe's `sampled`) through `pairing(source, target,
+        principal) -> job with done() and result()`, instead of in the step (keyframes.worker.MeshWorker.pair)."""
+        self._pairing = pairing
+        if self.control is not None:
+            self.control.pairing = pairing
+
+    def keyframe_ids(self):
+        return set() if self.control is None else self.control.schedule.ids()
+
+    def keyframe_limits(self):
+        """What a keyframe mesh may cost here (keyframes.sampling.Limits), from the control parameters."""
+        from .keyframes.sampling import Limits
+        p = self.control_settings()
+        return Limits(p['max_faces'], p['min_volume_ratio'], p['max_volume_ratio'])
 
     def remove_keyframe(self, keyframe_id):
         if self.control is None:

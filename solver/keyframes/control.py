@@ -128,7 +128,10 @@ class Controller:
     def __init__(self, sim, params):
         self.sim = sim
         self.params = params
-        self.schedule = Schedule(sim.model.count, sim.model.spacing, sim.dt, params.max_faces)
+        self.schedule = Schedule(sim.model.count, sim.model.spacing, sim.dt, sim.keyframe_limits())
+        self.pairing = None       # pairing(source, target, principal) -> job (done(), result()) for remote keyframes
+        self._pending = None      # (entry, t_prev, job, ids at the request) while a remote pairing runs
+        self.notices = []         # events for the owner to report (a keyframe paired after its time), drained by it
         self.targets = np.zeros_like(sim.x)
         self.quat = np.array([1.0, 0.0, 0.0, 0.0])
         self.rot = np.eye(3)
@@ -149,19 +152,19 @@ class Controller:
         self.agreement[...] = self._saved_agreement
         self.metrics = self._saved_metrics
 
-    def add(self, kf):
+    def add(self, kf, sampled=None):
         method = kf.method or self.params.method
         if method == 'reference' and 'shape_matching' not in self.sim.effects:
             raise KeyframeError(f'keyframe {kf.id!r}: method reference steers the shape-matching reference, but '
                                 'this scene runs no shape_matching (alpha 1 or not listed); use direct or blend')
-        info = self.schedule.add(kf, self.sim.time)
-        if self.current is not None and self.current[0][0].id == kf.id:
+        info = self.schedule.add(kf, self.sim.time, sampled)
+        if self.current is not None and self.current[0].keyframe.id == kf.id:
             self.current = None   # replaced: start its segment again from now
         return info
 
     def remove(self, kf_id):
         self.schedule.remove(kf_id)
-        if self.current is not None and self.current[0][0].id == kf_id:
+        if self.current is not None and self.current[0].keyframe.id == kf_id:
             self._release()
 
     def clear(self):
@@ -170,32 +173,69 @@ class Controller:
 
     def _release(self):
         self.current = None
+        self._pending = None
         if 'shape_matching' in self.sim.effects:
             self.sim.effects['shape_matching'].steer_reference(None, 0.0)
 
     def _activate(self, entry, t_prev):
+        """Pair the body with the entry's particles and start its segment; a
+        remote entry with a `pairing` service is paired there, and its segment
+        starts at the first step after the pairing is back."""
         sim = self.sim
-        kf = entry[0]
         centre = (sim.model.mass[:, None] * sim.x).sum(axis=0) / sim.model.mass.sum()
         world = self.schedule.world_particles(entry, centre)
-        perm = correspond(sim.x, world, principal=self.params.principal_axes)
+        if entry.remote and self.pairing is not None:
+            job = self.pairing(sim.x.copy(), world, self.params.principal_axes)
+            self._pending = (entry, t_prev, job, sim.model.ids.copy(), world)
+            return
+        self._start(entry, t_prev, world, correspond(sim.x, world, principal=self.params.principal_axes))
+
+    def _start(self, entry, t_prev, world, perm):
+        sim = self.sim
         self.targets[:] = world[perm]
         self.key_tree = cKDTree(world)
         t0 = max(t_prev, sim.time)
+        kf = entry.keyframe
         self.current = (entry, t0, kf.target_time(sim.dt), kf.method or self.params.method)
+        if kf.target_time(sim.dt) <= sim.time + 0.5 * sim.dt:
+            self.notices.append({'event': 'keyframe_late', 'id': kf.id, 'target_time': kf.target_time(sim.dt),
+                                 'reason': 'its pairing (in the mesh worker) came back after its target time'})
+
+    def _finish_pairing(self):
+        """Start the pending remote segment if its pairing is back."""
+        entry, t_prev, job, ids, world = self._pending
+        if not job.done():
+            return
+        self._pending = None
+        try:
+            perm = job.result()
+        except Exception as exc:  # the worker failed or was stopped: pair here rather than lose the keyframe
+            self.notices.append({'event': 'warning', 'id': entry.keyframe.id,
+                                 'reason': f'pairing in the mesh worker failed ({exc}); paired in the step'})
+            by_slot = correspond(self.sim.x, world, principal=self.params.principal_axes)
+        else:  # perm pairs the particles in their order at the request; they may have been reordered since
+            by_id = np.empty_like(perm)
+            by_id[ids] = perm
+            by_slot = by_id[self.sim.model.ids]
+        self._start(entry, t_prev, world, by_slot)
 
     def before_velocity(self, sim):
         """Pick the segment for the step about to be taken and steer the reference."""
         t_end = sim.time + sim.dt
         entries = self.schedule.ordered()
-        upcoming = [e for e in entries if e[0].target_time(sim.dt) > t_end - 0.5 * sim.dt]
-        passed = entries[:len(entries) - len(upcoming)]  # sorted by time: the passed ones come first
-        if upcoming:
-            if self.current is None or self.current[0] is not upcoming[0]:
-                t_prev = passed[-1][0].target_time(sim.dt) if passed else 0.0
-                self._activate(upcoming[0], t_prev)
-        elif self.current is not None and self.params.after_last == 'release':
-            self._release()
+        if self._pending is not None and not any(e is self._pending[0] for e in entries):
+            self._pending = None  # removed or replaced while its pairing ran
+        if self._pending is not None:
+            self._finish_pairing()  # its segment starts once the pairing is back; the schedule waits for it
+        else:
+            upcoming = [e for e in entries if e.keyframe.target_time(sim.dt) > t_end - 0.5 * sim.dt]
+            passed = entries[:len(entries) - len(upcoming)]  # sorted by time: the passed ones come first
+            if upcoming:
+                if self.current is None or self.current[0] is not upcoming[0]:
+                    t_prev = passed[-1].keyframe.target_time(sim.dt) if passed else 0.0
+                    self._activate(upcoming[0], t_prev)
+            elif self.current is not None and self.params.after_last == 'release':
+                self._release()
         if self.current is None:
             return
         if self.current[3] == 'reference':
@@ -239,7 +279,7 @@ class Controller:
         rms = float(np.sqrt(np.mean(np.sum((x - self.targets) ** 2, axis=1))))
         entry = self.current[0] if self.current is not None else None
         at_key = entry is not None and abs(sim.time - self.current[2]) < 0.5 * sim.dt
-        metrics = {'keyframe': entry[0].id if entry is not None else None, 'rms': rms, 'rms_spacings': rms / spacing}
+        metrics = {'keyframe': entry.keyframe.id if entry is not None else None, 'rms': rms, 'rms_spacings': rms / spacing}
         if at_key or sim.step_index % self.params.chamfer_every == 0:
             distance = chamfer(x, self.key_tree.data, self.key_tree)
             metrics.update(chamfer=distance, chamfer_spacings=distance / spacing)

@@ -26,6 +26,10 @@ CONTROL = Section('keyframe control: how the body is steered toward its keyframe
                        low=0.0, open_low=True, high=1.0, tested=(0.01, 1.0)),
     'principal_axes': Field('bool', 'correspondence: also align principal axes before pairing', False),
     'max_faces': Field('int', 'largest keyframe mesh accepted, in triangles', 500000, low=1),
+    'min_volume_ratio': Field('float', "smallest keyframe volume accepted, as a share of the body's (flat, "
+                              'collinear and tiny meshes are refused)', 0.01, low=0.0, open_low=True),
+    'max_volume_ratio': Field('float', "largest keyframe volume accepted, as a multiple of the body's", 1000.0,
+                              low=1.0),
     'chamfer_every': Field('int', 'measure the Chamfer distance every this many steps (and at every '
                            'keyframe step); RMS is measured every step', 10, low=1),
 })

@@ -6,43 +6,21 @@ surface-most surplus is trimmed, so the keyframe has exactly one particle per
 simulation particle. Watertight meshes use trimesh's inside test (embree
 rays); open meshes use the generalized winding number (inside where its size
 is over 1/2, whichever way the faces turn), which does not leak through small
-holes."""
-import os
+holes.
 
+The work is bounded by N, not by the mesh: the search starts from the
+mesh's volume (exact for a watertight mesh, else from a probe of about 4 N
+points over its box), so each fill tests about N x (box / volume) points,
+and lattices are tested in slabs, so no more than SLAB points are held at
+once whatever the mesh's extent, scale or face count."""
 import numpy as np
 from numba import njit, prange
 
-from ..bodies import lattice
+from ..bodies import grid_points, lattice_axes
 from .keyframe import KeyframeError
 
-FORMATS = ('.stl', '.obj', '.ply', '.glb', '.gltf', '.off')
-
-
-def require_file(path):
-    if not os.path.isfile(path):
-        raise KeyframeError(f'mesh {path!r} does not exist (give a local file path)')
-
-
-def load_mesh(path, max_faces=2_000_000):
-    """A trimesh.Trimesh from a local file, or a KeyframeError saying why not."""
-    import trimesh
-
-    require_file(path)
-    ext = os.path.splitext(path)[1].lower()
-    if ext not in FORMATS:
-        raise KeyframeError(f"mesh {path!r}: unsupported format {ext or '(none)'}; use one of {', '.join(FORMATS)}")
-    try:
-        mesh = trimesh.load(path, force='mesh')
-    except Exception as exc:  # trimesh raises many kinds for unreadable files
-        raise KeyframeError(f'mesh {path!r} could not be read: {exc}') from exc
-    if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
-        raise KeyframeError(f'mesh {path!r} has no triangles')
-    if len(mesh.faces) > max_faces:
-        raise KeyframeError(f'mesh {path!r} has {len(mesh.faces)} faces, over the limit of {max_faces}; '
-                            'decimate it first')
-    if not np.isfinite(mesh.vertices).all():
-        raise KeyframeError(f'mesh {path!r} has non-finite vertices')
-    return mesh
+SLAB = 1 << 18          # lattice points tested at once
+MIN_BOX_SHARE = 1e-3    # a mesh filling less of its bounding box costs too many tests per particle
 
 
 @njit(cache=True, parallel=True)
@@ -85,10 +63,27 @@ def inside(mesh, points):
 
 
 def fill(mesh, spacing):
-    """Cell-centred lattice points of the given spacing inside the mesh."""
+    """Cell-centred lattice points of the given spacing inside the mesh, tested slab by slab."""
     lo, hi = mesh.bounds
-    pts = lattice(lo + 0.5 * spacing, hi - 0.5 * spacing, spacing)
-    return pts[inside(mesh, pts)]
+    xs, ys, zs = lattice_axes(lo + 0.5 * spacing, hi - 0.5 * spacing, spacing)
+    rows = max(1, SLAB // (len(ys) * len(zs)))
+    kept = []
+    for k in range(0, len(xs), rows):
+        pts = grid_points(xs[k:k + rows], ys, zs)
+        kept.append(pts[inside(mesh, pts)])
+    return np.concatenate(kept)
+
+
+def mesh_volume(mesh, count):
+    """The volume the fill will cover: exact for a watertight mesh, else the
+    share of a probe lattice (about 4 count points over the box) inside it."""
+    box = float(np.prod(mesh.extents))
+    if mesh.is_watertight:
+        return abs(float(mesh.volume))
+    if box <= 0.0:
+        return 0.0
+    probe = (box / (4 * count)) ** (1.0 / 3.0)
+    return len(fill(mesh, probe)) * probe ** 3
 
 
 def _trim_to(points, spacing, count):
@@ -110,20 +105,19 @@ def _trim_to(points, spacing, count):
     return np.delete(points, order[:surplus], axis=0)
 
 
-def sample_exact(mesh, count, spacing):
+def sample_exact(mesh, count):
     """Exactly `count` points filling the mesh, the lattice spacing searched.
 
     Returns (points in the mesh's frame, spacing used). Raises KeyframeError
-    if the mesh holds nothing."""
-    probe = fill(mesh, spacing)
-    if len(probe) == 0:
-        span = float(np.max(mesh.extents))
-        probe = fill(mesh, span / 40.0)
-        if len(probe) == 0:
-            raise KeyframeError('mesh holds no volume (no point inside it); is it a closed surface?')
-        volume = len(probe) * (span / 40.0) ** 3
-    else:
-        volume = len(probe) * spacing ** 3
+    if the mesh holds nothing or fills too little of its box to be sampled
+    at a cost bounded by `count`."""
+    volume = mesh_volume(mesh, count)
+    box = float(np.prod(mesh.extents))
+    if not volume > 0.0:
+        raise KeyframeError('mesh holds no volume (no point inside it); is it a closed surface?')
+    if volume < MIN_BOX_SHARE * box:
+        raise KeyframeError(f'mesh fills {volume / box:.2g} of its bounding box (under {MIN_BOX_SHARE:g}): it is '
+                            'flat, hollow or thin, and cannot be filled at a cost bounded by the body')
     lo = hi = (volume / count) ** (1.0 / 3.0)
     held = fill(mesh, lo)                # the fill at lo, kept so it is not computed again
     while len(held) < count:             # a spacing whose fill is large enough

@@ -10,11 +10,23 @@ cached by file, modification time and parameters, so adding the same mesh
 again costs nothing."""
 import os
 from collections import OrderedDict
+from typing import NamedTuple
 
 import numpy as np
 
 from .keyframe import KeyframeError, check
-from .mesh_fill import load_mesh, require_file, sample_exact
+from .sampling import Limits, Sampled, sample_keyframe
+
+
+class Entry(NamedTuple):
+    """A scheduled keyframe: its particles in the mesh's frame (centred), the
+    fill's facts, the mesh to draw, and whether it came from outside (its
+    pairing then runs where the schedule's owner says, not in the step)."""
+    keyframe: object
+    points: np.ndarray
+    info: dict
+    outline: tuple
+    remote: bool = False
 
 
 def rotation_matrix(q):
@@ -25,61 +37,60 @@ def rotation_matrix(q):
 
 
 class ParticleCache:
-    """Keyframe particles in the mesh's own frame, centred, by file and parameters."""
+    """Sampled keyframes (Sampled) by file, modification time and parameters."""
 
     def __init__(self, size=16):
         self.size = size
         self._items = OrderedDict()
         self.hits = 0
 
-    def get(self, kf, count, spacing, max_faces):
-        require_file(kf.mesh)
-        stat = os.stat(kf.mesh)
-        key = (os.path.abspath(kf.mesh), stat.st_mtime_ns, stat.st_size, count, spacing, kf.scale, kf.fit_volume)
+    def get(self, kf, count, spacing, limits):
+        try:
+            stat = os.stat(kf.mesh)
+        except FileNotFoundError:
+            raise KeyframeError(f'mesh {kf.mesh!r} does not exist (give a local file path)') from None
+        key = (os.path.abspath(kf.mesh), stat.st_mtime_ns, stat.st_size, count, spacing, kf.scale, kf.fit_volume,
+               limits)
         if key in self._items:
             self._items.move_to_end(key)
             self.hits += 1
             return self._items[key]
-        mesh = load_mesh(kf.mesh, max_faces)
-        mesh.apply_scale(kf.scale)
-        body_volume = count * spacing ** 3
-        if kf.fit_volume:
-            volume = mesh.volume if mesh.is_watertight else None
-            if not volume or volume <= 0:
-                raise KeyframeError(f'keyframe {kf.id!r}: fit_volume needs a watertight mesh with a volume')
-            mesh.apply_scale((body_volume / volume) ** (1.0 / 3.0))
-        points, used = sample_exact(mesh, count, spacing)
-        points -= points.mean(axis=0)
-        volume = float(mesh.volume) if mesh.is_watertight else count * used ** 3  # open: the fill's
-        info = {'spacing_used': used, 'spacing_ratio': used / spacing, 'mesh_volume': volume,
-                'body_volume': body_volume, 'volume_ratio': volume / body_volume,
-                'watertight': bool(mesh.is_watertight)}
-        self._items[key] = (points, info)
+        sampled = sample_keyframe(kf, count, spacing, limits)
+        self._items[key] = sampled
         if len(self._items) > self.size:
             self._items.popitem(last=False)
-        return points, info
+        return sampled
 
 
 class Schedule:
     """Keyframes sorted by target time; each entry keeps its sampled particles."""
 
-    def __init__(self, count, spacing, dt, max_faces=2_000_000, cache=None):
+    def __init__(self, count, spacing, dt, limits=Limits(), cache=None):
         self.count, self.spacing, self.dt = count, spacing, dt
-        self.max_faces = max_faces
+        self.limits = limits
         self.cache = cache or ParticleCache()
-        self._entries = {}  # id -> (Keyframe, local particles, info)
+        self._entries = {}  # id -> Entry
 
-    def add(self, kf, now):
-        """Check, sample and insert (or replace) a keyframe; returns the sampling info."""
+    def add(self, kf, now, sampled=None):
+        """Check, sample and insert (or replace) a keyframe; returns the sampling info.
+
+        `sampled` (a Sampled made elsewhere, e.g. by the node's mesh worker)
+        skips the sampling and marks the entry remote."""
         check(kf, now, self.dt)
-        try:
-            points, info = self.cache.get(kf, self.count, self.spacing, self.max_faces)
-        except OSError as exc:
-            raise KeyframeError(f'keyframe {kf.id!r}: cannot read {kf.mesh!r}: {exc}') from exc
-        except KeyframeError as exc:
-            raise KeyframeError(f'keyframe {kf.id!r}: {exc}') from None
-        self._entries[kf.id] = (kf, points, info)
-        return info
+        if sampled is None:
+            try:
+                sampled = self.cache.get(kf, self.count, self.spacing, self.limits)
+            except OSError as exc:
+                raise KeyframeError(f'keyframe {kf.id!r}: cannot read {kf.mesh!r}: {exc}') from exc
+            except KeyframeError as exc:
+                raise KeyframeError(f'keyframe {kf.id!r}: {exc}') from None
+            remote = False
+        elif not isinstance(sampled, Sampled) or sampled.points.shape != (self.count, 3):
+            raise KeyframeError(f'keyframe {kf.id!r}: its particles were sampled for another body')
+        else:
+            remote = True
+        self._entries[kf.id] = Entry(kf, sampled.points, sampled.info, sampled.outline, remote)
+        return sampled.info
 
     def remove(self, kf_id):
         if kf_id not in self._entries:
@@ -90,13 +101,16 @@ class Schedule:
         self._entries.clear()
 
     def ordered(self):
-        return sorted(self._entries.values(), key=lambda e: e[0].target_time(self.dt))
+        return sorted(self._entries.values(), key=lambda e: e.keyframe.target_time(self.dt))
+
+    def ids(self):
+        return set(self._entries)
 
     def __len__(self):
         return len(self._entries)
 
     def world_particles(self, entry, centre):
         """The entry's particles posed in the world: rotated, centroid at its position (or `centre`)."""
-        kf, points, _ = entry
+        kf, points = entry.keyframe, entry.points
         where = np.asarray(kf.position if kf.position is not None else centre, dtype=np.float64)
         return points @ rotation_matrix(kf.orientation).T + where

@@ -128,7 +128,7 @@ def test_a_log_converts_to_the_same_rerun_content(recorded, tmp_path):
 
 def test_a_log_whose_mesh_file_is_gone_converts_with_the_keyframe_particles_only(recorded, tmp_path, monkeypatch):
     from slime_ros import rerun_recording
-    from solver.keyframes.mesh_fill import load_mesh
+    from solver.keyframes.mesh_files import load_mesh
     monkeypatch.setattr(rerun_recording, 'load_mesh', lambda path, faces: load_mesh(str(tmp_path / 'gone.stl'), faces))
     out = tmp_path / 'converted.rrd'
     assert mcap_log.to_rerun(str(recorded['mcap']), str(out)) == 40

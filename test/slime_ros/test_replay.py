@@ -15,7 +15,7 @@ from std_msgs.msg import Float64, String
 from rosgraph import Inbox, spin_until, unpadded
 from simhelpers import record_keyframed_run
 from slime_ros import mcap_log, replay
-from slime_ros.sim_node import LATCHED
+from slime_ros.outputs import LATCHED
 
 @pytest.fixture(scope='module')
 def log(tmp_path_factory):

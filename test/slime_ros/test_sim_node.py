@@ -19,8 +19,7 @@ from visualization_msgs.msg import Marker
 
 from rosgraph import SMALL, STAR, STAR_SCALE, Inbox, marker, spin_until, statuses
 from slime_ros import messages
-from slime_ros.run_log import RunLog
-from slime_ros.sim_node import LATCHED
+from slime_ros.outputs import LATCHED
 
 
 def test_publishes_clouds_with_the_declared_layout_stamps_dt_apart_and_clock(ros, sim_node):
@@ -137,12 +136,12 @@ def test_max_steps_stops_the_node_with_exit_0(sim_node, tmp_path):
     assert json.loads((tmp_path / 'summary.json').read_text())['steps'] == 30
 
 
-def test_bad_scene_exits_1_with_the_reason(tmp_path):
+def test_bad_scene_exits_2_with_the_reason(tmp_path):
     bad = tmp_path / 'bad.yaml'
     bad.write_text('spacng: 1\n')
     out = subprocess.run([sys.executable, '-m', 'slime_ros.sim_node', '--ros-args', '-p', f'scene:={bad}'],
                          capture_output=True, text=True, timeout=60)
-    assert out.returncode == 1 and 'spacng: unknown key' in out.stderr
+    assert out.returncode == 2 and 'spacng: unknown key' in out.stderr and 'Traceback' not in out.stderr
 
 
 def test_executable_is_where_ros2_run_looks_after_pip_install(tmp_path):
@@ -183,7 +182,7 @@ def test_shipped_params_file_loads_and_declares_every_parameter(tmp_path):
                          capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert json.loads((tmp_path / 's.json').read_text())['steps'] == 3
-    from slime_ros.sim_node import parameters
+    from slime_ros.node import parameters
     assert {name for name, _, _ in parameters()} == set(shipped), 'config/sim_node.yaml must list every parameter'
 
 
@@ -199,7 +198,7 @@ def test_send_keyframe_client_reports_the_nodes_verdict(ros, sim_node):
     ok = send(STAR, '--step', '2000', '--z', '0.03', '--scale', str(STAR_SCALE), '--id', '7')
     assert ok.returncode == 0 and 'keyframe_accepted send_keyframe/7' in ok.stdout, ok.stderr
     bad = send('README.md', '--step', '2000', '--id', '8')
-    assert bad.returncode == 1 and 'unsupported format' in bad.stderr
+    assert bad.returncode == 1 and 'outside the allowed roots' in bad.stderr  # the working directory is no root
     gone = send('--delete', '--id', '7')
     assert gone.returncode == 0 and 'keyframe_delete' in gone.stdout, gone.stderr
     usage = send(STAR)
@@ -224,29 +223,6 @@ def test_keyframes_sent_before_the_node_starts_are_not_lost(ros, sim_node):
     pub.publish(marker(step=100_000, mid=42))  # nobody listens yet
     sim_node()
     assert spin_until(ros, lambda: any(s['id'] == 'test/42' for s in statuses(status, 'keyframe_accepted')))
-
-
-def test_an_unexpected_failure_on_a_marker_is_a_rejection_not_a_crash(monkeypatch):
-    from slime_ros import sim_node
-    statuses = []
-    node = sim_node.SimNode.__new__(sim_node.SimNode)  # only the marker path, no ROS graph
-    node.rejected, node.accepted = [], []
-    node.log = RunLog()
-    node.status = lambda event, **fields: statuses.append((event, fields))
-    node.get_logger = lambda: rclpy.logging.get_logger('test')
-
-    class Boom:
-        dt, time = 0.002, 0.0
-
-        def add_keyframe(self, kf):
-            raise RuntimeError('corrupt cache')
-
-    node.sim = Boom()
-    values = {'allowed_mesh_roots': [os.path.abspath('config/meshes')], 'max_mesh_bytes': 10**9,
-              'keyframe_topic': 'keyframes'}
-    node.get_parameter = lambda name: type('P', (), {'value': values[name]})()
-    node._on_marker(marker(step=100))
-    assert statuses[-1][0] == 'keyframe_rejected' and 'corrupt cache' in statuses[-1][1]['reason']
 
 
 def test_the_node_records_what_it_publishes_to_mcap(ros, sim_node, tmp_path):

@@ -187,7 +187,8 @@ def test_09_an_open_mesh_is_filled_by_winding_number_and_every_particle_paired(t
 
 
 def test_09_a_mesh_far_bigger_than_the_body_is_sampled_to_the_body_count():
-    sim = keyframed('direct', keyframe={'id': 'big', 'mesh': STAR, 'time': 0.04, 'scale': 3.0,
+    # 2,200 times the body's volume: over the default control.max_volume_ratio (1000), so allowed here
+    sim = keyframed('direct', control={'max_volume_ratio': 1e4}, keyframe={'id': 'big', 'mesh': STAR, 'time': 0.04, 'scale': 3.0,
                                         'position': [0, 0, 0.1]})
     run(sim, 20)
     assert sim.control.targets.shape == sim.x.shape

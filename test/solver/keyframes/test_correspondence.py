@@ -27,7 +27,7 @@ SHAPES = {
 @pytest.mark.parametrize('radius', [0.04, 0.075])  # 257 and 1,791 particles
 def test_pairing_is_a_bijection_within_5_percent_of_optimal(shape, radius):
     source = sphere((0.3, -0.1, 0.2), radius, 0.01)
-    target, _ = sample_exact(SHAPES[shape], len(source), 0.01)
+    target, _ = sample_exact(SHAPES[shape], len(source))
     perm = correspond(source, target)
     assert sorted(perm.tolist()) == list(range(len(source)))
     xs, ts = source - source.mean(0), target - target.mean(0)

@@ -5,7 +5,8 @@ import trimesh
 from scipy.spatial import cKDTree
 
 from solver.keyframes.keyframe import KeyframeError
-from solver.keyframes.mesh_fill import inside, load_mesh, sample_exact, winding_numbers
+from solver.keyframes.mesh_files import load_mesh
+from solver.keyframes.mesh_fill import inside, sample_exact, winding_numbers
 
 MESHES = ['config/meshes/star.stl', 'config/meshes/torus.stl', 'config/meshes/capsule.stl']
 
@@ -36,7 +37,7 @@ def test_winding_number_kernel_matches_numpy_and_is_one_inside_zero_outside(rng)
 @pytest.mark.parametrize('count', [1000, 4321])
 def test_sampling_yields_exactly_n_points_all_inside_the_mesh(path, count):
     mesh = load_mesh(path)
-    pts, spacing = sample_exact(mesh, count, 0.01)
+    pts, spacing = sample_exact(mesh, count)
     assert pts.shape == (count, 3)
     gaps = cKDTree(pts).query(pts, k=2)[0][:, 1]
     assert np.allclose(gaps, spacing, rtol=1e-6)  # distinct lattice sites, each with a neighbour one spacing away
@@ -55,14 +56,14 @@ def test_open_mesh_is_filled_by_winding_numbers_without_leaking():
     axis = np.arange(-0.075, 0.08, 0.01)  # no point on a face
     grid = np.stack(np.meshgrid(axis, axis, axis, indexing='ij'), -1).reshape(-1, 3)
     assert np.array_equal(inside(open_box, grid), inside(closed, grid))
-    pts, _ = sample_exact(open_box, 500, 0.01)
+    pts, _ = sample_exact(open_box, 500)
     assert len(pts) == 500 and np.abs(pts).max() < 0.05
 
 
 def test_a_surface_with_nothing_inside_is_refused():
     flat = trimesh.Trimesh(vertices=[[0, 0, 0], [1, 0, 0], [0, 1, 0]], faces=[[0, 1, 2]])
     with pytest.raises(KeyframeError, match='no volume'):
-        sample_exact(flat, 100, 0.01)
+        sample_exact(flat, 100)
 
 
 def test_bad_files_are_clear_errors(tmp_path):

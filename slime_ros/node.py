@@ -1,0 +1,485 @@
+"""sim_node: steps the slime solver and publishes it to ROS 2.
+
+    ros2 run slime_ros sim_node [--ros-args --params-file config/sim_node.yaml]
+
+Each tick of a steady-clock timer takes one solver step and publishes
+`points` (PointCloud2), `/clock` (simulation time, so `use_sim_time` nodes
+follow), `~/kinetic_energy` (Float64, J), `~/rms` (Float64, metres, to the
+keyframe in force) and, when a keyframe starts, `~/keyframe_points`
+(latched). With `record_mcap` / `record_rrd` the run goes to an MCAP log
+(the very bytes published, and every keyframe marker received) and a rerun
+file. Keyframes arrive as visualization_msgs/Marker (MESH_RESOURCE) on
+`keyframes` (reliable + transient_local, so ones sent before the node starts
+are kept); every accepted or rejected keyframe, the step rate, instability
+warnings and a failed health check (which stops the node with exit code 1)
+go to `~/status` as JSON strings. The node never dies of a bad message: it
+logs the reason, says it on the status topic and keeps simulating.
+
+Keyframes from other nodes are untrusted: the marker callback only checks the
+message and hands the mesh to a worker process (solver.keyframes.worker),
+which loads and samples it within a time and memory limit and later pairs
+the body with it; the step never waits for a mesh. Every marker gets a
+verdict on `~/status`; at most `max_keyframes` are scheduled or loading."""
+import json
+import math
+import os
+import sys
+import time
+from collections import deque
+
+from dataclasses import replace
+
+import numba
+import rclpy
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
+from rclpy._rclpy_pybind11 import RCLError
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import serialize_message
+from visualization_msgs.msg import Marker
+
+from slime_ros import messages
+from slime_ros.outputs import LATCHED, TOPICS, StepOutputs, message_class, type_name
+from slime_ros.recording import COMPRESSION
+from slime_ros.run_log import RunLog
+from solver.health import UnstableError
+from solver.keyframes.keyframe import METHODS, KeyframeError, check
+from solver.keyframes.sampling import Limits
+from solver.keyframes.worker import MeshWorker
+from solver.scene import SceneError, load_scene
+from solver.simulation import Simulation
+
+SCENE_VALUED = ('alpha', 'control_method', 'control_beta', 'control_speed')  # -1 / '': the scene's value
+MIN_RTF = 1e-3             # slower than this, a step would wait longer than half an hour at dt = 2 s
+HISTORY = 100              # accepted / rejected keyframe ids kept for the summary (the counts are kept whole)
+# directories (and their ancestors) never admitted as mesh roots, whatever the parameter says
+SYSTEM_DIRS = ('/bin', '/boot', '/dev', '/etc', '/lib', '/proc', '/root', '/run', '/sbin', '/sys', '/usr', '/var')
+
+SHARE = os.path.join(sys.prefix, 'share', 'slime_ros')
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def _package_share():
+    """The package's share directory as the ament index knows it (a colcon install), or None."""
+    try:
+        from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
+        return get_package_share_directory('slime_ros')
+    except (ImportError, PackageNotFoundError, ValueError, OSError):  # OSError: no AMENT_PREFIX_PATH
+        return None
+
+
+def default_config(*parts):
+    """A file under config/: the installed share directory first, else the source tree."""
+    shares = [s for s in (_package_share(), SHARE) if s]
+    for base in [os.path.join(s, 'config') for s in shares] + [os.path.join(REPO, 'config')]:
+        path = os.path.join(base, *parts)
+        if os.path.exists(path):
+            return path
+    return os.path.join(REPO, 'config', *parts)
+
+
+
+
+class StartupError(ValueError):
+    """A start-up value the node cannot run with; main prints it as one line and exits 2."""
+
+
+def _describe(text, read_only=False, low=None, high=None, integer=False):
+    d = ParameterDescriptor(description=text, read_only=read_only)
+    if low is not None:
+        if integer:
+            d.integer_range = [IntegerRange(from_value=int(low), to_value=int(high), step=1)]
+        else:
+            d.floating_point_range = [FloatingPointRange(from_value=float(low), to_value=float(high), step=0.0)]
+    return d
+
+
+def parameters():
+    """(name, default, descriptor) of every parameter; config/sim_node.yaml lists the same."""
+    d = _describe
+    return [
+        ('scene', default_config('scenes', 'default.yaml'), d('scene file (YAML)', read_only=True)),
+        ('topic', 'points', d('PointCloud2 topic of the slime', read_only=True)),
+        ('keyframe_topic', 'keyframes', d('Marker topic keyframes arrive on', read_only=True)),
+        ('frame_id', 'world', d('frame_id of everything published')),
+        ('alpha', -1.0, d('equation 1 blend, 1 = fluid, 0 = elastic; -1: the scene value (else [0, 1])',
+                          low=-1.0, high=1.0)),
+        ('control_method', '', d(f"keyframe method: {', '.join(METHODS)} ('' = the scene's)")),
+        ('control_beta', -1.0, d('blend beta, equation 3; -1: the scene value (else [0, 1])', low=-1.0, high=1.0)),
+        ('control_speed', -1.0, d('direct speed k, m/s, equation 2; -1: the scene value (else (0, 100])',
+                                  low=-1.0, high=100.0)),
+        ('real_time_factor', 1.0, d(f'simulated seconds per wall second; 0 = as fast as possible, else at least '
+                                    f'{MIN_RTF:g}', low=0.0, high=100.0)),
+        ('max_steps', 0, d('stop after this many steps (0 = run until shut down)', low=0, high=10**9, integer=True)),
+        ('allowed_mesh_roots', [default_config('meshes')],
+         d("keyframe meshes (and the files they reference) are read only below these directories; '.' is the "
+           'working directory at start; system directories are refused', read_only=True)),
+        ('max_mesh_bytes', 50_000_000, d('largest keyframe mesh, bytes, counting every file it references',
+                                         low=1, high=10**10, integer=True)),
+        ('max_mesh_seconds', 30.0, d('wall time a keyframe mesh may take to load and sample in the worker, s',
+                                     low=0.1, high=3600.0)),
+        ('max_mesh_memory_mb', 1024, d('memory the mesh worker may take beyond its own, MiB', read_only=True,
+                                       low=64, high=65536, integer=True)),
+        ('max_keyframes', 32, d('keyframes scheduled or loading at once; more are rejected', low=1, high=1000,
+                                integer=True)),
+        ('keyframe_queue_depth', 1000, d('markers the keyframe subscription holds before the node takes them',
+                                         read_only=True, low=1, high=100000, integer=True)),
+        ('status_every', 50, d('publish a status line every this many steps', low=1, high=10**6, integer=True)),
+        ('summary_path', '', d("write a JSON summary here at shutdown ('' = none)", read_only=True)),
+        ('record_mcap', '', d("record every published topic and every keyframe marker received to this MCAP "
+                              "file ('' = none)", read_only=True)),
+        ('record_compression', 'zstd', d(f"MCAP chunk compression: {', '.join(COMPRESSION)}", read_only=True)),
+        ('record_chunk_bytes', 1 << 20, d('MCAP chunk size (uncompressed bytes): a crash loses at most one chunk',
+                                          read_only=True, low=1024, high=1 << 30, integer=True)),
+        ('record_rrd', '', d("record the slime, keyframes, RMS and kinetic energy to this rerun .rrd file "
+                             "('' = none)", read_only=True)),
+    ]
+
+
+def _resolve_roots(roots):
+    """Real paths of the mesh roots, '.' being the working directory now; StartupError for a system one."""
+    resolved = []
+    for root in roots:
+        real = os.path.realpath(root)
+        if not os.path.isdir(real):
+            raise StartupError(f'allowed_mesh_roots: {root!r} is not a directory')
+        if real == '/' or any(os.path.commonpath([real, d]) in (real, d) for d in SYSTEM_DIRS):
+            raise StartupError(f'allowed_mesh_roots: {root!r} resolves to {real!r}, a system directory (or one '
+                               'holding them); give a directory of meshes')
+        resolved.append(real)
+    return resolved
+
+
+class SimNode(Node):
+    def __init__(self):
+        super().__init__('slime_sim')
+        for name, default, descriptor in parameters():
+            self.declare_parameter(name, default, descriptor)
+        try:
+            self.sim = Simulation(load_scene(self.get_parameter('scene').value))
+        except SceneError as exc:
+            raise StartupError(str(exc)) from None
+        self._scene_control = self.sim.control_settings()
+        self.timer = self.worker = None
+        self.roots = _resolve_roots(self.get_parameter('allowed_mesh_roots').value)
+        compression = self.get_parameter('record_compression').value
+        if compression not in COMPRESSION:
+            raise StartupError(f"record_compression must be one of {', '.join(COMPRESSION)}, got {compression!r}")
+        given = {name: self.get_parameter(name).value for name, _, _ in parameters()}
+        given = {k: v for k, v in given.items() if v not in (-1.0, '') or k not in SCENE_VALUED}  # the scene's
+        try:
+            changes = self._check(given)
+        except (ValueError, SceneError) as exc:
+            raise StartupError(f'{exc} (at start-up)') from None
+        self._apply(changes)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.loading = {}  # keyframe id -> (Keyframe, worker job) while its mesh is sampled
+        self.worker = MeshWorker(self.get_parameter('max_mesh_seconds').value,
+                                 self.get_parameter('max_mesh_memory_mb').value << 20).start()
+        self.sim.control_pairing(self.worker.pair)
+        self.threads = numba.get_num_threads()
+        self.warm_up_seconds = self.sim.warm_up()
+        names = {key: name for key, (name, _, _) in TOPICS.items()}
+        names['points'] = self.get_parameter('topic').value
+        self.pubs = {key: self.create_publisher(message_class(kind), names[key], qos)
+                     for key, (_, kind, qos) in TOPICS.items()}
+        inbox = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=self.get_parameter('keyframe_queue_depth').value,
+                           reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.create_subscription(Marker, self.get_parameter('keyframe_topic').value, self._on_marker, inbox)
+        self.log = RunLog(self.get_parameter('record_mcap').value, self.get_parameter('record_rrd').value,
+                          compression, self.get_parameter('record_chunk_bytes').value)
+        self.outputs = StepOutputs(self.sim, self.get_parameter('frame_id').value)
+        self.steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._schedule_timer()
+        self.create_timer(0.02, self._collect_meshes, clock=self.steady)
+        self._tick_started = time.perf_counter()
+        self.started = None  # wall time of the first step
+        self._warned = -10**9  # step of the last CFL warning
+        self.rejected, self.accepted = deque(maxlen=HISTORY), deque(maxlen=HISTORY)
+        self.counts = {'accepted': 0, 'rejected': 0}
+        self.unstable = None  # the health report that stopped the node
+        self.status('started', particles=self.sim.model.count, warm_up_seconds=self.warm_up_seconds,
+                    effects=list(self.sim.effects), allowed_mesh_roots=self.roots)
+
+    # -- parameters -------------------------------------------------------------------------------
+    def _check(self, values):
+        """The changes `values` ask for, all checked; ValueError with the reason if any is invalid.
+
+        -1 (or '' for the method) means the scene's value; alpha None restores the scene's blend."""
+        changes, control = {}, {}
+        if 'alpha' in values:
+            alpha = values['alpha']
+            if alpha != -1.0 and not 0.0 <= alpha <= 1.0:
+                raise ValueError(f"alpha must be -1 (the scene's) or in [0, 1], got {alpha}")
+            changes['alpha'] = None if alpha == -1.0 else alpha
+            self.sim.check_alpha(changes['alpha'])
+        if 'control_method' in values:
+            method = values['control_method']
+            if method and method not in METHODS:
+                raise ValueError(f"control_method must be one of {', '.join(METHODS)} ('' = the scene's), "
+                                 f'got {method!r}')
+            control['method'] = method or self._scene_control['method']
+        if 'control_beta' in values:
+            beta = values['control_beta']
+            if beta != -1.0 and not 0.0 <= beta <= 1.0:
+                raise ValueError(f"control_beta must be -1 (the scene's) or in [0, 1], got {beta}")
+            control['beta'] = self._scene_control['beta'] if beta == -1.0 else beta
+        if 'control_speed' in values:
+            speed = values['control_speed']
+            if speed != -1.0 and not 0.0 < speed <= 100.0:
+                raise ValueError(f"control_speed must be -1 (the scene's) or in (0, 100] m/s, got {speed}")
+            control['speed'] = self._scene_control['speed'] if speed == -1.0 else speed
+        if control:
+            self.sim.check_control(**control)
+            changes['control'] = control
+        if 'real_time_factor' in values:
+            rtf = values['real_time_factor']
+            if rtf != 0.0 and not MIN_RTF <= rtf <= 100.0:
+                raise ValueError(f'real_time_factor must be 0 (as fast as possible) or in [{MIN_RTF:g}, 100], '
+                                 f'got {rtf:g}')
+            changes['real_time_factor'] = rtf
+        if 'max_mesh_seconds' in values:
+            changes['max_mesh_seconds'] = values['max_mesh_seconds']
+        return changes
+
+    def _apply(self, changes):
+        """Apply checked changes (nothing in them can fail any more)."""
+        if 'alpha' in changes:
+            self.sim.set_alpha(changes['alpha'])
+        if 'control' in changes and changes['control'] != self.sim.control_settings(list(changes['control'])):
+            self.sim.set_control(**changes['control'])
+        if 'real_time_factor' in changes and self.timer is not None:
+            self._schedule_timer(changes['real_time_factor'])
+        if 'max_mesh_seconds' in changes and self.worker is not None:
+            self.worker.seconds = changes['max_mesh_seconds']
+
+    def _on_set_parameters(self, params):
+        try:
+            changes = self._check({p.name: p.value for p in params})
+        except (ValueError, SceneError) as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        self._apply(changes)
+        return SetParametersResult(successful=True)
+
+    def _schedule_timer(self, rtf=None):
+        rtf = self.get_parameter('real_time_factor').value if rtf is None else rtf
+        if self.timer is not None:
+            self.destroy_timer(self.timer)
+        period = self.sim.dt / rtf if rtf > 0 else 0.0
+        self.timer = self.create_timer(period, self._tick, clock=self.steady)
+
+    # -- input ------------------------------------------------------------------------------------
+    def _on_marker(self, marker):
+        """Check a marker and hand its mesh to the worker; never waits for a mesh, never raises."""
+        tag = _tag(marker)
+        try:
+            messages.check_size(marker)  # before anything is copied: an over-long marker is not recorded either
+            self.log.message('/' + self.get_parameter('keyframe_topic').value.lstrip('/'), type_name(marker),
+                             serialize_message(marker), self.sim.time, LATCHED)
+            action, arg = messages.marker_to_request(marker, self.roots, self.sim.dt,
+                                                     self.get_parameter('max_mesh_bytes').value)
+            if action == 'clear':
+                for kf_id in list(self.loading):
+                    self._drop_loading(kf_id, 'cleared (DELETEALL) before its mesh was loaded')
+                self.sim.clear_keyframes()
+            elif action == 'delete':
+                if arg in self.loading:
+                    self._drop_loading(arg, 'deleted before its mesh was loaded')
+                else:
+                    self.sim.remove_keyframe(arg)
+            else:
+                self._load(arg)
+                return
+            self.status(f'keyframe_{action}', id=arg)
+        except KeyframeError as exc:
+            self._reject(tag, str(exc))
+        except Exception as exc:  # a bad message must never stop the simulation
+            self.get_logger().error(f'keyframe {tag} failed unexpectedly: {exc!r}')
+            self._reject(tag, f'keyframe {tag} could not be used: {exc!r}')
+
+    def _load(self, kf):
+        check(kf, self.sim.time, self.sim.dt)
+        if kf.id in self.loading:
+            self._drop_loading(kf.id, 'replaced by a newer marker with the same id before its mesh was loaded')
+        scheduled = self.sim.keyframe_ids()
+        busy = len(self.loading) + len(scheduled - {kf.id})
+        limit = self.get_parameter('max_keyframes').value
+        if busy >= limit:
+            raise KeyframeError(f'keyframe {kf.id!r}: too many pending keyframes ({busy} scheduled or loading, '
+                                f'max_keyframes = {limit}); wait for verdicts, delete some or raise max_keyframes')
+        limits = replace(self.sim.keyframe_limits(), max_bytes=self.get_parameter('max_mesh_bytes').value,
+                         roots=tuple(self.roots))
+        self.loading[kf.id] = (kf, self.worker.sample(kf, self.sim.model.count, self.sim.model.spacing, limits))
+
+    def _drop_loading(self, kf_id, reason):
+        kf, job = self.loading.pop(kf_id)
+        self.worker.cancel(job)
+        self._reject(kf_id, f'keyframe {kf_id!r}: {reason}')
+
+    def _collect_meshes(self):
+        """Schedule the keyframes whose meshes the worker has sampled; reject the ones it could not."""
+        self.worker.poll()
+        for kf_id, (kf, job) in list(self.loading.items()):
+            if not job.done():
+                continue
+            del self.loading[kf_id]
+            try:
+                info = self.sim.add_keyframe(kf, job.result())
+            except KeyframeError as exc:
+                reason = str(exc)
+                self._reject(kf_id, reason if reason.startswith('keyframe ') else f'keyframe {kf_id!r}: {reason}')
+                continue
+            self.accepted.append(kf_id)
+            self.counts['accepted'] += 1
+            self.status('keyframe_accepted', id=kf_id, target_time=kf.target_time(self.sim.dt),
+                        volume_ratio=info['volume_ratio'])
+
+    def _reject(self, tag, reason):
+        self.rejected.append(reason)
+        self.counts['rejected'] += 1
+        # at most ten lines a second: a flood of bad markers must not flood (or, through a full pipe, stall) the log
+        self.get_logger().warning(f'keyframe rejected: {reason}', throttle_duration_sec=0.1)
+        self.status('keyframe_rejected', id=tag, reason=reason)
+
+    # -- output -----------------------------------------------------------------------------------
+    def send(self, key, msg):
+        """Publish, and record the very bytes published (stamped with simulation time)."""
+        data = serialize_message(msg)
+        publisher = self.pubs[key]
+        publisher.publish(data)
+        self.log.message(publisher.topic_name, type_name(msg), data, self.sim.time, TOPICS[key][2])
+
+    def status(self, event, **fields):
+        self.send('status', self.outputs.status(event, **fields))
+
+    def _tick(self):
+        if self.started is None:
+            self.started = time.perf_counter()
+        # while the mesh worker holds a core, one solver thread: two OpenMP threads beside a busy
+        # process wait for each other at every parallel region (steps several times slower)
+        numba.set_num_threads(1 if self.worker.pending() else self.threads)
+        try:
+            frame = self.sim.step()
+        except UnstableError as exc:
+            self.unstable = exc.report
+            self.status('unstable', reason=f'{exc}; stopping', report=exc.report)
+            self.get_logger().error(f'unstable at {exc}; stopping')
+            self.pubs['status'].wait_for_all_acked(Duration(seconds=2.0))  # the last word reaches who listens
+            self._stop(1)
+        self.outputs.frame_id = self.get_parameter('frame_id').value
+        started = self.outputs.keyframe_started()
+        for key, msg in self.outputs.messages(frame, started):
+            self.send(key, msg)
+        self.log.step(self.sim, frame, started, self.outputs.kinetic_energy)
+        every = self.get_parameter('status_every').value
+        cfl = float(frame.fields['speed'].max()) * self.sim.dt / self.sim.model.spacing
+        if cfl > 0.5 and frame.step - self._warned >= every:
+            self._warned = frame.step
+            self.status('warning', reason=f'CFL number {cfl:.2f} > 0.5: particles move over half a spacing per '
+                        'step; the run may blow up (lower time.dt, or set time.cfl)')
+        if frame.step % every == 0:
+            now = time.perf_counter()
+            self.status('running', steps_per_second=every / (now - self._tick_started),
+                        max_speed=float(frame.fields['speed'].max()), weights=self.sim.weights(),
+                        keyframes_loading=len(self.loading), **frame.metrics)
+            self._tick_started = now
+        limit = self.get_parameter('max_steps').value
+        if limit and frame.step >= limit:
+            self._stop()
+
+    def _stop(self, code=0):
+        self.timer.cancel()
+        raise SystemExit(code)
+
+    def summary(self):
+        control = self.sim.control
+        wall = time.perf_counter() - self.started if self.started is not None else 0.0
+        return {'steps': self.sim.step_index, 'simulated_seconds': self.sim.time, 'wall_seconds': wall,
+                'simulated_seconds_per_wall_second': self.sim.time / wall if wall > 0 else None,
+                'particles': self.sim.model.count, 'warm_up_seconds': self.warm_up_seconds,
+                'keyframes_accepted_count': self.counts['accepted'], 'keyframes_rejected_count': self.counts['rejected'],
+                'keyframes_accepted': list(self.accepted), 'keyframes_rejected': list(self.rejected),
+                'keyframes_reached': control.reached if control is not None else [],
+                'recording': self.log.paths(), 'unstable': self.unstable, 'steps_redone': self.sim.retries}
+
+    def close(self):
+        """Finish the recordings and stop the mesh worker; safe to call twice."""
+        if getattr(self, 'log', None) is not None:
+            self.log.finish()
+        if getattr(self, 'worker', None) is not None:
+            self.worker.close()
+
+
+def _tag(marker):
+    """ns/id of a marker for messages, a long ns cut short."""
+    ns = marker.ns if len(marker.ns) <= 64 else marker.ns[:64] + '...'
+    return f'{ns}/{marker.id}'
+
+
+def report(summary, path):
+    """Print the closing summary; write it as JSON to `path` unless that is ''."""
+    rate = summary['simulated_seconds_per_wall_second']
+    if summary['steps'] == 0:
+        print('sim_node: stopped before the first step', flush=True)
+    else:
+        print(f"sim_node: {summary['steps']} steps of {summary['particles']} particles, "
+              f"{summary['simulated_seconds']:.3f} s simulated"
+              + (f', {rate:.3f} simulated s per wall s' if rate else ''), flush=True)
+    for hit in summary['keyframes_reached']:
+        print(f"  keyframe {hit['keyframe']!r} at step {hit['step']}: RMS {hit['rms_spacings']:.2f} spacings, "
+              f"Chamfer {hit['chamfer_spacings']:.2f} spacings", flush=True)
+    if summary['keyframes_rejected_count']:
+        print(f"  {summary['keyframes_rejected_count']} keyframe(s) rejected (see ~/status)", flush=True)
+    for kind, file in summary['recording'].items():
+        if file:
+            print(f"  {kind}: {file}", flush=True)
+    if path:
+        os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+        with open(path, 'w', encoding='utf-8') as f:
+            json.dump(summary, f, indent=2)
+        print(f'  summary: {path}', flush=True)
+
+
+def run(args, signals):
+    """The node's life: start, spin until a signal, max_steps or a failure, then finish. Returns the exit
+    code. `signals` (sim_node.Signals) turns SIGINT/SIGTERM into a stop at any moment."""
+    from rclpy.exceptions import ParameterException
+    from rclpy.executors import ExternalShutdownException
+
+    rclpy.init(args=args)
+    node = None
+    code = 0
+    interrupted = False
+    try:
+        try:
+            node = SimNode()
+        except (StartupError, ParameterException) as exc:
+            print(f'sim_node: {exc}', file=sys.stderr, flush=True)
+            code = 2
+            return code
+        signals.running()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException, signals.Stop):
+        interrupted = True
+    except RCLError:
+        if rclpy.ok():
+            raise  # a real failure; a publish that raced a SIGINT/SIGTERM shutdown is not
+    except SystemExit as stop:
+        code = stop.code if isinstance(stop.code, int) else 1
+        if not isinstance(stop.code, int):
+            print(stop.code, file=sys.stderr)
+    finally:
+        signals.stopping()
+        if node is None and interrupted:
+            print('sim_node: stopped before the first step', flush=True)
+        if node is not None:
+            node.close()
+            if getattr(node, 'outputs', None) is not None:  # built far enough to have a summary
+                report(node.summary(), node.get_parameter('summary_path').value)
+            else:
+                print('sim_node: stopped before the first step', flush=True)
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code

@@ -1,0 +1,187 @@
+"""Keyframe work that must neither stall the step nor take the machine with it,
+done in a child process: sampling a mesh that another node sent (parsing an
+untrusted file) and pairing the body with a keyframe.
+
+One child runs one job at a time (pairings first, they gate a segment), on
+the CPU time the solver leaves idle (SCHED_IDLE), with one thread (no OpenMP threads of its
+own spinning beside the solver's) and an address-space
+limit of `memory_bytes` over what it holds after its imports; a job that
+outlives `seconds` of wall time is ended by killing the child, which is
+started again for the next job. Results come back as arrays (pickled over a
+pipe); a job's failure is a KeyframeError carrying the reason."""
+import os
+import socket
+import subprocess
+import sys
+import time
+from collections import deque
+from multiprocessing.connection import Connection
+
+from .keyframe import KeyframeError
+
+
+class Job:
+    """A submitted piece of work; done() polls the worker without waiting."""
+
+    def __init__(self, worker, kind, args):
+        self.worker, self.kind, self.args = worker, kind, args
+        self.started = None  # monotonic time it was handed to the child
+        self._finished = False
+        self._value, self._error = None, None
+
+    def done(self):
+        if not self._finished:
+            self.worker.poll()
+        return self._finished
+
+    def result(self):
+        """The job's value; KeyframeError with the reason if it failed."""
+        if not self._finished:
+            raise RuntimeError('job not finished')
+        if self._error is not None:
+            raise KeyframeError(self._error)
+        return self._value
+
+    def _finish(self, value=None, error=None):
+        self._finished, self._value, self._error = True, value, error
+        self.args = None
+
+
+def _serve(conn, memory_bytes):
+    """The child's loop: (kind, args) in, (True, value) or (False, reason) out."""
+    import os
+    import resource
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # a Ctrl-C in the terminal is the parent's to handle
+    os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))  # runs only on time the solver leaves idle
+    from .correspondence import correspond
+    from .sampling import sample_keyframe
+
+    with open('/proc/self/statm') as f:
+        size = int(f.read().split()[0]) * resource.getpagesize()
+    resource.setrlimit(resource.RLIMIT_AS, (size + memory_bytes, size + memory_bytes))
+    work = {'sample': sample_keyframe, 'pair': lambda s, t, p: correspond(s, t, principal=p)}
+    while True:
+        try:
+            job = conn.recv()
+        except (EOFError, OSError):
+            return  # the parent is gone
+        if job is None:
+            return
+        kind, args = job
+        try:
+            reply = (True, work[kind](*args))
+        except KeyframeError as exc:
+            reply = (False, str(exc))
+        except MemoryError:
+            reply = (False, f'the mesh work needed more than {memory_bytes >> 20} MiB '
+                            '(max_mesh_memory_mb); use a smaller or simpler mesh')
+        except Exception as exc:  # an unreadable file can fail in any library below
+            reply = (False, f'the mesh could not be used: {type(exc).__name__}: {exc}')
+        try:
+            conn.send(reply)
+        except MemoryError:
+            conn.send((False, f'the result needed more than {memory_bytes >> 20} MiB (max_mesh_memory_mb)'))
+
+
+class MeshWorker:
+    def __init__(self, seconds=30.0, memory_bytes=1 << 30):
+        self.seconds = seconds
+        self.memory_bytes = memory_bytes
+        self._queue = deque()
+        self._running = None
+        self._proc = self._conn = None
+        self.restarts = 0
+
+    def start(self):
+        """Start the child now (it takes a second or two to import), rather than at the first job.
+
+        A fresh interpreter (never a fork of a process with DDS threads), which
+        imports only this module, whatever the parent's main module is."""
+        if self._proc is None:
+            mine, theirs = socket.socketpair()
+            env = dict(os.environ, NUMBA_NUM_THREADS='1', OMP_NUM_THREADS='1', OPENBLAS_NUM_THREADS='1')
+            self._proc = subprocess.Popen([sys.executable, '-m', __name__, str(theirs.fileno()), str(self.memory_bytes)],
+                                          pass_fds=(theirs.fileno(),), stdin=subprocess.DEVNULL, env=env)
+            theirs.close()
+            self._conn = Connection(os.dup(mine.fileno()))
+            mine.close()
+        return self
+
+    def sample(self, keyframe, count, spacing, limits):
+        return self._submit(Job(self, 'sample', (keyframe, count, spacing, limits)))
+
+    def pair(self, source, target, principal=False):
+        job = Job(self, 'pair', (source, target, principal))
+        self._queue.appendleft(job)  # a segment waits for it
+        self.poll()
+        return job
+
+    def _submit(self, job):
+        self._queue.append(job)
+        self.poll()
+        return job
+
+    def cancel(self, job):
+        """Forget a job: dropped if it has not started, its result discarded if it has."""
+        if job in self._queue:
+            self._queue.remove(job)
+        job._finish(error='cancelled')
+
+    def pending(self):
+        return len(self._queue) + (self._running is not None)
+
+    def poll(self):
+        """Collect a finished job, end one over its time, hand the next one over."""
+        job = self._running
+        if job is not None:
+            reply = None
+            try:
+                if self._conn.poll():
+                    reply = self._conn.recv()
+            except (EOFError, OSError):
+                self._fail(job, f'the mesh worker died (exit code {self._proc.poll()}) while working on it; '
+                                'the mesh is too large or malformed')
+            if reply is not None:
+                self._running = None
+                if not job._finished:  # not cancelled meanwhile
+                    job._finish(*((reply[1], None) if reply[0] else (None, reply[1])))
+            elif self._running is not None and time.monotonic() - job.started > self.seconds:
+                self._fail(job, f'the mesh work took longer than max_mesh_seconds = {self.seconds:g} s and was '
+                                'stopped (an open mesh costs particles x faces to fill: close or decimate it)')
+        if self._running is None and self._queue:
+            job = self._queue.popleft()
+            for attempt in (0, 1):
+                self.start()
+                try:
+                    self._conn.send((job.kind, job.args))
+                    break
+                except (BrokenPipeError, EOFError, OSError):  # the idle child was gone: start another
+                    self._stop_child()
+            job.started = time.monotonic()
+            self._running = job
+
+    def _fail(self, job, reason):
+        self._stop_child()
+        self._running = None
+        self.restarts += 1
+        if not job._finished:
+            job._finish(error=reason)
+
+    def _stop_child(self):
+        if self._proc is not None:
+            self._proc.kill()
+            self._proc.wait(timeout=5)
+            self._conn.close()
+        self._proc = self._conn = None
+
+    def close(self):
+        """Stop the child (at once: its work is not needed any more)."""
+        for job in list(self._queue):
+            self.cancel(job)
+        self._stop_child()
+
+
+if __name__ == '__main__':
+    _serve(Connection(int(sys.argv[1])), int(sys.argv[2]))
