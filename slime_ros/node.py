@@ -21,7 +21,6 @@ which loads and samples it within a time and memory limit and later pairs
 the body with it; the step never waits for a mesh. Every marker gets a
 verdict on `~/status`; at most `max_keyframes` are scheduled or loading."""
 import json
-import math
 import os
 import sys
 import time
@@ -46,7 +45,6 @@ from slime_ros.recording import COMPRESSION
 from slime_ros.run_log import RunLog
 from solver.health import UnstableError
 from solver.keyframes.keyframe import METHODS, KeyframeError, check
-from solver.keyframes.sampling import Limits
 from solver.keyframes.worker import MeshWorker
 from solver.scene import SceneError, load_scene
 from solver.simulation import Simulation

@@ -13,6 +13,7 @@ import os
 import socket
 import subprocess
 import sys
+import threading
 import time
 from collections import deque
 from multiprocessing.connection import Connection
@@ -26,6 +27,7 @@ class Job:
     def __init__(self, worker, kind, args):
         self.worker, self.kind, self.args = worker, kind, args
         self.started = None  # monotonic time it was handed to the child
+        self.thread, self.reply = None, None  # the exchange with the child; (ok, value), None if it died
         self._finished = False
         self._value, self._error = None, None
 
@@ -101,7 +103,8 @@ class MeshWorker:
         imports only this module, whatever the parent's main module is."""
         if self._proc is None:
             mine, theirs = socket.socketpair()
-            env = dict(os.environ, NUMBA_NUM_THREADS='1', OMP_NUM_THREADS='1', OPENBLAS_NUM_THREADS='1')
+            env = dict(os.environ, NUMBA_NUM_THREADS='1', OMP_NUM_THREADS='1', OPENBLAS_NUM_THREADS='1',
+                       PYTHONPATH=os.pathsep.join(p for p in sys.path if p))  # this module, wherever it came from
             self._proc = subprocess.Popen([sys.executable, '-m', __name__, str(theirs.fileno()), str(self.memory_bytes)],
                                           pass_fds=(theirs.fileno(),), stdin=subprocess.DEVNULL, env=env)
             theirs.close()
@@ -133,34 +136,40 @@ class MeshWorker:
         return len(self._queue) + (self._running is not None)
 
     def poll(self):
-        """Collect a finished job, end one over its time, hand the next one over."""
+        """Collect a finished job, end one over its time, hand the next one over. Never waits: each
+        job's bytes go to the child and back on a thread of their own (the child, on idle CPU time,
+        may take a while to read a large request or to write a large result)."""
         job = self._running
         if job is not None:
-            reply = None
-            try:
-                if self._conn.poll():
-                    reply = self._conn.recv()
-            except (EOFError, OSError):
-                self._fail(job, f'the mesh worker died (exit code {self._proc.poll()}) while working on it; '
-                                'the mesh is too large or malformed')
-            if reply is not None:
+            if not job.thread.is_alive():
                 self._running = None
-                if not job._finished:  # not cancelled meanwhile
-                    job._finish(*((reply[1], None) if reply[0] else (None, reply[1])))
-            elif self._running is not None and time.monotonic() - job.started > self.seconds:
+                if job.reply is None:
+                    self._fail(job, f'the mesh worker died (exit code {self._proc.poll()}) while working on '
+                                    'it; the mesh is too large or malformed')
+                elif not job._finished:  # not cancelled meanwhile
+                    ok, value = job.reply
+                    job._finish(*((value, None) if ok else (None, value)))
+            elif time.monotonic() - job.started > self.seconds:
                 self._fail(job, f'the mesh work took longer than max_mesh_seconds = {self.seconds:g} s and was '
                                 'stopped (an open mesh costs particles x faces to fill: close or decimate it)')
         if self._running is None and self._queue:
             job = self._queue.popleft()
-            for attempt in (0, 1):
-                self.start()
-                try:
-                    self._conn.send((job.kind, job.args))
-                    break
-                except (BrokenPipeError, EOFError, OSError):  # the idle child was gone: start another
-                    self._stop_child()
+            if self._proc is not None and self._proc.poll() is not None:
+                self._stop_child()  # it died while idle: start another
+            self.start()
             job.started = time.monotonic()
+            job.thread = threading.Thread(target=self._exchange, args=(self._conn, job), daemon=True,
+                                          name='mesh-worker-io')
             self._running = job
+            job.thread.start()
+
+    @staticmethod
+    def _exchange(conn, job):
+        try:
+            conn.send((job.kind, job.args))
+            job.reply = conn.recv()
+        except (EOFError, OSError):  # killed (over its time) or died
+            job.reply = None
 
     def _fail(self, job, reason):
         self._stop_child()
@@ -173,6 +182,9 @@ class MeshWorker:
         if self._proc is not None:
             self._proc.kill()
             self._proc.wait(timeout=5)
+            running = self._running
+            if running is not None and running.thread is not None:
+                running.thread.join(timeout=1.0)  # it sees the end of the stream, then the socket can close
             self._conn.close()
         self._proc = self._conn = None
 

@@ -11,7 +11,6 @@ import subprocess
 import sys
 import time
 
-import numpy as np
 import psutil
 import pytest
 import trimesh
@@ -298,6 +297,15 @@ def test_a_5_m_cube_at_the_default_1_cm_scene_costs_the_body_not_the_mesh(ros, t
     assert clouds.longest_gap(sent) <= 2 * DT / 0.02
     assert peak_rss_mb(node.pid) - baseline[node.pid] < 500
     assert peak_rss_mb(worker.pid) - baseline[worker.pid] < 500
+    # and a keyframe sampled, paired (1 s each at 10k, in the worker) and reached costs no gap either
+    (tmp_path / 'star.stl').write_bytes(open(STAR, 'rb').read())
+    sent = time.monotonic()
+    target = max(s['step'] for s in statuses(status, 'running')) + 40
+    pub.publish(marker(path=str(tmp_path / 'star.stl'), step=target, scale=1.0, mid=6, z=0.062))
+    assert spin_until(ros, lambda: any(s['keyframe'] == 'test/6' for s in statuses(status, 'keyframe_reached')), 120), [(json.loads(m.data)['event'], json.loads(m.data)['step'], json.loads(m.data).get('id'), json.loads(m.data).get('reason')) for m in status.items if 'running' not in m.data]
+    started = [s for s in statuses(status, 'keyframe_started') if s['id'] == 'test/6']
+    assert started and started[0]['step'] < target  # paired in time: the segment ran before the target step
+    assert clouds.longest_gap(sent) <= 2 * DT / 0.02
     code, _, err = stop(nodes[0])
     assert code == 0, err
 

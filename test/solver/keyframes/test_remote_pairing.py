@@ -1,0 +1,97 @@
+"""Keyframes sampled and paired elsewhere (the node's mesh worker): the segment waits for the pairing,
+the pairing follows the particles through reorderings, and a late one is said, never skipped."""
+import numpy as np
+from simhelpers import FLOOR, scene
+
+from solver.keyframes.correspondence import correspond
+from solver.keyframes.keyframe import Keyframe
+from solver.keyframes.sampling import Limits, sample_keyframe
+from solver.simulation import Simulation
+
+STAR = 'config/meshes/star.stl'
+BALL = [{'shape': 'sphere', 'center': [0.0, 0.0, 0.06], 'radius': 0.03}]
+SLIME = {'gravity': {}, 'sph': {}, 'shape_matching': {'lag': 50, 'stiffness': 0.1}, 'boundary': FLOOR}
+
+
+class SlowPairing:
+    """Pairs at once, but says done only after `polls` done() calls; remembers what it was asked."""
+
+    def __init__(self, polls):
+        self.polls, self.asked = polls, []
+
+    def __call__(self, source, target, principal):
+        pairing = self
+
+        class Job:
+            left = pairing.polls
+            perm = correspond(source, target, principal=principal)
+
+            def done(self):
+                self.left -= 1
+                return self.left < 0
+
+            def result(self):
+                return self.perm
+
+        job = Job()
+        self.asked.append((target.copy(), job.perm, self.sim.model.ids.copy()))  # ids: the order of `source`
+        return job
+
+
+def remote_sim(pairing, step, reorder_every=1):
+    sim = Simulation(scene(BALL, SLIME, alpha=0.2, control={'method': 'reference'}, reorder_every=reorder_every))
+    sim.control_pairing(pairing)
+    if pairing is not None:
+        pairing.sim = sim
+    kf = Keyframe('star', STAR, step=step, position=(0.0, 0.0, 0.03), fit_volume=True)
+    sampled = sample_keyframe(kf, sim.model.count, sim.model.spacing, Limits())
+    sim.add_keyframe(kf, sampled)
+    return sim
+
+
+def test_the_segment_starts_when_the_pairing_is_back_with_each_particle_paired_as_asked():
+    pairing = SlowPairing(polls=4)
+    sim = remote_sim(pairing, step=60)
+    sim.step()
+    assert len(pairing.asked) == 1 and sim.control.current is None  # asked, not started
+    for _ in range(4):  # polled in each: not done yet
+        sim.step()
+        assert sim.control.current is None
+    sim.step()  # the fifth poll says done
+    assert sim.control.current is not None and sim.control.current[1] == sim.time - sim.dt  # t0: when it began
+    world, perm, ids_at_request = pairing.asked[0]
+    expected = np.empty_like(world)
+    expected[ids_at_request] = world[perm]       # step-0 particle id -> its keyframe particle, as asked
+    got = np.empty_like(world)
+    got[sim.model.ids] = sim.control.targets      # the same, after six reorderings in between
+    assert not np.array_equal(sim.model.ids, ids_at_request)
+    assert np.allclose(got, expected, rtol=0, atol=1e-7)  # the state is float32
+
+
+def test_remote_pairing_reaches_the_keyframe_as_well_as_pairing_in_the_step():
+    def final_rms(pairing):
+        sim = remote_sim(pairing, step=120, reorder_every=25)
+        for _ in range(120):
+            sim.step()
+        return sim.control.reached[0]['rms']
+
+    inline = final_rms(None)  # no pairing service: paired in the step
+    assert final_rms(SlowPairing(polls=3)) < 1.2 * inline
+
+
+def test_a_pairing_back_after_the_target_time_is_a_notice_not_a_silent_skip():
+    sim = remote_sim(SlowPairing(polls=10), step=5)
+    for _ in range(12):
+        sim.step()
+    notices = [n for n in sim.control.notices if n['event'] == 'keyframe_late']
+    assert len(notices) == 1 and notices[0]['id'] == 'star'
+    assert sim.control.current is not None and sim.control.current[0].keyframe.id == 'star'
+
+
+def test_a_keyframe_removed_while_its_pairing_runs_never_starts():
+    sim = remote_sim(SlowPairing(polls=5), step=60)
+    sim.step()
+    sim.remove_keyframe('star')
+    for _ in range(10):
+        sim.step()
+    assert sim.control.current is None and not sim.control.notices
