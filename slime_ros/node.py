@@ -461,6 +461,10 @@ def run(args, signals):
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException, signals.Stop):
         interrupted = True
+    except Exception:
+        if not signals.arrived or signals.state == 'running':
+            raise
+        interrupted = True  # a signal during the build, wrapped by whatever it interrupted
     except RCLError:
         if rclpy.ok():
             raise  # a real failure; a publish that raced a SIGINT/SIGTERM shutdown is not

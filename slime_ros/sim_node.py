@@ -18,6 +18,7 @@ class Signals:
 
     def __init__(self):
         self.state = 'starting'
+        self.arrived = False  # a signal came: whatever an interrupted import or build raises, it means stop
         self.install()
 
     def install(self):
@@ -25,6 +26,7 @@ class Signals:
             signal.signal(sig, self._handle)
 
     def _handle(self, signum, frame):
+        self.arrived = True
         if self.state == 'starting':
             self.state = 'stopping'
             raise self.Stop()
@@ -44,6 +46,11 @@ def main(args=None):
     try:
         from slime_ros.node import run
         return run(args, signals)
+    except Exception:  # Stop raised inside an extension module's import arrives as its ImportError
+        if not signals.arrived:
+            raise
+        print('sim_node: stopped before the first step', flush=True)
+        return 0
     except Signals.Stop:
         print('sim_node: stopped before the first step', flush=True)
         return 0

@@ -441,7 +441,7 @@ def test_a_latin_1_text_mesh_loads(ros, tmp_path, nodes):
 
 
 # -- signals ----------------------------------------------------------------------------------------------------
-@pytest.mark.parametrize('delay', [0.3, 1.0, 2.0, 3.5])
+@pytest.mark.parametrize('delay', [0.1, 0.3, 0.6, 1.0, 1.5, 2.0, 3.5])
 def test_sigint_at_any_moment_of_start_up_exits_0_without_a_traceback(tmp_path, nodes, delay):
     proc = start(tmp_path, f'record_mcap:={tmp_path / "run.mcap"}')
     nodes.append(proc)
