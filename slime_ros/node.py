@@ -25,7 +25,6 @@ import os
 import sys
 import time
 from collections import deque
-
 from dataclasses import replace
 
 import numba
@@ -52,8 +51,10 @@ from solver.simulation import Simulation
 SCENE_VALUED = ('alpha', 'control_method', 'control_beta', 'control_speed')  # -1 / '': the scene's value
 MIN_RTF = 1e-3             # slower than this, a step would wait longer than half an hour at dt = 2 s
 HISTORY = 100              # accepted / rejected keyframe ids kept for the summary (the counts are kept whole)
-# directories (and their ancestors) never admitted as mesh roots, whatever the parameter says
+# never admitted as mesh roots, whatever the parameter says: these directories and their ancestors
+# (a package installed below /usr or a workspace below /root is fine), and anything inside the sealed ones
 SYSTEM_DIRS = ('/bin', '/boot', '/dev', '/etc', '/lib', '/proc', '/root', '/run', '/sbin', '/sys', '/usr', '/var')
+SEALED_DIRS = ('/boot', '/dev', '/etc', '/proc', '/sys')
 
 SHARE = os.path.join(sys.prefix, 'share', 'slime_ros')
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -76,8 +77,6 @@ def default_config(*parts):
         if os.path.exists(path):
             return path
     return os.path.join(REPO, 'config', *parts)
-
-
 
 
 class StartupError(ValueError):
@@ -143,7 +142,9 @@ def _resolve_roots(roots):
         real = os.path.realpath(root)
         if not os.path.isdir(real):
             raise StartupError(f'allowed_mesh_roots: {root!r} is not a directory')
-        if real == '/' or any(os.path.commonpath([real, d]) in (real, d) for d in SYSTEM_DIRS):
+        holds_system = real == '/' or any(os.path.commonpath([real, d]) == real for d in SYSTEM_DIRS)
+        inside_system = any(os.path.commonpath([real, d]) == d for d in SEALED_DIRS)
+        if holds_system or inside_system:
             raise StartupError(f'allowed_mesh_roots: {root!r} resolves to {real!r}, a system directory (or one '
                                'holding them); give a directory of meshes')
         resolved.append(real)

@@ -184,7 +184,8 @@ class Simulation:
         """The control parameters with `changes` applied, checked; SceneError or ValueError if invalid."""
         from .keyframes.keyframe import CONTROL
         merged = check_section({**self.control_settings(), **changes}, CONTROL, 'parameter', 'control')
-        if merged.method == 'reference' and 'shape_matching' not in self.effects:
+        steering = self.control is not None or changes.get('method') == 'reference'
+        if steering and merged.method == 'reference' and 'shape_matching' not in self.effects:
             raise ValueError('method reference needs shape_matching, which this scene does not run')
         return merged
 

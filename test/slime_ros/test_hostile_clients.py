@@ -466,3 +466,15 @@ def test_a_second_sigint_while_shutting_down_is_ignored_and_the_log_is_finished(
     assert code == 0 and 'Traceback' not in err and 'KeyboardInterrupt' not in err, err
     assert ' steps of ' in out
     assert summarize(str(tmp_path / 'run.mcap'))['topics']['/points']['count'] >= 5
+
+
+@pytest.mark.parametrize('root, refused', [('/', True), ('/etc', True), ('/etc/ssl', True), ('/usr', True),
+                                           ('/root', True), ('/proc/self', True), ('/var', True),
+                                           ('/usr/share', False), ('/tmp', False)])
+def test_system_directories_are_never_roots(root, refused):
+    from slime_ros.node import StartupError, _resolve_roots
+    if refused:
+        with pytest.raises(StartupError, match='system directory'):
+            _resolve_roots([root])
+    else:
+        assert _resolve_roots([root]) == [os.path.realpath(root)]
