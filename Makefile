@@ -48,6 +48,7 @@ bench: $(VENV)/.stamp
 	$(VENV)/bin/python bench/bench_step.py
 	$(VENV)/bin/python bench/profile_step.py
 	$(VENV)/bin/python bench/bench_recording.py
+	$(VENV)/bin/python bench/bench_keyframe_load.py
 	$(VENV)/bin/python bench/study.py
 
 clean:

@@ -129,8 +129,8 @@ class Controller:
         self.sim = sim
         self.params = params
         self.schedule = Schedule(sim.model.count, sim.model.spacing, sim.dt, sim.keyframe_limits())
-        self.pairing = None       # pairing(source, target, principal) -> job (done(), result()) for remote keyframes
-        self._pending = None      # (entry, t_prev, job, ids at the request) while a remote pairing runs
+        self.pairing = None       # pairing(source, target, principal) -> job (done(), result()), or in the step
+        self._pending = None      # (entry, t_prev, job, ids at the request, world) while a pairing runs elsewhere
         self.notices = []         # events for the owner to report (a keyframe paired after its time), drained by it
         self.targets = np.zeros_like(sim.x)
         self.quat = np.array([1.0, 0.0, 0.0, 0.0])
@@ -178,13 +178,15 @@ class Controller:
             self.sim.effects['shape_matching'].steer_reference(None, 0.0)
 
     def _activate(self, entry, t_prev):
-        """Pair the body with the entry's particles and start its segment; a
-        remote entry with a `pairing` service is paired there, and its segment
-        starts at the first step after the pairing is back."""
+        """Pair the body with the entry's particles and start its segment. With
+        a `pairing` service every pairing after the first step runs there (the
+        first, before anything is published, stays in the step, so a run
+        starts as offline), and the segment starts at the first step after the
+        pairing is back."""
         sim = self.sim
         centre = (sim.model.mass[:, None] * sim.x).sum(axis=0) / sim.model.mass.sum()
         world = self.schedule.world_particles(entry, centre)
-        if entry.remote and self.pairing is not None:
+        if self.pairing is not None and sim.step_index > 0:
             job = self.pairing(sim.x.copy(), world, self.params.principal_axes)
             self._pending = (entry, t_prev, job, sim.model.ids.copy(), world)
             return
@@ -202,7 +204,7 @@ class Controller:
                                  'reason': 'its pairing (in the mesh worker) came back after its target time'})
 
     def _finish_pairing(self):
-        """Start the pending remote segment if its pairing is back."""
+        """Start the pending segment if its pairing is back."""
         entry, t_prev, job, ids, world = self._pending
         if not job.done():
             return

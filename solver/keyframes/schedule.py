@@ -20,13 +20,11 @@ from .sampling import Limits, Sampled, sample_keyframe
 
 class Entry(NamedTuple):
     """A scheduled keyframe: its particles in the mesh's frame (centred), the
-    fill's facts, the mesh to draw, and whether it came from outside (its
-    pairing then runs where the schedule's owner says, not in the step)."""
+    fill's facts and the mesh to draw."""
     keyframe: object
     points: np.ndarray
     info: dict
     outline: tuple
-    remote: bool = False
 
 
 def rotation_matrix(q):
@@ -75,7 +73,7 @@ class Schedule:
         """Check, sample and insert (or replace) a keyframe; returns the sampling info.
 
         `sampled` (a Sampled made elsewhere, e.g. by the node's mesh worker)
-        skips the sampling and marks the entry remote."""
+        skips the sampling."""
         check(kf, now, self.dt)
         if sampled is None:
             try:
@@ -84,12 +82,9 @@ class Schedule:
                 raise KeyframeError(f'keyframe {kf.id!r}: cannot read {kf.mesh!r}: {exc}') from exc
             except KeyframeError as exc:
                 raise KeyframeError(f'keyframe {kf.id!r}: {exc}') from None
-            remote = False
         elif not isinstance(sampled, Sampled) or sampled.points.shape != (self.count, 3):
             raise KeyframeError(f'keyframe {kf.id!r}: its particles were sampled for another body')
-        else:
-            remote = True
-        self._entries[kf.id] = Entry(kf, sampled.points, sampled.info, sampled.outline, remote)
+        self._entries[kf.id] = Entry(kf, sampled.points, sampled.info, sampled.outline)
         return sampled.info
 
     def remove(self, kf_id):

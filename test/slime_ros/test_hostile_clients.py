@@ -219,6 +219,10 @@ def test_a_slow_mesh_loads_in_the_worker_while_clouds_keep_coming_and_is_stopped
     status, clouds, pub = running_node(ros, tmp_path, nodes, 'max_mesh_seconds:=4.0')
     sent = time.monotonic()
     pub.publish(marker(path=str(tmp_path / 'sheet.stl'), step=future_step(status), scale=1.0, mid=1))
+    assert spin_until(ros, lambda: any(s['keyframes_loading'] for s in statuses(status, 'running')), 10)
+    asked = time.monotonic()
+    assert set_atomically(ros, frame_id='loading').successful  # parameters are answered during the load
+    assert time.monotonic() - asked < 2.0
     got = wait_verdict(ros, status, 'test/1', timeout=60)
     assert got['event'] == 'keyframe_rejected' and 'max_mesh_seconds = 4 s' in got['reason'], got
     assert time.monotonic() - sent >= 4.0

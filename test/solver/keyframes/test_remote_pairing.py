@@ -1,5 +1,6 @@
 """Keyframes sampled and paired elsewhere (the node's mesh worker): the segment waits for the pairing,
-the pairing follows the particles through reorderings, and a late one is said, never skipped."""
+the pairing follows the particles through reorderings, and a late one is said, never skipped. (The
+first step's pairing stays in the step; these keyframes come after it.)"""
 import numpy as np
 from simhelpers import FLOOR, scene
 
@@ -40,6 +41,7 @@ class SlowPairing:
 
 def remote_sim(pairing, step, reorder_every=1):
     sim = Simulation(scene(BALL, SLIME, alpha=0.2, control={'method': 'reference'}, reorder_every=reorder_every))
+    sim.step()  # running: a keyframe now is paired by the service, if there is one
     sim.control_pairing(pairing)
     if pairing is not None:
         pairing.sim = sim
@@ -80,7 +82,7 @@ def test_remote_pairing_reaches_the_keyframe_as_well_as_pairing_in_the_step():
 
 
 def test_a_pairing_back_after_the_target_time_is_a_notice_not_a_silent_skip():
-    sim = remote_sim(SlowPairing(polls=10), step=5)
+    sim = remote_sim(SlowPairing(polls=10), step=6)
     for _ in range(12):
         sim.step()
     notices = [n for n in sim.control.notices if n['event'] == 'keyframe_late']
@@ -95,3 +97,21 @@ def test_a_keyframe_removed_while_its_pairing_runs_never_starts():
     for _ in range(10):
         sim.step()
     assert sim.control.current is None and not sim.control.notices
+
+
+def test_a_scene_keyframe_starting_after_another_is_paired_by_the_service_too():
+    """The default scene's star, after a keyframe from outside was reached: no pairing in the step."""
+    pairing = SlowPairing(polls=2)
+    sim = Simulation(scene(BALL, SLIME, alpha=0.2, control={'method': 'reference'},
+                           keyframes=[{'id': 'torus', 'mesh': 'config/meshes/torus.stl', 'step': 30,
+                                       'fit_volume': True, 'position': [0.0, 0.0, 0.03]}]))
+    sim.control_pairing(pairing)
+    sim.step()  # the first step pairs the scene's torus in the step, before anything is published
+    assert not pairing.asked and sim.control.current[0].keyframe.id == 'torus'
+    pairing.sim = sim
+    kf = Keyframe('star', STAR, step=10, position=(0.0, 0.0, 0.03), fit_volume=True)
+    sim.add_keyframe(kf, sample_keyframe(kf, sim.model.count, sim.model.spacing, Limits()))
+    for _ in range(30):
+        sim.step()
+    assert len(pairing.asked) == 2  # the star, then the torus again after the star was reached
+    assert sim.control.current[0].keyframe.id == 'torus'
