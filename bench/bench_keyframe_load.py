@@ -23,21 +23,13 @@ os.environ.setdefault('ROS_DOMAIN_ID', str(random.randrange(1, 101)))
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.dirname(HERE))
+sys.path.append(os.path.join(os.path.dirname(HERE), 'test'))  # last: test/solver must not shadow solver/
 
 import numpy as np  # noqa: E402
+from rosgraph import SMALL  # noqa: E402  (the tests' 257-particle ball)
 
 from table import write_csv  # noqa: E402
 
-SMALL = """spacing: 0.01
-alpha: 0.2
-bodies: [{shape: sphere, center: [0, 0, 0.06], radius: 0.04}]
-time: {dt: 0.002}
-effects:
-  gravity: {}
-  sph: {}
-  shape_matching: {stiffness: 0.1, lag: 50}
-  boundary: {box: {min: [-0.3, -0.3, 0], max: [0.3, 0.3, 0.5]}}
-"""
 SCENES = {'small': (SMALL, 0.04), 'default': (None, 0.02)}  # scene text (None: the shipped one), real-time factor
 
 
