@@ -39,7 +39,7 @@ from rclpy.serialization import serialize_message
 from visualization_msgs.msg import Marker
 
 from slime_ros import messages
-from slime_ros.outputs import LATCHED, TOPICS, StepOutputs, message_class, type_name
+from slime_ros.outputs import LATCHED, NODE_NAME, TOPICS, StepOutputs, message_class, type_name
 from slime_ros.recording import COMPRESSION
 from slime_ros.run_log import RunLog
 from solver.health import UnstableError
@@ -153,7 +153,7 @@ def _resolve_roots(roots):
 
 class SimNode(Node):
     def __init__(self):
-        super().__init__('slime_sim')
+        super().__init__(NODE_NAME)
         for name, default, descriptor in parameters():
             self.declare_parameter(name, default, descriptor)
         try:

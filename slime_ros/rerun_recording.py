@@ -11,7 +11,7 @@ import numpy as np
 import rerun as rr
 
 from solver.keyframes.mesh_files import load_mesh
-from solver.keyframes.schedule import rotation_matrix
+from solver.rotation import rotation_matrix
 
 STILL, FAST = np.array([40, 90, 220], np.float32), np.array([230, 40, 30], np.float32)
 

@@ -18,7 +18,7 @@ from std_msgs.msg import String
 from visualization_msgs.msg import Marker
 
 from slime_ros.messages import stamp
-from slime_ros.outputs import LATCHED
+from slime_ros.outputs import LATCHED, NODE_NAME
 
 
 def parse_args(argv):
@@ -36,7 +36,7 @@ def parse_args(argv):
     p.add_argument('--delete', action='store_true', help='remove keyframe ns/id')
     p.add_argument('--clear', action='store_true', help='remove every keyframe')
     p.add_argument('--topic', default='keyframes')
-    p.add_argument('--node', default='slime_sim', help='name of the sim_node (for its status topic)')
+    p.add_argument('--node', default=NODE_NAME, help='name of the sim_node (for its status topic)')
     p.add_argument('--timeout', type=float, default=30.0)
     args = p.parse_args(argv)
     if not (args.delete or args.clear):

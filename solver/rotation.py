@@ -12,6 +12,7 @@ rotation of the polar decomposition A = R S.
 """
 import math
 
+import numpy as np
 from numba import njit
 
 
@@ -28,6 +29,14 @@ def quat_to_matrix(q, r):
     r[2, 0] = 2.0 * (x * z - w * y)
     r[2, 1] = 2.0 * (y * z + w * x)
     r[2, 2] = 1.0 - 2.0 * (x * x + y * y)
+
+
+def rotation_matrix(q):
+    """The 3 x 3 rotation of quaternion q = (w, x, y, z), normalised first (for poses given by users)."""
+    q = np.asarray(q, dtype=np.float64)
+    r = np.empty((3, 3))
+    quat_to_matrix(q / np.linalg.norm(q), r)
+    return r
 
 
 @njit(cache=True, inline='always')

@@ -401,8 +401,6 @@ class Simulation:
                   'body': ordered(self.model.body)}
         for effect in self.effects.values():
             fields.update({k: ordered(a) for k, a in effect.fields().items()})
-        if self.control is not None and self.control.key_tree is not None:
-            fields['keyframe_target'] = ordered(self.control.targets)
         metrics = dict(self.control.metrics) if self.control is not None else {}
         return Frame(self.step_index, self.time, ordered(self.x), ordered(self.v), fields, metrics)
 

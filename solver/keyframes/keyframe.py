@@ -2,7 +2,7 @@
 (`keyframes:` and `control:`); kept apart from the kernels, so that
 validating a scene imports no keyframe machinery."""
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -65,7 +65,6 @@ class Keyframe:
     scale: float = 1.0
     fit_volume: bool = False        # scale the mesh so its volume equals the body's
     method: str = None              # None: the scene's control.method
-    extra: dict = field(default_factory=dict, compare=False)
 
     def target_time(self, dt):
         return self.time if self.time is not None else self.step * dt

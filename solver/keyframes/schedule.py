@@ -14,6 +14,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ..rotation import rotation_matrix
 from .keyframe import KeyframeError, check
 from .sampling import Limits, Sampled, sample_keyframe
 
@@ -25,13 +26,6 @@ class Entry(NamedTuple):
     points: np.ndarray
     info: dict
     outline: tuple
-
-
-def rotation_matrix(q):
-    w, x, y, z = np.asarray(q, dtype=np.float64) / np.linalg.norm(q)
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
 
 
 class ParticleCache:

@@ -352,6 +352,7 @@ def test_a_burst_of_300_markers_gets_a_verdict_for_every_one(ros, tmp_path, node
     assert sum('too many pending keyframes' in s['reason'] for s in rejected) >= 100 - 8
     assert len(statuses(status, 'keyframe_accepted')) == 8  # max_keyframes, and no more
     assert sum('does not exist' in s['reason'] for s in rejected) == 200
+    assert not [s['reason'] for s in rejected if s['reason'].count("keyframe '") > 1]  # named once, not twice
     code, _, err = stop(nodes[0])
     summary = json.loads((tmp_path / 'summary.json').read_text())
     assert code == 0 and summary['keyframes_rejected_count'] == 292 and len(summary['keyframes_rejected']) <= 100

@@ -85,3 +85,14 @@ def test_extrapolating_from_a_steady_turn_lands_on_the_next_rotation():
     q, last = turn(0.3), turn(0.2)
     extrapolate(q, last)
     assert np.allclose(matrix(q), matrix(turn(0.4)), atol=1e-12)
+
+
+def test_rotation_matrix_normalises_and_matches_rodrigues(rng):
+    from solver.rotation import rotation_matrix
+    axis = rng.normal(size=3)
+    axis /= np.linalg.norm(axis)
+    angle = 1.234
+    q = 3.0 * np.array([np.cos(angle / 2), *(np.sin(angle / 2) * axis)])  # not unit: normalised first
+    k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    rodrigues = np.eye(3) + np.sin(angle) * k + (1 - np.cos(angle)) * k @ k
+    assert np.allclose(rotation_matrix(q), rodrigues, atol=1e-12)
