@@ -25,7 +25,7 @@ from solver.keyframes.keyframe import Keyframe, KeyframeError
 
 MAX_NAME = 256   # longest marker ns and text accepted (they name the keyframe in every status line)
 MAX_URI = 4096   # longest mesh_resource (PATH_MAX)
-MAX_ITEMS = 1024  # longest points, colors, texture or embedded mesh data a keyframe marker may carry (unused)
+MAX_ITEMS = 1024  # longest points, colors, texture or embedded mesh data accepted (a keyframe uses none)
 
 FIELDS = (('x', PointField.FLOAT32), ('y', PointField.FLOAT32), ('z', PointField.FLOAT32),
           ('speed', PointField.FLOAT32), ('density', PointField.FLOAT32), ('body', PointField.UINT32))
@@ -110,7 +110,8 @@ def check_size(marker):
                                ('texture.data', marker.texture.data, MAX_ITEMS),
                                ('mesh_file.data', marker.mesh_file.data, MAX_ITEMS)):
         if len(value) > limit:
-            raise KeyframeError(f'keyframe {marker.ns[:32]!r}/{marker.id}: marker {name} has {len(value)} items, '
+            unit = 'characters' if isinstance(value, str) else 'items'
+            raise KeyframeError(f'keyframe {marker.ns[:32]!r}/{marker.id}: marker {name} has {len(value)} {unit}, '
                                 f'over {limit}; a keyframe marker names its mesh by path (keep {name} short)')
 
 
