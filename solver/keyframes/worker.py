@@ -3,12 +3,12 @@ done in a child process: sampling a mesh that another node sent (parsing an
 untrusted file) and pairing the body with a keyframe.
 
 One child runs one job at a time (pairings first, they gate a segment), on
-the CPU time the solver leaves idle (SCHED_IDLE), with one thread (no OpenMP threads of its
-own spinning beside the solver's) and an address-space
-limit of `memory_bytes` over what it holds after its imports; a job that
-outlives `seconds` of wall time is ended by killing the child, which is
-started again for the next job. Results come back as arrays (pickled over a
-pipe); a job's failure is a KeyframeError carrying the reason."""
+the CPU time the solver leaves idle (SCHED_IDLE), with one thread (no OpenMP
+threads of its own spinning beside the solver's) and an address-space limit
+of `memory_bytes` over what it holds after its imports; a job that outlives
+`seconds` of wall time is ended by killing the child, which is started again
+for the next job. Results come back as arrays (pickled over a socket); a
+job's failure is a KeyframeError carrying the reason."""
 import os
 import socket
 import subprocess
@@ -51,7 +51,6 @@ class Job:
 
 def _serve(conn, memory_bytes):
     """The child's loop: (kind, args) in, (True, value) or (False, reason) out."""
-    import os
     import resource
     import signal
 
