@@ -52,6 +52,7 @@ def test_a_job_over_its_time_is_stopped_with_the_reason_and_the_next_one_runs(tm
         with pytest.raises(KeyframeError, match='longer than max_mesh_seconds = 1 s'):
             wait(slow).result()
         assert time.monotonic() - t0 < 3.0 and w.restarts == 1
+        w.seconds = 60.0  # the next job on a fresh child (on idle CPU time: a busy machine must not time it out)
         ok = w.sample(Keyframe('star', STAR, step=10, fit_volume=True), 500, 0.01, Limits())
         assert wait(ok).result().points.shape == (500, 3)
     finally:
