@@ -161,7 +161,7 @@ class SimNode(Node):
         except SceneError as exc:
             raise StartupError(str(exc)) from None
         self._scene_control = self.sim.control_settings()
-        self.timer = self.worker = None
+        self.timer = self.worker = self.log = None
         self.roots = _resolve_roots(self.get_parameter('allowed_mesh_roots').value)
         compression = self.get_parameter('record_compression').value
         if compression not in COMPRESSION:
@@ -325,10 +325,14 @@ class SimNode(Node):
                 continue
             del self.loading[kf_id]
             try:
-                info = self.sim.add_keyframe(kf, job.result())
-            except KeyframeError as exc:
-                reason = str(exc)
-                self._reject(kf_id, reason if reason.startswith('keyframe ') else f'keyframe {kf_id!r}: {reason}')
+                sampled = job.result()
+            except KeyframeError as exc:  # the worker's reasons are about the mesh: name the keyframe
+                self._reject(kf_id, f'keyframe {kf_id!r}: {exc}')
+                continue
+            try:
+                info = self.sim.add_keyframe(kf, sampled)
+            except KeyframeError as exc:  # the schedule's reasons name it already
+                self._reject(kf_id, str(exc))
                 continue
             self.accepted.append(kf_id)
             self.counts['accepted'] += 1
@@ -405,9 +409,9 @@ class SimNode(Node):
 
     def close(self):
         """Finish the recordings and stop the mesh worker; safe to call twice."""
-        if getattr(self, 'log', None) is not None:
+        if self.log is not None:
             self.log.finish()
-        if getattr(self, 'worker', None) is not None:
+        if self.worker is not None:
             self.worker.close()
 
 

@@ -15,12 +15,11 @@ from slime_ros import messages
 from solver.metrics import kinetic_energy
 
 NODE_NAME = 'slime_sim'
-STREAM_DEPTH, LATCHED_DEPTH, STATUS_DEPTH = 5, 100, 1000
-STREAM = QoSProfile(depth=STREAM_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
-LATCHED = QoSProfile(depth=LATCHED_DEPTH, reliability=ReliabilityPolicy.RELIABLE,
+STREAM = QoSProfile(depth=5, reliability=ReliabilityPolicy.RELIABLE)
+LATCHED = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)  # late joiners get the history
 # the status history is deeper: a burst of keyframe verdicts must not overwrite unacknowledged ones
-STATUS = QoSProfile(depth=STATUS_DEPTH, reliability=ReliabilityPolicy.RELIABLE,
+STATUS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
 # key: (topic as the node names it, message type, QoS)
 TOPICS = {

@@ -105,13 +105,14 @@ def _trim_to(points, spacing, count):
     return np.delete(points, order[:surplus], axis=0)
 
 
-def sample_exact(mesh, count):
+def sample_exact(mesh, count, volume=None):
     """Exactly `count` points filling the mesh, the lattice spacing searched.
 
     Returns (points in the mesh's frame, spacing used). Raises KeyframeError
     if the mesh holds nothing or fills too little of its box to be sampled
-    at a cost bounded by `count`."""
-    volume = mesh_volume(mesh, count)
+    at a cost bounded by `count`. `volume`: mesh_volume(mesh, count), if the
+    caller has it already (for an open mesh it costs a probe fill)."""
+    volume = mesh_volume(mesh, count) if volume is None else volume
     box = float(np.prod(mesh.extents))
     if not volume > 0.0:
         raise KeyframeError('mesh holds no volume (no point inside it); is it a closed surface?')

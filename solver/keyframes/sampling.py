@@ -46,7 +46,7 @@ def sample_keyframe(kf, count, spacing, limits):
                             f'{limits.max_volume_ratio:g}] (control.min_volume_ratio, control.max_volume_ratio): '
                             + ('a flat, collinear or tiny mesh has no inside to fill; ' if ratio < 1 else '')
                             + 'change its scale or use fit_volume')
-    points, used = sample_exact(mesh, count)
+    points, used = sample_exact(mesh, count, volume)
     centre = points.mean(axis=0)
     points -= centre
     if not mesh.is_watertight:
