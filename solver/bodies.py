@@ -45,23 +45,24 @@ def sphere(center, radius, spacing):
 
 
 def mesh(path, center, scale, spacing, source='<scene>'):
-    """The lattice points inside a watertight mesh file, its bounding-box centre at `center`."""
-    import trimesh  # only scenes with mesh bodies pay for it
+    """The lattice points inside a watertight mesh file, its bounding-box centre at `center`: read and filled
+    as keyframe meshes are (keyframes.mesh_files, keyframes.mesh_fill), their errors said as scene errors."""
+    from .keyframes.keyframe import KeyframeError  # only scenes with mesh bodies pay for trimesh
+    from .keyframes.mesh_files import load_mesh
+    from .keyframes.mesh_fill import fill
 
     if not os.path.isfile(path):
         raise SceneError(f'{source}: body mesh {path!r} does not exist; give a path relative to the scene file')
     try:
-        tm = trimesh.load(path, force='mesh')
-    except Exception as exc:  # trimesh raises many kinds for unreadable files
-        raise SceneError(f'{source}: body mesh {path!r} could not be read: {exc}') from exc
+        tm = load_mesh(path)
+    except KeyframeError as exc:
+        raise SceneError(f'{source}: body: {exc}') from None
     if not tm.is_watertight:
         raise SceneError(f'{source}: body mesh {path!r} is not watertight, so its inside is undefined; '
                          'close its holes (e.g. trimesh.repair.fill_holes) or use a box or sphere body')
     tm.apply_scale(scale)
     lo, hi = tm.bounds
-    shift = np.asarray(center) - 0.5 * (lo + hi)
-    pts = lattice(lo + 0.5 * spacing, hi - 0.5 * spacing, spacing)  # sites off the faces
-    pts = pts[tm.contains(pts)] + shift
+    pts = fill(tm, spacing) + (np.asarray(center) - 0.5 * (lo + hi))  # cell-centred sites, off the faces
     if len(pts) == 0:
         raise SceneError(f'{source}: body mesh {path!r} holds no lattice point at spacing {spacing}; '
                          'use a smaller spacing or a larger scale')

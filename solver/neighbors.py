@@ -34,10 +34,13 @@ def _slot(cx, cy, cz, g):
             | ((cz - g[2]) & g[5]))
 
 
-@njit(cache=True, inline='always')
-def _key(cx, cy, cz):
-    """The cell packed into one int64, 21 bits per axis (cells wrap after 2^21)."""
+def cell_key(cx, cy, cz):
+    """A lattice cell packed into one int64, 21 bits per axis (cells wrap after 2^21); integers or integer
+    arrays (the keyframe fill packs its lattice sites the same way)."""
     return ((cx & 0x1FFFFF) << 42) | ((cy & 0x1FFFFF) << 21) | (cz & 0x1FFFFF)
+
+
+_key = njit(cache=True, inline='always')(cell_key)
 
 
 @njit(cache=True, parallel=True)

@@ -17,6 +17,7 @@ import numpy as np
 from numba import njit, prange
 
 from ..bodies import grid_points, lattice_axes
+from ..neighbors import cell_key
 from .keyframe import KeyframeError
 
 SLAB = 1 << 18          # lattice points tested at once
@@ -92,14 +93,14 @@ def _trim_to(points, spacing, count):
     surplus = len(points) - count
     if surplus <= 0:
         return points
-    ijk = np.rint((points - points.min(axis=0)) / spacing).astype(np.int64)
-    key = (ijk[:, 0] << 42) | (ijk[:, 1] << 21) | ijk[:, 2]
+    ijk = np.rint((points - points.min(axis=0)) / spacing).astype(np.int64) + 1  # 1 up: no neighbour wraps
+    key = cell_key(ijk[:, 0], ijk[:, 1], ijk[:, 2])
     inner = np.zeros(len(points), dtype=np.int64)
     for axis in range(3):
         for step in (-1, 1):
             shifted = ijk.copy()
             shifted[:, axis] += step
-            inner += np.isin((shifted[:, 0] << 42) | (shifted[:, 1] << 21) | shifted[:, 2], key)
+            inner += np.isin(cell_key(shifted[:, 0], shifted[:, 1], shifted[:, 2]), key)
     far = np.linalg.norm(points - points.mean(axis=0), axis=1)
     order = np.lexsort((-far, inner))  # fewest inner neighbours first, then farthest
     return np.delete(points, order[:surplus], axis=0)
