@@ -31,38 +31,34 @@ RECORDERS = ('mcap_zstd', 'mcap_lz4', 'mcap_none', 'rerun')
 
 def record_all(sim, frames, kind, path):
     """Seconds spent recording `frames` with one recorder, and the file's size."""
-    from rclpy.serialization import serialize_message
-
-    from slime_ros.outputs import TOPICS, StepOutputs, resolve, type_name
-    from slime_ros.run_log import RunLog
-    outputs = StepOutputs(sim)
-    serialized = [[(resolve(TOPICS[k][0]), type_name(m), serialize_message(m), TOPICS[k][2])
-                   for k, m in outputs.messages(f)] for f in frames]
+    from slime_ros.outputs import StepOutputs
+    from slime_ros.run_log import RunLog, serialized
+    outputs = StepOutputs()
+    messages = [serialized(outputs, f) for f in frames]
+    radius = 0.5 * sim.model.spacing
     if kind == 'rerun':
-        log = RunLog(rrd=path)
+        log = RunLog(rrd=path, radius=radius)
     else:
-        log = RunLog(mcap=path, compression=kind.split('_')[1])
+        log = RunLog(mcap=path, compression=kind.split('_')[1], radius=radius)
     start = time.perf_counter()
-    for frame, step in zip(frames, serialized):
+    for frame, step in zip(frames, messages):
         if kind == 'rerun':
-            log.step(sim, frame, None, outputs.kinetic_energy)
+            log.rerun_frame(frame)
         else:
-            for topic, kind_name, data, qos in step:
-                log.message(topic, kind_name, data, frame.time, qos)
+            for key, kind_name, data in step:
+                log.record(key, kind_name, data, frame.time)
     log.finish()
     return time.perf_counter() - start, os.path.getsize(path)
 
 
 def publish_cost(sim, frames):
     """Seconds to build and serialize every frame's messages (paid to publish, recorded or not)."""
-    from rclpy.serialization import serialize_message
-
     from slime_ros.outputs import StepOutputs
-    outputs = StepOutputs(sim)
+    from slime_ros.run_log import serialized
+    outputs = StepOutputs()
     start = time.perf_counter()
     for f in frames:
-        for _, m in outputs.messages(f):
-            serialize_message(m)
+        serialized(outputs, f)
     return time.perf_counter() - start
 
 
@@ -70,7 +66,7 @@ def measure(particles, steps, skip, scene, tmp):
     sim = resized(scene, particles)
     sim.warm_up()
     for _ in range(skip):
-        sim.advance()
+        sim.step_unchecked()
     frames, step_s = [], []
     for _ in range(steps):
         t = time.perf_counter()

@@ -58,20 +58,20 @@ def measure(scene_path, particles, steps, untimed):
     sim = resized(scene_path, particles)
     warm = sim.warm_up()
     for _ in range(untimed):
-        sim.advance()
+        sim.step_unchecked()
     samples = []
     for _ in range(steps):
         before = dict(sim.seconds)
-        sim.advance()
+        sim.step_unchecked()
         samples.append({k: sim.seconds[k] - before[k] for k in before})
     parts = {k: 1e3 * float(np.median([s[k] for s in samples])) for k in samples[0]}
     total = 1e3 * float(np.median([sum(s.values()) for s in samples]))
-    holders = [sim, sim.model, *sim.effects.values()] + [g for g in (sim.grid,) if g is not None]
+    holders = [sim, sim.model, sim.state, *sim.effects.values()] + [g for g in (sim.substep.grid,) if g is not None]
     holders += [e.clusters for e in sim.effects.values() if hasattr(e, 'clusters')]
     return {'particles': sim.model.count, 'step_ms': total, **{f'{k}_ms': v for k, v in parts.items()},
-            'frame_ms': median_ms(sim.frame), 'health_check_ms': median_ms(lambda: sim.guard.check(sim)),
-            'step_save_ms': median_ms(sim._save),
-            **sph_pair_rates(sim), 'sim_s_per_wall_s': sim.dt / (total / 1e3),
+            'frame_ms': median_ms(sim.frame), 'health_check_ms': median_ms(lambda: sim.guard.check(sim.state, 1)),
+            'step_save_ms': median_ms(sim.state.save),
+            **pair_rates(sim), 'sim_s_per_wall_s': sim.dt / (total / 1e3),
             'warm_up_s': warm, 'bytes_per_particle': array_bytes(*holders) / sim.model.count}
 
 
@@ -84,18 +84,21 @@ def median_ms(call, repeats=10):
     return 1e3 * float(np.median(times))
 
 
-def sph_pair_rates(sim):
-    """Neighbour pairs per particle and millions of pair evaluations per second in SPH's density and force passes."""
-    if 'sph' not in sim.effects:
+def pair_rates(sim):
+    """Neighbour pairs per particle, and millions of pairs per second in each pass of the effects that read
+    the shared neighbour grid (sph: its density and force passes)."""
+    grid = sim.substep.grid
+    if grid is None:
         return {}
-    sph, m = sim.effects['sph'], sim.model
-    sim.grid.build(sim.x)
-    pairs = float(sim.grid.counts.sum())
-    density = median_ms(lambda: sph.density_pass(sim))
-    dv = np.zeros_like(sim.x)
-    forces = median_ms(lambda: sph.force_pass(sim, dv))
-    return {'pairs_per_particle': pairs / m.count, 'density_mpairs_per_s': pairs / density / 1e3,
-            'force_mpairs_per_s': pairs / forces / 1e3}
+    grid.build(sim.state.x)
+    pairs = float(grid.counts.sum())
+    dv = np.zeros_like(sim.state.x)
+    rates = {'pairs_per_particle': pairs / sim.model.count}
+    for name, effect in sim.effects.items():
+        if effect.needs_neighbors:
+            for label, _, call in effect.profile(sim.state, sim.substep, dv):
+                rates[f"{name}_{label or 'pass'}_mpairs_per_s"] = pairs / median_ms(call) / 1e3
+    return rates
 
 
 def main():

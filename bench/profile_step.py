@@ -18,38 +18,28 @@ from bench_step import ROOT, median_ms, resized
 
 
 def kernels(sim):
-    """(name, calls per step, zero-argument callable) for each kernel the scene's step runs."""
-    from solver.effects import shape_matching as sm_mod
-    from solver.simulation import _integrate
-    x, v, mass, dt = sim.x, sim.v, sim.model.mass, sim.dt
-    dv = np.zeros_like(x)
+    """(name, calls per step, zero-argument callable) for each kernel the scene's step runs, from each
+    effect's own profile() in the order the step calls them."""
+    from solver.simulation import _integrate, _max_norm2
+    state, sub, dt = sim.state, sim.substep, sim.dt
+    dv = np.zeros_like(state.x)
     rows = []
-    if sim.grid is not None:
-        rows += grid_stages('neighbors', sim.grid, x)
-    if 'sph' in sim.effects:
-        s = sim.effects['sph']
-        rows += [('sph density', 1, lambda: s.density_pass(sim)), ('sph forces', 1, lambda: s.force_pass(sim, dv))]
-    if 'shape_matching' in sim.effects:
-        e = sim.effects['shape_matching']
-        ref = np.ascontiguousarray(e.reference(sim.step_index))
-        c = e.clusters
-        rows += grid_stages('sm clusters', c, ref, 1.0 / e.refresh)
-        c.build(ref)
-        rows += [('sm drop torn', 1, lambda: sm_mod._drop_torn_members(x, c.table, c.counts, e.tear_radius)),
-                 ('sm weights', 1, lambda: sm_mod._eval_member_weights(c.counts, mass, e.weights)),
-                 ('sm solve clusters', 1, lambda: sm_mod._solve_clusters(
-                     x, v, ref, c.table, c.counts, e.weights, e.moment, e.quats, e.last_quats, e.rot, e.c_ref, e.c_cur,
-                     e.vel, e.spin, e.iterations)),
-                 ('sm goal velocity', 1, lambda: sm_mod._eval_goal_velocity(
-                     x, v, ref, c.table, c.counts, e.rot, e.c_ref, e.c_cur, e.vel, e.spin,
-                     e.stiffness / dt, e.damping, e.weight, dv))]
+    if sub.grid is not None:
+        rows += grid_stages('neighbors', sub.grid, state.x)
+
+    def effect_rows(effects):
+        return [(f'{name} {label}'.rstrip(), per, call) for name, effect in effects
+                for label, per, call in effect.profile(state, sub, dv)]
+    rows += effect_rows(sim.velocity_effects)
     if sim.control is not None:
-        rows.append(('keyframe control', 1, lambda: sim.control.adjust_velocity(sim, dv.copy())))
-    xc, vc = x.copy(), v.copy()
+        rows.append(('keyframe control', 1, lambda: sim.control.adjust_velocity(sub, dv.copy())))
+    xc, vc = state.x.copy(), state.v.copy()
     rows.append(('integrate', 1, lambda: _integrate(xc, vc, dv, dt, np.inf)))
-    for name, effect in sim.collision_effects:
-        rows.append((name, 1, lambda effect=effect: effect.collide(sim)))
-    rows.append(('health check', 1, lambda: sim.guard.check(sim)))
+    rows += effect_rows(sim.collision_effects)
+    # the largest speed before the substeps, and each velocity effect's dv checked for non-finite values
+    rows.append(('speed and finite checks', 1 + len(sim.velocity_effects), lambda: _max_norm2(dv)))
+    rows.append(('health check', 1, lambda: sim.guard.check(state, 1)))
+    rows.append(('frame', 1, sim.frame))
     return rows
 
 
@@ -69,7 +59,7 @@ def main(argv=None):
     sim = resized(args.scene, args.particles)
     sim.warm_up()
     for _ in range(args.untimed):
-        sim.advance()
+        sim.step_unchecked()
     rows = []
     for name, per_step, call in kernels(sim):
         call()  # compile outside the timing

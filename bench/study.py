@@ -85,27 +85,30 @@ def build(setting, radius):
 def run(job):
     """One point: simulate to the keyframe and measure; returns (row, final positions)."""
     factor, setting, radius = job
-    from solver.metrics import kinetic_energy
+    from solver.frame import KeyframeReached
     from solver.simulation import Simulation
-    sim = Simulation(build(setting, radius))
+    scene = build(setting, radius)
+    sim = Simulation(scene)
     warm = sim.warm_up()
     mass = sim.model.mass.astype(np.float64)
-    energy0 = float(np.sum(mass * 9.81 * sim.x[:, 2]))
-    steps = int(round(sim.control.schedule.ordered()[0][0].target_time(sim.dt) / sim.dt))
+    energy0 = float(np.sum(mass * 9.81 * sim.model.rest_positions[:, 2]))
+    steps = int(round(scene.keyframes[0].target_time(sim.dt) / sim.dt))
+    hits = []
     start = time.perf_counter()
     for _ in range(steps):
-        sim.step()
+        frame = sim.step()
+        hits += [e for e in frame.events if isinstance(e, KeyframeReached)]
     wall = time.perf_counter() - start
-    hit = sim.control.reached[0]
-    density = sim.effects['sph'].density / sim.model.rest_density
-    energy = kinetic_energy(sim.model.mass, sim.v) + float(np.sum(mass * 9.81 * sim.x[:, 2]))
+    hit = hits[0].fields()
+    density = frame.fields['density'] / sim.model.rest_density
+    energy = frame.kinetic_energy + float(np.sum(mass * 9.81 * frame.positions[:, 2]))
     row = {'factor': factor, **setting, 'particles': sim.model.count, 'steps': steps,
-           'wall_s_per_sim_s': wall / sim.time, 'ms_per_step': 1e3 * wall / steps, 'warm_up_s': warm,
+           'wall_s_per_sim_s': wall / frame.time, 'ms_per_step': 1e3 * wall / steps, 'warm_up_s': warm,
            **{f'{k}_ms': 1e3 * v / steps for k, v in sim.seconds.items()},
            'rms_spacings': hit['rms_spacings'], 'chamfer_spacings': hit['chamfer_spacings'],
            'rms_mm': 1e3 * hit['rms'], 'chamfer_mm': 1e3 * hit['chamfer'],
            'density_error': float(np.median(np.abs(density - 1.0))), 'energy_left': energy / energy0}
-    return row, sim.frame().positions
+    return row, frame.positions
 
 
 def pareto(rows, cost='wall_s_per_sim_s', error='rms_mm'):

@@ -14,6 +14,7 @@ from dataclasses import replace
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
+from solver.frame import KeyframeReached  # noqa: E402
 from solver.health import UnstableError  # noqa: E402
 from solver.scene import load_scene  # noqa: E402
 from solver.schema import Params  # noqa: E402
@@ -23,13 +24,14 @@ from solver.simulation import Simulation  # noqa: E402
 def trial(base, dt, seconds):
     keyframes = [replace(kf, step=None, time=kf.target_time(base.time.dt)) for kf in base.keyframes]
     sim = Simulation(replace(base, time=Params(base.time, dt=dt), keyframes=keyframes))
-    top = 0.0
+    top, reached = 0.0, []
     try:
         for _ in range(int(math.ceil(seconds / dt - 1e-9))):
-            top = max(top, float(sim.step().fields['speed'].max()))
+            frame = sim.step()
+            top = max(top, float(frame.fields['speed'].max()))
+            reached += [e.fields() for e in frame.events if isinstance(e, KeyframeReached)]
     except UnstableError as exc:
         return {'dt': dt, 'ok': False, 'failed': str(exc), 'max_speed': top}
-    reached = sim.control.reached if sim.control is not None else []
     return {'dt': dt, 'ok': True, 'failed': '', 'max_speed': top,
             'rms_spacings': reached[0]['rms_spacings'] if reached else None}
 

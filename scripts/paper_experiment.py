@@ -18,7 +18,6 @@ import sys
 import time
 from dataclasses import replace
 
-import numpy as np
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
@@ -41,10 +40,8 @@ def variants(scene):
 
 
 def run(scene, keyframes, method, extra, steps):
-    control = Params(scene.control, method='direct' if method == 'none' else method.split()[0], **extra)
+    control = Params(scene.control, method=method.split()[0], **extra)  # none: pairs and measures, never steers
     sim = Simulation(replace(scene, keyframes=keyframes, control=control))
-    if method == 'none':  # the controller pairs and measures as for the others, but never steers
-        sim.control.adjust_velocity = lambda sim, dv: None
     sim.warm_up()
     key_steps = [round(kf.target_time(sim.dt) / sim.dt) for kf in keyframes]
     rows, snaps, at_keys = [], {}, {}
@@ -59,8 +56,8 @@ def run(scene, keyframes, method, extra, steps):
             at_keys[frame.step] = rms
         if frame.step in SNAPSHOTS:
             snaps[frame.step] = frame.positions
-    snaps[0] = sim.model.rest_positions[np.argsort(sim.model.ids)]
-    kept = sim.control.character_kept()
+    snaps[0] = sim.model.rest_positions
+    kept = frame.metrics['character_kept']
     return rows, snaps, at_keys, kept, 1e3 * wall / steps
 
 

@@ -16,6 +16,7 @@ from mcap.records import Channel, Message, Schema
 from mcap.stream_reader import StreamReader
 
 from slime_ros.recording import McapRecorder, qos_profile
+from solver.frame import describe_reached
 
 
 class LogError(ValueError):
@@ -107,9 +108,7 @@ def print_summary(info):
     for topic, meta in info['topics'].items():
         print(f"  {topic:<{width}}  {meta['type']:<32} {meta['count']:>7}")
     for hit in info['keyframes_reached']:
-        chamfer = hit.get('chamfer_spacings')
-        print(f"  keyframe {hit['keyframe']!r} at step {hit['step']} ({hit['time']:.3f} s): RMS "
-              f"{hit['rms_spacings']:.2f} spacings" + (f', Chamfer {chamfer:.2f} spacings' if chamfer else ''))
+        print(f'  {describe_reached(hit)}')
 
 
 def recover(src, dst):

@@ -39,16 +39,21 @@ from rclpy.serialization import serialize_message
 from visualization_msgs.msg import Marker
 
 from slime_ros import messages
+from slime_ros.mcap_settings import CHUNK_BYTES, COMPRESSIONS, MIN_CHUNK_BYTES
 from slime_ros.outputs import LATCHED, NODE_NAME, TOPICS, StepOutputs, message_class, type_name
-from slime_ros.recording import COMPRESSION
 from slime_ros.run_log import RunLog
+from solver.frame import KeyframeReached, describe_reached
 from solver.health import UnstableError
-from solver.keyframes.keyframe import METHODS, KeyframeError, check
+from solver.keyframes.keyframe import CONTROL, KeyframeError, check
 from solver.keyframes.worker import MeshWorker
-from solver.scene import SceneError, load_scene
+from solver.scene import TOP, SceneError, load_scene
+from solver.schema import check_field
 from solver.simulation import Simulation
 
-SCENE_VALUED = ('alpha', 'control_method', 'control_beta', 'control_speed')  # -1 / '': the scene's value
+# parameters that are scene keys: -1 (or '' for the method) means the scene's value, else the key's range
+SCENE_KEYS = {'alpha': TOP.keys['alpha'], 'control_method': CONTROL.keys['method'],
+              'control_beta': CONTROL.keys['beta'], 'control_speed': CONTROL.keys['speed']}
+SCENE_VALUED = tuple(SCENE_KEYS)
 MIN_RTF = 1e-3             # slower than this, a step would wait longer than half an hour at dt = 2 s
 HISTORY = 100              # accepted / rejected keyframe ids kept for the summary (the counts are kept whole)
 # never admitted as mesh roots, whatever the parameter says: these directories and their ancestors
@@ -93,6 +98,14 @@ def _describe(text, read_only=False, low=None, high=None, integer=False):
     return d
 
 
+def _scene_key(name, what):
+    """The descriptor of a parameter that stands for a scene key: its range from the scene's schema."""
+    field = SCENE_KEYS[name]
+    if field.kind == 'choice':
+        return _describe(f"{what}: {', '.join(field.choices)} ('' = the scene's)")
+    return _describe(f"{what}; -1: the scene value (else {field.describe_range()})", low=-1.0, high=field.high)
+
+
 def parameters():
     """(name, default, descriptor) of every parameter; config/sim_node.yaml lists the same."""
     d = _describe
@@ -101,12 +114,10 @@ def parameters():
         ('topic', 'points', d('PointCloud2 topic of the slime', read_only=True)),
         ('keyframe_topic', 'keyframes', d('Marker topic keyframes arrive on', read_only=True)),
         ('frame_id', 'world', d('frame_id of everything published')),
-        ('alpha', -1.0, d('equation 1 blend, 1 = fluid, 0 = elastic; -1: the scene value (else [0, 1])',
-                          low=-1.0, high=1.0)),
-        ('control_method', '', d(f"keyframe method: {', '.join(METHODS)} ('' = the scene's)")),
-        ('control_beta', -1.0, d('blend beta, equation 3; -1: the scene value (else [0, 1])', low=-1.0, high=1.0)),
-        ('control_speed', -1.0, d('direct speed k, m/s, equation 2; -1: the scene value (else (0, 100])',
-                                  low=-1.0, high=100.0)),
+        ('alpha', -1.0, _scene_key('alpha', 'equation 1 blend, 1 = fluid, 0 = elastic')),
+        ('control_method', '', _scene_key('control_method', 'keyframe method')),
+        ('control_beta', -1.0, _scene_key('control_beta', 'blend beta, equation 3')),
+        ('control_speed', -1.0, _scene_key('control_speed', 'direct speed k, m/s, equation 2')),
         ('real_time_factor', 1.0, d(f'simulated seconds per wall second; 0 = as fast as possible, else at least '
                                     f'{MIN_RTF:g}', low=0.0, high=100.0)),
         ('max_steps', 0, d('stop after this many steps (0 = run until shut down)', low=0, high=10**9, integer=True)),
@@ -127,9 +138,10 @@ def parameters():
         ('summary_path', '', d("write a JSON summary here at shutdown ('' = none)", read_only=True)),
         ('record_mcap', '', d("record every published topic and every keyframe marker received to this MCAP "
                               "file ('' = none)", read_only=True)),
-        ('record_compression', 'zstd', d(f"MCAP chunk compression: {', '.join(COMPRESSION)}", read_only=True)),
-        ('record_chunk_bytes', 1 << 20, d('MCAP chunk size (uncompressed bytes): a crash loses at most one chunk',
-                                          read_only=True, low=1024, high=1 << 30, integer=True)),
+        ('record_compression', COMPRESSIONS[0], d(f"MCAP chunk compression: {', '.join(COMPRESSIONS)}",
+                                                  read_only=True)),
+        ('record_chunk_bytes', CHUNK_BYTES, d('MCAP chunk size (uncompressed bytes): a crash loses at most one chunk',
+                                              read_only=True, low=MIN_CHUNK_BYTES, high=1 << 30, integer=True)),
         ('record_rrd', '', d("record the slime, keyframes, RMS and kinetic energy to this rerun .rrd file "
                              "('' = none)", read_only=True)),
     ]
@@ -164,8 +176,8 @@ class SimNode(Node):
         self.timer = self.worker = self.log = None
         self.roots = _resolve_roots(self.get_parameter('allowed_mesh_roots').value)
         compression = self.get_parameter('record_compression').value
-        if compression not in COMPRESSION:
-            raise StartupError(f"record_compression must be one of {', '.join(COMPRESSION)}, got {compression!r}")
+        if compression not in COMPRESSIONS:
+            raise StartupError(f"record_compression must be one of {', '.join(COMPRESSIONS)}, got {compression!r}")
         given = {name: self.get_parameter(name).value for name, _, _ in parameters()}
         given = {k: v for k, v in given.items() if v not in (-1.0, '') or k not in SCENE_VALUED}  # the scene's
         try:
@@ -188,19 +200,21 @@ class SimNode(Node):
                            reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self.create_subscription(Marker, self.get_parameter('keyframe_topic').value, self._on_marker, inbox)
         self.log = RunLog(self.get_parameter('record_mcap').value, self.get_parameter('record_rrd').value,
-                          compression, self.get_parameter('record_chunk_bytes').value)
-        self.outputs = StepOutputs(self.sim, self.get_parameter('frame_id').value)
+                          compression, self.get_parameter('record_chunk_bytes').value,
+                          radius=0.5 * self.sim.model.spacing,
+                          topics={key: pub.topic_name for key, pub in self.pubs.items()})
+        self.outputs = StepOutputs(self.get_parameter('frame_id').value)
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._schedule_timer()
         self.create_timer(0.02, self._collect_meshes, clock=self.steady)
         self._tick_started = time.perf_counter()
         self.started = None  # wall time of the first step
-        self._warned = -10**9  # step of the last CFL warning
+        self.reached, self.steps_redone = [], 0  # from the frames' events
         self.rejected, self.accepted = deque(maxlen=HISTORY), deque(maxlen=HISTORY)
         self.counts = {'accepted': 0, 'rejected': 0}
         self.unstable = None  # the health report that stopped the node
         self.status('started', particles=self.sim.model.count, warm_up_seconds=self.warm_up_seconds,
-                    effects=list(self.sim.effects), allowed_mesh_roots=self.roots)
+                    effects=self.sim.effect_names(), allowed_mesh_roots=self.roots)
 
     # -- parameters -------------------------------------------------------------------------------
     def _check(self, values):
@@ -209,27 +223,13 @@ class SimNode(Node):
         -1 (or '' for the method) means the scene's value; alpha None restores the scene's blend."""
         changes, control = {}, {}
         if 'alpha' in values:
-            alpha = values['alpha']
-            if alpha != -1.0 and not 0.0 <= alpha <= 1.0:
-                raise ValueError(f"alpha must be -1 (the scene's) or in [0, 1], got {alpha}")
-            changes['alpha'] = None if alpha == -1.0 else alpha
+            changes['alpha'] = _scene_value('alpha', values['alpha'])
             self.sim.check_alpha(changes['alpha'])
-        if 'control_method' in values:
-            method = values['control_method']
-            if method and method not in METHODS:
-                raise ValueError(f"control_method must be one of {', '.join(METHODS)} ('' = the scene's), "
-                                 f'got {method!r}')
-            control['method'] = method or self._scene_control['method']
-        if 'control_beta' in values:
-            beta = values['control_beta']
-            if beta != -1.0 and not 0.0 <= beta <= 1.0:
-                raise ValueError(f"control_beta must be -1 (the scene's) or in [0, 1], got {beta}")
-            control['beta'] = self._scene_control['beta'] if beta == -1.0 else beta
-        if 'control_speed' in values:
-            speed = values['control_speed']
-            if speed != -1.0 and not 0.0 < speed <= 100.0:
-                raise ValueError(f"control_speed must be -1 (the scene's) or in (0, 100] m/s, got {speed}")
-            control['speed'] = self._scene_control['speed'] if speed == -1.0 else speed
+        for name in ('control_method', 'control_beta', 'control_speed'):
+            if name in values:
+                key = name[len('control_'):]
+                value = _scene_value(name, values[name])
+                control[key] = self._scene_control[key] if value is None else value
         if control:
             self.sim.check_control(**control)
             changes['control'] = control
@@ -276,7 +276,7 @@ class SimNode(Node):
         try:
             messages.check_size(marker)  # before anything is copied: an over-long marker is not recorded either
             self.log.message('/' + self.get_parameter('keyframe_topic').value.lstrip('/'), type_name(marker),
-                             serialize_message(marker), self.sim.time, LATCHED)
+                             serialize_message(marker), self.outputs.time, LATCHED)
             action, arg = messages.marker_to_request(marker, self.roots, self.sim.dt,
                                                      self.get_parameter('max_mesh_bytes').value)
             if action == 'clear':
@@ -299,7 +299,7 @@ class SimNode(Node):
             self._reject(tag, f'keyframe {tag} could not be used: {exc!r}')
 
     def _load(self, kf):
-        check(kf, self.sim.time, self.sim.dt)
+        check(kf, self.outputs.time, self.sim.dt)
         if kf.id in self.loading:
             self._drop_loading(kf.id, 'replaced by a newer marker with the same id before its mesh was loaded')
         scheduled = self.sim.keyframe_ids()
@@ -347,15 +347,12 @@ class SimNode(Node):
         self.status('keyframe_rejected', id=tag, reason=reason)
 
     # -- output -----------------------------------------------------------------------------------
-    def send(self, key, msg):
-        """Publish, and record the very bytes published (stamped with simulation time)."""
-        data = serialize_message(msg)
-        publisher = self.pubs[key]
-        publisher.publish(data)
-        self.log.message(publisher.topic_name, type_name(msg), data, self.sim.time, TOPICS[key][2])
+    def _publish(self, key, data):
+        self.pubs[key].publish(data)
 
     def status(self, event, **fields):
-        self.send('status', self.outputs.status(event, **fields))
+        """Publish a status line, and record the very bytes published (stamped with simulation time)."""
+        self.log.emit('status', self.outputs.status(event, **fields), self.outputs.time, self._publish)
 
     def _tick(self):
         if self.started is None:
@@ -372,16 +369,10 @@ class SimNode(Node):
             self.pubs['status'].wait_for_all_acked(Duration(seconds=2.0))  # the last word reaches who listens
             self._stop(1)
         self.outputs.frame_id = self.get_parameter('frame_id').value
-        started = self.outputs.keyframe_started()
-        for key, msg in self.outputs.messages(frame, started):
-            self.send(key, msg)
-        self.log.step(self.sim, frame, started, self.outputs.kinetic_energy)
+        self.log.frame(self.outputs, frame, self._publish)
+        self.reached += [e.fields() for e in frame.events if isinstance(e, KeyframeReached)]
+        self.steps_redone += frame.redone
         every = self.get_parameter('status_every').value
-        cfl = float(frame.fields['speed'].max()) * self.sim.dt / self.sim.model.spacing
-        if cfl > 0.5 and frame.step - self._warned >= every:
-            self._warned = frame.step
-            self.status('warning', reason=f'CFL number {cfl:.2f} > 0.5: particles move over half a spacing per '
-                        'step; the run may blow up (lower time.dt, or set time.cfl)')
         if frame.step % every == 0:
             now = time.perf_counter()
             self.status('running', steps_per_second=every / (now - self._tick_started),
@@ -397,15 +388,15 @@ class SimNode(Node):
         raise SystemExit(code)
 
     def summary(self):
-        control = self.sim.control
         wall = time.perf_counter() - self.started if self.started is not None else 0.0
-        return {'steps': self.sim.step_index, 'simulated_seconds': self.sim.time, 'wall_seconds': wall,
-                'simulated_seconds_per_wall_second': self.sim.time / wall if wall > 0 else None,
+        steps, simulated = self.outputs.step, self.outputs.time
+        return {'steps': steps, 'simulated_seconds': simulated, 'wall_seconds': wall,
+                'simulated_seconds_per_wall_second': simulated / wall if wall > 0 else None,
                 'particles': self.sim.model.count, 'warm_up_seconds': self.warm_up_seconds,
                 'keyframes_accepted_count': self.counts['accepted'], 'keyframes_rejected_count': self.counts['rejected'],
                 'keyframes_accepted': list(self.accepted), 'keyframes_rejected': list(self.rejected),
-                'keyframes_reached': control.reached if control is not None else [],
-                'recording': self.log.paths(), 'unstable': self.unstable, 'steps_redone': self.sim.retries}
+                'keyframes_reached': self.reached,
+                'recording': self.log.paths(), 'unstable': self.unstable, 'steps_redone': self.steps_redone}
 
     def close(self):
         """Finish the recordings and stop the mesh worker; safe to call twice."""
@@ -413,6 +404,20 @@ class SimNode(Node):
             self.log.finish()
         if self.worker is not None:
             self.worker.close()
+
+
+def _scene_value(name, value):
+    """A parameter that stands for a scene key: None for the scene's own value (-1, or ''), else the value
+    checked against the key's range (ValueError naming both ways out)."""
+    if value in (-1.0, ''):
+        return None
+    field = SCENE_KEYS[name]
+    try:
+        return check_field(value, field, 'parameter', name)
+    except SceneError:
+        allowed = ', '.join(field.choices) if field.kind == 'choice' else f'in {field.describe_range()}'
+        sentinel = "''" if field.kind == 'choice' else '-1'
+        raise ValueError(f"{name} must be {sentinel} (the scene's) or {allowed}, got {value!r}") from None
 
 
 def _tag(marker):
@@ -431,8 +436,7 @@ def report(summary, path):
               f"{summary['simulated_seconds']:.3f} s simulated"
               + (f', {rate:.3f} simulated s per wall s' if rate else ''), flush=True)
     for hit in summary['keyframes_reached']:
-        print(f"  keyframe {hit['keyframe']!r} at step {hit['step']}: RMS {hit['rms_spacings']:.2f} spacings, "
-              f"Chamfer {hit['chamfer_spacings']:.2f} spacings", flush=True)
+        print(f'  {describe_reached(hit)}', flush=True)
     if summary['keyframes_rejected_count']:
         print(f"  {summary['keyframes_rejected_count']} keyframe(s) rejected (see ~/status)", flush=True)
     for kind, file in summary['recording'].items():

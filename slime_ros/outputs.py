@@ -1,4 +1,4 @@
-"""What a run emits each step, as (topic key, ROS message) pairs.
+"""What a run emits each step, as (topic key, ROS message) pairs, built from the Frame alone.
 
 sim_node publishes these (and records the published bytes); slime-sim
 records the same messages without a ROS graph, so a log from either one
@@ -6,13 +6,12 @@ has the same topics, types and QoS and the replay tool treats them alike."""
 import importlib
 import json
 
-import numpy as np
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64, String
 
 from slime_ros import messages
-from solver.metrics import kinetic_energy
+from solver.frame import KeyframeStarted
 
 NODE_NAME = 'slime_sim'
 STREAM = QoSProfile(depth=5, reliability=ReliabilityPolicy.RELIABLE)
@@ -56,57 +55,26 @@ def message_class(name):
 
 
 class StepOutputs:
-    """Builds each step's messages; remembers which keyframe segment and which
-    reached keyframes it has already announced."""
+    """Builds each step's messages from its Frame; status lines carry the step and time of the last frame."""
 
-    def __init__(self, sim, frame_id='world'):
-        self.sim = sim
+    def __init__(self, frame_id='world'):
         self.frame_id = frame_id
-        self._segment = None
-        self._reached = 0
-        self.kinetic_energy = None  # of the last frame messages() was given
+        self.step, self.time = 0, 0.0
 
     def status(self, event, **fields):
-        sim = self.sim
-        return String(data=json.dumps({'event': event, 'step': sim.step_index, 'time': sim.time, **fields}))
+        return String(data=json.dumps({'event': event, 'step': self.step, 'time': self.time, **fields}))
 
-    def keyframe_started(self):
-        """The keyframe entry whose segment started this step, or None."""
-        control = self.sim.control
-        if control is None or control.current is None or control.current is self._segment:
-            return None
-        self._segment = control.current
-        return control.current[0]  # a keyframes.schedule.Entry
-
-    def target_positions(self):
-        """The keyframe particles in step-0 particle order."""
-        control = self.sim.control
-        positions = np.empty_like(control.targets)
-        positions[self.sim.model.ids] = control.targets
-        return positions
-
-    def messages(self, frame, started=None):
-        """[(key, message)] for one frame; `started` is keyframe_started()'s answer for this step."""
-        sim = self.sim
-        self.kinetic_energy = kinetic_energy(sim.model.mass, sim.v)  # for the rerun log too
+    def messages(self, frame):
+        """[(key, message)] for one frame: the cloud, the clock, the energy, the RMS, and one status line per
+        event (with the keyframe's particles when one started)."""
+        self.step, self.time = frame.step, frame.time
         out = [('points', messages.frame_to_cloud(frame, self.frame_id)),
                ('clock', Clock(clock=messages.stamp(frame.time))),
-               ('kinetic_energy', Float64(data=self.kinetic_energy))]
+               ('kinetic_energy', Float64(data=frame.kinetic_energy))]
         if frame.metrics:
             out.append(('rms', Float64(data=frame.metrics['rms'])))
-        if started is not None:
-            out.append(('keyframe_points', messages.positions_to_cloud(self.target_positions(), self.frame_id,
-                                                                       frame.time)))
-            kf, info = started.keyframe, started.info
-            out.append(('status', self.status('keyframe_started', id=kf.id, target_time=kf.target_time(sim.dt),
-                                              mesh=kf.mesh, scale=kf.scale, orientation=list(kf.orientation),
-                                              mesh_volume=info.get('mesh_volume'))))
-        control = sim.control
-        if control is not None:
-            while control.notices:
-                notice = control.notices.pop(0)
-                out.append(('status', self.status(notice.pop('event'), **notice)))
-            for hit in control.reached[self._reached:]:
-                out.append(('status', self.status('keyframe_reached', **hit)))
-            self._reached = len(control.reached)
+        for event in frame.events:
+            if isinstance(event, KeyframeStarted):
+                out.append(('keyframe_points', messages.positions_to_cloud(event.targets, self.frame_id, frame.time)))
+            out.append(('status', self.status(event.kind, **event.fields())))
         return out

@@ -17,6 +17,8 @@ import sys
 import yaml
 from mcap.writer import CompressionType, Writer
 
+from slime_ros.mcap_settings import CHUNK_BYTES, COMPRESSIONS, MIN_CHUNK_BYTES
+
 PRIMITIVES = {'bool', 'byte', 'char', 'float32', 'float64', 'int8', 'uint8', 'int16', 'uint16', 'int32',
               'uint32', 'int64', 'uint64', 'string', 'wstring'}
 
@@ -76,17 +78,17 @@ def qos_profile(reliable=True, transient_local=False, depth=5):
             'avoid_ros_namespace_conventions': False}
 
 
-COMPRESSION = {'zstd': CompressionType.ZSTD, 'lz4': CompressionType.LZ4, 'none': CompressionType.NONE}
+COMPRESSION = dict(zip(COMPRESSIONS, (CompressionType.ZSTD, CompressionType.LZ4, CompressionType.NONE)))
 
 
 class McapRecorder:
     """Writes serialized ROS 2 messages to one .mcap file."""
 
-    def __init__(self, path, compression='zstd', chunk_size=1 << 20):
+    def __init__(self, path, compression='zstd', chunk_size=CHUNK_BYTES):
         if compression not in COMPRESSION:
             raise ValueError(f"compression must be one of {', '.join(COMPRESSION)}, got {compression!r}")
-        if chunk_size < 1024:
-            raise ValueError(f'chunk_size must be at least 1024 bytes, got {chunk_size}')
+        if chunk_size < MIN_CHUNK_BYTES:
+            raise ValueError(f'chunk_size must be at least {MIN_CHUNK_BYTES} bytes, got {chunk_size}')
         os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
         self.path = path
         self._file = open(path, 'wb')

@@ -1,18 +1,33 @@
 """The files one run leaves: an MCAP log of the messages it emits and a rerun
-`.rrd`, either or both. sim_node and slime-sim feed it the same way; the node
-also publishes the bytes it hands over here."""
+`.rrd`, either or both. sim_node and slime-sim feed it the same way (`frame`);
+the node also publishes the bytes it hands over here."""
 from rclpy.qos import DurabilityPolicy
+from rclpy.serialization import serialize_message
 
+from slime_ros.mcap_settings import CHUNK_BYTES
+from slime_ros.outputs import TOPICS, resolve, type_name
 from slime_ros.recording import McapRecorder, qos_profile
+from solver.frame import KeyframeStarted
+
+
+def serialized(outputs, frame):
+    """(topic key, type name, bytes) of each of a frame's messages."""
+    return [(key, type_name(msg), serialize_message(msg)) for key, msg in outputs.messages(frame)]
 
 
 class RunLog:
-    def __init__(self, mcap=None, rrd=None, compression='zstd', chunk_size=1 << 20, speed_scale=1.0):
+    """`radius`: the particles' drawn radius in rerun, m; `topics`: topic key -> the absolute name it is
+    recorded under (default: as a node named outputs.NODE_NAME without a namespace names them)."""
+
+    def __init__(self, mcap=None, rrd=None, compression='zstd', chunk_size=CHUNK_BYTES, speed_scale=1.0,
+                 radius=0.005, topics=None):
         self.mcap = McapRecorder(mcap, compression, chunk_size) if mcap else None
         self.rerun = None
         if rrd:
             from slime_ros.rerun_recording import RerunRecorder  # rerun is only needed when asked for
             self.rerun = RerunRecorder(rrd, speed_scale)
+        self.radius = radius
+        self.topics = topics or {key: resolve(name) for key, (name, _, _) in TOPICS.items()}
 
     def paths(self):
         return {'mcap': self.mcap.path if self.mcap else None, 'rrd': self.rerun.path if self.rerun else None}
@@ -24,22 +39,37 @@ class RunLog:
             self.mcap.write(topic, type_name, data, int(round(t * 1e9)),
                             qos_profile(transient_local=latched, depth=qos.depth))
 
-    def step(self, sim, frame, started, energy):
-        """rerun entities for one frame; `started` is the keyframe entry whose segment began, or None;
-        `energy` the kinetic energy (J) the step's messages carry."""
+    def record(self, key, type_name, data, t):
+        """Record the bytes of one of the run's own topics (a TOPICS key)."""
+        self.message(self.topics[key], type_name, data, t, TOPICS[key][2])
+
+    def emit(self, key, msg, t, publish=None):
+        """Serialize one message once, hand the bytes to `publish(key, data)` if given, and record them."""
+        data = serialize_message(msg)
+        if publish is not None:
+            publish(key, data)
+        self.record(key, type_name(msg), data, t)
+
+    def frame(self, outputs, frame, publish=None):
+        """Everything of one frame: its messages (built by `outputs`, a StepOutputs) and its rerun entities."""
+        for key, msg in outputs.messages(frame):
+            self.emit(key, msg, frame.time, publish)
+        self.rerun_frame(frame)
+
+    def rerun_frame(self, frame):
+        """The frame's rerun entities: the slime by speed, the energy and RMS, a keyframe that started."""
         if self.rerun is None:
             return
-        radius = 0.5 * sim.model.spacing
-        self.rerun.points(frame.step, frame.time, frame.positions, frame.fields['speed'], radius)
-        values = {'kinetic_energy': energy}
+        self.rerun.points(frame.step, frame.time, frame.positions, frame.fields['speed'], self.radius)
+        values = {'kinetic_energy': frame.kinetic_energy}
         if frame.metrics:
             values['rms'] = frame.metrics['rms']
         self.rerun.scalars(frame.step, frame.time, **values)
-        if started is not None:
-            from slime_ros.rerun_recording import posed_mesh
-            targets = sim.control.targets
-            mesh = posed_mesh(started.outline, started.keyframe.orientation, targets.mean(axis=0))
-            self.rerun.keyframe(frame.step, frame.time, targets, radius, mesh)
+        for event in frame.events:
+            if isinstance(event, KeyframeStarted):
+                from slime_ros.rerun_recording import posed_mesh
+                mesh = posed_mesh(event.outline, event.orientation, event.targets.mean(axis=0))
+                self.rerun.keyframe(frame.step, frame.time, event.targets, self.radius, mesh)
 
     def finish(self):
         for part in (self.mcap, self.rerun):

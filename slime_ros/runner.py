@@ -21,8 +21,9 @@ import time
 import numpy as np
 from tqdm import tqdm
 
+from slime_ros.mcap_settings import CHUNK_BYTES, COMPRESSIONS, MIN_CHUNK_BYTES
+from solver.frame import KeyframeReached, describe_reached
 from solver.health import UnstableError, describe
-from solver.metrics import kinetic_energy
 from solver.scene import SceneError, load_scene
 from solver.simulation import Simulation
 
@@ -36,14 +37,15 @@ def parse_args(argv):
     p.add_argument('--save-every', type=int, default=10, help='keep positions every K steps (default 10)')
     p.add_argument('--no-progress', action='store_true', help='no progress bar')
     p.add_argument('--mcap', help="record what sim_node would publish to this MCAP file (needs rclpy's serializer)")
-    p.add_argument('--mcap-compression', default='zstd', choices=('zstd', 'lz4', 'none'),
-                   help='MCAP chunk compression (default zstd)')
-    p.add_argument('--chunk-bytes', type=int, default=1 << 20,
-                   help='MCAP chunk size in uncompressed bytes; a crash loses at most one chunk (default 1 MiB)')
+    p.add_argument('--mcap-compression', default=COMPRESSIONS[0], choices=COMPRESSIONS,
+                   help=f'MCAP chunk compression (default {COMPRESSIONS[0]})')
+    p.add_argument('--chunk-bytes', type=int, default=CHUNK_BYTES,
+                   help=f'MCAP chunk size in uncompressed bytes; a crash loses at most one chunk (default '
+                        f'{CHUNK_BYTES})')
     p.add_argument('--rrd', help='record the run to this rerun .rrd file')
     args = p.parse_args(argv)
-    if args.chunk_bytes < 1024:
-        p.error('--chunk-bytes must be at least 1024')
+    if args.chunk_bytes < MIN_CHUNK_BYTES:
+        p.error(f'--chunk-bytes must be at least {MIN_CHUNK_BYTES}')
     if args.steps is not None and args.steps < 1:
         p.error('--steps must be at least 1')
     if args.save_every < 1:
@@ -55,29 +57,21 @@ def run_log(args, sim):
     """The RunLog and a per-frame callback that records to it, or (None, None) without --mcap/--rrd."""
     if not (args.mcap or args.rrd):
         return None, None
-    from rclpy.serialization import serialize_message
-
-    from slime_ros.outputs import TOPICS, StepOutputs, resolve, type_name
+    from slime_ros.outputs import StepOutputs
     from slime_ros.run_log import RunLog
-    log = RunLog(args.mcap, args.rrd, args.mcap_compression, args.chunk_bytes)
-    outputs = StepOutputs(sim)
-
-    def record(frame):
-        started = outputs.keyframe_started()
-        for key, msg in outputs.messages(frame, started):
-            name, _, qos = TOPICS[key]
-            log.message(resolve(name), type_name(msg), serialize_message(msg), frame.time, qos)
-        log.step(sim, frame, started, outputs.kinetic_energy)
-    return log, record
+    log = RunLog(args.mcap, args.rrd, args.mcap_compression, args.chunk_bytes, radius=0.5 * sim.model.spacing)
+    outputs = StepOutputs()
+    return log, lambda frame: log.frame(outputs, frame)
 
 
 def run(sim, steps, save_every, progress=True, on_frame=None):
     """Step a simulation; return (summary dict, saved steps, saved positions)."""
     scene = sim.scene
     warm = sim.warm_up()
-    saved_steps, saved = [0], [sim.frame().positions]
+    frame = sim.frame()
+    saved_steps, saved = [0], [frame.positions]
     max_speed, unstable = 0.0, None
-    substeps = []
+    substeps, reached, redone = [], [], 0
     start = time.perf_counter()
     for _ in tqdm(range(steps), desc=scene.name, unit='step', disable=not progress, mininterval=1.0):
         try:
@@ -85,7 +79,9 @@ def run(sim, steps, save_every, progress=True, on_frame=None):
         except UnstableError as exc:
             unstable = exc.report
             break
-        substeps.append(sim.substeps)
+        substeps.append(frame.substeps)
+        redone += frame.redone
+        reached += [e.fields() for e in frame.events if isinstance(e, KeyframeReached)]
         max_speed = max(max_speed, float(frame.fields['speed'].max()))
         if on_frame is not None:
             on_frame(frame)
@@ -93,24 +89,22 @@ def run(sim, steps, save_every, progress=True, on_frame=None):
             saved_steps.append(frame.step)
             saved.append(frame.positions)
     wall = time.perf_counter() - start
-    done = sim.step_index
+    done = frame.step
     summary = {
         'scene': scene.source, 'name': scene.name, 'particles': sim.model.count,
-        'effects': list(sim.effects), 'steps': done, 'dt': sim.dt, 'simulated_seconds': sim.time,
+        'effects': sim.effect_names(), 'steps': done, 'dt': sim.dt, 'simulated_seconds': frame.time,
         'wall_seconds': wall, 'warm_up_seconds': warm, 'steps_per_second': done / wall if wall else None,
-        'simulated_seconds_per_wall_second': sim.time / wall if wall else None,
-        'max_speed': max_speed, 'final_kinetic_energy': kinetic_energy(sim.model.mass, sim.v),
-        'unstable': unstable, 'steps_redone': sim.retries,
+        'simulated_seconds_per_wall_second': frame.time / wall if wall else None,
+        'max_speed': max_speed, 'final_kinetic_energy': frame.kinetic_energy,
+        'unstable': unstable, 'steps_redone': redone,
         'substeps': {'mean': float(np.mean(substeps)), 'max': int(max(substeps))} if substeps else None,
-        'capped_speeds_last_step': int(sim.capped),
+        'capped_speeds_last_step': frame.capped,
         'ms_per_step_by_part': {k: 1e3 * v / max(done, 1) for k, v in sim.seconds.items()},
     }
-    if sim.control is not None:
-        summary['keyframes'] = {
-            'reached': sim.control.reached,
-            'character_kept': sim.control.character_kept(),
-            'sampling': {e.keyframe.id: e.info for e in sim.control.schedule.ordered()},
-        }
+    sampling = sim.keyframe_sampling()
+    if sampling:
+        summary['keyframes'] = {'reached': reached, 'character_kept': frame.metrics.get('character_kept', 1.0),
+                                'sampling': sampling}
     return summary, np.array(saved_steps), np.stack(saved)
 
 
@@ -151,8 +145,7 @@ def main(argv=None):
     print(f"  {summary['steps_per_second']:.1f} steps/s = {summary['simulated_seconds_per_wall_second']:.3f} "
           f"simulated s per wall s; max speed {summary['max_speed']:.3f} m/s")
     for hit in summary.get('keyframes', {}).get('reached', []):
-        print(f"  keyframe {hit['keyframe']!r} at step {hit['step']}: RMS {hit['rms_spacings']:.2f} spacings, "
-              f"Chamfer {hit['chamfer_spacings']:.2f} spacings")
+        print(f'  {describe_reached(hit)}')
     print(f'  trajectory: {trajectory}\n  summary:    {summary_path}')
     if summary['unstable'] is not None:
         print(f"slime-sim: unstable at {describe(summary['unstable'])}; the run stopped there "

@@ -1,4 +1,4 @@
-"""What leaves the solver each step, and the only thing that does."""
+"""What leaves the solver each step, and the only thing that does: the Frame and its events."""
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -12,8 +12,14 @@ class Frame:
     time: float
     positions: np.ndarray   # (N, 3)
     velocities: np.ndarray  # (N, 3)
-    fields: dict = field(default_factory=dict)  # name -> (N,) or (N, 3) per-particle values
+    fields: dict = field(default_factory=dict)   # name -> (N,) or (N, 3) per-particle values
     metrics: dict = field(default_factory=dict)  # keyframe error: keyframe, rms, rms_spacings, chamfer, ...
+    kinetic_energy: float = 0.0                  # J
+    substeps: int = 1                            # taken in this step
+    cfl_number: float = 0.0                      # largest speed at the step's start x substep / spacing
+    capped: int = 0                              # speeds capped by time.cfl in the last substep
+    redone: int = 0                              # times the step was rolled back and taken again
+    events: tuple = ()                           # KeyframeStarted, KeyframeReached, Notice, in order
 
     @property
     def count(self):
@@ -21,3 +27,61 @@ class Frame:
 
     def is_finite(self):
         return bool(np.isfinite(self.positions).all() and np.isfinite(self.velocities).all())
+
+
+@dataclass(frozen=True)
+class KeyframeStarted:
+    """The segment toward a keyframe began this step (the body is paired with the keyframe's particles)."""
+    id: str
+    target_time: float
+    mesh: str
+    scale: float
+    position: tuple       # where the keyframe particles' centroid was put, m
+    orientation: tuple    # quaternion w, x, y, z
+    targets: np.ndarray   # (N, 3) the particle each body particle is steered to, in step-0 order
+    outline: tuple        # (vertices, faces) of the mesh to draw, in its centred frame, or None
+    info: dict            # the sampling's facts (mesh_volume, volume_ratio, ...)
+    kind = 'keyframe_started'
+
+    def fields(self):
+        """The JSON-able facts, for a status message."""
+        return {'id': self.id, 'target_time': self.target_time, 'mesh': self.mesh, 'scale': self.scale,
+                'orientation': list(self.orientation), 'mesh_volume': self.info.get('mesh_volume')}
+
+
+@dataclass(frozen=True)
+class KeyframeReached:
+    """The step at a keyframe's target time, and how close the body came."""
+    keyframe: str
+    step: int
+    time: float
+    rms: float             # m, to the paired particles
+    rms_spacings: float
+    chamfer: float         # m, pairing-free
+    chamfer_spacings: float
+    kind = 'keyframe_reached'
+
+    def fields(self):
+        return {'keyframe': self.keyframe, 'step': self.step, 'time': self.time, 'rms': self.rms,
+                'rms_spacings': self.rms_spacings, 'chamfer': self.chamfer, 'chamfer_spacings': self.chamfer_spacings}
+
+
+@dataclass(frozen=True)
+class Notice:
+    """Something the user should know: kind 'keyframe_late' (its pairing came back after its target
+    time) or 'warning' (a CFL number over its limit, a pairing done in the step after the worker failed)."""
+    kind: str
+    reason: str
+    id: str = None
+    target_time: float = None
+
+    def fields(self):
+        return {k: v for k, v in (('id', self.id), ('target_time', self.target_time), ('reason', self.reason))
+                if v is not None}
+
+
+def describe_reached(hit):
+    """One line for a keyframe_reached event's fields (KeyframeReached.fields(), or its status JSON)."""
+    chamfer = hit.get('chamfer_spacings')
+    return (f"keyframe {hit['keyframe']!r} at step {hit['step']} ({hit['time']:.3f} s): RMS "
+            f"{hit['rms_spacings']:.2f} spacings" + (f', Chamfer {chamfer:.2f} spacings' if chamfer is not None else ''))

@@ -14,7 +14,7 @@ import math
 import numpy as np
 from numba import njit
 
-from .schema import Field, Section
+from .schema import Field, Section, check_section
 
 GUARD = Section('the health check after every step and what a failure does (omit: defaults)', {
     'max_speed': Field('float', 'a faster particle is a failure, m/s (null: 10 spacings per step)', None,
@@ -25,7 +25,6 @@ GUARD = Section('the health check after every step and what a failure does (omit
                         'stop', choices=('stop', 'rollback')),
     'max_retries': Field('int', 'rollbacks of one step before it stops with the report', 3, low=1, high=10),
 }, optional=True)
-DEFAULTS = {'max_speed': None, 'domain_margin': 2.0, 'on_failure': 'stop', 'max_retries': 3}
 
 OK, NON_FINITE, TOO_FAST, OUTSIDE = 0, 1, 2, 3
 CHECKS = {NON_FINITE: 'non-finite', TOO_FAST: 'speed', OUTSIDE: 'domain'}
@@ -61,41 +60,45 @@ def _scan(x, v, vmax2, lo, hi, flags):
     return worst, which
 
 
-def domain(scene, margin):
-    """(lo, hi) the particles must stay within: the boundary box widened by `margin` spacings, else unbounded."""
-    boundary = scene.effects.get('boundary')
-    if boundary is None or boundary.box is None:
-        return np.full(3, -np.inf), np.full(3, np.inf)
-    pad = margin * scene.spacing
-    return np.asarray(boundary.box.min, np.float64) - pad, np.asarray(boundary.box.max, np.float64) + pad
+def domain(boxes, pad):
+    """(lo, hi) the particles must stay within: the box every effect keeps them in (`boxes`, (lo, hi) pairs),
+    widened by `pad` metres on each side; unbounded without one."""
+    lo, hi = np.full(3, -np.inf), np.full(3, np.inf)
+    for box_lo, box_hi in boxes:
+        lo, hi = np.maximum(lo, box_lo), np.minimum(hi, box_hi)
+    return lo - pad, hi + pad
 
 
 class Guard:
-    def __init__(self, scene, count):
-        self.params = {**DEFAULTS, **(scene.guard or {})}
-        speed = self.params['max_speed']
-        self.max_speed = speed if speed is not None else 10.0 * scene.spacing / scene.time.dt
-        self.lo, self.hi = domain(scene, self.params['domain_margin'])
-        self.flags = np.zeros(count, dtype=np.int8)
+    """The check of one simulation: `params` is the scene's guard block (None: its defaults), `boxes` the
+    effects' bounds."""
 
-    def check(self, sim, bad_effect=None):
-        """None if the state is healthy, else the failure report."""
-        worst, which = _scan(sim.x, sim.v, self.max_speed ** 2, self.lo, self.hi, self.flags)
+    def __init__(self, params, spacing, dt, count, boxes):
+        self.params = params if params is not None else check_section({}, GUARD, '<defaults>', 'guard')
+        speed = self.params.max_speed
+        self.max_speed = speed if speed is not None else 10.0 * spacing / dt
+        self.lo, self.hi = domain(boxes, self.params.domain_margin * spacing)
+        self.flags = np.zeros(count, dtype=np.int8)
+        self.worst = -1
+
+    def check(self, state, substeps, bad_effect=None):
+        """None if the state is healthy, else the failure report (`substeps`: how many the step took)."""
+        worst, which = _scan(state.x, state.v, self.max_speed ** 2, self.lo, self.hi, self.flags)
         self.worst = which  # its index in the simulation's current particle order
         if worst == OK:
             return None
         failed = np.flatnonzero(self.flags == worst)
-        ids = sim.model.ids
-        speeds = np.linalg.norm(sim.v[failed].astype(np.float64), axis=1)
+        ids = state.ids
+        speeds = np.linalg.norm(state.v[failed].astype(np.float64), axis=1)
         top = np.argsort(-np.nan_to_num(speeds, nan=np.inf))[:10]
         order = failed[top]
-        return {'step': sim.step_index, 'time': sim.time, 'check': CHECKS[worst], 'count': int(failed.size),
+        return {'step': state.step, 'time': state.time, 'check': CHECKS[worst], 'count': int(failed.size),
                 'particles': [int(ids[i]) for i in order],
-                'positions': sim.x[order].astype(np.float64).tolist(),
+                'positions': state.x[order].astype(np.float64).tolist(),
                 'speeds': speeds[top].tolist(),
                 'worst_particle': int(ids[which]), 'max_speed_allowed': self.max_speed,
                 'domain': [self.lo.tolist(), self.hi.tolist()], 'effect': bad_effect,
-                'substeps': sim.substeps}
+                'substeps': substeps}
 
 
 def describe(report):

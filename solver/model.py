@@ -1,48 +1,46 @@
 """The static description of a simulation: particle masses, rest shape, which
-body each particle came from. Built once from a scene; the arrays are float32
-(positions, masses: half the memory traffic of float64, and a 10k-200k
-particle body at millimetre spacing is far inside float32's 7 digits) and
-C-contiguous, the layout every kernel expects."""
+body each particle came from, in step-0 order. Built once from a scene and
+never changed (its arrays are read-only; what moves is in state.State). The
+arrays are float32 (positions, masses: half the memory traffic of float64,
+and a 10k-200k particle body at millimetre spacing is far inside float32's 7
+digits) and C-contiguous, the layout every kernel expects."""
 from dataclasses import dataclass
 
 import numpy as np
 
 from . import bodies
-from .sph_kernel import w
+from . import effects as effect_registry
 
 REAL = np.float32
 
 
-@dataclass
+@dataclass(frozen=True)
 class Model:
     spacing: float
     rest_density: float
     mass: np.ndarray            # (N,) float32
     rest_positions: np.ndarray  # (N, 3) float32, the shape at step 0
     body: np.ndarray            # (N,) int32, index of the body in the scene
-    ids: np.ndarray             # (N,) int64, the particle's index at step 0 (stable under reordering)
+    ids: np.ndarray             # (N,) int64, 0 .. N-1: the step-0 index of each particle
     source: str = '<scene>'
+
+    def __post_init__(self):
+        for array in (self.mass, self.rest_positions, self.body, self.ids):
+            array.flags.writeable = False
 
     @property
     def count(self):
         return self.mass.shape[0]
 
 
-def lattice_kernel_sum(spacing, support):
-    """sum_j W(|x_j|) over an infinite cubic lattice of spacing d around a site."""
-    reach = int(np.ceil(support / spacing))
-    k = np.arange(-reach, reach + 1) * spacing
-    offsets = np.stack(np.meshgrid(k, k, k, indexing='ij'), axis=-1).reshape(-1, 3)
-    return sum(w(r, support) for r in np.linalg.norm(offsets, axis=1))
-
-
 def particle_mass(scene):
-    """The mass that gives an interior lattice particle exactly the rest density
-    under the scene's SPH kernel (rho0 d^3 when the scene has no SPH)."""
-    sph = scene.effects.get('sph')
-    if sph is None:
-        return scene.density * scene.spacing ** 3
-    return scene.density / lattice_kernel_sum(scene.spacing, sph.kernel_radius * scene.spacing)
+    """The mass the first calibrating effect asks for (sph: the rest density under its kernel), else
+    rho0 d^3."""
+    for name, cls in effect_registry.classes(scene.effects, scene.source).items():
+        mass = cls.particle_mass(scene.effects[name], scene.spacing, scene.density)
+        if mass is not None:
+            return mass
+    return scene.density * scene.spacing ** 3
 
 
 def build_model(scene):

@@ -9,8 +9,9 @@ from dataclasses import dataclass
 
 import yaml
 
+from . import blend
 from . import effects as effect_registry
-from .keyframes.keyframe import CONTROL, KEYFRAME, Keyframe, KeyframeError
+from .keyframes.keyframe import CONTROL, KEYFRAME, Keyframe, KeyframeError, check_method
 from .keyframes.keyframe import check as check_keyframe
 from .health import GUARD
 from .schema import Field, Params, SceneError, Section, check_field, check_section
@@ -107,19 +108,8 @@ def _check_effects(data, source):
     for name, block in data.items():
         module = effect_registry.load(name, source)
         checked[name] = check_section(block, module.PARAMS, source, f'effects.{name}')
-        if hasattr(module, 'check'):  # checks that span several keys
-            module.check(checked[name], source)
+        module.Effect.check(checked[name], source)
     return checked
-
-
-def _check_alpha(alpha, effects, source):
-    both = 'sph' in effects and 'shape_matching' in effects
-    if both and alpha is None:
-        raise SceneError(f'{source}: alpha: missing; a scene with both sph and shape_matching needs '
-                         'alpha in [0, 1] (1 = fluid, 0 = elastic)')
-    if not both and alpha is not None:
-        raise SceneError(f'{source}: alpha: blends sph with shape_matching (equation 1), but the scene '
-                         'does not name both; remove alpha or add the missing effect')
 
 
 def _check_keyframes(blocks, dt, source, base_dir):
@@ -141,14 +131,16 @@ def _check_keyframes(blocks, dt, source, base_dir):
     return keyframes
 
 
-def _check_reference_method(keyframes, control, effects, alpha, source):
+def _check_methods(keyframes, control, effects, alpha, source):
     default = control.method if control is not None else CONTROL.keys['method'].default
-    has_sm = 'shape_matching' in effects and alpha != 1.0
+    classes = effect_registry.classes(effects, source)
+    weights = blend.weights(alpha, classes)
+    steerable = any(cls.steers_reference and weights[name] > 0.0 for name, cls in classes.items())
     for k, kf in enumerate(keyframes):
-        if (kf.method or default) == 'reference' and not has_sm:
-            raise SceneError(f'{source}: keyframes[{k}]: method reference moves the shape-matching reference, '
-                             'but shape_matching does not run here (not listed, or alpha is 1); '
-                             'add it, or choose control.method direct or blend')
+        try:
+            check_method(kf.method or default, steerable)
+        except KeyframeError as exc:
+            raise SceneError(f'{source}: keyframes[{k}]: {exc}') from None
 
 
 def scene_from_dict(data, source='<dict>', base_dir='.'):
@@ -167,9 +159,9 @@ def scene_from_dict(data, source='<dict>', base_dir='.'):
     plain = {k: v for k, v in TOP.keys.items() if k not in ('bodies', 'effects')}
     checked = check_section(top, Section(TOP.doc, plain), source, '')
     checked_effects = _check_effects(effects, source)
-    _check_alpha(checked.alpha, checked_effects, source)
+    blend.check_scene(checked.alpha, effect_registry.classes(checked_effects, source), source)
     keyframes = _check_keyframes(checked.keyframes, checked.time.dt, source, base_dir)
-    _check_reference_method(keyframes, checked.control, checked_effects, checked.alpha, source)
+    _check_methods(keyframes, checked.control, checked_effects, checked.alpha, source)
     return Scene(
         name=checked.name, spacing=checked.spacing, density=checked.density, alpha=checked.alpha,
         reorder_every=checked.reorder_every,

@@ -58,3 +58,17 @@ def record_keyframed_run(tmp, steps, *args):
     scene.write_text(yaml.safe_dump(keyframed_ball(steps)))
     assert runner.main([str(scene), '--out', str(tmp / 'o'), '--no-progress', *args]) == 0
     return tmp
+
+
+def run_steps(sim, n):
+    """Take n steps; (the last Frame, every event of them in order)."""
+    frame, events = sim.frame(), []
+    for _ in range(n):
+        frame = sim.step()
+        events += frame.events
+    return frame, events
+
+
+def reached(events):
+    """The keyframe_reached events' fields, in order."""
+    return [e.fields() for e in events if e.kind == 'keyframe_reached']

@@ -1,15 +1,11 @@
 """The effects a scene may name, one module each, imported only when named.
 
 Each module defines PARAMS (the schema of its block in the scene file) and
-Effect, a thin class over private @njit kernels (defaults in base.EffectBase):
-
-- ``Effect(params, model, weight)`` allocates its scratch once;
-- ``stage`` is 'velocity' (adds ``weight`` times its velocity change to dv in
-  ``add_velocity(ctx, dv)``) or 'collision' (``collide(ctx)`` fixes x and v
-  after integration);
-- ``needs_neighbors`` says whether it reads the step's shared NeighborGrid;
-- ``particle_arrays()`` lists (array, axis) pairs that follow the particles
-  when they are reordered; ``fields()`` names per-particle outputs for the Frame.
+Effect, a thin class over private @njit kernels with the hooks of
+base.EffectBase (its stage, its role in equation 1's blend, its kept state,
+its stable substep, its bounds ...). ``Effect(params, model, weight)``
+allocates its scratch once. A new effect is a module and a line in REGISTRY
+(or ``register(name, module)`` from outside the package).
 """
 import importlib
 
@@ -23,8 +19,24 @@ REGISTRY = {
 }
 
 
+def register(name, module):
+    """Make effect `name` available to scenes: `module` (a module object or its import path) defines
+    PARAMS and Effect."""
+    if name in REGISTRY:
+        raise ValueError(f'effect {name!r} is registered already')
+    if not isinstance(module, str) and not (hasattr(module, 'PARAMS') and hasattr(module, 'Effect')):
+        raise ValueError(f'effect {name!r}: its module must define PARAMS and Effect')
+    REGISTRY[name] = module
+
+
 def load(name, source='<scene>'):
     """The module of effect `name`; an unknown name is an error listing the valid ones."""
     if name not in REGISTRY:
         raise SceneError(f"{source}: effects.{name}: unknown effect; valid effects: {', '.join(REGISTRY)}")
-    return importlib.import_module(REGISTRY[name])
+    module = REGISTRY[name]
+    return importlib.import_module(module) if isinstance(module, str) else module
+
+
+def classes(names, source='<scene>'):
+    """Effect name -> its Effect class, for the effects a scene names."""
+    return {name: load(name, source).Effect for name in names}

@@ -1,23 +1,46 @@
-"""The defaults every effect shares, so that an effect states only what it does."""
+"""The effect interface and its defaults, so that an effect states only what it does.
+
+The simulation asks these hooks instead of knowing effects by name: a new
+effect is one module (PARAMS and Effect) and its registry line."""
+import math
 
 
 class EffectBase:
-    stage = 'velocity'          # or 'collision'
-    needs_neighbors = False     # reads the step's shared NeighborGrid (then defines `support`)
+    stage = 'velocity'        # 'velocity': add_velocity(state, substep, dv); 'collision': collide(state, substep)
+    blend = None              # blend.VISCOUS or blend.ELASTIC: weighted by alpha in equation 1, else weight 1
+    needs_neighbors = False   # reads substep.grid, the step's shared NeighborGrid (then defines `support`, m)
+    steers_reference = False  # has steer_reference(target, s): the keyframe method `reference` moves its shape
 
-    def particle_arrays(self):
-        """(array, particle axis) pairs that must follow the particles when they are reordered."""
+    @staticmethod
+    def check(params, source):
+        """Checks that span several keys of the effect's block (SceneError); the schema checks each key."""
+
+    @staticmethod
+    def particle_mass(params, spacing, density):
+        """The particle mass this effect needs for the rest density (kg), or None: no calibration."""
+        return None
+
+    def kept(self):
+        """The arrays (state.Kept) this effect keeps between steps; the State reorders, saves and restores them."""
         return []
 
-    def reordered(self):
-        """Called after the particles were reordered."""
+    def state_changed(self):
+        """The particles were reordered or a step was rolled back: drop what was derived from their order."""
+
+    def largest_substep(self, adaptive):
+        """The longest substep (s) this effect is stable at, under time.adaptive's limits (`adaptive`)."""
+        return math.inf
+
+    def bounds(self):
+        """(lo, hi) corners of a box this effect keeps the particles in, or None."""
+        return None
 
     def fields(self):
-        """Per-particle outputs for the Frame: name -> (N,) array."""
+        """Per-particle outputs for the Frame: name -> (N,) array, in the current particle order."""
         return {}
 
-    def save(self):
-        """Keep what a step changes besides x and v, so that a failed step can be redone."""
-
-    def restore(self):
-        """Go back to what save() kept."""
+    def profile(self, state, substep, dv):
+        """(label, calls per step, zero-argument callable) for each kernel of one substep, for bench/profile_step."""
+        call = (lambda: self.add_velocity(state, substep, dv)) if self.stage == 'velocity' else \
+            (lambda: self.collide(state, substep))
+        return [('', 1, call)]

@@ -52,10 +52,6 @@ def wall_planes(params, source='<scene>'):
     return np.array(points, dtype=np.float64), np.array(normals, dtype=np.float64)
 
 
-def check(params, source):
-    wall_planes(params, source)
-
-
 @njit(cache=True, parallel=True)
 def _solve_walls(x, v, points, normals, friction, restitution):
     for i in prange(x.shape[0]):
@@ -92,6 +88,15 @@ class Effect(EffectBase):
         self.points, self.normals = wall_planes(params)
         self.friction = params.friction
         self.restitution = params.restitution
+        self.box = None if params.box is None else (np.asarray(params.box.min, np.float64),
+                                                    np.asarray(params.box.max, np.float64))
 
-    def collide(self, ctx):
-        _solve_walls(ctx.x, ctx.v, self.points, self.normals, self.friction, self.restitution)
+    @staticmethod
+    def check(params, source):
+        wall_planes(params, source)
+
+    def bounds(self):
+        return self.box
+
+    def collide(self, state, substep):
+        _solve_walls(state.x, state.v, self.points, self.normals, self.friction, self.restitution)

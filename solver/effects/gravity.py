@@ -22,5 +22,5 @@ class Effect(EffectBase):
     def __init__(self, params, model, weight):
         self.g = np.asarray(params.g, dtype=np.float64) * weight
 
-    def add_velocity(self, ctx, dv):
-        _add_acceleration(self.g, ctx.h, dv)
+    def add_velocity(self, state, substep, dv):
+        _add_acceleration(self.g, substep.h, dv)

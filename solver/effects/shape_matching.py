@@ -32,10 +32,12 @@ a purely elastic body.
 import numpy as np
 from numba import njit, prange
 
+from ..blend import ELASTIC
 from ..neighbors import NeighborGrid
 from ..rotation import extract_rotation, extrapolate
-from .base import EffectBase
 from ..schema import Field, Section
+from ..state import Kept
+from .base import EffectBase
 
 PARAMS = Section('shape matching, the elastic velocity v', {
     'stiffness': Field('float', 'share of the way to the goal position covered per step', 0.1,
@@ -285,6 +287,9 @@ def _remember(history, slot, x):
 
 
 class Effect(EffectBase):
+    blend = ELASTIC
+    steers_reference = True
+
     def __init__(self, params, model, weight):
         n = model.count
         self.weight = float(weight)
@@ -312,11 +317,18 @@ class Effect(EffectBase):
         self._clusters_stale = True
         self._steer = None    # (target shape, s) while a keyframe moves the reference
         self._steered = None  # its scratch, allocated on the first keyframe
-        self._saved_quats = None  # allocated by the first save() (guard.on_failure: rollback)
+
+    def kept(self):
+        # the history is not rolled back: a redone step writes its slot again with the same positions
+        return [Kept('history', self.history, 1, rolled_back=False), Kept('quats', self.quats),
+                Kept('last_quats', self.last_quats)]
+
+    def state_changed(self):
+        self._clusters_stale = True  # the table holds slots, and torn links were dropped from it: rebuild it
 
     def steer_reference(self, target, s):
-        """Move the reference from the lagged shape toward `target` (N x 3, this
-        effect's particle order) by the share s in [0, 1]; None stops it."""
+        """Move the reference from the lagged shape toward `target` (N x 3, the current particle order) by
+        the share s in [0, 1]; None stops it."""
         if target is None:
             self._steer = None
             return
@@ -330,40 +342,54 @@ class Effect(EffectBase):
             return self.history[0]
         return self.history[(step + 1) % (self.lag + 1)]
 
-    def save(self):
-        if self._saved_quats is None:
-            self._saved_quats = np.empty((2, *self.quats.shape))
-        self._saved_quats[0] = self.quats
-        self._saved_quats[1] = self.last_quats
-
-    def restore(self):
-        self.quats[...] = self._saved_quats[0]
-        self.last_quats[...] = self._saved_quats[1]
-        self._clusters_stale = True  # torn links were dropped from the table: rebuild it
-
-    def add_velocity(self, ctx, dv):
-        first = ctx.substep == 0  # the reference and its clusters belong to the output step
-        if self.lagged and first:
-            _remember(self.history, ctx.step_index % (self.lag + 1), ctx.x)
-        ref = self.reference(ctx.step_index)
+    def _steered_reference(self, state, substep):
+        """The step's reference: the lagged shape (recorded at the step's start), moved toward a keyframe."""
+        if self.lagged and substep.index == 0:  # the reference belongs to the output step
+            _remember(self.history, state.step % (self.lag + 1), state.x)
+        ref = self.reference(state.step)
         if self._steer is not None:
             _blend_shapes(ref, self._steer[0], self._steer[1], self._steered)
             ref = self._steered
+        return ref
+
+    def _reference_for(self, state, substep):
+        """The step's reference, its clusters rebuilt when due."""
+        ref = self._steered_reference(state, substep)
         moving = self.lagged or self._steer is not None
-        if self._clusters_stale or (moving and first and ctx.step_index % self.refresh == 0):
+        if self._clusters_stale or (moving and substep.index == 0 and state.step % self.refresh == 0):
             self.clusters.build(ref)
             self._clusters_stale = False
-        if self.lagged:
-            _drop_torn_members(ctx.x, self.clusters.table, self.clusters.counts, self.tear_radius)
-        _eval_member_weights(self.clusters.counts, ctx.model.mass, self.weights)
+        return ref
+
+    def add_velocity(self, state, substep, dv):
+        ref = self._reference_for(state, substep)
         table, counts = self.clusters.table, self.clusters.counts
-        _solve_clusters(ctx.x, ctx.v, ref, table, counts, self.weights, self.moment, self.quats,
-                        self.last_quats, self.rot, self.c_ref, self.c_cur, self.vel, self.spin, self.iterations)
-        _eval_goal_velocity(ctx.x, ctx.v, ref, table, counts, self.rot, self.c_ref, self.c_cur,
-                            self.vel, self.spin, self.stiffness / ctx.dt, self.damping, self.weight, dv)
+        if self.lagged:
+            _drop_torn_members(state.x, table, counts, self.tear_radius)
+        _eval_member_weights(counts, state.mass, self.weights)
+        self._solve(state, ref)
+        self._goal_velocity(state, substep, ref, dv)
 
-    def particle_arrays(self):
-        return [(self.history, 1), (self.quats, 0), (self.last_quats, 0)]
+    def _solve(self, state, ref):
+        _solve_clusters(state.x, state.v, ref, self.clusters.table, self.clusters.counts, self.weights, self.moment,
+                        self.quats, self.last_quats, self.rot, self.c_ref, self.c_cur, self.vel, self.spin,
+                        self.iterations)
 
-    def reordered(self):
-        self._clusters_stale = True
+    def _goal_velocity(self, state, substep, ref, dv):
+        _eval_goal_velocity(state.x, state.v, ref, self.clusters.table, self.clusters.counts, self.rot, self.c_ref,
+                            self.c_cur, self.vel, self.spin, self.stiffness / substep.dt, self.damping, self.weight,
+                            dv)
+
+    def profile(self, state, substep, dv):
+        """The kernels of one substep on copies of the warm starts, clusters rebuilt 1 / cluster_refresh of
+        the steps (a moving reference)."""
+        ref = np.ascontiguousarray(self.reference(state.step))
+        c = self.clusters
+        c.build(ref)
+        rebuilds = 1.0 / self.refresh if self.lagged or self._steer is not None else 0.0
+        return [('reference', 1, lambda: self._steered_reference(state, substep)),
+                ('clusters: sort', rebuilds, lambda: c.sort(ref)), ('clusters: query', rebuilds, c.query),
+                ('drop torn', 1, lambda: _drop_torn_members(state.x, c.table, c.counts, self.tear_radius)),
+                ('weights', 1, lambda: _eval_member_weights(c.counts, state.mass, self.weights)),
+                ('solve clusters', 1, lambda: self._solve(state, ref)),
+                ('goal velocity', 1, lambda: self._goal_velocity(state, substep, ref, dv))]

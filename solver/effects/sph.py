@@ -14,12 +14,15 @@
   (v_j - v_i) W_ij: antisymmetric pairwise (momentum conserving) and, with
   eps <= 1, a relaxation step that cannot blow up however viscous the slime is.
 """
+import math
+
 import numpy as np
 from numba import njit, prange
 
+from ..blend import VISCOUS
 from .base import EffectBase
 from ..schema import Field, Section
-from ..sph_kernel import SIGMA, cubic
+from ..sph_kernel import SIGMA, cubic, w
 
 PARAMS = Section('SPH, the viscous velocity u', {
     'kernel_radius': Field('float', 'support radius H of the cubic spline kernel, in spacings', 2.0,
@@ -92,8 +95,22 @@ def _eval_forces(x, v, table, counts, mass, rho, p_term, support, dt, eps, weigh
         dv[i, 2] += weight * (dt * a2 + eps * s2)
 
 
+def lattice_kernel_sum(spacing, support):
+    """sum_j W(|x_j|) over an infinite cubic lattice of spacing d around a site."""
+    reach = int(np.ceil(support / spacing))
+    k = np.arange(-reach, reach + 1) * spacing
+    offsets = np.stack(np.meshgrid(k, k, k, indexing='ij'), axis=-1).reshape(-1, 3)
+    return sum(w(r, support) for r in np.linalg.norm(offsets, axis=1))
+
+
 class Effect(EffectBase):
     needs_neighbors = True
+    blend = VISCOUS
+
+    @staticmethod
+    def particle_mass(params, spacing, density):
+        """The mass that gives an interior lattice particle exactly the rest density under this kernel."""
+        return density / lattice_kernel_sum(spacing, params.kernel_radius * spacing)
 
     def __init__(self, params, model, weight):
         n = model.count
@@ -106,24 +123,29 @@ class Effect(EffectBase):
         self.pressure = np.empty(n, dtype=np.float32)
         self.pressure_term = np.empty(n, dtype=np.float64)  # p / rho^2
 
-    def add_velocity(self, ctx, dv):
-        self.density_pass(ctx)
-        self.force_pass(ctx, dv)
+    def add_velocity(self, state, substep, dv):
+        self.density_pass(state, substep)
+        self.force_pass(state, substep, dv)
 
-    def density_pass(self, ctx):
+    def density_pass(self, state, substep):
         """Density, pressure and p / rho^2 of every particle (the first of the two pair passes)."""
-        grid = ctx.grid
-        _eval_density_pressure(ctx.x, grid.table, grid.counts, ctx.model.mass, self.support,
+        grid = substep.grid
+        _eval_density_pressure(state.x, grid.table, grid.counts, state.mass, self.support,
                                self.rho0, self.c2, self.density, self.pressure, self.pressure_term)
 
-    def force_pass(self, ctx, dv):
+    def force_pass(self, state, substep, dv):
         """Pressure and XSPH velocity change from the densities of density_pass."""
-        grid = ctx.grid
-        _eval_forces(ctx.x, ctx.v, grid.table, grid.counts, ctx.model.mass, self.density,
-                     self.pressure_term, self.support, ctx.h, self.eps * ctx.h / ctx.dt, self.weight, dv)
+        grid = substep.grid
+        _eval_forces(state.x, state.v, grid.table, grid.counts, state.mass, self.density,
+                     self.pressure_term, self.support, substep.h, self.eps * substep.h / substep.dt, self.weight, dv)
 
-    def particle_arrays(self):
-        return [(self.density, 0), (self.pressure, 0), (self.pressure_term, 0)]
+    def largest_substep(self, adaptive):
+        """time.adaptive's sound limit: a pressure wave crosses at most `sound` kernel supports a substep."""
+        return adaptive.sound * self.support / math.sqrt(self.c2)
+
+    def profile(self, state, substep, dv):
+        return [('density', 1, lambda: self.density_pass(state, substep)),
+                ('forces', 1, lambda: self.force_pass(state, substep, dv))]
 
     def fields(self):
         return {'density': self.density}

@@ -21,15 +21,20 @@ The segment toward a keyframe starts (t0) when the previous keyframe is
 reached, or when this keyframe becomes the next one. When it starts, every
 particle is paired with one keyframe particle (correspondence.correspond).
 After the last keyframe: `hold` keeps steering to it, `release` stops.
+Method `none` pairs and measures but never steers: the uncontrolled baseline.
 """
+from dataclasses import dataclass
+
 import numpy as np
 from numba import njit, prange
 from scipy.spatial import cKDTree
 
+from ..frame import KeyframeStarted, KeyframeReached, Notice
 from ..metrics import chamfer
 from ..rotation import extract_rotation
+from ..state import Kept
 from .correspondence import correspond
-from .keyframe import KeyframeError
+from .keyframe import KeyframeError, check_method
 from .schedule import Schedule
 
 @njit(cache=True, parallel=True)
@@ -122,60 +127,82 @@ def _axis_angle(rot):
     return axis / norm * angle if norm > 1e-12 else np.zeros(3)
 
 
-class Controller:
-    """The keyframe schedule of one simulation and the steering toward it."""
+@dataclass(frozen=True, eq=False)
+class Segment:
+    """The stretch of time in which the body is steered toward one scheduled keyframe."""
+    entry: object     # schedule.Entry
+    t0: float         # when it began, s
+    t_key: float      # the keyframe's target time, s
+    method: str
 
-    def __init__(self, sim, params):
-        self.sim = sim
+
+@dataclass(frozen=True, eq=False)
+class PendingPairing:
+    """A segment waiting for its pairing, computed elsewhere (the mesh worker)."""
+    entry: object
+    t_prev: float
+    job: object       # done(), result() -> the pairing of the particles in their order at the request
+    ids: np.ndarray   # that order (state.ids then)
+    world: np.ndarray  # the keyframe's particles, posed
+    position: np.ndarray
+
+
+class Controller:
+    """The keyframe schedule of one simulation and the steering toward it.
+
+    `events` collects what happened (KeyframeStarted, KeyframeReached, Notice) until the simulation puts
+    them into its next Frame."""
+
+    def __init__(self, params, model, state, dt, limits, steerable):
         self.params = params
-        self.schedule = Schedule(sim.model.count, sim.model.spacing, sim.dt, sim.keyframe_limits())
+        self.model, self.state, self.dt = model, state, dt
+        self.steerable = steerable  # the effect whose reference the method `reference` moves, or None
+        self.schedule = Schedule(model.count, model.spacing, dt, limits)
         self.pairing = None       # pairing(source, target, principal) -> job (done(), result()), or in the step
-        self._pending = None      # (entry, t_prev, job, ids at the request, world) while a pairing runs elsewhere
-        self.notices = []         # events for the owner to report (a keyframe paired after its time), drained by it
-        self.targets = np.zeros_like(sim.x)
+        self.pending = None       # PendingPairing while a pairing runs elsewhere
+        self.events = []
+        self.targets = np.zeros_like(state.x)
         self.quat = np.array([1.0, 0.0, 0.0, 0.0])
         self.rot = np.eye(3)
         self.pose = np.zeros((10, 3))   # scratch of _pose_error
-        self.dv_physics = np.zeros_like(sim.x)  # dv before the control changed it
+        self.dv_physics = np.zeros_like(state.x)  # scratch: dv before the control changed it
         self.agreement = np.zeros(3)            # running sums of _change_agreement
-        self._saved_agreement = np.zeros(3)     # save() / restore() for a redone step
-        self.current = None       # (entry, t0, t_key, method) of the segment being steered
+        self.current = None       # the Segment being steered
         self.key_tree = None
-        self.reached = []         # metrics at each keyframe's target step
         self.metrics = {}
-
-    def save(self):
-        self._saved_agreement[...] = self.agreement
-        self._saved_metrics = self.metrics
-
-    def restore(self):
-        self.agreement[...] = self._saved_agreement
-        self.metrics = self._saved_metrics
+        for kept in (Kept('keyframes.targets', self.targets, 0, rolled_back=False),
+                     Kept('keyframes.pose_warm_start', self.quat, None), Kept('keyframes.agreement', self.agreement, None)):
+            state.declare(kept)
 
     def add(self, kf, sampled=None):
-        method = kf.method or self.params.method
-        if method == 'reference' and 'shape_matching' not in self.sim.effects:
-            raise KeyframeError(f'keyframe {kf.id!r}: method reference steers the shape-matching reference, but '
-                                'this scene runs no shape_matching (alpha 1 or not listed); use direct or blend')
-        info = self.schedule.add(kf, self.sim.time, sampled)
-        if self.current is not None and self.current[0].keyframe.id == kf.id:
+        try:
+            check_method(kf.method or self.params.method, self.steerable is not None)
+        except KeyframeError as exc:
+            raise KeyframeError(f'keyframe {kf.id!r}: {exc}') from None
+        info = self.schedule.add(kf, self.state.time, sampled)
+        if self.current is not None and self.current.entry.keyframe.id == kf.id:
             self.current = None   # replaced: start its segment again from now
         return info
 
     def remove(self, kf_id):
         self.schedule.remove(kf_id)
-        if self.current is not None and self.current[0].keyframe.id == kf_id:
+        if self.current is not None and self.current.entry.keyframe.id == kf_id:
             self._release()
 
     def clear(self):
         self.schedule.clear()
         self._release()
 
+    def restart(self, params):
+        """New control parameters; the next step starts the segment again with them."""
+        self.params = params
+        self.current = None
+
     def _release(self):
         self.current = None
-        self._pending = None
-        if 'shape_matching' in self.sim.effects:
-            self.sim.effects['shape_matching'].steer_reference(None, 0.0)
+        self.pending = None
+        if self.steerable is not None:
+            self.steerable.steer_reference(None, 0.0)
 
     def _activate(self, entry, t_prev):
         """Pair the body with the entry's particles and start its segment. With
@@ -183,111 +210,118 @@ class Controller:
         first, before anything is published, stays in the step, so a run
         starts as offline), and the segment starts at the first step after the
         pairing is back."""
-        sim = self.sim
-        centre = (sim.model.mass[:, None] * sim.x).sum(axis=0) / sim.model.mass.sum()
+        state, mass = self.state, self.state.mass
+        centre = (mass[:, None] * state.x).sum(axis=0) / mass.sum()
         world = self.schedule.world_particles(entry, centre)
-        if self.pairing is not None and sim.step_index > 0:
-            job = self.pairing(sim.x.copy(), world, self.params.principal_axes)
-            self._pending = (entry, t_prev, job, sim.model.ids.copy(), world)
+        kf = entry.keyframe
+        position = np.asarray(kf.position if kf.position is not None else centre, dtype=np.float64)
+        if self.pairing is not None and state.step > 0:
+            job = self.pairing(state.x.copy(), world, self.params.principal_axes)
+            self.pending = PendingPairing(entry, t_prev, job, state.ids.copy(), world, position)
             return
-        self._start(entry, t_prev, world, correspond(sim.x, world, principal=self.params.principal_axes))
+        self._start(entry, t_prev, world, position, correspond(state.x, world, principal=self.params.principal_axes))
 
-    def _start(self, entry, t_prev, world, perm):
-        sim = self.sim
+    def _start(self, entry, t_prev, world, position, perm):
+        state, dt = self.state, self.dt
         self.targets[:] = world[perm]
         self.key_tree = cKDTree(world)
-        t0 = max(t_prev, sim.time)
         kf = entry.keyframe
-        self.current = (entry, t0, kf.target_time(sim.dt), kf.method or self.params.method)
-        if kf.target_time(sim.dt) <= sim.time + 0.5 * sim.dt:
-            self.notices.append({'event': 'keyframe_late', 'id': kf.id, 'target_time': kf.target_time(sim.dt),
-                                 'reason': 'its pairing (in the mesh worker) came back after its target time'})
+        t_key = kf.target_time(dt)
+        self.current = Segment(entry, max(t_prev, state.time), t_key, kf.method or self.params.method)
+        self.events.append(KeyframeStarted(kf.id, t_key, kf.mesh, kf.scale, tuple(float(c) for c in position),
+                                           tuple(kf.orientation), state.in_step0_order(self.targets), entry.outline,
+                                           entry.info))
+        if t_key <= state.time + 0.5 * dt:
+            self.events.append(Notice('keyframe_late', 'its pairing (in the mesh worker) came back after its '
+                                      'target time', kf.id, t_key))
 
     def _finish_pairing(self):
         """Start the pending segment if its pairing is back."""
-        entry, t_prev, job, ids, world = self._pending
-        if not job.done():
+        p = self.pending
+        if not p.job.done():
             return
-        self._pending = None
+        self.pending = None
         try:
-            perm = job.result()
+            perm = p.job.result()
         except Exception as exc:  # the worker failed or was stopped: pair here rather than lose the keyframe
-            self.notices.append({'event': 'warning', 'id': entry.keyframe.id,
-                                 'reason': f'pairing in the mesh worker failed ({exc}); paired in the step'})
-            by_slot = correspond(self.sim.x, world, principal=self.params.principal_axes)
+            self.events.append(Notice('warning', f'pairing in the mesh worker failed ({exc}); paired in the step',
+                                      p.entry.keyframe.id))
+            by_slot = correspond(self.state.x, p.world, principal=self.params.principal_axes)
         else:  # perm pairs the particles in their order at the request; they may have been reordered since
             by_id = np.empty_like(perm)
-            by_id[ids] = perm
-            by_slot = by_id[self.sim.model.ids]
-        self._start(entry, t_prev, world, by_slot)
+            by_id[p.ids] = perm
+            by_slot = by_id[self.state.ids]
+        self._start(p.entry, p.t_prev, p.world, p.position, by_slot)
 
-    def before_velocity(self, sim):
+    def before_velocity(self):
         """Pick the segment for the step about to be taken and steer the reference."""
-        t_end = sim.time + sim.dt
+        dt = self.dt
+        t_end = self.state.time + dt
         entries = self.schedule.ordered()
-        if self._pending is not None and not any(e is self._pending[0] for e in entries):
-            self._pending = None  # removed or replaced while its pairing ran
-        if self._pending is not None:
+        if self.pending is not None and not any(e is self.pending.entry for e in entries):
+            self.pending = None  # removed or replaced while its pairing ran
+        if self.pending is not None:
             self._finish_pairing()  # its segment starts once the pairing is back; the schedule waits for it
         else:
-            upcoming = [e for e in entries if e.keyframe.target_time(sim.dt) > t_end - 0.5 * sim.dt]
+            upcoming = [e for e in entries if e.keyframe.target_time(dt) > t_end - 0.5 * dt]
             passed = entries[:len(entries) - len(upcoming)]  # sorted by time: the passed ones come first
             if upcoming:
-                if self.current is None or self.current[0] is not upcoming[0]:
-                    t_prev = passed[-1].keyframe.target_time(sim.dt) if passed else 0.0
+                if self.current is None or self.current.entry is not upcoming[0]:
+                    t_prev = passed[-1].keyframe.target_time(dt) if passed else 0.0
                     self._activate(upcoming[0], t_prev)
             elif self.current is not None and self.params.after_last == 'release':
                 self._release()
-        if self.current is None:
-            return
-        if self.current[3] == 'reference':
-            sim.effects['shape_matching'].steer_reference(self.targets, self._progress(sim))
+        if self.current is not None and self.current.method == 'reference':
+            self.steerable.steer_reference(self.targets, self._progress())
 
-    def _progress(self, sim):
+    def _progress(self):
         """s = (t - t0) / (t_key - t0) at the end of the step being taken, in [0, 1]."""
-        _, t0, t_key, _ = self.current
-        t_end = sim.time + sim.dt
-        return 1.0 if t_key <= t0 else min(1.0, max(0.0, (t_end - t0) / (t_key - t0)))
+        seg = self.current
+        t_end = self.state.time + self.dt
+        return 1.0 if seg.t_key <= seg.t0 else min(1.0, max(0.0, (t_end - seg.t0) / (seg.t_key - seg.t0)))
 
-    def adjust_velocity(self, sim, dv):
-        if self.current is None:
+    def adjust_velocity(self, substep, dv):
+        if self.current is None or self.current.method == 'none':
             return
-        _, _, t_key, method = self.current
-        p = self.params
+        state, method, p = self.state, self.current.method, self.params
         self.dv_physics[:] = dv
         if method in ('direct', 'blend'):
-            _steer_direct(sim.x, sim.v, dv, self.targets, p.speed, sim.h, 0.0 if method == 'direct' else p.beta)
+            _steer_direct(state.x, state.v, dv, self.targets, p.speed, substep.h, 0.0 if method == 'direct' else p.beta)
         elif p.steer_pose:
-            _pose_error(sim.x, sim.v, dv, sim.model.mass, self.targets, self.quat, self.rot, self.pose)
+            _pose_error(state.x, state.v, dv, state.mass, self.targets, self.quat, self.rot, self.pose)
             c, ct, u, ang, inertia = self.pose[0], self.pose[1], self.pose[2], self.pose[3], self.pose[7:10]
-            remaining = max(t_key - sim.time, 10.0 * sim.dt)
-            gain = p.pose_gain * self._progress(sim) ** 2
+            remaining = max(self.current.t_key - state.time, 10.0 * self.dt)
+            gain = p.pose_gain * self._progress() ** 2
             du = gain * ((ct - c) / remaining - u)
             omega = np.linalg.solve(inertia + 1e-12 * np.trace(inertia) * np.eye(3), ang)
             dw = gain * (_axis_angle(self.rot) / remaining - omega)
-            _add_rigid_velocity(sim.x, c, du, dw, dv)
-        _change_agreement(sim.model.mass, self.dv_physics, dv, self.agreement)
+            _add_rigid_velocity(state.x, c, du, dw, dv)
+        _change_agreement(state.mass, self.dv_physics, dv, self.agreement)
 
-    def after_step(self, sim):
-        """Measure the error to the keyframe in force; record it at the keyframe's step.
+    def after_step(self):
+        """Measure the error to the keyframe in force; a KeyframeReached event at the keyframe's step.
 
         RMS (to the paired particles) is measured every step; the Chamfer
         distance (pairing-free, k-d trees both ways, about a third of a step's
         cost) every `chamfer_every` steps and at every keyframe step."""
         if self.key_tree is None:
             return
-        x = sim.x
-        spacing = sim.model.spacing
+        state = self.state
+        x = state.x
+        spacing = self.model.spacing
         rms = float(np.sqrt(np.mean(np.sum((x - self.targets) ** 2, axis=1))))
-        entry = self.current[0] if self.current is not None else None
-        at_key = entry is not None and abs(sim.time - self.current[2]) < 0.5 * sim.dt
-        metrics = {'keyframe': entry.keyframe.id if entry is not None else None, 'rms': rms, 'rms_spacings': rms / spacing}
-        if at_key or sim.step_index % self.params.chamfer_every == 0:
+        seg = self.current
+        at_key = seg is not None and abs(state.time - seg.t_key) < 0.5 * self.dt
+        metrics = {'keyframe': seg.entry.keyframe.id if seg is not None else None, 'rms': rms,
+                   'rms_spacings': rms / spacing}
+        if at_key or state.step % self.params.chamfer_every == 0:
             distance = chamfer(x, self.key_tree.data, self.key_tree)
             metrics.update(chamfer=distance, chamfer_spacings=distance / spacing)
+        metrics['character_kept'] = self.character_kept()
         self.metrics = metrics
         if at_key:
-            self.reached.append({'step': sim.step_index, 'time': sim.time, **metrics})
+            self.events.append(KeyframeReached(metrics['keyframe'], state.step, state.time, rms, rms / spacing,
+                                               metrics['chamfer'], metrics['chamfer_spacings']))
 
     def character_kept(self):
         """How far the velocity changes that happened agree with the ones the
@@ -296,6 +330,3 @@ class Controller:
         near 0 when the control overrode it."""
         dot, done, asked = self.agreement
         return float(dot / np.sqrt(done * asked)) if done > 0 and asked > 0 else 1.0
-
-    def particle_arrays(self):
-        return [(self.targets, 0), (self.dv_physics, 0)]

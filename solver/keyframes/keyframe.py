@@ -8,11 +8,12 @@ import numpy as np
 
 from ..schema import Field, Section
 
-METHODS = ('direct', 'blend', 'reference')
+METHODS = ('direct', 'blend', 'reference', 'none')
 
 CONTROL = Section('keyframe control: how the body is steered toward its keyframes', {
-    'method': Field('choice', 'direct (eq. 2), blend (eq. 3, method i) or reference (eq. 4, method ii); '
-                    'a keyframe may override it', 'reference', choices=METHODS),
+    'method': Field('choice', 'direct (eq. 2), blend (eq. 3, method i), reference (eq. 4, method ii), or '
+                    'none (pair and measure only: the uncontrolled baseline); a keyframe may override it',
+                    'reference', choices=METHODS),
     'speed': Field('float', 'k of equation 2: speed toward the keyframe particle, m/s (direct, blend)', 0.2,
                    low=0.0, open_low=True, high=100.0, tested=(0.01, 10.0)),
     'beta': Field('float', 'equation 3: share of the viscoelastic velocity (blend)', 0.3, low=0.0, high=1.0,
@@ -68,6 +69,15 @@ class Keyframe:
 
     def target_time(self, dt):
         return self.time if self.time is not None else self.step * dt
+
+
+def check_method(method, steerable):
+    """KeyframeError unless `method` can run; `steerable`: an effect with a steerable reference runs
+    (Effect.steers_reference, with a weight above 0)."""
+    if method == 'reference' and not steerable:
+        raise KeyframeError('method reference moves the shape-matching reference, but no effect with a '
+                            'steerable reference runs here (shape_matching not listed, or alpha is 1); '
+                            'add it, or use method direct or blend')
 
 
 def check(kf, now, dt):

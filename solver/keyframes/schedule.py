@@ -10,7 +10,7 @@ cached by file, modification time and parameters, so adding the same mesh
 again costs nothing."""
 import os
 from collections import OrderedDict
-from typing import NamedTuple
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -19,7 +19,8 @@ from .keyframe import KeyframeError, check
 from .sampling import Limits, Sampled, sample_keyframe
 
 
-class Entry(NamedTuple):
+@dataclass(frozen=True, eq=False)
+class Entry:
     """A scheduled keyframe: its particles in the mesh's frame (centred), the
     fill's facts and the mesh to draw."""
     keyframe: object

@@ -57,10 +57,10 @@ def test_bad_scene_exits_2_with_the_reason(tmp_path, capsys):
 
 def test_a_failed_health_check_stops_the_run_and_exits_1_with_the_report(tmp_path, capsys, monkeypatch):
     class BlowsUpAtStep7(runner.Simulation):
-        def _take_step(self, refine):
-            super()._take_step(refine)
-            if self.step_index == 7:
-                self.v[3, 0] = np.nan
+        def _substeps(self, refine):
+            super()._substeps(refine)
+            if self.state.step == 7:
+                self.state.v[3, 0] = np.nan
 
     monkeypatch.setattr(runner, 'Simulation', BlowsUpAtStep7)
     code = runner.main([write_scene(tmp_path, SMALL), '--out', str(tmp_path / 'w'), '--no-progress'])
@@ -69,7 +69,7 @@ def test_a_failed_health_check_stops_the_run_and_exits_1_with_the_report(tmp_pat
     summary = json.loads((tmp_path / 'w' / 'summary.json').read_text())
     report = summary['unstable']
     assert report['step'] == 7 and report['check'] == 'non-finite' and report['count'] == 1
-    assert summary['steps'] == 7
+    assert summary['steps'] == 6  # completed; the report names the step that failed
 
 
 def test_keyframe_scene_reports_the_rms_at_each_keyframe(tmp_path, capsys):
@@ -81,7 +81,7 @@ def test_keyframe_scene_reports_the_rms_at_each_keyframe(tmp_path, capsys):
     assert hit['keyframe'] == 'star' and hit['step'] == 20 and hit['rms_spacings'] > 0
     assert 0.0 <= summary['keyframes']['character_kept'] <= 1.0
     assert summary['keyframes']['sampling']['star']['watertight'] is True
-    assert "keyframe 'star' at step 20: RMS" in capsys.readouterr().out
+    assert "keyframe 'star' at step 20 (0.040 s): RMS" in capsys.readouterr().out
 
 
 def test_console_script_is_installed_and_runs(tmp_path):

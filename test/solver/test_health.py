@@ -47,48 +47,47 @@ def test_fixed_substeps_split_the_step_and_leave_free_fall_exact():
         sim = Simulation(scene_from_dict({'spacing': 0.01, 'time': {'dt': 0.004, 'substeps': substeps},
                                           'bodies': [{'shape': 'box', 'center': [0, 0, 1], 'size': [0.02] * 3}],
                                           'effects': {'gravity': {}}}))
-        z0 = float(sim.x[:, 2].mean())
+        z0 = float(sim.state.x[:, 2].mean())
         for _ in range(50):
-            sim.step()
-        return z0 - float(sim.x[:, 2].mean()), sim
+            frame = sim.step()
+        return z0 - float(frame.positions[:, 2].mean()), frame
     t, g = 50 * 0.004, 9.81
     for n in (1, 4):
-        drop, sim = fall(n)
-        assert sim.substeps == n and sim.time == pytest.approx(t)
+        drop, frame = fall(n)
+        assert frame.substeps == n and frame.time == pytest.approx(t)
         assert drop == pytest.approx(g * t * t / 2 + g * t * (0.004 / n) / 2, rel=1e-4)  # symplectic Euler, h = dt / n
 
 
 def test_a_healthy_run_never_raises_and_takes_one_substep():
     sim = Simulation(scene([{'shape': 'sphere', 'center': [0, 0, 0.05], 'radius': 0.03}],
                            {'gravity': {}, 'sph': {}, 'boundary': BOX}))
-    for _ in range(50):
-        sim.step()
-    assert sim.substeps == 1 and sim.retries == 0
+    frames = [sim.step() for _ in range(50)]
+    assert all(f.substeps == 1 and f.redone == 0 for f in frames)
 
 
 def test_a_non_finite_value_is_reported_with_the_effect_that_produced_it():
     sim = Simulation(scene([{'shape': 'box', 'center': [0, 0, 0.05], 'size': [0.04, 0.04, 0.04]}],
                            {'gravity': {}, 'sph': {}, 'boundary': BOX}))
-    sim.v[5] = np.nan  # gravity's dv stays finite; SPH's viscosity (XSPH) reads the neighbours' velocities
+    sim.state.v[5] = np.nan  # gravity's dv stays finite; SPH's viscosity (XSPH) reads the neighbours' velocities
     with pytest.raises(UnstableError) as err:
         sim.step()
     report = err.value.report
     assert report['check'] == 'non-finite' and report['effect'] == 'sph' and report['step'] == 1
-    assert sim.model.ids[5] in report['particles'] and report['count'] >= 1
+    assert sim.state.ids[5] in report['particles'] and report['count'] >= 1
     assert "first in sph's velocity change" in str(err.value) and 'lower time.dt' in str(err.value)
 
 
 def test_a_particle_outside_the_domain_is_a_failure():
     class Leaks(Simulation):
-        def _take_step(self, refine):
-            super()._take_step(refine)
-            self.x[3] = [0.0, 0.0, 0.5]  # above the box, past its 2-spacing margin
+        def _substeps(self, refine):
+            super()._substeps(refine)
+            self.state.x[3] = [0.0, 0.0, 0.5]  # above the box, past its 2-spacing margin
 
     sim = Leaks(scene([{'shape': 'box', 'center': [0, 0, 0.05], 'size': [0.04, 0.04, 0.04]}],
                       {'gravity': {}, 'boundary': BOX}))
     with pytest.raises(UnstableError, match='outside the domain') as err:
         sim.step()
-    assert err.value.report['particles'] == [int(sim.model.ids[3])]
+    assert err.value.report['particles'] == [int(sim.state.ids[3])]
     assert err.value.report['domain'][1][2] == pytest.approx(0.2 + 2 * 0.01)
 
 
@@ -101,25 +100,27 @@ def test_a_stiff_scene_stops_or_is_saved_by_rolling_back_with_more_substeps():
     assert err.value.report['effect'] == 'sph'  # the pressure, too stiff for the step
     assert "mostly from sph's velocity change" in str(err.value)
     rolled = Simulation(scene_from_dict({**STIFF, 'guard': {'on_failure': 'rollback'}}))
+    redone = 0
     for _ in range(300):
         frame = rolled.step()
-    assert rolled.retries > 0 and np.isfinite(frame.positions).all()
+        redone += frame.redone
+    assert redone > 0 and np.isfinite(frame.positions).all()
     assert frame.fields['speed'].max() < 10 * 0.01 / 0.004
 
 
 def test_rollback_gives_up_after_max_retries_with_the_last_attempt_in_the_report():
     class AlwaysBad(Simulation):
-        def _take_step(self, refine):
-            super()._take_step(refine)
-            self.v[0] = [1e6, 0, 0]
+        def _substeps(self, refine):
+            super()._substeps(refine)
+            self.state.v[0] = [1e6, 0, 0]
 
     sim = AlwaysBad(scene([{'shape': 'box', 'center': [0, 0, 0.05], 'size': [0.03, 0.03, 0.03]}],
                           {'gravity': {}}, guard={'on_failure': 'rollback', 'max_retries': 2}))
-    x0 = sim.x.copy()
+    x0 = sim.state.x.copy()
     with pytest.raises(UnstableError) as err:
         sim.step()
-    assert err.value.report['substeps'] == 4 and sim.retries == 2  # tried 1, 2 and 4 substeps
-    assert sim.step_index == 1 and np.abs(sim.x - x0).max() < 0.01  # each try started from the saved state
+    assert err.value.report['substeps'] == 4  # tried 1, 2 and 4 substeps
+    assert sim.state.step == 1 and np.abs(sim.state.x - x0).max() < 0.01  # each try started from the saved state
 
 
 def test_the_description_says_which_check_and_what_to_do():

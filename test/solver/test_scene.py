@@ -72,7 +72,7 @@ def test_mistakes_are_errors_naming_file_key_and_choices(path, value, words):
 
 def test_alpha_without_both_blended_effects_is_refused():
     data = with_change(('effects',), {'gravity': {}, 'sph': {}})
-    with pytest.raises(SceneError, match='alpha: blends sph with shape_matching'):
+    with pytest.raises(SceneError, match=r'alpha: blends a viscous effect \(sph\) with an elastic one \(shape_matching\)'):
         scene_from_dict(data)
 
 

@@ -51,10 +51,10 @@ def test_goal_velocity_matches_numpy_reference(rng):
     v = rng.normal(size=ref.shape).astype(np.float32)
     effect = sm.Effect(sim.scene.effects['shape_matching'], sim.model, 1.0)
     effect.iterations = 100
-    sim.x[:] = x
-    sim.v[:] = v
+    sim.state.x[:] = x
+    sim.state.v[:] = v
     dv = np.zeros_like(x)
-    effect.add_velocity(sim, dv)
+    effect.add_velocity(sim.state, sim.substep, dv)
     want = numpy_shape_matching(x, v, ref, sim.model.mass.astype(np.float64), 1.8 * d, 0.5 / sim.dt, 1.0)
     assert np.abs(dv - want).max() < 1e-4 * np.abs(want).max()
 
@@ -64,7 +64,7 @@ def test_rigidly_moved_body_stays_where_it_is():
     sim = Simulation(scene(BLOB, {'shape_matching': sm_params}))
     rot = rotation([0.3, -1.0, 0.5], 2.0)
     moved = (sim.model.rest_positions @ rot.T + [0.3, -0.2, 0.1]).astype(np.float32)
-    sim.x[:] = moved
+    sim.state.x[:] = moved
     for _ in range(50):
         frame = sim.step()
     assert np.abs(frame.positions - moved).max() < 1e-5
@@ -73,8 +73,8 @@ def test_rigidly_moved_body_stays_where_it_is():
 def test_squashed_body_recovers_its_rest_shape():
     sim = Simulation(scene(BLOB, {'shape_matching': {'reference': 'rest', 'stiffness': 0.5}}))
     rest = sim.model.rest_positions.astype(np.float64)
-    sim.x[:] = rest * [1.25, 1.25, 0.5]
-    before = best_fit_rms(rest, sim.x)
+    sim.state.x[:] = rest * [1.25, 1.25, 0.5]
+    before = best_fit_rms(rest, sim.state.x)
     for _ in range(60):
         frame = sim.step()
     after = best_fit_rms(rest, frame.positions)
@@ -89,8 +89,8 @@ def test_lagged_reference_keeps_part_of_a_deformation():
         sim = Simulation(scene(BLOB, {'shape_matching': {'reference': reference, 'lag': 5}}))
         rest = sim.model.rest_positions.astype(np.float64)
         for _ in range(10):  # hold a squash for 10 steps, longer than the lag
-            sim.x[:] = rest * [1.25, 1.25, 0.5]
-            sim.v[:] = 0.0
+            sim.state.x[:] = rest * [1.25, 1.25, 0.5]
+            sim.state.v[:] = 0.0
             sim.step()
         for _ in range(100):
             frame = sim.step()
@@ -101,13 +101,13 @@ def test_lagged_reference_keeps_part_of_a_deformation():
 
 def test_shape_matching_conserves_linear_and_angular_momentum(rng):
     sim = Simulation(scene(BLOB, {'shape_matching': {'reference': 'lagged', 'stiffness': 0.5, 'damping': 1.0}}))
-    sim.v[:] = rng.normal(scale=0.3, size=sim.v.shape)
+    sim.state.v[:] = rng.normal(scale=0.3, size=sim.state.v.shape)
     m = sim.model.mass.astype(np.float64)
-    mom = lambda: (m[:, None] * sim.v).sum(0)
-    ang = lambda: (m[:, None] * np.cross(sim.x.astype(np.float64), sim.v)).sum(0)
+    mom = lambda: (m[:, None] * sim.state.v).sum(0)
+    ang = lambda: (m[:, None] * np.cross(sim.state.x.astype(np.float64), sim.state.v)).sum(0)
     p0, l0 = mom(), ang()
-    scale_p = (m[:, None] * np.abs(sim.v)).sum()
-    scale_l = (m * np.linalg.norm(sim.x, axis=1) * np.linalg.norm(sim.v, axis=1)).sum()
+    scale_p = (m[:, None] * np.abs(sim.state.v)).sum()
+    scale_l = (m * np.linalg.norm(sim.state.x, axis=1) * np.linalg.norm(sim.state.v, axis=1)).sum()
     for _ in range(100):
         sim.step()
     assert np.abs(mom() - p0).max() < 1e-5 * scale_p

@@ -10,7 +10,9 @@ import pytest
 from simhelpers import FLOOR, scene, simulate
 
 from solver.metrics import aspect_ratio, connected_components
-from solver.simulation import Simulation, blend_weights
+from solver import blend
+from solver.effects import classes
+from solver.simulation import Simulation
 
 BALL = [{'shape': 'sphere', 'center': [0.0, 0.0, 0.1], 'radius': 0.05}]
 FREE_FALL = r'''
@@ -21,7 +23,7 @@ from solver.simulation import Simulation
 sim = Simulation(scene_from_dict({'spacing': 0.01, 'time': {'dt': 0.001},
     'bodies': [{'shape': 'box', 'center': [0, 0, 1], 'size': [0.05, 0.05, 0.05]}],
     'effects': {'gravity': {'g': [0, 0, -9.81]}}}))
-z0 = sim.x[:, 2].copy()
+z0 = sim.state.x[:, 2].copy()
 for _ in range(500):
     frame = sim.step()
 imported = sorted(m for m in sys.modules if m in ('solver.effects.sph', 'solver.effects.shape_matching',
@@ -51,7 +53,7 @@ def test_gravity_only_scene_falls_as_g_t2_over_2_and_compiles_no_sph_shape_match
 
 def test_blend_weights_are_equation_1_and_zero_weight_effects_are_not_built():
     s = scene(BALL, {'gravity': {}, 'sph': {}, 'shape_matching': {}}, alpha=0.3)
-    assert blend_weights(s) == {'gravity': 1.0, 'sph': 0.3, 'shape_matching': pytest.approx(0.7)}
+    assert blend.weights(s.alpha, classes(s.effects)) == {'gravity': 1.0, 'sph': 0.3, 'shape_matching': pytest.approx(0.7)}
     assert list(Simulation(scene(BALL, {'sph': {}, 'shape_matching': {}}, alpha=1.0)).effects) == ['sph']
     fluid_only = Simulation(scene(BALL, {'sph': {}}))
     assert fluid_only.effects['sph'].weight == 1.0
@@ -77,9 +79,9 @@ def pull_apart(speed):
     """The default slime material (alpha 0.2, lag 50, stiffness 0.1, tear_stretch 1.5) as a bar."""
     sim = Simulation(scene([{'shape': 'box', 'size': [0.12, 0.04, 0.04]}], {'sph': {}, 'shape_matching': {}},
                            alpha=0.2))
-    left = sim.x[:, 0] < 0
-    sim.v[left, 0] = -speed
-    sim.v[~left, 0] = speed
+    left = sim.state.x[:, 0] < 0
+    sim.state.v[left, 0] = -speed
+    sim.state.v[~left, 0] = speed
     for _ in range(300):
         frame = sim.step()
     return connected_components(frame.positions, 1.8 * 0.01)[1], float(frame.fields['speed'].max())
@@ -117,7 +119,7 @@ def test_reordering_particles_changes_no_result():
     effects = {'gravity': {}, 'sph': {}, 'shape_matching': {}, 'boundary': FLOOR}
     _, plain = simulate(BALL, effects, steps=40, alpha=0.5, reorder_every=0)
     sim, sorted_ = simulate(BALL, effects, steps=40, alpha=0.5, reorder_every=3)
-    assert not np.array_equal(sim.model.ids, np.arange(sim.model.count))  # it did reorder
+    assert not np.array_equal(sim.state.ids, np.arange(sim.model.count))  # it did reorder
     assert np.abs(plain.positions - sorted_.positions).max() < 1e-5
     assert np.array_equal(plain.fields['body'], sorted_.fields['body'])
 
@@ -129,14 +131,14 @@ def test_cfl_cap_limits_speed_to_cfl_spacing_over_dt():
     capped = Simulation(scene(bodies, {'gravity': {}}, dt=0.001, cfl=0.5))
     frame = capped.step()
     assert frame.fields['speed'].max() == pytest.approx(0.5 * 0.01 / 0.001, rel=1e-5)
-    assert capped.capped == capped.model.count
+    assert frame.capped == capped.model.count
 
 
 def test_warm_up_compiles_on_a_tiny_copy_and_leaves_the_simulation_untouched():
     sim = Simulation(scene(BALL, {'gravity': {}, 'sph': {}, 'shape_matching': {}, 'boundary': FLOOR}, alpha=0.5))
-    x0 = sim.x.copy()
+    x0 = sim.state.x.copy()
     seconds = sim.warm_up()
-    assert seconds > 0 and sim.step_index == 0 and np.array_equal(sim.x, x0)
+    assert seconds > 0 and sim.state.step == 0 and np.array_equal(sim.state.x, x0)
 
 
 def test_default_slime_squashes_springs_part_way_back_and_keeps_the_rest():
@@ -146,7 +148,7 @@ def test_default_slime_squashes_springs_part_way_back_and_keeps_the_rest():
     from solver.scene import load_scene
     base = load_scene('config/scenes/drop.yaml')
     sim = Simulation(replace(base, bodies=[type(base.bodies[0])(base.bodies[0], radius=0.08)]))
-    h0 = float(np.ptp(sim.x[:, 2]))
+    h0 = float(np.ptp(sim.state.x[:, 2]))
     heights = []
     for _ in range(400):  # 0.8 s: falls 9 cm, hits, rebounds, settles
         heights.append(float(np.ptp(sim.step().positions[:, 2])))
@@ -164,7 +166,7 @@ def test_alpha_and_control_change_while_running_and_bad_values_are_refused():
     with pytest.raises(ValueError, match=r'\[0, 1\]'):
         sim.set_alpha(1.5)
     fluid = Simulation(scene(BALL, {'sph': {}, 'shape_matching': {}}, alpha=1.0))  # shape matching never built
-    with pytest.raises(ValueError, match='both sph and shape_matching'):
+    with pytest.raises(ValueError, match=r'both a viscous \(sph\) and an elastic \(shape_matching\)'):
         fluid.set_alpha(0.5)
     sim.set_control(method='blend', beta=0.6)
     assert sim.scene.control.method == 'blend' and sim.scene.control.beta == 0.6

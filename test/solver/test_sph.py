@@ -54,21 +54,21 @@ def test_density_pressure_and_forces_match_brute_force(rng):
 def test_interior_particle_of_a_lattice_block_has_the_rest_density():
     sim = Simulation(scene([{'shape': 'box', 'size': [0.1, 0.1, 0.1]}], {'sph': {}}))
     sim.step()
-    centre = np.argmin(np.linalg.norm(sim.x - sim.x.mean(axis=0), axis=1))
+    centre = np.argmin(np.linalg.norm(sim.state.x - sim.state.x.mean(axis=0), axis=1))
     assert sim.effects['sph'].density[centre] == pytest.approx(1000.0, rel=1e-4)
 
 
 def test_sph_conserves_linear_momentum_without_gravity_or_walls(rng):
     bodies = [{'shape': 'box', 'size': [0.08, 0.08, 0.08]}]
     sim = Simulation(scene(bodies, {'sph': {'sound_speed': 3.0, 'viscosity': 0.3}}))
-    sim.x *= 0.9  # compressed: pressure pushes outward
-    sim.v[:] = rng.normal(scale=0.2, size=sim.v.shape)
+    sim.state.x *= 0.9  # compressed: pressure pushes outward
+    sim.state.v[:] = rng.normal(scale=0.2, size=sim.state.v.shape)
     m = sim.model.mass.astype(np.float64)
-    p0 = (m[:, None] * sim.v).sum(axis=0)
-    scale = (m[:, None] * np.abs(sim.v)).sum()
+    p0 = (m[:, None] * sim.state.v).sum(axis=0)
+    scale = (m[:, None] * np.abs(sim.state.v)).sum()
     for _ in range(100):
         sim.step()
-    drift = np.abs((m[:, None] * sim.v).sum(axis=0) - p0).max()
+    drift = np.abs((m[:, None] * sim.state.v).sum(axis=0) - p0).max()
     assert drift < 1e-5 * scale
 
 

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from solver.model import lattice_kernel_sum
+from solver.effects.sph import lattice_kernel_sum
 from solver.sph_kernel import dw_dr, w
 
 

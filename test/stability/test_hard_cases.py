@@ -8,7 +8,7 @@ import os
 import numpy as np
 import pytest
 import trimesh
-from simhelpers import best_fit_rms, scene
+from simhelpers import best_fit_rms, reached, run_steps, scene
 
 from solver.keyframes.keyframe import Keyframe, KeyframeError
 from solver.metrics import angular_momentum, connected_components, kinetic_energy
@@ -42,7 +42,7 @@ def test_01_a_resting_block_settles_for_2000_steps():
     energies = []
     for _ in range(500):
         frame = sim.step()
-        energies.append(kinetic_energy(sim.model.mass, sim.v))
+        energies.append(kinetic_energy(sim.model.mass, sim.state.v))
         assert inside(frame.positions)
     density_error = np.median(np.abs(sim.effects['sph'].density / sim.model.rest_density - 1.0))
     assert max(energies) < 1e-5          # J, for 0.38 kg: rms speed under 7 mm/s (measured 1.8e-6)
@@ -54,14 +54,14 @@ def test_01_a_resting_block_settles_for_2000_steps():
 def test_02_a_compressed_start_stays_finite_and_slow(start):
     sim = Simulation(scene([{'shape': 'box', 'center': [0, 0, 0.05], 'size': [0.06, 0.06, 0.06]}], SLIME, alpha=0.2))
     count = sim.model.count
-    centre = sim.x.mean(axis=0)
+    centre = sim.state.x.mean(axis=0)
     if start == 'half spacing':
-        sim.x[:] = centre + 0.5 * (sim.x - centre)
+        sim.state.x[:] = centre + 0.5 * (sim.state.x - centre)
     else:
-        sim.x[count // 2:2 * (count // 2)] = sim.x[:count // 2]  # half the particles on top of the others
+        sim.state.x[count // 2:2 * (count // 2)] = sim.state.x[:count // 2]  # half the particles on top of the others
     top = run(sim, 300)
     assert top < 1.0 * SPACING / DT        # never a spacing per step (measured 0.35 and 0.16 of it)
-    assert sim.x.shape[0] == count and inside(sim.x)
+    assert sim.state.x.shape[0] == count and inside(sim.state.x)
 
 
 @pytest.mark.parametrize('body', [
@@ -71,7 +71,7 @@ def test_02_a_compressed_start_stays_finite_and_slow(start):
 ], ids=['one particle', 'collinear', 'planar'])
 def test_03_degenerate_clusters_give_proper_rotations(body, rng):
     sim = Simulation(scene([{**body, 'center': [0, 0, 0]}], {'shape_matching': {'stiffness': 0.5}}))
-    sim.v[:] = rng.normal(scale=0.2, size=sim.v.shape)
+    sim.state.v[:] = rng.normal(scale=0.2, size=sim.state.v.shape)
     for _ in range(40):
         sim.step()
         rot = sim.effects['shape_matching'].rot[:sim.model.count]
@@ -83,40 +83,40 @@ def test_03_degenerate_clusters_give_proper_rotations(body, rng):
 def test_03_coincident_particles_give_proper_rotations():
     sim = Simulation(scene([{'shape': 'box', 'center': [0, 0, 0], 'size': [0.03, 0.03, 0.03]}],
                            {'shape_matching': {'stiffness': 0.5}}))
-    sim.x[:] = sim.x.mean(axis=0)  # every particle at one point
+    sim.state.x[:] = sim.state.x.mean(axis=0)  # every particle at one point
     for _ in range(20):
         sim.step()
         rot = sim.effects['shape_matching'].rot[:sim.model.count]
         assert np.isfinite(rot).all() and np.abs(np.linalg.det(rot) - 1.0).max() < 1e-6
-    assert np.isfinite(sim.x).all()
+    assert np.isfinite(sim.state.x).all()
 
 
 def test_04_a_mirrored_body_turns_back_into_its_rest_shape():
     sim = Simulation(scene([{'shape': 'box', 'center': [0, 0, 0], 'size': [0.06, 0.04, 0.03]}],
                            {'shape_matching': {'reference': 'rest', 'stiffness': 0.5}}))
     rest = sim.model.rest_positions.copy()
-    sim.x[:, 0] = 2 * rest[:, 0].mean() - sim.x[:, 0]  # inverted: no rotation maps it onto the rest shape
-    start = best_fit_rms(rest, sim.x)
+    sim.state.x[:, 0] = 2 * rest[:, 0].mean() - sim.state.x[:, 0]  # inverted: no rotation maps it onto the rest shape
+    start = best_fit_rms(rest, sim.state.x)
     for step in range(1, 81):
         sim.step()
         rot = sim.effects['shape_matching'].rot[:sim.model.count]
         assert np.abs(np.linalg.det(rot) - 1.0).max() < 1e-6
         if step == 40:
-            assert best_fit_rms(rest, sim.x) < 0.05 * start   # measured 0.033
-    assert best_fit_rms(rest, sim.x) < 1e-3 * start           # measured 3.6e-4
+            assert best_fit_rms(rest, sim.state.x) < 0.05 * start   # measured 0.033
+    assert best_fit_rms(rest, sim.state.x) < 1e-3 * start           # measured 3.6e-4
 
 
 def test_05_a_spinning_elastic_body_keeps_its_shape_and_angular_momentum():
     sim = Simulation(scene([{'shape': 'box', 'center': [0, 0, 0], 'size': [0.08, 0.04, 0.04]}],
                            {'shape_matching': {'reference': 'rest', 'stiffness': 0.5}}))
     rest = sim.model.rest_positions.copy()
-    centre = sim.x.mean(axis=0)
-    sim.v[:] = np.cross([0.0, 0.0, 2 * np.pi], sim.x - centre)  # one turn a second
-    l0 = angular_momentum(sim.model.mass, sim.x - centre, sim.v)[2]
+    centre = sim.state.x.mean(axis=0)
+    sim.state.v[:] = np.cross([0.0, 0.0, 2 * np.pi], sim.state.x - centre)  # one turn a second
+    l0 = angular_momentum(sim.model.mass, sim.state.x - centre, sim.state.v)[2]
     for _ in range(500):  # 1 s
         sim.step()
-    l1 = angular_momentum(sim.model.mass, sim.x - sim.x.mean(axis=0), sim.v)[2]
-    assert best_fit_rms(rest, sim.x) < 0.05 * SPACING       # measured 0.006 spacings
+    l1 = angular_momentum(sim.model.mass, sim.state.x - sim.state.x.mean(axis=0), sim.state.v)[2]
+    assert best_fit_rms(rest, sim.state.x) < 0.05 * SPACING       # measured 0.006 spacings
     assert abs(l1 - l0) / l0 < 0.02  # per second (measured 0.4%; 83% lost with 3 iterations from the last rotation)
 
 
@@ -126,9 +126,9 @@ def test_06_pulled_apart_fast_it_tears_into_pieces_with_few_strays():
     effects = {k: v for k, v in SLIME.items() if k not in ('gravity', 'boundary')}
     effects['shape_matching'] = {**effects['shape_matching'], 'lag': 5}
     sim = Simulation(scene(bodies, effects, alpha=0.2))
-    assert len(connected_components(sim.x, 1.8 * SPACING)[1]) == 1
+    assert len(connected_components(sim.state.x, 1.8 * SPACING)[1]) == 1
     run(sim, 60)
-    sizes = connected_components(sim.x, 1.8 * SPACING)[1]
+    sizes = connected_components(sim.state.x, 1.8 * SPACING)[1]
     assert len(sizes) >= 2 and sorted(sizes)[-2] > 0.3 * sizes.sum()   # two real pieces
     stranded = sizes[sizes < 5].sum()
     assert stranded <= 0.02 * sizes.sum()
@@ -140,7 +140,7 @@ def test_07_pressed_together_for_a_second_they_merge_without_a_speed_spike():
     effects = {k: v for k, v in SLIME.items() if k not in ('gravity', 'boundary')}
     sim = Simulation(scene(bodies, effects, alpha=0.2))
     top = run(sim, 500)
-    assert len(connected_components(sim.x, 1.8 * SPACING)[1]) == 1
+    assert len(connected_components(sim.state.x, 1.8 * SPACING)[1]) == 1
     assert top < 0.4   # never faster than the two close on each other (measured 0.33 m/s, at contact)
 
 
@@ -160,8 +160,7 @@ def keyframed(method, alpha=0.5, control=None, dt=DT, sm=None, keyframe=None):
                                              ('direct', {'speed': 1e-3}), ('direct', {'speed': 100.0})])
 def test_08_parameter_corners_stay_finite(alpha, method, control):
     sim = keyframed(method, alpha=alpha, control=control)
-    run(sim, 40)
-    assert np.isfinite(sim.control.reached[0]['rms'])
+    assert np.isfinite(reached(run_steps(sim, 40)[1])[0]['rms'])
 
 
 def test_08_a_direct_speed_beyond_the_remaining_distance_lands_without_oscillating():
@@ -169,7 +168,7 @@ def test_08_a_direct_speed_beyond_the_remaining_distance_lands_without_oscillati
     distances = []
     for _ in range(30):
         sim.step()
-        distances.append(np.linalg.norm(sim.x - sim.control.targets, axis=1))
+        distances.append(np.linalg.norm(sim.state.x - sim.control.targets, axis=1))
     later = np.array(distances[5:])
     assert later.max() < 0.01 * SPACING   # on the target, and it stays there: no overshoot either way
 
@@ -191,8 +190,8 @@ def test_09_a_mesh_far_bigger_than_the_body_is_sampled_to_the_body_count():
     sim = keyframed('direct', control={'max_volume_ratio': 1e4}, keyframe={'id': 'big', 'mesh': STAR, 'time': 0.04, 'scale': 3.0,
                                         'position': [0, 0, 0.1]})
     run(sim, 20)
-    assert sim.control.targets.shape == sim.x.shape
-    info = sim.control.schedule.ordered()[0][2]
+    assert sim.control.targets.shape == sim.state.x.shape
+    info = sim.keyframe_sampling()['big']
     assert info['volume_ratio'] > 20 and info['spacing_ratio'] > 2   # spread out to cover the mesh
     assert np.isfinite(sim.control.metrics['rms'])
 
@@ -221,8 +220,7 @@ def test_10_the_time_step_halved_and_doubled():
         rms = {}
         for dt in (0.001, 0.002, 0.004):
             sim = keyframed(method, dt=dt)
-            run(sim, int(round(0.04 / dt)))
-            rms[dt] = sim.control.reached[0]['rms_spacings']
+            rms[dt] = reached(run_steps(sim, int(round(0.04 / dt)))[1])[0]['rms_spacings']
         for dt in (0.001, 0.004):
             assert abs(rms[dt] - rms[0.002]) < bound * rms[0.002], (method, rms)
 
@@ -236,9 +234,9 @@ def test_10_adaptive_substeps_keep_the_cfl_bound_and_save_a_stiff_scene():
         run(fixed, 300)  # 0.4 H / c is 0.8 ms: 4 ms is five times too long
     adaptive = Simulation(scene_from_dict({**stiff, 'time': {'dt': 0.004, 'adaptive': {'cfl': 0.3}}}))
     for _ in range(300):
-        adaptive.step()
-        assert adaptive.substeps < 16 and adaptive.cfl_number <= 0.3 + 1e-9
-    assert adaptive.substeps >= 5   # the sound-speed limit: 4 ms / 0.8 ms
+        frame = adaptive.step()
+        assert frame.substeps < 16 and frame.cfl_number <= 0.3 + 1e-9
+    assert frame.substeps >= 5   # the sound-speed limit: 4 ms / 0.8 ms
 
 
 def test_11_a_body_thrown_at_a_wall_at_high_speed_stays_inside():
@@ -255,4 +253,4 @@ def test_12_the_same_scene_at_4x_and_8x_the_particles_stays_finite(factor):
     sim = Simulation(scene([{'shape': 'sphere', 'center': [0, 0, 0.1], 'radius': radius}], SLIME, alpha=0.2))
     assert sim.model.count > factor * 100
     top = run(sim, 100)
-    assert top < 2.0 and inside(sim.x)
+    assert top < 2.0 and inside(sim.state.x)

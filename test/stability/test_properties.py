@@ -70,7 +70,7 @@ def test_random_parameters_in_the_tested_ranges_stay_finite_inside_and_bounded(p
     top = 0.0
     for _ in range(int(round(0.08 / sim.dt))):
         frame = sim.step()  # raises UnstableError on a non-finite, too fast or escaped particle
-        top = max(top, kinetic_energy(sim.model.mass, sim.v))
+        top = max(top, kinetic_energy(sim.model.mass, sim.state.v))
     assert np.isfinite(frame.positions).all()
     assert (frame.positions >= [-0.2 - 1e-6, -0.2 - 1e-6, -1e-6]).all()
     assert (frame.positions <= [0.2 + 1e-6, 0.2 + 1e-6, 0.3 + 1e-6]).all()

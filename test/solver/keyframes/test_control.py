@@ -2,7 +2,7 @@
 claim on the default keyframe scene, and a schedule changed mid-run."""
 import numpy as np
 import pytest
-from simhelpers import FLOOR, scene
+from simhelpers import FLOOR, reached, run_steps, scene
 
 from solver.keyframes import control as ctl
 from solver.keyframes.keyframe import Keyframe, KeyframeError
@@ -71,15 +71,16 @@ def test_direct_never_overshoots_reaches_the_target_and_stays():
     sim = slime('direct', effects={'shape_matching': {}}, speed=0.2)  # free space, no gravity
     sim.add_keyframe(star(300, position=(0.05, 0.0, 0.06)))  # 0.6 s: 12 cm at 0.2 m/s, enough
     sim.step()
-    last = np.linalg.norm(sim.x - sim.control.targets, axis=1)
+    last = np.linalg.norm(sim.state.x - sim.control.targets, axis=1)
     assert last.max() < 0.11
+    events = []
     for _ in range(349):
-        sim.step()
-        now = np.linalg.norm(sim.x - sim.control.targets, axis=1)
+        events += sim.step().events
+        now = np.linalg.norm(sim.state.x - sim.control.targets, axis=1)
         assert (now <= last + 1e-6).all()  # every particle only ever gets closer
         last = now
-    assert sim.control.reached[0]['rms'] < 1e-6
-    assert sim.frame().metrics['rms'] < 1e-6 and np.abs(sim.v).max() < 1e-6  # held there, at rest
+    assert reached(events)[0]['rms'] < 1e-6
+    assert sim.frame().metrics['rms'] < 1e-6 and np.abs(sim.state.v).max() < 1e-6  # held there, at rest
 
 
 def keyframe_scene_rms(method, **control):
@@ -88,9 +89,8 @@ def keyframe_scene_rms(method, **control):
     from solver.schema import Params
     base = load_scene('config/scenes/default.yaml')
     sim = Simulation(replace(base, control=Params(base.control, method=method, **control)))
-    for _ in range(240):
-        sim.step()
-    return sim.control.reached[0], sim.control.character_kept()
+    frame, events = run_steps(sim, 240)
+    return reached(events)[0], frame.metrics['character_kept']
 
 
 @pytest.mark.slow
@@ -107,10 +107,9 @@ def test_reference_follows_the_default_keyframe_better_than_blend_at_beta_0_7():
 def test_reference_reaches_the_keyframe_pose_and_shape():
     sim = slime('reference')
     sim.add_keyframe(star(240, position=(0.05, -0.03, 0.03)))
-    for _ in range(240):
-        sim.step()
-    hit = sim.control.reached[0]
-    centroid = (sim.model.mass[:, None] * sim.x).sum(0) / sim.model.mass.sum()
+    _, events = run_steps(sim, 240)
+    hit = reached(events)[0]
+    centroid = (sim.model.mass[:, None] * sim.state.x).sum(0) / sim.model.mass.sum()
     assert np.linalg.norm(centroid - [0.05, -0.03, 0.03]) < sim.model.spacing
     assert hit['step'] == 240 and hit['rms_spacings'] < 1.0
 
@@ -143,13 +142,13 @@ def test_bad_keyframes_mid_run_are_refused_and_the_simulation_goes_on():
                 star(400, position=(np.nan, 0.0, 0.0)), star(400, scale=0.0)):
         with pytest.raises(KeyframeError):
             sim.add_keyframe(bad)
-    assert [e[0].id for e in sim.control.schedule.ordered()] == ['star']
+    assert [e.keyframe.id for e in sim.control.schedule.ordered()] == ['star']
     assert sim.step().is_finite() and sim.frame().metrics['keyframe'] == 'star'
 
 
 def test_reference_needs_shape_matching():
     sim = Simulation(scene(BALL, {'gravity': {}, 'sph': {}, 'boundary': FLOOR}))
-    with pytest.raises(KeyframeError, match='no shape_matching'):
+    with pytest.raises(KeyframeError, match='no effect with a steerable reference'):
         sim.add_keyframe(star(100))
     sim.add_keyframe(star(100, method='direct'))  # direct works without it
 
@@ -172,9 +171,8 @@ def test_character_kept_is_high_for_reference_only():
     for method in ('direct', 'blend', 'reference'):
         sim = slime(method, beta=0.5)
         sim.add_keyframe(star(100))
-        for _ in range(100):
-            sim.step()
-        kept[method] = sim.control.character_kept()
+        frame, _ = run_steps(sim, 100)
+        kept[method] = frame.metrics['character_kept']
     # the realized velocity changes follow equation 1 under reference, not under the others
     # (measured: direct 0.05, blend 0.02, reference 0.94)
     assert kept['reference'] > 0.8 and max(kept['direct'], kept['blend']) < 0.3

@@ -17,11 +17,11 @@ def test_add_replace_remove_clear_keep_time_order():
     s = schedule()
     s.add(Keyframe('b', TORUS, step=200), now=0.0)
     s.add(Keyframe('a', STAR, step=100), now=0.0)
-    assert [e[0].id for e in s.ordered()] == ['a', 'b']
+    assert [e.keyframe.id for e in s.ordered()] == ['a', 'b']
     s.add(Keyframe('a', STAR, step=300), now=0.0)  # same id: replaced, now after b
-    assert [e[0].id for e in s.ordered()] == ['b', 'a'] and len(s) == 2
+    assert [e.keyframe.id for e in s.ordered()] == ['b', 'a'] and len(s) == 2
     s.remove('b')
-    assert [e[0].id for e in s.ordered()] == ['a']
+    assert [e.keyframe.id for e in s.ordered()] == ['a']
     with pytest.raises(KeyframeError, match="no keyframe 'b'; scheduled: a"):
         s.remove('b')
     s.clear()
@@ -41,7 +41,7 @@ def test_step_and_time_are_both_accepted():
     s = schedule()
     s.add(Keyframe('by-step', STAR, step=100), now=0.0)
     s.add(Keyframe('by-time', STAR, time=0.1), now=0.0)
-    assert [e[0].target_time(0.002) for e in s.ordered()] == [0.1, pytest.approx(0.2)]
+    assert [e.keyframe.target_time(0.002) for e in s.ordered()] == [0.1, pytest.approx(0.2)]
 
 
 @pytest.mark.parametrize('kf, words', [
@@ -63,7 +63,7 @@ def test_bad_keyframes_are_refused_and_the_schedule_is_unchanged(kf, words):
     with pytest.raises(KeyframeError) as err:
         s.add(kf, now=0.1)
     assert words in str(err.value) and repr(kf.id) in str(err.value)
-    assert [e[0].id for e in s.ordered()] == ['keep']
+    assert [e.keyframe.id for e in s.ordered()] == ['keep']
 
 
 def test_pose_places_the_centroid_and_turns_the_shape():
@@ -73,5 +73,5 @@ def test_pose_places_the_centroid_and_turns_the_shape():
     entry = s.ordered()[0]
     world = s.world_particles(entry, centre=np.zeros(3))
     assert np.allclose(world.mean(axis=0), [1, 2, 3], atol=1e-9)
-    local = entry[1]
+    local = entry.points
     assert np.allclose(world - [1, 2, 3], local * [-1, -1, 1], atol=1e-9)  # 180 degrees about z
