@@ -4,7 +4,6 @@ import importlib.util
 import itertools
 import os
 
-import numpy as np
 import pytest
 
 SPEC = importlib.util.spec_from_file_location('study', os.path.join('bench', 'study.py'))
@@ -38,15 +37,23 @@ def test_points_change_one_factor_at_a_time_and_never_repeat():
     assert sum(1 for _, s in pts if s == study.DEFAULTS) == 1
 
 
-def test_a_quick_study_writes_its_table_and_plots(tmp_path):
+def test_a_quick_study_reports_what_the_runner_measures_for_the_same_scene(tmp_path):
+    """Each row's accuracy is the keyframe result of running its scene through slime-sim's runner, a path
+    of its own (runs are deterministic), and the table on disk holds the rows returned."""
+    from slime_ros.runner import run
+    from solver.simulation import Simulation
     rows, front = study.main(['--quick', '--workers', '1', '--out', str(tmp_path)])
     with open(tmp_path / 'study.csv') as f:
         table = list(csv.DictReader(f))
-    assert len(table) == len(rows) == 4 and front
-    for row in table:
-        assert float(row['wall_s_per_sim_s']) > 0 and np.isfinite(float(row['rms_spacings']))
-        assert float(row['chamfer_to_reference_spacings']) >= 0
-    assert (tmp_path / 'frontier.png').stat().st_size > 0 and (tmp_path / 'factors.png').stat().st_size > 0
+    assert [float(r['rms_mm']) for r in table] == pytest.approx([r['rms_mm'] for r in rows], rel=1e-12)
+    assert front and (tmp_path / 'frontier.png').stat().st_size > 0
+    for row in rows[:2]:
+        setting = {k: row[k] for k in study.DEFAULTS}
+        scene = study.build(setting, 0.06)
+        summary, _, _ = run(Simulation(scene), row['steps'], save_every=row['steps'], progress=False)
+        hit = summary['keyframes']['reached'][0]
+        assert hit['step'] == row['steps']
+        assert (row['rms_spacings'], row['chamfer_spacings']) == (hit['rms_spacings'], hit['chamfer_spacings'])
 
 
 def test_a_longer_dt_keeps_the_per_second_material():

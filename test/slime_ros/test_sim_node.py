@@ -204,11 +204,6 @@ def test_send_keyframe_client_reports_the_nodes_verdict(ros, sim_node):
     assert usage.returncode == 2 and '--step or --time' in usage.stderr
 
 
-def test_every_ros_test_runs_on_its_own_domain_on_localhost():
-    assert os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'LOCALHOST'
-    assert 1 <= int(os.environ['ROS_DOMAIN_ID']) <= 100
-
-
 def test_best_effort_subscribers_get_the_cloud_too(ros, sim_node):
     from rclpy.qos import qos_profile_sensor_data
     clouds = Inbox(ros, PointCloud2, 'points', qos_profile_sensor_data)

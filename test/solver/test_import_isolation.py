@@ -1,9 +1,15 @@
 """The solver must run without ROS or recorders: importing all of it pulls in none."""
+import pkgutil
 import subprocess
 import sys
 
-MODULES = ['solver', 'solver.scene', 'solver.simulation', 'solver.metrics', 'solver.effects.sph',
-           'solver.effects.shape_matching', 'solver.effects.gravity', 'solver.effects.boundary']
+import solver
+
+MODULES = sorted(m.name for m in pkgutil.walk_packages(solver.__path__, 'solver.'))  # every module, keyframes too
+
+
+def test_every_solver_module_is_listed():
+    assert {'solver.keyframes.worker', 'solver.keyframes.control', 'solver.state', 'solver.blend'} <= set(MODULES)
 
 
 def test_importing_the_solver_imports_no_ros_mcap_or_rerun():
