@@ -173,9 +173,12 @@ def _query(radius, runs, run_start, order, cells, g, bucket_start, xs, sorted_ke
     """Fill each particle's row of `table`; return the largest count seen.
 
     One iteration per occupied cell, writing the rows of that cell's particles
-    only; buf_x/buf_i[thread] is that thread's candidate scratch. A row that
-    would overflow keeps counting but stops growing (its last slot is
-    overwritten), so the caller can grow the table and query again."""
+    only; buf_x/buf_i[thread] is that thread's candidate scratch. Every
+    candidate is written at the row's next free column and kept only if it is
+    a neighbour (branch-free). The last column is scratch, never a neighbour:
+    a row holding exactly the capacity keeps its last neighbour, and a row
+    that would overflow keeps counting but stops growing, so the caller can
+    grow the table and query again."""
     last = table.shape[1] - 1
     r2 = radius * radius
     for r in prange(runs):
@@ -237,7 +240,7 @@ class NeighborGrid:
         self.run_start = np.empty(n + 1, dtype=np.int64)
         self.runs = 0
         self._buffers(64)
-        self.table = np.empty((n, capacity), dtype=np.int32)
+        self.table = np.empty((n, capacity + 1), dtype=np.int32)  # the last column is _query's scratch
         self.counts = np.empty(n, dtype=np.int32)
 
     def _buffers(self, size):
@@ -272,11 +275,11 @@ class NeighborGrid:
     def query(self):
         """The second half of build: each particle's row of the table (grown if too narrow)."""
         most = self._query()
-        if most > self.table.shape[1]:
-            capacity = self.table.shape[1]
+        capacity = self.table.shape[1] - 1
+        if most > capacity:
             while capacity < most:
                 capacity *= 2
-            self.table = np.empty((self.cells.shape[0], capacity), dtype=np.int32)
+            self.table = np.empty((self.cells.shape[0], capacity + 1), dtype=np.int32)  # + the scratch column
             self._query()
 
     def _query(self):

@@ -1,7 +1,7 @@
 """The hashed grid finds exactly the brute-force neighbour sets."""
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from solver.neighbors import NeighborGrid
@@ -67,7 +67,19 @@ def test_a_compact_body_gets_one_slot_per_cell():
     assert len(np.unique(g.slots)) == len(np.unique(g.keys)) == g.runs
 
 
+def test_a_row_holding_exactly_the_capacity_keeps_its_last_neighbour():
+    """The row is full and later candidates (in the cells around, but too far) are not neighbours: none may
+    take the last neighbour's place (found by the property test below; a row that fills exactly did not grow)."""
+    ring = [[0.5 * np.cos(a), 0.5 * np.sin(a), 0.0] for a in (0.0, 2.1, 4.2)]
+    far = [[1.2, 1.2, 0.0], [-1.3, 0.9, 0.5], [0.2, -1.5, 0.8], [1.8, 0.0, -0.4]]  # in the 27 cells, beyond 1
+    x = np.array([[0.0, 0.0, 0.0], *ring, *far], dtype=np.float32)
+    got, g = grid_sets(x, 1.0, capacity=4)
+    assert got[0] == {0, 1, 2, 3} and g.table.shape[1] == 5  # four neighbours fit: no growth
+    assert got == brute_force(x, 1.0)
+
+
 @settings(max_examples=60, deadline=None, derandomize=True)
+@example(n=170, blobs=1, spread=1.0, offset=0.0, radius=0.015625, seed=0)  # particle 169: exactly 4 neighbours
 @given(n=st.integers(1, 400), blobs=st.integers(1, 6), spread=st.floats(1e-3, 50.0), offset=st.floats(-1e3, 1e3),
        radius=st.floats(0.005, 0.2), seed=st.integers(0, 2**31))
 def test_any_point_set_matches_brute_force(n, blobs, spread, offset, radius, seed):
