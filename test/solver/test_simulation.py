@@ -173,3 +173,15 @@ def test_alpha_and_control_change_while_running_and_bad_values_are_refused():
     from solver.schema import SceneError
     with pytest.raises(SceneError, match='beta'):
         sim.set_control(beta=2.0)
+
+
+def test_a_cfl_number_rising_over_half_is_one_warning_each_time_it_rises():
+    sim = Simulation(scene([{'shape': 'box', 'size': [0.03, 0.03, 0.03], 'velocity': [10.0, 0, 0]}], {'gravity': {}}))
+    frames = [sim.step() for _ in range(5)]
+    warnings = [e for f in frames for e in f.events if e.kind == 'warning']
+    assert len(warnings) == 1 and frames[0].events == (warnings[0],)
+    assert 'CFL number 2.00 > 0.5' in warnings[0].reason and frames[0].cfl_number == pytest.approx(2.0, rel=1e-4)
+    sim.state.v[:] = 0.0
+    assert not sim.step().events  # fell below
+    sim.state.v[:] = [10.0, 0, 0]
+    assert [e.kind for e in sim.step().events] == ['warning']  # and rose again

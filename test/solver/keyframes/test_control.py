@@ -70,7 +70,10 @@ def test_pose_error_and_change_agreement_match_numpy(rng):
 def test_direct_never_overshoots_reaches_the_target_and_stays():
     sim = slime('direct', effects={'shape_matching': {}}, speed=0.2)  # free space, no gravity
     sim.add_keyframe(star(300, position=(0.05, 0.0, 0.06)))  # 0.6 s: 12 cm at 0.2 m/s, enough
-    sim.step()
+    (started,) = sim.step().events
+    assert started.kind == 'keyframe_started' and started.target_time == pytest.approx(0.6)
+    assert np.array_equal(started.targets[sim.state.ids], sim.control.targets)  # in step-0 order
+    assert started.position == pytest.approx((0.05, 0.0, 0.06))
     last = np.linalg.norm(sim.state.x - sim.control.targets, axis=1)
     assert last.max() < 0.11
     events = []
