@@ -7,7 +7,7 @@ SOLVER_VENV := .venv-solver
 PIP_FLAGS := --disable-pip-version-check --quiet
 SCENE ?= config/scenes/default.yaml
 OUT ?= runs/default
-STEPS ?= 360
+STEPS ?= 42
 # The main job runs on its own ROS 2 domain, localhost only, so it never talks to other machines.
 RUN_ENV := ROS_DOMAIN_ID=$${ROS_DOMAIN_ID:-73} ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 
@@ -49,6 +49,7 @@ bench: $(VENV)/.stamp
 	$(VENV)/bin/python bench/profile_step.py
 	$(VENV)/bin/python bench/bench_recording.py
 	$(VENV)/bin/python bench/bench_keyframe_load.py
+	$(VENV)/bin/python bench/convergence.py
 	$(VENV)/bin/python bench/study.py
 
 clean:

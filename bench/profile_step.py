@@ -5,8 +5,9 @@
 
 Runs the scene (its ball resized to --particles) for --untimed steps, then
 calls each kernel of a step on that state --repeats times and reports the
-median in ms, with how often a step calls it (cluster rebuilds happen every
-cluster_refresh steps), so `ms_per_step` adds up to a step. The neighbour
+median in ms, with how often an output step calls it (the substeps the
+untimed steps took on average; cluster rebuilds once per refresh_time), so
+`ms_per_step` adds up to an output step. The neighbour
 rows split the grid build into its two halves (sort into cells, query). A
 benchmark, not a test."""
 import argparse
@@ -17,27 +18,28 @@ import table
 from bench_step import ROOT, median_ms, resized
 
 
-def kernels(sim):
-    """(name, calls per step, zero-argument callable) for each kernel the scene's step runs, from each
-    effect's own profile() in the order the step calls them."""
+def kernels(sim, substeps=1.0):
+    """(name, calls per output step, zero-argument callable) for each kernel the scene's step runs, from each
+    effect's own profile() in the order the step calls them; `substeps`: how many a step takes on average."""
     from solver.simulation import _integrate, _max_norm2
-    state, sub, dt = sim.state, sim.substep, sim.dt
+    state, sub = sim.state, sim.substep
     dv = np.zeros_like(state.x)
     rows = []
     if sub.grid is not None:
-        rows += grid_stages('neighbors', sub.grid, state.x)
+        rows += grid_stages('neighbors', sub.grid, state.x, substeps)
 
     def effect_rows(effects):
-        return [(f'{name} {label}'.rstrip(), per, call) for name, effect in effects
-                for label, per, call in effect.profile(state, sub, dv)]
+        return [(f'{name} {label}'.rstrip(), calls * (substeps if per == 'substep' else 1.0), call)
+                for name, effect in effects for label, calls, per, call in effect.profile(state, sub, dv)]
     rows += effect_rows(sim.velocity_effects)
     if sim.control is not None:
-        rows.append(('keyframe control', 1, lambda: sim.control.adjust_velocity(sub, dv.copy())))
+        rows.append(('keyframe control', substeps, lambda: sim.control.adjust_velocity(sub, dv.copy())))
     xc, vc = state.x.copy(), state.v.copy()
-    rows.append(('integrate', 1, lambda: _integrate(xc, vc, dv, dt, np.inf)))
+    rows.append(('integrate', substeps, lambda: _integrate(xc, vc, dv, sub.h, np.inf)))
     rows += effect_rows(sim.collision_effects)
-    # the largest speed before the substeps, and each velocity effect's dv checked for non-finite values
-    rows.append(('speed and finite checks', 1 + len(sim.velocity_effects), lambda: _max_norm2(dv)))
+    # the largest speed before the substeps; each velocity effect's dv (and, adaptive, the whole dv) checked
+    checks = len(sim.velocity_effects) + (sim.scene.time.adaptive is not None)
+    rows.append(('speed and finite checks', 1 + checks * substeps, lambda: _max_norm2(dv)))
     rows.append(('health check', 1, lambda: sim.guard.check(state, 1)))
     rows.append(('frame', 1, sim.frame))
     return rows
@@ -58,17 +60,16 @@ def main(argv=None):
     args = p.parse_args(argv)
     sim = resized(args.scene, args.particles)
     sim.warm_up()
-    for _ in range(args.untimed):
-        sim.step_unchecked()
+    substeps = np.mean([sim.step().substeps for _ in range(args.untimed)])
     rows = []
-    for name, per_step, call in kernels(sim):
+    for name, per_step, call in kernels(sim, substeps):
         call()  # compile outside the timing
         ms = median_ms(call, args.repeats)
         rows.append({'kernel': name, 'calls_per_step': per_step, 'ms_per_call': ms, 'ms_per_step': ms * per_step})
     total = sum(r['ms_per_step'] for r in rows)
     rows.append({'kernel': 'total', 'calls_per_step': 1.0, 'ms_per_call': total, 'ms_per_step': total})
     os.makedirs(os.path.dirname(args.csv), exist_ok=True)
-    print(f'{sim.model.count} particles, {args.scene}, after {args.untimed} steps')
+    print(f'{sim.model.count} particles, {args.scene}, after {args.untimed} steps ({substeps:.1f} substeps each)')
     print(f"{'kernel':28s}{'calls/step':>12s}{'ms/call':>10s}{'ms/step':>10s}{'share':>8s}")
     for r in rows:
         print(f"{r['kernel']:28s}{r['calls_per_step']:12.2f}{r['ms_per_call']:10.3f}{r['ms_per_step']:10.3f}"

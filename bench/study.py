@@ -3,13 +3,11 @@
     .venv/bin/python bench/study.py [--quick] [--workers 2] [--out docs/study]
 
 One factor at a time around the default scene (config/scenes/default.yaml,
-10k particles steered into the star at 0.48 s): resolution (spacing), fixed
-substeps, the output time step dt, SPH sound speed, shape-matching lag,
-cluster radius and rotation iterations, and the control method. The material
-parameters that count steps (shape-matching stiffness, damping, lag, cluster
-refresh, SPH viscosity, pose gain) are converted to the same per-second
-values when dt changes, so that dt compares time steps rather than
-materials. Each run goes to the keyframe and measures its cost (wall
+10k particles steered into the star at 0.5 s): resolution (spacing), the
+substeps (time.adaptive's choice times 1, 2, 4), the output time step dt,
+SPH sound speed, shape-matching lag, cluster radius and rotation iterations,
+and the control method. The material is given in seconds, so dt compares
+time steps, not materials. Each run goes to the keyframe and measures its cost (wall
 seconds per simulated second, ms per step by part) and its accuracy (RMS and
 Chamfer to the keyframe in spacings, median density error, the kinetic +
 potential energy left, and the Chamfer distance to a reference run at the
@@ -32,10 +30,10 @@ import numpy as np
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
-DEFAULTS = {'spacing': 0.01, 'substeps': 1, 'dt': 0.002, 'sound_speed': 3.0, 'lag': 50, 'cluster_radius': 1.8,
+DEFAULTS = {'spacing': 0.01, 'substeps': 1, 'dt': 0.0166667, 'sound_speed': 3.0, 'lag': 0.1, 'cluster_radius': 1.8,
             'rotation_iterations': 3, 'method': 'reference'}
-SWEEP = {'spacing': [0.016, 0.0126, 0.01, 0.0079], 'substeps': [1, 2, 4], 'dt': [0.002, 0.004, 0.006],
-         'sound_speed': [1.5, 3.0, 6.0], 'lag': [10, 25, 50, 100], 'cluster_radius': [1.5, 1.8, 2.5],
+SWEEP = {'spacing': [0.016, 0.0126, 0.01, 0.0079], 'substeps': [1, 2, 4], 'dt': [0.004, 0.0166667, 0.0333333],
+         'sound_speed': [1.5, 3.0, 6.0], 'lag': [0.02, 0.05, 0.1, 0.2], 'cluster_radius': [1.5, 1.8, 2.5],
          'rotation_iterations': [1, 2, 3, 8], 'method': ['direct', 'blend', 'reference']}
 REFERENCE = {'spacing': 0.0079, 'substeps': 4}  # the finest resolution and time step of the sweep
 QUICK = {'spacing': [0.02, 0.016], 'method': ['direct', 'reference']}
@@ -55,31 +53,24 @@ def points(sweep):
 
 
 def build(setting, radius):
+    """The default scene at a setting. The material is in seconds, so dt is only the output step; `substeps`
+    multiplies the substeps time.adaptive chooses (its limits divided by it)."""
     from solver.scene import load_scene
     from solver.schema import Params
     base = load_scene(os.path.join(ROOT, 'config/scenes/default.yaml'))
     body = type(base.bodies[0])(base.bodies[0], radius=radius)
-    steps = setting['dt'] / base.time.dt  # default-scene steps per step of this setting
-
-    def share(per_step):
-        """A share removed per default step, as the share removed per step of this dt."""
-        return per_step if steps == 1.0 else 1.0 - (1.0 - per_step) ** steps
-
-    def count(default_steps):
-        return max(1, round(default_steps / steps))
-
     effects = dict(base.effects)
-    sph, sm = effects['sph'], effects['shape_matching']
-    effects['sph'] = Params(sph, sound_speed=setting['sound_speed'], viscosity=share(sph.viscosity))
-    effects['shape_matching'] = Params(sm, lag=count(setting['lag']), cluster_radius=setting['cluster_radius'],
-                                       stiffness=share(sm.stiffness), damping=share(sm.damping),
-                                       cluster_refresh=count(sm.cluster_refresh),
+    effects['sph'] = Params(effects['sph'], sound_speed=setting['sound_speed'])
+    effects['shape_matching'] = Params(effects['shape_matching'], lag_time=setting['lag'],
+                                       cluster_radius=setting['cluster_radius'],
                                        rotation_iterations=setting['rotation_iterations'])
-    keyframes = [replace(kf, step=None, time=kf.target_time(base.time.dt), fit_volume=True)
-                 for kf in base.keyframes]
+    n, limits = setting['substeps'], base.time.adaptive
+    adaptive = Params(limits, cfl=limits.cfl / n, force=limits.force / n, sound=limits.sound / n,
+                      max_substeps=limits.max_substeps * n)
+    keyframes = [replace(kf, fit_volume=True) for kf in base.keyframes]
     return replace(base, spacing=setting['spacing'], bodies=[body], effects=effects, keyframes=keyframes,
-                   time=Params(base.time, dt=setting['dt'], substeps=setting['substeps']),
-                   control=Params(base.control, method=setting['method'], pose_gain=share(base.control.pose_gain)))
+                   time=Params(base.time, dt=setting['dt'], adaptive=adaptive),
+                   control=Params(base.control, method=setting['method']))
 
 
 def run(job):
@@ -92,7 +83,7 @@ def run(job):
     warm = sim.warm_up()
     mass = sim.model.mass.astype(np.float64)
     energy0 = float(np.sum(mass * 9.81 * sim.model.rest_positions[:, 2]))
-    steps = int(round(scene.keyframes[0].target_time(sim.dt) / sim.dt))
+    steps = int(round(scene.keyframes[0].target_time(sim.dt) / sim.dt))  # to the keyframe
     hits = []
     start = time.perf_counter()
     for _ in range(steps):

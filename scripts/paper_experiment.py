@@ -1,14 +1,14 @@
-"""The paper's experiment, one command: the same body toward a keyframe at step
-240 (and a two-keyframe variant), with no control, direct, blend (beta 0.1,
-0.3, 0.5, 0.7) and reference control.
+"""The paper's experiment, one command: the same body toward a keyframe at 0.5 s
+(and a two-keyframe variant, a torus at 1 s), with no control, direct, blend
+(beta 0.1, 0.3, 0.5, 0.7) and reference control.
 
     .venv/bin/python scripts/paper_experiment.py [--out docs/paper_experiment] [--quick]
 
 Writes into OUT: rms.csv (RMS and Chamfer per step, per method and variant),
 summary.csv (method, RMS at each keyframe in spacings, character kept, ms per
 step), fig3_rms.png (RMS over time, the paper's figure 3) and
-fig4_snapshots.png (the body at steps 0, 60, 120, 180, 240 per method, the
-paper's figure 4). Direct and blend use the scene's speed k (0.2 m/s), and
+fig4_snapshots.png (the body at 0, 0.125, 0.25, 0.375 and 0.5 s per method,
+the paper's figure 4). Direct and blend use the scene's speed k (0.2 m/s), and
 once more at 0.5 m/s, since how well they follow depends on k. --quick uses
 a small ball and one variant, so that it runs in seconds."""
 import argparse
@@ -29,21 +29,23 @@ from solver.simulation import Simulation  # noqa: E402
 
 METHODS = [('none', {}), ('direct', {}), *[(f'blend {b}', {'beta': b}) for b in (0.1, 0.3, 0.5, 0.7)],
            ('reference', {}), ('direct k 0.5', {'speed': 0.5}), ('blend 0.7 k 0.5', {'beta': 0.7, 'speed': 0.5})]
-SNAPSHOTS = (0, 60, 120, 180, 240)
+SNAPSHOTS = (0.0, 0.125, 0.25, 0.375, 0.5)  # s
 
 
 def variants(scene):
     star = scene.keyframes[0]
-    torus = Keyframe('torus', os.path.join(ROOT, 'config/meshes/torus.stl'), step=480,
+    torus = Keyframe('torus', os.path.join(ROOT, 'config/meshes/torus.stl'), time=2 * star.time,
                      position=(0.0, 0.0, 0.059), fit_volume=star.fit_volume)
-    return {'one keyframe': ([star], 300), 'two keyframes': ([star, torus], 540)}
+    return {'one keyframe': ([star], 1.25 * star.time), 'two keyframes': ([star, torus], 2.25 * star.time)}
 
 
-def run(scene, keyframes, method, extra, steps):
+def run(scene, keyframes, method, extra, seconds):
     control = Params(scene.control, method=method.split()[0], **extra)  # none: pairs and measures, never steers
     sim = Simulation(replace(scene, keyframes=keyframes, control=control))
     sim.warm_up()
+    steps = round(seconds / sim.dt)
     key_steps = [round(kf.target_time(sim.dt) / sim.dt) for kf in keyframes]
+    snap_steps = {round(t / sim.dt): t for t in SNAPSHOTS}
     rows, snaps, at_keys = [], {}, {}
     wall = 0.0
     for _ in range(steps):
@@ -54,9 +56,9 @@ def run(scene, keyframes, method, extra, steps):
         rows.append((frame.step, frame.time, rms))
         if frame.step in key_steps:
             at_keys[frame.step] = rms
-        if frame.step in SNAPSHOTS:
-            snaps[frame.step] = frame.positions
-    snaps[0] = sim.model.rest_positions
+        if frame.step in snap_steps:
+            snaps[snap_steps[frame.step]] = frame.positions
+    snaps[0.0] = sim.model.rest_positions
     kept = frame.metrics['character_kept']
     return rows, snaps, at_keys, kept, 1e3 * wall / steps
 
@@ -73,7 +75,7 @@ def plot(out, results, variants_done):
             ax.plot([r[0] for r in rows], [r[2] for r in rows], label=method)
         for step in results[(variant, 'reference')][2]:
             ax.axvline(step, color='grey', lw=0.8, ls=':')
-        ax.set(title=f'RMS to the keyframe ({variant})', xlabel='step', ylabel='RMS (particle spacings)',
+        ax.set(title=f'RMS to the keyframe ({variant})', xlabel='output step', ylabel='RMS (particle spacings)',
                yscale='log', ylim=(0.01, 50))  # direct reaches exactly 0: clip below 0.01
         ax.legend(fontsize=8)
     fig.tight_layout()
@@ -90,7 +92,7 @@ def plot(out, results, variants_done):
             ax.scatter(p[:, 0], p[:, 1], p[:, 2], s=0.3, c=p[:, 2], cmap='viridis')
             ax.set(xlim=(-0.3, 0.3), ylim=(-0.3, 0.3), zlim=(0, 0.4), xticks=[], yticks=[], zticks=[])
             ax.view_init(elev=35, azim=-60)
-            ax.set_title(f'{method}, step {step}', fontsize=8)
+            ax.set_title(f'{method}, {step:g} s', fontsize=8)
     fig.tight_layout()
     fig.savefig(os.path.join(out, 'fig4_snapshots.png'), dpi=70)
 
@@ -109,11 +111,11 @@ def main():
     os.makedirs(args.out, exist_ok=True)
     todo = variants(scene)
     if args.quick:
-        todo = {'one keyframe': (todo['one keyframe'][0], 240)}
+        todo = {'one keyframe': (todo['one keyframe'][0], scene.keyframes[0].time)}
     results = {}
-    for variant, (keyframes, steps) in todo.items():
+    for variant, (keyframes, seconds) in todo.items():
         for method, extra in METHODS:
-            results[(variant, method)] = run(scene, keyframes, method, extra, steps)
+            results[(variant, method)] = run(scene, keyframes, method, extra, seconds)
             at = results[(variant, method)][2]
             print(f'{variant:14s} {method:10s} RMS at keyframes: '
                   + ', '.join(f'step {s}: {v:.2f}' for s, v in at.items())

@@ -12,8 +12,10 @@ import yaml
 from . import blend
 from . import effects as effect_registry
 from .keyframes.keyframe import CONTROL, KEYFRAME, Keyframe, KeyframeError, check_method
+from .keyframes.keyframe import RETIRED as CONTROL_RETIRED
 from .keyframes.keyframe import check as check_keyframe
 from .health import GUARD
+from .rates import retired_key
 from .schema import Field, Params, SceneError, Section, check_field, check_section
 
 _COMMON_BODY = {
@@ -42,7 +44,7 @@ TIME = Section('time stepping', {
     'steps': Field('int', 'steps the runner takes when no --steps is given', 500, low=1),
     'cfl': Field('float', 'optional CFL cap: speeds are limited to cfl * spacing / dt (null: off)', None,
                  low=0.0, open_low=True, high=1.0, nullable=True),
-    'substeps': Field('int', 'fixed substeps inside each output step (time.adaptive, if given, chooses instead)',
+    'substeps': Field('int', 'substeps inside each output step (time.adaptive, if given, may choose more)',
                       1, low=1, high=1024),
     'adaptive': Section('substeps inside each output step, chosen every step so that each limit below holds '
                         '(omit: one step of dt); the output rate stays 1 / dt', {
@@ -100,13 +102,33 @@ def _check_body(data, source, where):
     return check_section(data, BODY_SHAPES[shape], source, where)
 
 
-def _check_effects(data, source):
+def _check_retired(block, retired, section, dt, weight, source):
+    """A per-step key of an earlier scene is an error naming its replacement and the value that keeps it."""
+    for old, (new, unit, convert) in retired.items():
+        if isinstance(block, dict) and old in block:
+            value = block[old]
+            try:
+                converted = convert(block, dt, weight)
+            except (TypeError, ValueError, ZeroDivisionError):  # not a number: say the key, not a value
+                converted = float('nan')
+            raise retired_key(section, old, value, new, unit, converted, dt, source)
+
+
+def _weights(alpha, data, source):
+    """The blend weights of the effects a scene names (before their blocks are checked), for the conversions."""
+    names = [n for n in data if n in effect_registry.REGISTRY] if isinstance(data, dict) else []
+    return blend.weights(alpha if isinstance(alpha, (int, float)) else None, effect_registry.classes(names, source))
+
+
+def _check_effects(data, source, dt, alpha):
     if not isinstance(data, dict) or not data:
         raise SceneError(f"{source}: effects: expected a mapping of effect name -> parameters; "
                          f"valid effects: {', '.join(effect_registry.REGISTRY)}")
     checked = {}
+    weights = _weights(alpha, data, source)
     for name, block in data.items():
         module = effect_registry.load(name, source)
+        _check_retired(block, getattr(module, 'RETIRED', {}), f'effects.{name}', dt, weights.get(name, 1.0), source)
         checked[name] = check_section(block, module.PARAMS, source, f'effects.{name}')
         module.Effect.check(checked[name], source)
     return checked
@@ -157,8 +179,10 @@ def scene_from_dict(data, source='<dict>', base_dir='.'):
         raise SceneError(f'{source}: bodies: expected a non-empty list of bodies, each with a shape '
                          f"({', '.join(BODY_SHAPES)})")
     plain = {k: v for k, v in TOP.keys.items() if k not in ('bodies', 'effects')}
+    dt = check_section(top.get('time'), TIME, source, 'time').dt
+    _check_retired(top.get('control'), CONTROL_RETIRED, 'control', dt, 1.0, source)
     checked = check_section(top, Section(TOP.doc, plain), source, '')
-    checked_effects = _check_effects(effects, source)
+    checked_effects = _check_effects(effects, source, checked.time.dt, checked.alpha)
     blend.check_scene(checked.alpha, effect_registry.classes(checked_effects, source), source)
     keyframes = _check_keyframes(checked.keyframes, checked.time.dt, source, base_dir)
     _check_methods(keyframes, checked.control, checked_effects, checked.alpha, source)

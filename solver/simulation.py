@@ -118,7 +118,7 @@ class Simulation:
         self.effects = {}
         for name, weight in blend.weights(scene.alpha, classes).items():
             if weight > 0.0:
-                effect = classes[name](scene.effects[name], self.model, weight)
+                effect = classes[name](scene.effects[name], self.model, weight, self.dt)
                 for kept in effect.kept():
                     self.state.declare(kept._replace(name=f'{name}.{kept.name}'))
                 self.effects[name] = effect
@@ -290,11 +290,11 @@ class Simulation:
             self.seconds['neighbors'] += time.perf_counter() - t0
 
     def substeps_needed(self, vmax):
-        """Substeps for the coming step (vmax: the largest speed now): time.adaptive's
-        choice, else time.substeps."""
-        limits = self.scene.time.adaptive
+        """Substeps for the coming step (vmax: the largest speed now): time.substeps, or more if
+        time.adaptive's limits ask for them."""
+        limits, least = self.scene.time.adaptive, self.scene.time.substeps
         if limits is None:
-            return self.scene.time.substeps
+            return least
         spacing = self.model.spacing
         h = self.dt
         if vmax > 0.0:
@@ -304,8 +304,8 @@ class Simulation:
         for effect in self.effects.values():
             h = min(h, effect.largest_substep(limits))
         if not h > 0.0:  # a non-finite speed: the check will catch it
-            return limits.max_substeps
-        return int(min(limits.max_substeps, max(1, math.ceil(self.dt / h - 1e-9))))
+            return max(least, limits.max_substeps)
+        return max(least, int(min(limits.max_substeps, math.ceil(self.dt / h - 1e-9))))
 
     def _substeps(self, refine):
         """The substeps of one output step; `refine` multiplies their number (a retry)."""
@@ -323,6 +323,8 @@ class Simulation:
         lap = Laps(self.seconds)
         for k in range(n):
             sub.index = k
+            if self.control is not None:
+                self.control.before_substep(sub)
             if sub.grid is not None:
                 sub.grid.build(state.x)
             dv[:] = 0.0

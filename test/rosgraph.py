@@ -17,7 +17,7 @@ time: {dt: 0.002}
 effects:
   gravity: {}
   sph: {}
-  shape_matching: {stiffness: 0.1, lag: 50}
+  shape_matching: {response_time: 0.0189824, lag_time: 0.1}
   boundary: {box: {min: [-0.3, -0.3, 0], max: [0.3, 0.3, 0.5]}}
 """
 STAR = os.path.abspath('config/meshes/star.stl')

@@ -15,6 +15,6 @@ def test_quick_experiment_writes_csv_and_figures(tmp_path):
     rms = {row['method']: float(row['rms_spacings']) for row in summary}
     assert rms['reference'] < 0.25 * rms['none']  # the controls do follow the keyframe
     rows = list(csv.DictReader(open(tmp_path / 'rms.csv')))
-    assert len(rows) == 9 * 240
+    assert len(rows) == 9 * 30  # 0.5 s at 1/60 s
     for name in ('fig3_rms.png', 'fig4_snapshots.png'):
         assert (tmp_path / name).read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'

@@ -1,4 +1,4 @@
-# The default slime steered by one keyframe: by step 240 (0.48 s) the ball,
+# The default slime steered by one keyframe: by 0.5 s (step 30) the ball,
 # dropped on the floor, should lie there as a five-pointed star (the paper's
 # figure 4). Method (ii): the shape-matching reference moves toward the star.
 name: slime to star
@@ -10,21 +10,22 @@ bodies:
     center: [0.0, 0.0, 0.25]
     radius: 0.134
 time:
-  dt: 0.002
-  steps: 360
+  dt: 0.0166667   # 1/60 s: what the node publishes, each step split where the physics needs it
+  steps: 42       # 0.7 s
+  adaptive: {max_substeps: 64}  # substeps chosen every step (sound speed, CFL, forces): about 10 here
 effects:
   gravity: {}
-  sph: {sound_speed: 3.0, viscosity: 0.1}
-  shape_matching: {stiffness: 0.1, cluster_radius: 1.8, lag: 50, cluster_refresh: 5}
+  sph: {sound_speed: 3.0, viscosity_rate: 52.6803}
+  shape_matching: {response_time: 0.0189824, damping_time: 0.000994, cluster_radius: 1.8, lag_time: 0.1, refresh_time: 0.01}
   boundary:
     box: {min: [-0.6, -0.6, 0.0], max: [0.6, 0.6, 1.0]}
     friction: 0.3
 keyframes:
   - id: star
     mesh: ../meshes/star.stl     # 0.01 m^3, the ball's volume
-    step: 240
+    time: 0.5
     position: [0.0, 0.0, 0.062]  # resting on the floor (the prism is 12.4 cm tall)
 control:
   method: reference
   after_last: hold
-  pose_gain: 0.1
+  pose_time: 0.0189824

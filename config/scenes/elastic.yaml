@@ -12,8 +12,8 @@ time:
 effects:
   gravity: {}
   shape_matching:
-    stiffness: 0.5
-    damping: 0.2
+    response_time: 0.0   # the whole way to the goal each substep, at the damping's share
+    damping_time: 0.00896284
     reference: rest
   boundary:
     box: {min: [-0.6, -0.6, 0.0], max: [0.6, 0.6, 1.0]}

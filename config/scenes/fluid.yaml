@@ -12,7 +12,7 @@ effects:
   gravity: {}
   sph:
     sound_speed: 3.0
-    viscosity: 0.05
+    viscosity_rate: 25.6466
   boundary:
     box: {min: [-0.6, -0.6, 0.0], max: [0.6, 0.6, 1.0]}
     friction: 0.1

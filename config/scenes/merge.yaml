@@ -11,7 +11,7 @@ time:
   steps: 750
 effects:
   gravity: {}
-  sph: {sound_speed: 3.0, viscosity: 0.1}
-  shape_matching: {stiffness: 0.5, lag: 5}
+  sph: {sound_speed: 3.0, viscosity_rate: 52.6803}
+  shape_matching: {response_time: 0.00288539, damping_time: 0.00144270, lag_time: 0.01}
   boundary:
     box: {min: [-0.6, -0.6, 0.0], max: [0.6, 0.6, 1.0]}

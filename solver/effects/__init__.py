@@ -3,8 +3,9 @@
 Each module defines PARAMS (the schema of its block in the scene file) and
 Effect, a thin class over private @njit kernels with the hooks of
 base.EffectBase (its stage, its role in equation 1's blend, its kept state,
-its stable substep, its bounds ...). ``Effect(params, model, weight)``
-allocates its scratch once. A new effect is a module and a line in REGISTRY
+its stable substep, its bounds ...). ``Effect(params, model, weight, dt)``
+(dt: the output step) allocates its scratch once. RETIRED, if defined, maps
+per-step keys of earlier scenes to (new key, unit, value at dt). A new effect is a module and a line in REGISTRY
 (or ``register(name, module)`` from outside the package).
 """
 import importlib

@@ -6,6 +6,7 @@ import math
 
 
 class EffectBase:
+    # Effect(params, model, weight, dt): its block, the Model, its weight, the output step (s)
     stage = 'velocity'        # 'velocity': add_velocity(state, substep, dv); 'collision': collide(state, substep)
     blend = None              # blend.VISCOUS or blend.ELASTIC: weighted by alpha in equation 1, else weight 1
     needs_neighbors = False   # reads substep.grid, the step's shared NeighborGrid (then defines `support`, m)
@@ -40,7 +41,8 @@ class EffectBase:
         return {}
 
     def profile(self, state, substep, dv):
-        """(label, calls per step, zero-argument callable) for each kernel of one substep, for bench/profile_step."""
+        """(label, calls, 'substep' or 'step', zero-argument callable) for each kernel: how often a substep
+        (or an output step) calls it, for bench/profile_step."""
         call = (lambda: self.add_velocity(state, substep, dv)) if self.stage == 'velocity' else \
             (lambda: self.collide(state, substep))
-        return [('', 1, call)]
+        return [('', 1, 'substep', call)]

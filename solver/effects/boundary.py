@@ -84,7 +84,7 @@ def _solve_walls(x, v, points, normals, friction, restitution):
 class Effect(EffectBase):
     stage = 'collision'
 
-    def __init__(self, params, model, weight):
+    def __init__(self, params, model, weight, dt):
         self.points, self.normals = wall_planes(params)
         self.friction = params.friction
         self.restitution = params.restitution

@@ -19,7 +19,7 @@ def _add_acceleration(g, dt, dv):
 
 
 class Effect(EffectBase):
-    def __init__(self, params, model, weight):
+    def __init__(self, params, model, weight, dt):
         self.g = np.asarray(params.g, dtype=np.float64) * weight
 
     def add_velocity(self, state, substep, dv):

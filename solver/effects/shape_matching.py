@@ -4,8 +4,13 @@ Every particle j owns a cluster: its neighbours within the cluster radius in
 the reference shape. For each cluster the best rigid fit (rotation R_j by the
 robust quaternion extraction, translation by the centres of mass) of the
 reference to the current shape gives a goal for each member; a particle's goal
-is the mean of the goals of the clusters it belongs to, and its velocity moves
-`stiffness` of the way there in one step.
+is the mean of the goals of the clusters it belongs to. Each velocity is
+pulled toward the rigid motion of its clusters plus the goal velocity that
+closes 1 - exp(-h / response_time) of the way in a substep h, as a relaxation at the rate w / damping_time
+(w = 1 - alpha, the weight of equation 1, inside the exponent): a substep h
+applies 1 - exp(-w h / damping_time) of the pull, so the settled deformation
+velocity and its decay are exact at any step, a long step cannot overshoot,
+and every parameter is a time: a scene is the same material at any step.
 
 Members are weighted m_i / n_i (n_i: the number of clusters holding i), which
 makes the sum of m_i (goal_i - x_i) vanish exactly: shape matching conserves
@@ -15,54 +20,75 @@ Damping pulls each velocity toward the rigid motion (mean velocity plus
 angular velocity I^-1 L) of the clusters holding it, which conserves linear
 and angular momentum in the same way. It is what keeps a lagged reference
 stable: with the deformation velocity carried over undamped, a restoring pull
-toward a shape `lag` steps old is a delayed spring, and its oscillation grows
-(for lag 5 and stiffness 0.5, by about 15% a step). With damping 1 a mode's
-deformation follows e' = (1 - k) e + k e_lagged, a convex mean, so it cannot grow.
+toward a shape lag_time old is a delayed spring, and its oscillation grows.
+With a short damping_time (1 ms by default) the deformation relaxes toward
+the lagged shape, a convex mean of the two, so it cannot grow.
 
-The reference shape is the shape `lag` steps before (a ring buffer of past
-positions), with its clusters rebuilt from it every step: this lag is the
-viscoelastic memory of the paper. Where neighbours drift beyond the cluster
-radius the clusters lose them (tearing); where they stay within it for `lag`
-steps they join (merging). A reference link whose current length exceeds
-`tear_stretch` cluster radii is dropped at once, so a shape `lag` steps old
-cannot pull back pieces that have flown apart since (which, unchecked, snaps
-them back at speeds that grow with the distance). `reference: rest` keeps the initial shape instead,
-a purely elastic body.
+The reference shape is the shape lag_time before (History: past positions,
+interpolated between stored steps), with its clusters rebuilt from it every
+refresh_time: this lag is the viscoelastic memory of the paper. Where
+neighbours drift beyond the cluster radius the clusters lose them (tearing);
+where they stay within it for the lag they join (merging). A reference link
+whose current length exceeds `tear_stretch` cluster radii is dropped at
+once, so an old shape cannot pull back pieces that have flown apart since
+(which, unchecked, snaps them back at speeds that grow with the distance).
+`reference: rest` keeps the initial shape instead, a purely elastic body.
 """
+import math
+
 import numpy as np
 from numba import njit, prange
 
 from ..blend import ELASTIC
 from ..neighbors import NeighborGrid
+from ..rates import share_of_time, steps, time_of_share
 from ..rotation import extract_rotation, extrapolate
 from ..schema import Field, Section
 from ..state import Kept
 from .base import EffectBase
 
 PARAMS = Section('shape matching, the elastic velocity v', {
-    'stiffness': Field('float', 'share of the way to the goal position covered per step', 0.1,
-                       low=0.0, open_low=True, high=1.0, tested=(0.01, 1.0)),
+    'response_time': Field('float', 'time constant of the return toward the goal positions, s: with the damping '
+                           'settled, a substep h closes 1 - exp(-h / response_time) of the way (0: all of it)',
+                           0.0189824, low=0.0, high=10.0, tested=(0.002, 0.2)),
     'cluster_radius': Field('float', 'a cluster is the reference-shape neighbours within this radius, '
                             'in spacings (off the lattice shells 1, 1.41, 1.73, 2, 2.24, so that rounding '
                             'cannot decide membership)', 1.8, low=1.0, open_low=True, high=4.0,
                             tested=(1.5, 2.5)),
-    'damping': Field('float', 'share of the velocity that is not rigid motion of the clusters '
-                     'removed per step; a lagged reference needs it near 1 to stay stable', 1.0,
-                     low=0.0, high=1.0, tested=(0.5, 1.0)),
-    'lag': Field('int', 'the reference shape is the shape this many steps before', 50, low=1, high=10000,
-                 tested=(1, 200)),
+    'damping_time': Field('float', 'time constant of the pull of each velocity toward the rigid motion of its '
+                          'clusters plus the goal velocity, s, at the weight w = 1 - alpha: a substep h applies '
+                          '1 - exp(-w h / damping_time) of it (0: all of it, every substep)', 0.000994,
+                          low=0.0, high=10.0, tested=(0.0, 0.01)),
+    'lag_time': Field('float', 'the reference shape is the shape this long before, s (interpolated between '
+                      'stored steps)', 0.1, low=0.0, open_low=True, high=20.0, tested=(0.002, 0.4)),
     'tear_stretch': Field('float', 'a cluster link tears when its current length exceeds this many cluster '
                           'radii (with the lagged reference)', 1.5, low=1.0, open_low=True, high=10.0,
                           tested=(1.2, 3.0)),
-    'cluster_refresh': Field('int', 'rebuild the clusters from the lagged reference every this many steps '
-                             '(torn links are dropped every step); 1 is exact, more is cheaper', 1,
-                             low=1, high=1000, tested=(1, 10)),
+    'refresh_time': Field('float', 'rebuild the clusters from the lagged reference each time this much has '
+                          'passed, s (torn links are dropped every step); 0: every step, exact; more is cheaper',
+                          0.0, low=0.0, high=10.0, tested=(0.0, 0.02)),
     'reference': Field('choice', 'lagged: the viscoelastic memory; rest: the initial shape forever '
                        '(a purely elastic body)', 'lagged', choices=('lagged', 'rest')),
     'rotation_iterations': Field('int', 'most iterations of the rotation extraction per cluster and '
                                  'step (warm-started by extrapolating the two steps before)', 3, low=1,
                                  high=100, tested=(1, 20)),
 })
+
+
+def _damping_time(block, dt, weight):
+    """Old damping d (a share per step, times the weight w): the time that applies w d in a step of dt."""
+    return weight * time_of_share(weight * block.get('damping', 1.0), dt)
+
+
+# the per-step keys of earlier scenes: new key, unit, and the value that keeps the material at dt
+RETIRED = {
+    'stiffness': ('response_time', 's',
+                  lambda block, dt, weight: time_of_share(block['stiffness'] / block.get('damping', 1.0), dt)),
+    'damping': ('damping_time', 's', _damping_time),
+    'lag': ('lag_time', 's', lambda block, dt, weight: block['lag'] * dt),
+    'cluster_refresh': ('refresh_time', 's', lambda block, dt, weight: block['cluster_refresh'] * dt),
+}
+HISTORY_SAMPLES = 64  # most shapes kept for the lag: a longer lag is stored every k-th step and interpolated
 
 
 @njit(cache=True, parallel=True)
@@ -286,21 +312,58 @@ def _remember(history, slot, x):
     history[slot, :, :] = x
 
 
+class History:
+    """Past positions for the lagged reference: every `every`-th output step, in a ring of `slots` shapes
+    (all the rest shape at first, so a lag reaching before step 0 gives the rest shape). The shape
+    lag_steps before a step is interpolated between the two stored steps around it; a whole-step lag
+    stored every step needs no interpolation."""
+
+    def __init__(self, rest, lag_steps, max_samples=HISTORY_SAMPLES):
+        self.lag = lag_steps
+        self.every = max(1, math.ceil(lag_steps / max_samples - 1e-9))
+        self.slots = math.ceil(lag_steps / self.every - 1e-9) + 2
+        self.shapes = np.empty((self.slots, *rest.shape), dtype=np.float32)
+        self.shapes[:] = rest
+        self.mixed = None  # scratch of the interpolation, allocated when first needed
+
+    def _slot(self, step):
+        return (step // self.every) % self.slots
+
+    def record(self, step, x):
+        """Keep the positions at the start of `step`, if it is a stored one."""
+        if step % self.every == 0:
+            _remember(self.shapes, self._slot(step), x)
+
+    def at(self, step, latest=None):
+        """The shape lag_steps before `step` (fractional: a time within a step, in steps), never later than
+        the start of step `latest` (the last one recorded)."""
+        back = step - self.lag if latest is None else min(step - self.lag, latest)
+        j0 = math.floor(back / self.every + 1e-9) * self.every
+        w = (back - j0) / self.every
+        if w < 1e-9:
+            return self.shapes[self._slot(j0)]
+        if self.mixed is None:
+            self.mixed = np.empty_like(self.shapes[0])
+        _blend_shapes(self.shapes[self._slot(j0)], self.shapes[self._slot(j0 + self.every)], w, self.mixed)
+        return self.mixed
+
+
 class Effect(EffectBase):
     blend = ELASTIC
     steers_reference = True
 
-    def __init__(self, params, model, weight):
+    def __init__(self, params, model, weight, dt):
         n = model.count
         self.weight = float(weight)
-        self.stiffness = params.stiffness
-        self.damping = params.damping
-        self.lag = params.lag
+        self.dt = dt
+        self.response_time = params.response_time
+        self.damping_time = params.damping_time
+        self.lag_time = params.lag_time
         self.lagged = params.reference == 'lagged'
         self.iterations = params.rotation_iterations
         self.clusters = NeighborGrid(n, params.cluster_radius * model.spacing)
         self.tear_radius = params.tear_stretch * params.cluster_radius * model.spacing
-        self.refresh = params.cluster_refresh
+        self.refresh_time = params.refresh_time
         self.weights = np.empty(n, dtype=np.float64)
         self.quats = np.zeros((n, 4), dtype=np.float64)
         self.quats[:, 0] = 1.0
@@ -311,16 +374,14 @@ class Effect(EffectBase):
         self.c_cur = np.empty((n, 3), dtype=np.float64)
         self.vel = np.empty((n, 3), dtype=np.float64)
         self.spin = np.empty((n, 3), dtype=np.float64)
-        slots = self.lag + 1 if self.lagged else 1
-        self.history = np.empty((slots, n, 3), dtype=np.float32)
-        self.history[:] = model.rest_positions
+        self.history = History(model.rest_positions, steps(self.lag_time, dt) if self.lagged else 0.0)
         self._clusters_stale = True
         self._steer = None    # (target shape, s) while a keyframe moves the reference
         self._steered = None  # its scratch, allocated on the first keyframe
 
     def kept(self):
         # the history is not rolled back: a redone step writes its slot again with the same positions
-        return [Kept('history', self.history, 1, rolled_back=False), Kept('quats', self.quats),
+        return [Kept('history', self.history.shapes, 1, rolled_back=False), Kept('quats', self.quats),
                 Kept('last_quats', self.last_quats)]
 
     def state_changed(self):
@@ -333,30 +394,42 @@ class Effect(EffectBase):
             self._steer = None
             return
         if self._steered is None:
-            self._steered = np.empty_like(self.history[0])
+            self._steered = np.empty_like(self.history.shapes[0])
         self._steer = (target, float(s))
 
     def reference(self, step):
-        """The reference shape used at `step`: the positions of step - lag (or the rest shape)."""
-        if not self.lagged:
-            return self.history[0]
-        return self.history[(step + 1) % (self.lag + 1)]
+        """The reference shape used at `step`: the positions lag_time before (or the rest shape)."""
+        return self.history.at(step) if self.lagged else self.history.shapes[0]
 
     def _steered_reference(self, state, substep):
         """The step's reference: the lagged shape (recorded at the step's start), moved toward a keyframe."""
         if self.lagged and substep.index == 0:  # the reference belongs to the output step
-            _remember(self.history, state.step % (self.lag + 1), state.x)
-        ref = self.reference(state.step)
+            self.history.record(state.step, state.x)
+        return self._moved_reference(state, substep)
+
+    def _moved_reference(self, state, substep):
+        """The lagged shape at this substep's start (interpolated in time), moved toward a keyframe."""
+        if self.lagged:
+            ref = self.history.at(state.step + substep.index * substep.h / self.dt, latest=state.step)
+        else:
+            ref = self.history.shapes[0]
         if self._steer is not None:
             _blend_shapes(ref, self._steer[0], self._steer[1], self._steered)
             ref = self._steered
         return ref
 
+    def _refresh_due(self, state):
+        """A multiple of refresh_time was passed since the last output step began (0: every step)."""
+        if self.refresh_time <= self.dt:  # a multiple in every step
+            return True
+        t, period = state.step * self.dt, self.refresh_time
+        return math.floor(t / period + 1e-6) != math.floor((t - self.dt) / period + 1e-6)
+
     def _reference_for(self, state, substep):
         """The step's reference, its clusters rebuilt when due."""
         ref = self._steered_reference(state, substep)
         moving = self.lagged or self._steer is not None
-        if self._clusters_stale or (moving and substep.index == 0 and state.step % self.refresh == 0):
+        if self._clusters_stale or (moving and substep.index == 0 and self._refresh_due(state)):
             self.clusters.build(ref)
             self._clusters_stale = False
         return ref
@@ -376,20 +449,26 @@ class Effect(EffectBase):
                         self.iterations)
 
     def _goal_velocity(self, state, substep, ref, dv):
+        # exact for a fixed target: the velocity relaxes toward it at the rate w / damping_time, so neither the
+        # settled deformation velocity nor the decay over a given time depends on the step
+        applied = share_of_time(self.weight * substep.h, self.damping_time)
+        closing = share_of_time(substep.h, self.response_time)  # of the gap to the goal in h: never past it
         _eval_goal_velocity(state.x, state.v, ref, self.clusters.table, self.clusters.counts, self.rot, self.c_ref,
-                            self.c_cur, self.vel, self.spin, self.stiffness / substep.dt, self.damping, self.weight,
-                            dv)
+                            self.c_cur, self.vel, self.spin, closing / substep.h, 1.0, applied, dv)
 
     def profile(self, state, substep, dv):
-        """The kernels of one substep on copies of the warm starts, clusters rebuilt 1 / cluster_refresh of
-        the steps (a moving reference)."""
+        """The kernels of one substep, clusters rebuilt once per refresh_time (a moving reference)."""
         ref = np.ascontiguousarray(self.reference(state.step))
         c = self.clusters
         c.build(ref)
-        rebuilds = 1.0 / self.refresh if self.lagged or self._steer is not None else 0.0
-        return [('reference', 1, lambda: self._steered_reference(state, substep)),
-                ('clusters: sort', rebuilds, lambda: c.sort(ref)), ('clusters: query', rebuilds, c.query),
-                ('drop torn', 1, lambda: _drop_torn_members(state.x, c.table, c.counts, self.tear_radius)),
-                ('weights', 1, lambda: _eval_member_weights(c.counts, state.mass, self.weights)),
-                ('solve clusters', 1, lambda: self._solve(state, ref)),
-                ('goal velocity', 1, lambda: self._goal_velocity(state, substep, ref, dv))]
+        every = max(1.0, self.refresh_time / self.dt)
+        rebuilds = 1.0 / every if self.lagged or self._steer is not None else 0.0
+        recorded = 1.0 / self.history.every if self.lagged else 0.0
+        return [('record', recorded, 'step', lambda: self.history.record(0, state.x)),
+                ('reference', 1, 'substep', lambda: self._moved_reference(state, substep)),
+                ('clusters: sort', rebuilds, 'step', lambda: c.sort(ref)),
+                ('clusters: query', rebuilds, 'step', c.query),
+                ('drop torn', 1, 'substep', lambda: _drop_torn_members(state.x, c.table, c.counts, self.tear_radius)),
+                ('weights', 1, 'substep', lambda: _eval_member_weights(c.counts, state.mass, self.weights)),
+                ('solve clusters', 1, 'substep', lambda: self._solve(state, ref)),
+                ('goal velocity', 1, 'substep', lambda: self._goal_velocity(state, substep, ref, dv))]

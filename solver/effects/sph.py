@@ -12,7 +12,8 @@
   which conserves linear momentum exactly.
 - Viscosity: XSPH-style velocity diffusion, eps * sum_j 2 m_j/(rho_i + rho_j)
   (v_j - v_i) W_ij: antisymmetric pairwise (momentum conserving) and, with
-  eps <= 1, a relaxation step that cannot blow up however viscous the slime is.
+  eps = 1 - exp(-viscosity_rate h) <= 1, a relaxation step that cannot blow
+  up however viscous the slime is, and the same material at any step h.
 """
 import math
 
@@ -20,6 +21,7 @@ import numpy as np
 from numba import njit, prange
 
 from ..blend import VISCOUS
+from ..rates import rate_of_share, share_of_rate
 from .base import EffectBase
 from ..schema import Field, Section
 from ..sph_kernel import SIGMA, cubic, w
@@ -30,9 +32,11 @@ PARAMS = Section('SPH, the viscous velocity u', {
     'sound_speed': Field('float', 'c in p = c^2 (rho - rho0), m/s; stiffer with larger c; tested stable '
                          'for c dt <= H (beyond it, use time.adaptive)', 3.0, low=0.0, open_low=True,
                          tested=(0.5, 10.0)),
-    'viscosity': Field('float', 'XSPH viscosity eps: share of the velocity difference to the '
-                       'neighbours removed per step', 0.1, low=0.0, high=1.0, tested=(0.0, 0.5)),
+    'viscosity_rate': Field('float', 'XSPH viscosity as a rate, 1/s: a substep h removes 1 - exp(-rate h) of '
+                            'the velocity difference to the neighbours', 52.6803, low=0.0, high=1e5,
+                            tested=(0.0, 300.0)),
 })
+RETIRED = {'viscosity': ('viscosity_rate', '1/s', lambda block, dt, weight: rate_of_share(block['viscosity'], dt))}
 
 
 @njit(cache=True, parallel=True)
@@ -112,13 +116,13 @@ class Effect(EffectBase):
         """The mass that gives an interior lattice particle exactly the rest density under this kernel."""
         return density / lattice_kernel_sum(spacing, params.kernel_radius * spacing)
 
-    def __init__(self, params, model, weight):
+    def __init__(self, params, model, weight, dt):
         n = model.count
         self.weight = float(weight)
         self.support = params.kernel_radius * model.spacing
         self.rho0 = model.rest_density
         self.c2 = params.sound_speed ** 2
-        self.eps = params.viscosity
+        self.viscosity_rate = params.viscosity_rate
         self.density = np.empty(n, dtype=np.float32)
         self.pressure = np.empty(n, dtype=np.float32)
         self.pressure_term = np.empty(n, dtype=np.float64)  # p / rho^2
@@ -137,15 +141,16 @@ class Effect(EffectBase):
         """Pressure and XSPH velocity change from the densities of density_pass."""
         grid = substep.grid
         _eval_forces(state.x, state.v, grid.table, grid.counts, state.mass, self.density,
-                     self.pressure_term, self.support, substep.h, self.eps * substep.h / substep.dt, self.weight, dv)
+                     self.pressure_term, self.support, substep.h, share_of_rate(substep.h, self.viscosity_rate),
+                     self.weight, dv)
 
     def largest_substep(self, adaptive):
         """time.adaptive's sound limit: a pressure wave crosses at most `sound` kernel supports a substep."""
         return adaptive.sound * self.support / math.sqrt(self.c2)
 
     def profile(self, state, substep, dv):
-        return [('density', 1, lambda: self.density_pass(state, substep)),
-                ('forces', 1, lambda: self.force_pass(state, substep, dv))]
+        return [('density', 1, 'substep', lambda: self.density_pass(state, substep)),
+                ('forces', 1, 'substep', lambda: self.force_pass(state, substep, dv))]
 
     def fields(self):
         return {'density': self.density}

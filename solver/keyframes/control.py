@@ -8,7 +8,7 @@
   shape, x_ref + s (k_i - x_ref) with s = (t - t0) / (t_key - t0). Shape
   matching discards translation and best-fit rotation, so the pose is steered
   as well: the body's mean velocity and angular velocity are pulled (by
-  pose_gain per step) toward the ones that reach the keyframe's centroid and
+  1 - exp(-h / pose_time) per substep) toward the ones that reach the keyframe's centroid and
   orientation at t_key. That adds a rigid motion to every particle alike: the
   internal, viscoelastic motion is untouched, but the body's global path is
   partly prescribed rather than free (it falls and bounces less).
@@ -31,6 +31,7 @@ from scipy.spatial import cKDTree
 
 from ..frame import KeyframeStarted, KeyframeReached, Notice
 from ..metrics import chamfer
+from ..rates import share_of_time
 from ..rotation import extract_rotation
 from ..state import Kept
 from .correspondence import correspond
@@ -125,6 +126,9 @@ def _axis_angle(rot):
     axis = np.array([rot[2, 1] - rot[1, 2], rot[0, 2] - rot[2, 0], rot[1, 0] - rot[0, 1]])
     norm = np.linalg.norm(axis)
     return axis / norm * angle if norm > 1e-12 else np.zeros(3)
+
+
+POSE_HORIZON = 0.02  # s: the pose is steered to arrive over at least this long, however close t_key is
 
 
 @dataclass(frozen=True, eq=False)
@@ -231,7 +235,7 @@ class Controller:
         self.events.append(KeyframeStarted(kf.id, t_key, kf.mesh, kf.scale, tuple(float(c) for c in position),
                                            tuple(kf.orientation), state.in_step0_order(self.targets), entry.outline,
                                            entry.info))
-        if t_key <= state.time + 0.5 * dt:
+        if kf.target_step(dt) <= state.step:
             self.events.append(Notice('keyframe_late', 'its pairing (in the mesh worker) came back after its '
                                       'target time', kf.id, t_key))
 
@@ -256,14 +260,13 @@ class Controller:
     def before_velocity(self):
         """Pick the segment for the step about to be taken and steer the reference."""
         dt = self.dt
-        t_end = self.state.time + dt
         entries = self.schedule.ordered()
         if self.pending is not None and not any(e is self.pending.entry for e in entries):
             self.pending = None  # removed or replaced while its pairing ran
         if self.pending is not None:
             self._finish_pairing()  # its segment starts once the pairing is back; the schedule waits for it
         else:
-            upcoming = [e for e in entries if e.keyframe.target_time(dt) > t_end - 0.5 * dt]
+            upcoming = [e for e in entries if e.keyframe.target_step(dt) > self.state.step]
             passed = entries[:len(entries) - len(upcoming)]  # sorted by time: the passed ones come first
             if upcoming:
                 if self.current is None or self.current.entry is not upcoming[0]:
@@ -271,13 +274,16 @@ class Controller:
                     self._activate(upcoming[0], t_prev)
             elif self.current is not None and self.params.after_last == 'release':
                 self._release()
-        if self.current is not None and self.current.method == 'reference':
-            self.steerable.steer_reference(self.targets, self._progress())
 
-    def _progress(self):
-        """s = (t - t0) / (t_key - t0) at the end of the step being taken, in [0, 1]."""
+    def before_substep(self, substep):
+        """Steer the reference to where equation 4 has it at the end of this substep."""
+        if self.current is not None and self.current.method == 'reference':
+            self.steerable.steer_reference(self.targets, self._progress(substep.h))
+
+    def _progress(self, h):
+        """s = (t - t0) / (t_key - t0) at the end of the substep being taken (length h), in [0, 1]."""
         seg = self.current
-        t_end = self.state.time + self.dt
+        t_end = self.state.time + h
         return 1.0 if seg.t_key <= seg.t0 else min(1.0, max(0.0, (t_end - seg.t0) / (seg.t_key - seg.t0)))
 
     def adjust_velocity(self, substep, dv):
@@ -290,8 +296,8 @@ class Controller:
         elif p.steer_pose:
             _pose_error(state.x, state.v, dv, state.mass, self.targets, self.quat, self.rot, self.pose)
             c, ct, u, ang, inertia = self.pose[0], self.pose[1], self.pose[2], self.pose[3], self.pose[7:10]
-            remaining = max(self.current.t_key - state.time, 10.0 * self.dt)
-            gain = p.pose_gain * self._progress() ** 2
+            remaining = max(self.current.t_key - state.time, POSE_HORIZON)
+            gain = share_of_time(substep.h, p.pose_time) * self._progress(substep.h) ** 2
             du = gain * ((ct - c) / remaining - u)
             omega = np.linalg.solve(inertia + 1e-12 * np.trace(inertia) * np.eye(3), ang)
             dw = gain * (_axis_angle(self.rot) / remaining - omega)
@@ -311,7 +317,7 @@ class Controller:
         spacing = self.model.spacing
         rms = float(np.sqrt(np.mean(np.sum((x - self.targets) ** 2, axis=1))))
         seg = self.current
-        at_key = seg is not None and abs(state.time - seg.t_key) < 0.5 * self.dt
+        at_key = seg is not None and state.step == seg.entry.keyframe.target_step(self.dt)
         metrics = {'keyframe': seg.entry.keyframe.id if seg is not None else None, 'rms': rms,
                    'rms_spacings': rms / spacing}
         if at_key or state.step % self.params.chamfer_every == 0:

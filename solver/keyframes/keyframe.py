@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..rates import time_of_share
 from ..schema import Field, Section
 
 METHODS = ('direct', 'blend', 'reference', 'none')
@@ -22,9 +23,9 @@ CONTROL = Section('keyframe control: how the body is steered toward its keyframe
                         choices=('hold', 'release')),
     'steer_pose': Field('bool', 'reference: also steer the centroid and orientation to the keyframe pose',
                         True),
-    'pose_gain': Field('float', 'reference: share of the pose velocity error corrected per step, '
-                       'ramped in as s^2 over the segment', 0.1,
-                       low=0.0, open_low=True, high=1.0, tested=(0.01, 1.0)),
+    'pose_time': Field('float', 'reference: time constant of the correction of the pose velocity error, s (a '
+                       'substep h corrects 1 - exp(-h / pose_time) of it), ramped in as s^2 over the segment',
+                       0.0189824, low=0.0, open_low=True, high=10.0, tested=(0.002, 0.2)),
     'principal_axes': Field('bool', 'correspondence: also align principal axes before pairing', False),
     'max_faces': Field('int', 'largest keyframe mesh accepted, in triangles', 500000, low=1),
     'min_volume_ratio': Field('float', "smallest keyframe volume accepted, as a share of the body's (flat, "
@@ -34,6 +35,8 @@ CONTROL = Section('keyframe control: how the body is steered toward its keyframe
     'chamfer_every': Field('int', 'measure the Chamfer distance every this many steps (and at every '
                            'keyframe step); RMS is measured every step', 10, low=1),
 })
+
+RETIRED = {'pose_gain': ('pose_time', 's', lambda block, dt, weight: time_of_share(block['pose_gain'], dt))}
 
 KEYFRAME = Section('a keyframe: a mesh and the time the body should take its shape', {
     'id': Field('str', 'name; adding a keyframe with the same id replaces it', None, nullable=True),
@@ -69,6 +72,11 @@ class Keyframe:
 
     def target_time(self, dt):
         return self.time if self.time is not None else self.step * dt
+
+    def target_step(self, dt):
+        """The output step at whose end the body should have the shape: the nearest to the target time (a
+        time halfway between two steps goes to the earlier one)."""
+        return self.step if self.step is not None else math.floor(self.time / dt + 0.5 - 1e-9)
 
 
 def check_method(method, steerable):

@@ -40,21 +40,23 @@ def test_the_profile_rows_call_each_kernel_as_often_as_a_step_does(monkeypatch):
     sim = resized(os.path.join('config', 'scenes', 'default.yaml'), 600)
     for _ in range(3):  # compiled, and past the first step's pairing
         sim.step()
-    steps = 10  # two cluster rebuilds (cluster_refresh 5), one Chamfer (chamfer_every 10)
+    steps = 10  # one Chamfer (chamfer_every 10); clusters rebuilt every step (refresh_time 10 ms < 1/60 s)
     assert all(k % sim.scene.reorder_every for k in range(sim.state.step, sim.state.step + steps))  # no reorder
     calls = count_kernel_calls(monkeypatch)
-    for _ in range(steps):
-        sim.step()
+    substeps = sum(sim.step().substeps for _ in range(steps)) / steps
     measured = {k: n / steps for k, n in calls.items()}
     expected = collections.Counter()
-    for name, per_step, call in profile_step.kernels(sim):
+    for name, per_step, call in profile_step.kernels(sim, substeps):
         calls.clear()
         call()
         for kernel, n in calls.items():
             expected[kernel] += n * per_step
     assert set(measured) == set(expected)
     for kernel, rate in measured.items():
-        assert expected[kernel] == pytest.approx(rate), kernel
+        if kernel == 'solver.neighbors._query':  # also run again when a table grows (doubling, rarely)
+            assert expected[kernel] <= rate <= expected[kernel] + 2 / steps, kernel
+        else:
+            assert expected[kernel] == pytest.approx(rate), kernel
 
 
 def test_the_profile_table_and_csv_list_the_same_rows(tmp_path):

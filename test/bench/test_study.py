@@ -56,17 +56,13 @@ def test_a_quick_study_reports_what_the_runner_measures_for_the_same_scene(tmp_p
         assert (row['rms_spacings'], row['chamfer_spacings']) == (hit['rms_spacings'], hit['chamfer_spacings'])
 
 
-def test_a_longer_dt_keeps_the_per_second_material():
+def test_a_setting_changes_only_its_own_keys_and_the_material_stays_in_seconds():
     base = study.build(study.DEFAULTS, 0.05)
-    double = study.build({**study.DEFAULTS, 'dt': 0.004}, 0.05)
-    assert double.time.dt == 0.004 and base.time.dt == 0.002
-    sm0, sm1 = base.effects['shape_matching'], double.effects['shape_matching']
-    assert (sm1.lag, sm1.cluster_refresh) == (sm0.lag // 2, round(sm0.cluster_refresh / 2))
-    for before, after in [(sm0.stiffness, sm1.stiffness), (base.effects['sph'].viscosity, double.effects['sph'].viscosity),
-                          (base.control.pose_gain, double.control.pose_gain)]:
-        assert (1 - after) == pytest.approx((1 - before) ** 2)  # two default steps' worth per step
-    assert sm1.damping == 1.0 and sm1.rotation_iterations == sm0.rotation_iterations
-    assert double.keyframes[0].time == base.keyframes[0].time == pytest.approx(0.48)
+    longer = study.build({**study.DEFAULTS, 'dt': 0.0333333, 'substeps': 2}, 0.05)
+    assert longer.time.dt == 0.0333333 and base.time.dt == study.DEFAULTS['dt']
+    assert longer.effects == base.effects and longer.control == base.control  # the same slime
+    assert longer.time.adaptive.sound == base.time.adaptive.sound / 2  # twice the substeps
+    assert longer.keyframes[0].time == base.keyframes[0].time == pytest.approx(0.5)
 
 
 def test_each_factor_panel_shows_the_default_in_its_place():

@@ -286,8 +286,11 @@ def test_a_5_m_cube_at_the_default_1_cm_scene_costs_the_body_not_the_mesh(ros, t
     sampled: 10k keyframe particles over 125 m^3, in the worker, with bounded memory everywhere."""
     (tmp_path / 'cube.obj').write_text(CUBE_OBJ)
     scene = open('config/scenes/default.yaml').read().replace('../meshes/star.stl', os.path.abspath(STAR))
-    scene = scene.replace('  pose_gain: 0.1', '  pose_gain: 0.1\n  max_volume_ratio: 1.0e+6')
-    status, clouds, pub = running_node(ros, tmp_path, nodes, scene=scene, rtf='0.02')
+    scene = scene.replace('  pose_time: 0.0189824', '  pose_time: 0.0189824\n  max_volume_ratio: 1.0e+6')
+    from solver.scene import load_scene
+    period = 0.5  # s of wall time per output step: a 10k step (about 10 substeps) fits, worker or not
+    rtf = load_scene('config/scenes/default.yaml').time.dt / period
+    status, clouds, pub = running_node(ros, tmp_path, nodes, scene=scene, rtf=f'{rtf:.6g}')
     node = psutil.Process(nodes[0].pid)
     assert spin_until(ros, lambda: len(clouds.times) >= 15, 60)
     worker = node.children()[0]
@@ -298,18 +301,19 @@ def test_a_5_m_cube_at_the_default_1_cm_scene_costs_the_body_not_the_mesh(ros, t
     pub.publish(marker(path=str(tmp_path / 'cube.obj'), step=future_step(status), scale=1.0, mid=5))
     got = wait_verdict(ros, status, 'test/5', timeout=120)
     assert got['event'] == 'keyframe_accepted' and got['volume_ratio'] > 1e4, got
-    assert clouds.longest_gap(sent) <= 2 * DT / 0.02
+    assert spin_until(ros, lambda: len([t for t in clouds.times if t >= sent]) >= 3, 10)  # gaps to measure
+    assert clouds.longest_gap(sent) <= 2 * period
     assert peak_rss_mb(node.pid) - baseline[node.pid] < 500
     assert peak_rss_mb(worker.pid) - baseline[worker.pid] < 500
     # and a keyframe sampled, paired (1 s each at 10k, in the worker) and reached costs no gap either
     (tmp_path / 'star.stl').write_bytes(open(STAR, 'rb').read())
     sent = time.monotonic()
-    target = max(s['step'] for s in statuses(status, 'running')) + 40
+    target = max(s['step'] for s in statuses(status, 'running')) + 40  # 20 s ahead
     pub.publish(marker(path=str(tmp_path / 'star.stl'), step=target, scale=1.0, mid=6, z=0.062))
     assert spin_until(ros, lambda: any(s['keyframe'] == 'test/6' for s in statuses(status, 'keyframe_reached')), 120), [(json.loads(m.data)['event'], json.loads(m.data)['step'], json.loads(m.data).get('id'), json.loads(m.data).get('reason')) for m in status.items if 'running' not in m.data]
     started = [s for s in statuses(status, 'keyframe_started') if s['id'] == 'test/6']
     assert started and started[0]['step'] < target  # paired in time: the segment ran before the target step
-    assert clouds.longest_gap(sent) <= 2 * DT / 0.02
+    assert clouds.longest_gap(sent) <= 2 * period
     code, _, err = stop(nodes[0])
     assert code == 0, err
 

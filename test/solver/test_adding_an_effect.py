@@ -25,7 +25,7 @@ def _add_drag(v, rate, h, weight, dv):
 
 
 class Effect(EffectBase):
-    def __init__(self, params, model, weight):
+    def __init__(self, params, model, weight, dt):
         self.rate, self.weight = params.rate, weight
 
     def add_velocity(self, state, substep, dv):

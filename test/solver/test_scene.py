@@ -54,7 +54,7 @@ def test_defaults_are_filled():
     (('alpha',), KeyError, ['alpha', 'missing', 'sph and shape_matching']),
     (('spacing',), KeyError, ['spacing', 'missing required key']),
     (('effects', 'shape_matching', 'reference'), 'past', ['reference', 'lagged', 'rest']),
-    (('effects', 'shape_matching', 'lag'), 2.5, ['lag', 'an integer']),
+    (('effects', 'shape_matching', 'rotation_iterations'), 2.5, ['rotation_iterations', 'an integer']),
     (('effects', 'boundary', 'box', 'max'), [1, 1], ['box.max', '3 numbers']),
     (('effects', 'boundary', 'box', 'max'), [1, 1, -2], ['box', 'must exceed min']),
     (('bodies',), [{'shape': 'cube', 'size': [1, 1, 1]}], ['bodies[0].shape', 'box', 'sphere', 'mesh']),

@@ -44,23 +44,28 @@ def numpy_shape_matching(x, v, ref, mass, radius, gain, damping):
 
 def test_goal_velocity_matches_numpy_reference(rng):
     d = 0.01
-    sim = Simulation(scene(BLOB, {'shape_matching': {'reference': 'rest', 'stiffness': 0.5}}))
+    sim = Simulation(scene(BLOB, {'shape_matching': {'reference': 'rest', 'response_time': 0.00288539,
+                                                     'damping_time': 0.003}}))
     ref = sim.model.rest_positions
     rot = rotation([1, 2, 3], 0.4)
     x = np.ascontiguousarray((ref @ rot.T) * [1.1, 0.9, 1.0] + rng.normal(scale=0.001, size=ref.shape), dtype=np.float32)
     v = rng.normal(size=ref.shape).astype(np.float32)
-    effect = sm.Effect(sim.scene.effects['shape_matching'], sim.model, 1.0)
+    effect = sm.Effect(sim.scene.effects['shape_matching'], sim.model, 1.0, sim.dt)
     effect.iterations = 100
     sim.state.x[:] = x
     sim.state.v[:] = v
     dv = np.zeros_like(x)
     effect.add_velocity(sim.state, sim.substep, dv)
-    want = numpy_shape_matching(x, v, ref, sim.model.mass.astype(np.float64), 1.8 * d, 0.5 / sim.dt, 1.0)
+    applied = 1.0 - np.exp(-sim.dt / 0.003)  # the relaxation over one step toward rigid motion + goal velocity
+    closing = 1.0 - np.exp(-sim.dt / 0.00288539)  # of the gap to the goal in one step
+    want = numpy_shape_matching(x, v, ref, sim.model.mass.astype(np.float64), 1.8 * d, applied * closing / sim.dt,
+                                applied)
     assert np.abs(dv - want).max() < 1e-4 * np.abs(want).max()
 
 
 def test_rigidly_moved_body_stays_where_it_is():
-    sm_params = {'reference': 'rest', 'stiffness': 1.0, 'rotation_iterations': 60}  # converged from cold
+    sm_params = {'reference': 'rest', 'response_time': 0.0, 'damping_time': 0.0,
+                 'rotation_iterations': 60}  # converged from cold
     sim = Simulation(scene(BLOB, {'shape_matching': sm_params}))
     rot = rotation([0.3, -1.0, 0.5], 2.0)
     moved = (sim.model.rest_positions @ rot.T + [0.3, -0.2, 0.1]).astype(np.float32)
@@ -71,7 +76,7 @@ def test_rigidly_moved_body_stays_where_it_is():
 
 
 def test_squashed_body_recovers_its_rest_shape():
-    sim = Simulation(scene(BLOB, {'shape_matching': {'reference': 'rest', 'stiffness': 0.5}}))
+    sim = Simulation(scene(BLOB, {'shape_matching': {'reference': 'rest', 'response_time': 0.00288539, 'damping_time': 0.0}}))
     rest = sim.model.rest_positions.astype(np.float64)
     sim.state.x[:] = rest * [1.25, 1.25, 0.5]
     before = best_fit_rms(rest, sim.state.x)
@@ -86,7 +91,7 @@ def test_lagged_reference_keeps_part_of_a_deformation():
     """Plasticity: with a lagged reference the squash is partly kept, unlike the rest reference."""
     kept = {}
     for reference in ('rest', 'lagged'):
-        sim = Simulation(scene(BLOB, {'shape_matching': {'reference': reference, 'lag': 5}}))
+        sim = Simulation(scene(BLOB, {'shape_matching': {'reference': reference, 'lag_time': 0.01}}))
         rest = sim.model.rest_positions.astype(np.float64)
         for _ in range(10):  # hold a squash for 10 steps, longer than the lag
             sim.state.x[:] = rest * [1.25, 1.25, 0.5]
@@ -100,7 +105,7 @@ def test_lagged_reference_keeps_part_of_a_deformation():
 
 
 def test_shape_matching_conserves_linear_and_angular_momentum(rng):
-    sim = Simulation(scene(BLOB, {'shape_matching': {'reference': 'lagged', 'stiffness': 0.5, 'damping': 1.0}}))
+    sim = Simulation(scene(BLOB, {'shape_matching': {'reference': 'lagged', 'response_time': 0.00288539, 'damping_time': 0.0}}))
     sim.state.v[:] = rng.normal(scale=0.3, size=sim.state.v.shape)
     m = sim.model.mass.astype(np.float64)
     mom = lambda: (m[:, None] * sim.state.v).sum(0)

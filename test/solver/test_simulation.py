@@ -60,7 +60,7 @@ def test_blend_weights_are_equation_1_and_zero_weight_effects_are_not_built():
 
 
 def drop(alpha, reference):
-    shape_matching = {'reference': reference, 'stiffness': 0.5}
+    shape_matching = {'reference': reference, 'response_time': 0.00288539}
     effects = {'gravity': {}, 'sph': {}, 'shape_matching': shape_matching, 'boundary': FLOOR}
     sim, frame = simulate(BALL, effects, steps=300, alpha=alpha)  # 0.6 s: fallen 5 cm and settled
     return aspect_ratio(frame.positions), frame
@@ -76,7 +76,7 @@ def test_fluid_drop_spreads_while_elastic_drop_keeps_its_aspect_ratio():
 
 
 def pull_apart(speed):
-    """The default slime material (alpha 0.2, lag 50, stiffness 0.1, tear_stretch 1.5) as a bar."""
+    """The default slime material (alpha 0.2, lag 0.1 s, response 20 ms, tear_stretch 1.5) as a bar."""
     sim = Simulation(scene([{'shape': 'box', 'size': [0.12, 0.04, 0.04]}], {'sph': {}, 'shape_matching': {}},
                            alpha=0.2))
     left = sim.state.x[:, 0] < 0

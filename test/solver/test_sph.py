@@ -60,7 +60,7 @@ def test_interior_particle_of_a_lattice_block_has_the_rest_density():
 
 def test_sph_conserves_linear_momentum_without_gravity_or_walls(rng):
     bodies = [{'shape': 'box', 'size': [0.08, 0.08, 0.08]}]
-    sim = Simulation(scene(bodies, {'sph': {'sound_speed': 3.0, 'viscosity': 0.3}}))
+    sim = Simulation(scene(bodies, {'sph': {'sound_speed': 3.0, 'viscosity_rate': 178.3}}))
     sim.state.x *= 0.9  # compressed: pressure pushes outward
     sim.state.v[:] = rng.normal(scale=0.2, size=sim.state.v.shape)
     m = sim.model.mass.astype(np.float64)

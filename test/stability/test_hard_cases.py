@@ -17,8 +17,8 @@ from solver.simulation import Simulation
 
 SPACING, DT = 0.01, 0.002
 BOX = {'box': {'min': [-0.1, -0.1, 0.0], 'max': [0.1, 0.1, 0.2]}, 'friction': 0.3}
-SLIME = {'gravity': {}, 'sph': {'sound_speed': 3.0, 'viscosity': 0.1},
-         'shape_matching': {'stiffness': 0.1, 'cluster_radius': 1.8, 'lag': 50, 'cluster_refresh': 5},
+SLIME = {'gravity': {}, 'sph': {'sound_speed': 3.0, 'viscosity_rate': 52.6803},
+         'shape_matching': {'response_time': 0.0189824, 'cluster_radius': 1.8, 'lag_time': 0.1, 'refresh_time': 0.01},
          'boundary': BOX}  # the default scene's material
 STAR = os.path.abspath('config/meshes/star.stl')
 
@@ -70,7 +70,7 @@ def test_02_a_compressed_start_stays_finite_and_slow(start):
     {'shape': 'box', 'size': [0.08, 0.08, 0.01]},        # planar
 ], ids=['one particle', 'collinear', 'planar'])
 def test_03_degenerate_clusters_give_proper_rotations(body, rng):
-    sim = Simulation(scene([{**body, 'center': [0, 0, 0]}], {'shape_matching': {'stiffness': 0.5}}))
+    sim = Simulation(scene([{**body, 'center': [0, 0, 0]}], {'shape_matching': {'response_time': 0.00288539, 'damping_time': 0.0}}))
     sim.state.v[:] = rng.normal(scale=0.2, size=sim.state.v.shape)
     for _ in range(40):
         sim.step()
@@ -82,7 +82,7 @@ def test_03_degenerate_clusters_give_proper_rotations(body, rng):
 
 def test_03_coincident_particles_give_proper_rotations():
     sim = Simulation(scene([{'shape': 'box', 'center': [0, 0, 0], 'size': [0.03, 0.03, 0.03]}],
-                           {'shape_matching': {'stiffness': 0.5}}))
+                           {'shape_matching': {'response_time': 0.00288539, 'damping_time': 0.0}}))
     sim.state.x[:] = sim.state.x.mean(axis=0)  # every particle at one point
     for _ in range(20):
         sim.step()
@@ -93,7 +93,7 @@ def test_03_coincident_particles_give_proper_rotations():
 
 def test_04_a_mirrored_body_turns_back_into_its_rest_shape():
     sim = Simulation(scene([{'shape': 'box', 'center': [0, 0, 0], 'size': [0.06, 0.04, 0.03]}],
-                           {'shape_matching': {'reference': 'rest', 'stiffness': 0.5}}))
+                           {'shape_matching': {'reference': 'rest', 'response_time': 0.00288539, 'damping_time': 0.0}}))
     rest = sim.model.rest_positions.copy()
     sim.state.x[:, 0] = 2 * rest[:, 0].mean() - sim.state.x[:, 0]  # inverted: no rotation maps it onto the rest shape
     start = best_fit_rms(rest, sim.state.x)
@@ -108,7 +108,7 @@ def test_04_a_mirrored_body_turns_back_into_its_rest_shape():
 
 def test_05_a_spinning_elastic_body_keeps_its_shape_and_angular_momentum():
     sim = Simulation(scene([{'shape': 'box', 'center': [0, 0, 0], 'size': [0.08, 0.04, 0.04]}],
-                           {'shape_matching': {'reference': 'rest', 'stiffness': 0.5}}))
+                           {'shape_matching': {'reference': 'rest', 'response_time': 0.00288539, 'damping_time': 0.0}}))
     rest = sim.model.rest_positions.copy()
     centre = sim.state.x.mean(axis=0)
     sim.state.v[:] = np.cross([0.0, 0.0, 2 * np.pi], sim.state.x - centre)  # one turn a second
@@ -124,7 +124,7 @@ def test_06_pulled_apart_fast_it_tears_into_pieces_with_few_strays():
     bodies = [{'shape': 'box', 'center': [-0.02, 0, 0], 'size': [0.04, 0.03, 0.03], 'velocity': [-3.0, 0, 0]},
               {'shape': 'box', 'center': [0.02, 0, 0], 'size': [0.04, 0.03, 0.03], 'velocity': [3.0, 0, 0]}]
     effects = {k: v for k, v in SLIME.items() if k not in ('gravity', 'boundary')}
-    effects['shape_matching'] = {**effects['shape_matching'], 'lag': 5}
+    effects['shape_matching'] = {**effects['shape_matching'], 'lag_time': 0.01}
     sim = Simulation(scene(bodies, effects, alpha=0.2))
     assert len(connected_components(sim.state.x, 1.8 * SPACING)[1]) == 1
     run(sim, 60)
@@ -213,9 +213,8 @@ def test_09_a_missing_or_empty_mesh_is_a_clean_error(tmp_path):
 
 
 def test_10_the_time_step_halved_and_doubled():
-    """direct and blend steer in time, so the keyframe RMS hardly moves with dt; under
-    reference control the step-counted shape-matching parameters (lag, stiffness,
-    damping per step) make the material itself depend on dt, so the bound is wider."""
+    """direct and blend steer in time, so the keyframe RMS hardly moves with dt; under reference control
+    the material in seconds is the same at every dt, but the pose and reference steering see fewer steps."""
     for method, bound in (('direct', 0.02), ('blend', 0.05), ('reference', 0.5)):
         rms = {}
         for dt in (0.001, 0.002, 0.004):

@@ -9,7 +9,7 @@ the ranges are kept below as @example regression cases."""
 import os
 
 import numpy as np
-from hypothesis import example, given, settings
+from hypothesis import assume, example, given, settings
 from hypothesis import strategies as st
 
 from solver.effects import boundary, shape_matching, sph
@@ -33,11 +33,12 @@ def strategy(spec):
 PARAMS = st.fixed_dictionaries({f'{s}.{k}': strategy(spec) for (s, k), spec in TESTED.items()})
 REGRESSION = {  # c dt / H = 3.7 at a fixed step: blew up at step 11 before the adaptive rule (others: defaults)
     'top.alpha': 0.3676, 'top.spacing': 0.0073, 'top.density': 1919.5, 'time.dt': 0.0044, 'adaptive.cfl': 0.4,
-    'sph.kernel_radius': 1.6, 'sph.sound_speed': 9.7435, 'sph.viscosity': 0.3377,
-    'shape_matching.stiffness': 0.4466, 'shape_matching.cluster_radius': 1.6457, 'shape_matching.damping': 0.8467,
-    'shape_matching.lag': 174, 'shape_matching.tear_stretch': 2.8906, 'shape_matching.cluster_refresh': 1,
-    'shape_matching.rotation_iterations': 8, 'boundary.friction': 1.503, 'boundary.restitution': 0.7131,
-    'control.speed': 7.7051, 'control.beta': 0.8638, 'control.pose_gain': 0.4742}
+    'sph.kernel_radius': 1.6, 'sph.sound_speed': 9.7435, 'sph.viscosity_rate': 93.65,
+    'shape_matching.response_time': 0.00745, 'shape_matching.cluster_radius': 1.6457,
+    'shape_matching.damping_time': 0.0029, 'shape_matching.lag_time': 0.7656, 'shape_matching.tear_stretch': 2.8906,
+    'shape_matching.refresh_time': 0.0, 'shape_matching.rotation_iterations': 8, 'boundary.friction': 1.503,
+    'boundary.restitution': 0.7131, 'control.speed': 7.7051, 'control.beta': 0.8638,
+    'control.pose_time': 0.006843}  # the per-step values converted at dt = 0.0044 (weight 0.632)
 
 
 def build(p, method):
@@ -64,6 +65,7 @@ def test_every_tested_range_lies_inside_the_accepted_range():
 @example(p=REGRESSION, method='blend')
 @given(p=PARAMS, method=st.sampled_from(METHODS))
 def test_random_parameters_in_the_tested_ranges_stay_finite_inside_and_bounded(p, method):
+    assume(not (method == 'reference' and p['top.alpha'] == 1.0))  # no shape matching to steer: refused, tested
     sim = build(p, method)
     mass = float(sim.model.mass.sum())
     budget = mass * 9.81 * 0.09 + 0.5 * mass * p['control.speed'] ** 2  # the drop, plus the steering speed

@@ -11,7 +11,7 @@ from solver.simulation import Simulation
 
 STAR, TORUS = 'config/meshes/star.stl', 'config/meshes/torus.stl'
 BALL = [{'shape': 'sphere', 'center': [0.0, 0.0, 0.06], 'radius': 0.04}]
-SLIME = {'gravity': {}, 'sph': {}, 'shape_matching': {'lag': 50, 'stiffness': 0.1}, 'boundary': FLOOR}
+SLIME = {'gravity': {}, 'sph': {}, 'shape_matching': {'lag_time': 0.1, 'response_time': 0.0189824}, 'boundary': FLOOR}
 
 
 def slime(method='reference', effects=SLIME, **control):
@@ -92,7 +92,7 @@ def keyframe_scene_rms(method, **control):
     from solver.schema import Params
     base = load_scene('config/scenes/default.yaml')
     sim = Simulation(replace(base, control=Params(base.control, method=method, **control)))
-    frame, events = run_steps(sim, 240)
+    frame, events = run_steps(sim, round(sim.scene.keyframes[0].time / sim.dt))
     return reached(events)[0], frame.metrics['character_kept']
 
 
@@ -100,8 +100,7 @@ def keyframe_scene_rms(method, **control):
 def test_reference_follows_the_default_keyframe_better_than_blend_at_beta_0_7():
     reference, share_ref = keyframe_scene_rms('reference')
     blend, share_blend = keyframe_scene_rms('blend', beta=0.7)
-    # measured: reference 1.65 spacings (Chamfer 0.61), character kept 0.97;
-    # blend (beta 0.7, k 0.2 m/s) 8.5 spacings, character kept 0.13
+    # measured at 1/60 s steps: see the README's paper-experiment table
     assert reference['rms_spacings'] < 2.0 and reference['chamfer_spacings'] < 1.0
     assert reference['rms_spacings'] < blend['rms_spacings']
     assert share_ref > 0.9 > 0.5 > share_blend
@@ -179,3 +178,11 @@ def test_character_kept_is_high_for_reference_only():
     # the realized velocity changes follow equation 1 under reference, not under the others
     # (measured: direct 0.05, blend 0.02, reference 0.94)
     assert kept['reference'] > 0.8 and max(kept['direct'], kept['blend']) < 0.3
+
+
+def test_a_keyframe_halfway_between_two_steps_is_reached_at_the_earlier_one():
+    sim = Simulation(scene(BALL, {'gravity': {}, 'shape_matching': {}, 'boundary': FLOOR}, dt=0.008,
+                           control={'method': 'direct'}))
+    sim.add_keyframe(Keyframe('half', STAR, time=0.02, position=(0.0, 0.0, 0.03), fit_volume=True))  # step 2.5
+    _, events = run_steps(sim, 4)
+    assert [(e['keyframe'], e['step']) for e in reached(events)] == [('half', 2)]

@@ -12,7 +12,7 @@ from solver.simulation import Simulation
 
 STAR = 'config/meshes/star.stl'
 BALL = [{'shape': 'sphere', 'center': [0.0, 0.0, 0.06], 'radius': 0.03}]
-SLIME = {'gravity': {}, 'sph': {}, 'shape_matching': {'lag': 50, 'stiffness': 0.1}, 'boundary': FLOOR}
+SLIME = {'gravity': {}, 'sph': {}, 'shape_matching': {'lag_time': 0.1, 'response_time': 0.0189824}, 'boundary': FLOOR}
 
 
 def started(frame):
