@@ -6,9 +6,10 @@ robust quaternion extraction, translation by the centres of mass) of the
 reference to the current shape gives a goal for each member; a particle's goal
 is the mean of the goals of the clusters it belongs to. Each velocity is
 pulled toward the rigid motion of its clusters plus the goal velocity that
-closes 1 - exp(-h / response_time) of the way in a substep h, as a relaxation at the rate w / damping_time
-(w = 1 - alpha, the weight of equation 1, inside the exponent): a substep h
-applies 1 - exp(-w h / damping_time) of the pull, so the settled deformation
+closes 1 - exp(-h / response_time) of the way in a substep h, as a
+relaxation at the rate w / damping_time (w = 1 - alpha, the weight of
+equation 1, inside the exponent): a substep h applies
+1 - exp(-w h / damping_time) of the pull, so the settled deformation
 velocity and its decay are exact at any step, a long step cannot overshoot,
 and every parameter is a time: a scene is the same material at any step.
 
