@@ -153,9 +153,8 @@ def _check_keyframes(blocks, dt, source, base_dir):
     return keyframes
 
 
-def _check_methods(keyframes, control, effects, alpha, source):
+def _check_methods(keyframes, control, classes, alpha, source):
     default = control.method if control is not None else CONTROL.keys['method'].default
-    classes = effect_registry.classes(effects, source)
     weights = blend.weights(alpha, classes)
     steerable = any(cls.steers_reference and weights[name] > 0.0 for name, cls in classes.items())
     for k, kf in enumerate(keyframes):
@@ -183,9 +182,10 @@ def scene_from_dict(data, source='<dict>', base_dir='.'):
     _check_retired(top.get('control'), CONTROL_RETIRED, 'control', dt, 1.0, source)
     checked = check_section(top, Section(TOP.doc, plain), source, '')
     checked_effects = _check_effects(effects, source, checked.time.dt, checked.alpha)
-    blend.check_scene(checked.alpha, effect_registry.classes(checked_effects, source), source)
+    classes = effect_registry.classes(checked_effects, source)
+    blend.check_scene(checked.alpha, classes, source)
     keyframes = _check_keyframes(checked.keyframes, checked.time.dt, source, base_dir)
-    _check_methods(keyframes, checked.control, checked_effects, checked.alpha, source)
+    _check_methods(keyframes, checked.control, classes, checked.alpha, source)
     return Scene(
         name=checked.name, spacing=checked.spacing, density=checked.density, alpha=checked.alpha,
         reorder_every=checked.reorder_every,

@@ -217,8 +217,7 @@ class Controller:
         state, mass = self.state, self.state.mass
         centre = (mass[:, None] * state.x).sum(axis=0) / mass.sum()
         world = self.schedule.world_particles(entry, centre)
-        kf = entry.keyframe
-        position = np.asarray(kf.position if kf.position is not None else centre, dtype=np.float64)
+        position = self.schedule.position(entry, centre)
         if self.pairing is not None and state.step > 0:
             job = self.pairing(state.x.copy(), world, self.params.principal_axes)
             self.pending = PendingPairing(entry, t_prev, job, state.ids.copy(), world, position)

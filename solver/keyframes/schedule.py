@@ -99,8 +99,12 @@ class Schedule:
     def __len__(self):
         return len(self._entries)
 
+    @staticmethod
+    def position(entry, centre):
+        """Where the entry's particles' centroid goes: its keyframe's position, or `centre`."""
+        kf = entry.keyframe
+        return np.asarray(kf.position if kf.position is not None else centre, dtype=np.float64)
+
     def world_particles(self, entry, centre):
-        """The entry's particles posed in the world: rotated, centroid at its position (or `centre`)."""
-        kf, points = entry.keyframe, entry.points
-        where = np.asarray(kf.position if kf.position is not None else centre, dtype=np.float64)
-        return points @ rotation_matrix(kf.orientation).T + where
+        """The entry's particles posed in the world: rotated, centroid at position(entry, centre)."""
+        return entry.points @ rotation_matrix(entry.keyframe.orientation).T + self.position(entry, centre)
