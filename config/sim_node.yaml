@@ -10,6 +10,10 @@ slime_sim:
     keyframe_topic: keyframes
     # frame_id stamped on everything published. Live.
     frame_id: world
+    # Clouds per simulated second, published on `topic` and recorded (MCAP and rerun): the first step
+    # of each 1 / publish_rate. The solver keeps its own step; /clock, ~/rms, ~/kinetic_energy and
+    # ~/status go out every step. 0 = a cloud every step. Live.
+    publish_rate: 0.0
     # Equation 1 blend: 1 = fluid, 0 = elastic, in [0, 1]; -1 = the scene's alpha (setting -1 live
     # restores it). Live (both sph and shape_matching must run in the scene).
     alpha: -1.0

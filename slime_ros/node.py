@@ -2,7 +2,9 @@
 
     ros2 run slime_ros sim_node [--ros-args --params-file config/sim_node.yaml]
 
-Each tick of a steady-clock timer takes one solver step and publishes
+Each tick of a steady-clock timer (every dt / real_time_factor) takes one
+solver step, or up to CATCH_UP while the run lags the clock it was asked to
+keep (the status says by how much, and warns past 2 steps), and publishes
 `points` (PointCloud2), `/clock` (simulation time, so `use_sim_time` nodes
 follow), `~/kinetic_energy` (Float64, J), `~/rms` (Float64, metres, to the
 keyframe in force) and, when a keyframe starts, `~/keyframe_points`
@@ -27,7 +29,6 @@ import time
 from collections import deque
 from dataclasses import replace
 
-import numba
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock, ClockType
@@ -49,12 +50,15 @@ from solver.keyframes.worker import MeshWorker
 from solver.scene import TOP, SceneError, load_scene
 from solver.schema import check_field
 from solver.simulation import Simulation
+from solver.threads import Tuner
 
 # parameters that are scene keys: -1 (or '' for the method) means the scene's value, else the key's range
 SCENE_KEYS = {'alpha': TOP.keys['alpha'], 'control_method': CONTROL.keys['method'],
               'control_beta': CONTROL.keys['beta'], 'control_speed': CONTROL.keys['speed']}
 SCENE_VALUED = tuple(SCENE_KEYS)
 MIN_RTF = 1e-3             # slower than this, a step would wait longer than half an hour at dt = 2 s
+CATCH_UP = 4               # most steps one timer tick takes to catch up with the clock (markers wait no longer)
+BEHIND_STEPS = 2           # a warning once the simulation lags the clock real_time_factor asks for by this many steps
 HISTORY = 100              # accepted / rejected keyframe ids kept for the summary (the counts are kept whole)
 # never admitted as mesh roots, whatever the parameter says: these directories and their ancestors
 # (a package installed below /usr or a workspace below /root is fine), and anything inside the sealed ones
@@ -114,6 +118,9 @@ def parameters():
         ('topic', 'points', d('PointCloud2 topic of the slime', read_only=True)),
         ('keyframe_topic', 'keyframes', d('Marker topic keyframes arrive on', read_only=True)),
         ('frame_id', 'world', d('frame_id of everything published')),
+        ('publish_rate', 0.0, d('clouds per simulated second, published and recorded (the first step of each '
+                                '1 / rate); the solver keeps its own step, every other topic every step; '
+                                '0 = a cloud every step', low=0.0, high=10000.0)),
         ('alpha', -1.0, _scene_key('alpha', 'equation 1 blend, 1 = fluid, 0 = elastic')),
         ('control_method', '', _scene_key('control_method', 'keyframe method')),
         ('control_beta', -1.0, _scene_key('control_beta', 'blend beta, equation 3')),
@@ -190,7 +197,7 @@ class SimNode(Node):
         self.worker = MeshWorker(self.get_parameter('max_mesh_seconds').value,
                                  self.get_parameter('max_mesh_memory_mb').value << 20).start()
         self.sim.control_pairing(self.worker.pair)
-        self.threads = numba.get_num_threads()
+        self.tuner = Tuner()
         self.warm_up_seconds = self.sim.warm_up()
         names = {key: name for key, (name, _, _) in TOPICS.items()}
         names['points'] = self.get_parameter('topic').value
@@ -210,6 +217,7 @@ class SimNode(Node):
         self._tick_started = time.perf_counter()
         self.started = None  # wall time of the first step
         self.reached, self.steps_redone = [], 0  # from the frames' events
+        self.seconds = {'step': 0.0, 'output': 0.0}  # wall time in the solver, and publishing and recording
         self.rejected, self.accepted = deque(maxlen=HISTORY), deque(maxlen=HISTORY)
         self.counts = {'accepted': 0, 'rejected': 0}
         self.unstable = None  # the health report that stopped the node
@@ -263,11 +271,20 @@ class SimNode(Node):
         return SetParametersResult(successful=True)
 
     def _schedule_timer(self, rtf=None):
-        rtf = self.get_parameter('real_time_factor').value if rtf is None else rtf
+        """Step every dt / rtf of steady wall time, from now: the schedule is anchored again."""
+        self.rtf = self.get_parameter('real_time_factor').value if rtf is None else rtf
         if self.timer is not None:
             self.destroy_timer(self.timer)
-        period = self.sim.dt / rtf if rtf > 0 else 0.0
+        self._anchor = None  # (wall, simulated) time the schedule counts from, set by the next tick
+        period = self.sim.dt / self.rtf if self.rtf > 0 else 0.0
         self.timer = self.create_timer(period, self._tick, clock=self.steady)
+
+    def behind(self):
+        """Simulated seconds the run lags the clock real_time_factor asks for (0 when as fast as possible)."""
+        if self.rtf == 0 or self._anchor is None:
+            return 0.0
+        wall, simulated = self._anchor
+        return (time.perf_counter() - wall) * self.rtf - (self.outputs.time - simulated)
 
     # -- input ------------------------------------------------------------------------------------
     def _on_marker(self, marker):
@@ -355,11 +372,22 @@ class SimNode(Node):
         self.log.emit('status', self.outputs.status(event, **fields), self.outputs.time, self._publish)
 
     def _tick(self):
+        """One step, or a few while the run lags its clock (a timer skips the periods it missed, so a late step
+        would otherwise be lost for good)."""
         if self.started is None:
             self.started = time.perf_counter()
+        if self._anchor is None:
+            self._anchor = (time.perf_counter(), self.outputs.time)
+        for _ in range(CATCH_UP):
+            self._step()
+            if self.behind() < self.sim.dt:
+                break
+
+    def _step(self):
         # while the mesh worker holds a core, one solver thread: two OpenMP threads beside a busy
         # process wait for each other at every parallel region (steps several times slower)
-        numba.set_num_threads(1 if self.worker.pending() else self.threads)
+        self.tuner.choose(1 if self.worker.pending() else None)
+        began = time.perf_counter()
         try:
             frame = self.sim.step()
         except UnstableError as exc:
@@ -368,20 +396,37 @@ class SimNode(Node):
             self.get_logger().error(f'unstable at {exc}; stopping')
             self.pubs['status'].wait_for_all_acked(Duration(seconds=2.0))  # the last word reaches who listens
             self._stop(1)
+        stepped = time.perf_counter()
+        self.tuner.record(stepped - began, frame.substeps)
         self.outputs.frame_id = self.get_parameter('frame_id').value
+        self.outputs.publish_rate = self.get_parameter('publish_rate').value
         self.log.frame(self.outputs, frame, self._publish)
+        self.seconds['step'] += stepped - began
+        self.seconds['output'] += time.perf_counter() - stepped
         self.reached += [e.fields() for e in frame.events if isinstance(e, KeyframeReached)]
         self.steps_redone += frame.redone
         every = self.get_parameter('status_every').value
         if frame.step % every == 0:
-            now = time.perf_counter()
-            self.status('running', steps_per_second=every / (now - self._tick_started),
-                        max_speed=float(frame.fields['speed'].max()), weights=self.sim.weights(),
-                        keyframes_loading=len(self.loading), **frame.metrics)
-            self._tick_started = now
+            self._report_rate(every, frame)
         limit = self.get_parameter('max_steps').value
         if limit and frame.step >= limit:
             self._stop()
+
+    def _report_rate(self, every, frame):
+        """The running status with the achieved real-time factor; a warning while the run lags its clock."""
+        now = time.perf_counter()
+        rate = every / (now - self._tick_started)
+        achieved, behind = rate * self.sim.dt, self.behind()
+        self._tick_started = now
+        self.status('running', steps_per_second=rate, real_time_factor=achieved, real_time_factor_asked=self.rtf,
+                    behind_seconds=max(0.0, behind), max_speed=float(frame.fields['speed'].max()),
+                    weights=self.sim.weights(), keyframes_loading=len(self.loading), **frame.metrics)
+        if behind > BEHIND_STEPS * self.sim.dt:
+            self.status('warning', reason=f'behind the clock: real_time_factor {self.rtf:g} asked, {achieved:.3f} '
+                        f'made over the last {every} steps ({1000 / rate:.1f} ms a step against '
+                        f'{1000 * self.sim.dt / self.rtf:.1f} ms), {behind:.3f} simulated s behind; lower '
+                        'real_time_factor (0: as fast as possible), or give the scene fewer particles or more cores',
+                        real_time_factor=achieved, real_time_factor_asked=self.rtf, behind_seconds=behind)
 
     def _stop(self, code=0):
         self.timer.cancel()
@@ -393,6 +438,8 @@ class SimNode(Node):
         return {'steps': steps, 'simulated_seconds': simulated, 'wall_seconds': wall,
                 'simulated_seconds_per_wall_second': simulated / wall if wall > 0 else None,
                 'particles': self.sim.model.count, 'warm_up_seconds': self.warm_up_seconds,
+                'steps_by_thread_count': {str(k): v for k, v in sorted(self.tuner.used.items())},
+                'step_seconds': self.seconds['step'], 'output_seconds': self.seconds['output'],
                 'keyframes_accepted_count': self.counts['accepted'], 'keyframes_rejected_count': self.counts['rejected'],
                 'keyframes_accepted': list(self.accepted), 'keyframes_rejected': list(self.rejected),
                 'keyframes_reached': self.reached,
@@ -435,6 +482,10 @@ def report(summary, path):
         print(f"sim_node: {summary['steps']} steps of {summary['particles']} particles, "
               f"{summary['simulated_seconds']:.3f} s simulated"
               + (f', {rate:.3f} simulated s per wall s' if rate else ''), flush=True)
+        busy = summary['step_seconds'] + summary['output_seconds']
+        if busy > 0:
+            print(f"  solver {summary['step_seconds']:.2f} s, publishing and recording {summary['output_seconds']:.2f} s "
+                  f"({100 * summary['output_seconds'] / busy:.0f}% of the two)", flush=True)
     for hit in summary['keyframes_reached']:
         print(f'  {describe_reached(hit)}', flush=True)
     if summary['keyframes_rejected_count']:

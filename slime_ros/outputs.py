@@ -57,20 +57,33 @@ def message_class(name):
 class StepOutputs:
     """Builds each step's messages from its Frame; status lines carry the step and time of the last frame."""
 
-    def __init__(self, frame_id='world'):
+    def __init__(self, frame_id='world', publish_rate=0.0):
         self.frame_id = frame_id
+        self.publish_rate = publish_rate  # clouds per simulated second; 0: every step
         self.step, self.time = 0, 0.0
+        self._last_cloud = None  # the 1 / publish_rate interval of the last cloud
+
+    def cloud_due(self, frame):
+        """Whether this frame's cloud goes out: every frame at publish_rate 0, else the first frame of each
+        1 / publish_rate of simulated time (so the rate holds whatever dt is)."""
+        if self.publish_rate <= 0.0:
+            return True
+        slot = int(frame.time * self.publish_rate + 1e-9)
+        due = slot != self._last_cloud
+        if due:
+            self._last_cloud = slot
+        return due
 
     def status(self, event, **fields):
         return String(data=json.dumps({'event': event, 'step': self.step, 'time': self.time, **fields}))
 
-    def messages(self, frame):
-        """[(key, message)] for one frame: the cloud, the clock, the energy, the RMS, and one status line per
-        event (with the keyframe's particles when one started)."""
+    def messages(self, frame, cloud=True):
+        """[(key, message)] for one frame: the cloud (if `cloud`), the clock, the energy, the RMS, and one
+        status line per event (with the keyframe's particles when one started)."""
         self.step, self.time = frame.step, frame.time
-        out = [('points', messages.frame_to_cloud(frame, self.frame_id)),
-               ('clock', Clock(clock=messages.stamp(frame.time))),
-               ('kinetic_energy', Float64(data=frame.kinetic_energy))]
+        out = [('points', messages.frame_to_cloud(frame, self.frame_id))] if cloud else []
+        out += [('clock', Clock(clock=messages.stamp(frame.time))),
+                ('kinetic_energy', Float64(data=frame.kinetic_energy))]
         if frame.metrics:
             out.append(('rms', Float64(data=frame.metrics['rms'])))
         for event in frame.events:

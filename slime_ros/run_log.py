@@ -51,16 +51,20 @@ class RunLog:
         self.record(key, type_name(msg), data, t)
 
     def frame(self, outputs, frame, publish=None):
-        """Everything of one frame: its messages (built by `outputs`, a StepOutputs) and its rerun entities."""
-        for key, msg in outputs.messages(frame):
+        """Everything of one frame: its messages (built by `outputs`, a StepOutputs) and its rerun entities;
+        the cloud, published and recorded, only when outputs.cloud_due (the node's publish_rate)."""
+        cloud = outputs.cloud_due(frame)
+        for key, msg in outputs.messages(frame, cloud):
             self.emit(key, msg, frame.time, publish)
-        self.rerun_frame(frame)
+        self.rerun_frame(frame, cloud)
 
-    def rerun_frame(self, frame):
-        """The frame's rerun entities: the slime by speed, the energy and RMS, a keyframe that started."""
+    def rerun_frame(self, frame, cloud=True):
+        """The frame's rerun entities: the slime by speed (if `cloud`), the energy and RMS, a keyframe that
+        started."""
         if self.rerun is None:
             return
-        self.rerun.points(frame.step, frame.time, frame.positions, frame.fields['speed'], self.radius)
+        if cloud:
+            self.rerun.points(frame.step, frame.time, frame.positions, frame.fields['speed'], self.radius)
         values = {'kinetic_energy': frame.kinetic_energy}
         if frame.metrics:
             values['rms'] = frame.metrics['rms']

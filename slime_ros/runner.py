@@ -26,6 +26,7 @@ from solver.frame import KeyframeReached, describe_reached
 from solver.health import UnstableError, describe
 from solver.scene import SceneError, load_scene
 from solver.simulation import Simulation
+from solver.threads import Tuner
 
 
 def parse_args(argv):
@@ -72,13 +73,17 @@ def run(sim, steps, save_every, progress=True, on_frame=None):
     saved_steps, saved = [0], [frame.positions]
     max_speed, unstable = 0.0, None
     substeps, reached, redone = [], [], 0
+    tuner = Tuner()
     start = time.perf_counter()
     for _ in tqdm(range(steps), desc=scene.name, unit='step', disable=not progress, mininterval=1.0):
+        tuner.choose()
+        began = time.perf_counter()
         try:
             frame = sim.step()
         except UnstableError as exc:
             unstable = exc.report
             break
+        tuner.record(time.perf_counter() - began, frame.substeps)
         substeps.append(frame.substeps)
         redone += frame.redone
         reached += [e.fields() for e in frame.events if isinstance(e, KeyframeReached)]
@@ -98,6 +103,7 @@ def run(sim, steps, save_every, progress=True, on_frame=None):
         'max_speed': max_speed, 'final_kinetic_energy': frame.kinetic_energy,
         'unstable': unstable, 'steps_redone': redone,
         'substeps': {'mean': float(np.mean(substeps)), 'max': int(max(substeps))} if substeps else None,
+        'steps_by_thread_count': {str(k): v for k, v in sorted(tuner.used.items())},
         'capped_speeds_last_step': frame.capped,
         'ms_per_step_by_part': {k: 1e3 * v / max(done, 1) for k, v in sim.seconds.items()},
     }

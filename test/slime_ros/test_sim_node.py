@@ -6,6 +6,7 @@ import os
 import signal
 import subprocess
 import sys
+import time
 
 import pytest
 
@@ -229,12 +230,11 @@ def test_the_node_records_what_it_publishes_to_mcap(ros, sim_node, tmp_path):
     # 30 steps in 3 s of wall time: the latched marker must be discovered before the run ends
     proc = sim_node('max_steps:=30', f'record_mcap:={bag}', rtf='0.02')
     assert proc.wait(timeout=60) == 0, proc.stderr.read()
+    counts, times = _counts_and_times(bag, '/points')
+    assert counts['/points'] == 30 and counts['/clock'] == 30 and counts['/keyframes'] == 1
+    assert counts['/slime_sim/status'] >= 2 and 1 <= counts['/slime_sim/rms'] <= 30  # once a keyframe is in
+    assert times == [round(k * 0.002 * 1e9) for k in range(1, 31)]
     with AnyReader([Path(bag)]) as reader:
-        counts = {c.topic: c.msgcount for c in reader.connections}
-        assert counts['/points'] == 30 and counts['/clock'] == 30 and counts['/keyframes'] == 1
-        assert counts['/slime_sim/status'] >= 2 and 1 <= counts['/slime_sim/rms'] <= 30  # once a keyframe is in
-        times = [t for _, t, _ in reader.messages([c for c in reader.connections if c.topic == '/points'])]
-        assert times == [round(k * 0.002 * 1e9) for k in range(1, 31)]
         con = next(c for c in reader.connections if c.topic == '/points')
         first = reader.deserialize(next(raw for c, _, raw in reader.messages([con])), con.msgtype)
         assert first.width == 257
@@ -247,6 +247,16 @@ def test_the_node_records_what_it_publishes_to_mcap(ros, sim_node, tmp_path):
     assert all(d.width == 257 for t, d in decoded if t == '/points')
     assert {t for t, _ in decoded} >= {'/points', '/clock', '/keyframes', '/slime_sim/status', '/slime_sim/rms',
                                        '/slime_sim/kinetic_energy', '/slime_sim/keyframe_points'}
+
+
+def test_publish_rate_thins_the_clouds_and_their_recording_but_no_other_topic(sim_node, tmp_path):
+    bag = tmp_path / 'node.mcap'
+    proc = sim_node('max_steps:=30', f'record_mcap:={bag}', 'publish_rate:=100.0', rtf='0.0')
+    assert proc.wait(timeout=60) == 0, proc.stderr.read()
+    counts, times = _counts_and_times(bag, '/points')
+    assert counts['/clock'] == 30 and counts['/slime_sim/kinetic_energy'] == 30
+    # 2 ms steps, 100 clouds a second: the first step of each 10 ms
+    assert times == [round(k * 0.002 * 1e9) for k in (1, 5, 10, 15, 20, 25, 30)] and counts['/points'] == 7
 
 
 def test_a_fast_body_draws_a_cfl_warning_on_the_status_topic(ros, tmp_path):
@@ -280,3 +290,65 @@ def test_a_failed_health_check_is_an_unstable_status_with_the_report_and_exit_1(
     assert 'lower time.dt' in event['reason']
     summary = json.loads((tmp_path / 's.json').read_text())
     assert summary['unstable']['step'] == event['report']['step']
+
+
+def _node_on(scene_text, tmp_path, *params):
+    scene = tmp_path / 'scene.yaml'
+    scene.write_text(scene_text)
+    args = [sys.executable, '-m', 'slime_ros.sim_node', '--ros-args', '-p', f'scene:={scene}', '-p', 'status_every:=10']
+    for p in params:
+        args += ['-p', p]
+    return subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def test_real_time_factor_1_keeps_the_wall_clock_and_says_so(ros, tmp_path):
+    """A scene far cheaper than real time (10 ms steps of 257 particles): /clock advances with the wall
+    clock, and the running status reports the factor made and no lag."""
+    clock = Inbox(ros, Clock, '/clock')
+    status = Inbox(ros, String, '/slime_sim/status', LATCHED)
+    proc = _node_on(SMALL.replace('time: {dt: 0.002}', 'time: {dt: 0.01}'), tmp_path, 'real_time_factor:=1.0')
+    try:
+        assert spin_until(ros, lambda: len(clock.items) >= 20)
+        start_wall, start_sim = time.monotonic(), _seconds(clock.items[-1].clock)
+        assert spin_until(ros, lambda: time.monotonic() - start_wall > 3.0, 10) is True
+        simulated = _seconds(clock.items[-1].clock) - start_sim
+        assert 0.85 * 3.0 < simulated < 1.15 * 3.0  # the wall clock held, within what spinning the listener adds
+        running = statuses(status, 'running')[-5:]
+        assert all(abs(s['real_time_factor'] - 1.0) < 0.25 and s['real_time_factor_asked'] == 1.0 for s in running)
+        assert all(s['behind_seconds'] < 0.05 for s in running)
+        assert not [s for s in statuses(status, 'warning') if 'behind the clock' in s['reason']]
+    finally:
+        proc.send_signal(signal.SIGINT)
+        proc.wait(timeout=20)
+
+
+def test_falling_behind_the_clock_is_a_warning_with_the_figures(ros, tmp_path):
+    """100 times real time at 2 ms steps (50,000 steps a second) cannot be kept: the status says so, with
+    the factor made, the one asked and a lag that grows."""
+    status = Inbox(ros, String, '/slime_sim/status', LATCHED)
+    proc = _node_on(SMALL, tmp_path, 'real_time_factor:=100.0')
+    try:
+        behind = lambda: [s for s in statuses(status, 'warning') if 'behind the clock' in s['reason']]  # noqa: E731
+        assert spin_until(ros, lambda: len(behind()) >= 3)
+        first, last = behind()[0], behind()[-1]
+        assert first['real_time_factor_asked'] == 100.0 and 0.0 < first['real_time_factor'] < 100.0
+        assert last['behind_seconds'] > first['behind_seconds'] > 2 * 0.002
+        assert 'lower real_time_factor' in first['reason']
+        assert statuses(status, 'running')[-1]['behind_seconds'] > 0.0
+    finally:
+        proc.send_signal(signal.SIGINT)
+        proc.wait(timeout=20)
+
+
+def _counts_and_times(bag, topic):
+    """Messages per topic in an MCAP log, and the log times of `topic`'s (rosbags' reader)."""
+    from pathlib import Path
+
+    from rosbags.highlevel import AnyReader
+    with AnyReader([Path(bag)]) as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+        return counts, [t for _, t, _ in reader.messages([c for c in reader.connections if c.topic == topic])]
+
+
+def _seconds(stamp):
+    return stamp.sec + 1e-9 * stamp.nanosec

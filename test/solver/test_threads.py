@@ -1,0 +1,66 @@
+"""The thread Tuner keeps whichever count makes the faster steps and follows a load that comes and goes."""
+import numba
+import pytest
+
+from solver.threads import Tuner
+
+
+def drive(tuner, cost, steps):
+    """Take `steps` steps whose cost per substep is cost(threads); returns the counts chosen."""
+    chosen = []
+    for _ in range(steps):
+        count = tuner.choose()
+        chosen.append(count)
+        tuner.record(cost(count) * 10, substeps=10)
+    return chosen
+
+
+@pytest.fixture
+def restore_threads():
+    before = numba.get_num_threads()
+    yield
+    numba.set_num_threads(before)
+
+
+def test_it_keeps_the_faster_count_and_measures_both_only_now_and_then(restore_threads):
+    tuner = Tuner(most=2, every=50, trials=4)
+    quiet = {1: 2.0, 2: 1.0}.get  # two threads twice as fast
+    chosen = drive(tuner, quiet, 8 + 50 + 8 + 1)
+    assert chosen[:8] == [1, 2, 2, 1, 2, 1, 1, 2]  # both measured first, in Thue-Morse order
+    assert chosen[8:58] == [2] * 50 and chosen[58:66] == chosen[:8]  # and again after every 50
+    assert chosen[-1] == 2 and numba.get_num_threads() == 2 and tuner.used == {1: 8, 2: 59}
+
+
+def test_a_load_that_comes_and_goes_is_followed_within_every_steps(restore_threads):
+    tuner = Tuner(most=2, every=20, trials=2)
+    drive(tuner, {1: 2.0, 2: 1.0}.get, 30)
+    assert tuner.best == 2
+    busy = drive(tuner, {1: 2.0, 2: 3.0}.get, 25)  # a busy process arrives: two threads now slower
+    assert tuner.best == 1 and busy[-1] == 1
+    drive(tuner, {1: 2.0, 2: 1.0}.get, 25)  # and leaves
+    assert tuner.best == 2
+
+
+def test_a_forced_count_is_used_but_not_measured(restore_threads):
+    tuner = Tuner(most=2, every=100, trials=1)
+    drive(tuner, {1: 2.0, 2: 1.0}.get, 1)  # one thread measured
+    assert tuner.choose(forced=2) == 2 and numba.get_num_threads() == 2
+    tuner.record(1000.0)  # a slow step at a forced count is not a measurement of that count
+    drive(tuner, {1: 2.0, 2: 1.0}.get, 1)  # two threads measured
+    assert tuner.best == 2 and tuner.used == {1: 1, 2: 2}
+
+
+def test_one_core_has_nothing_to_choose(restore_threads):
+    tuner = Tuner(most=1)
+    assert set(drive(tuner, lambda c: 1.0, 10)) == {1}
+
+
+def test_a_run_whose_steps_grow_dearer_is_still_judged_fairly(restore_threads):
+    """A step's cost changes as the body falls and lands: with both counts measured in turn, one thread
+    measured early (cheap steps) does not beat two threads measured later."""
+    tuner = Tuner(most=2, every=100, trials=4)
+    for step in range(8):
+        count = tuner.choose()
+        phase = 1.0 + step  # each step dearer than the last, by far more than a real run's
+        tuner.record(phase * {1: 1.0, 2: 0.8}[count])
+    assert tuner.best == 2
