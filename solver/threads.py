@@ -20,11 +20,12 @@ class Tuner:
 
     `choose()` gives the count for the next step (and sets it in numba); `record(seconds, substeps)` tells
     how long that step took. `most` is the largest count (numba's default: all cores). A measurement is
-    `trials` steps at each count in Thue-Morse order (1 2 2 1 2 1 1 2 for 4), so that a cost drifting
+    `trials` steps at each count in Thue-Morse order (1 2 2 1 for 2, 1 2 2 1 2 1 1 2 for 4), from the
+    second step on (the first may pair a keyframe in the step), so that a cost drifting
     steadily through the run (the body falls, lands, flows) weighs on both counts alike, and is judged by
     the mean cost per substep."""
 
-    def __init__(self, most=None, every=100, trials=4):
+    def __init__(self, most=None, every=100, trials=2):
         import numba
         self._numba = numba
         self.most = most or numba.config.NUMBA_NUM_THREADS
@@ -33,6 +34,7 @@ class Tuner:
         self.best = self.most
         self.used = {}  # count -> steps taken with it, for summaries
         self._measure()
+        self._plan.insert(0, None)  # the first step is not measured: it may pair a keyframe or compile
         self._trial = None  # the count of the step being taken, if it is a trial
 
     def _measure(self):
@@ -50,6 +52,8 @@ class Tuner:
             count = forced
         elif self._plan:
             count = self._trial = self._plan.pop(0)
+            if count is None:
+                count = self.best
         else:
             count = self.best
             self._since += 1

@@ -25,10 +25,10 @@ def restore_threads():
 def test_it_keeps_the_faster_count_and_measures_both_only_now_and_then(restore_threads):
     tuner = Tuner(most=2, every=50, trials=4)
     quiet = {1: 2.0, 2: 1.0}.get  # two threads twice as fast
-    chosen = drive(tuner, quiet, 8 + 50 + 8 + 1)
-    assert chosen[:8] == [1, 2, 2, 1, 2, 1, 1, 2]  # both measured first, in Thue-Morse order
-    assert chosen[8:58] == [2] * 50 and chosen[58:66] == chosen[:8]  # and again after every 50
-    assert chosen[-1] == 2 and numba.get_num_threads() == 2 and tuner.used == {1: 8, 2: 59}
+    chosen = drive(tuner, quiet, 1 + 8 + 50 + 8 + 1)
+    assert chosen[:9] == [2, 1, 2, 2, 1, 2, 1, 1, 2]  # the first step, then both measured in Thue-Morse order
+    assert chosen[9:59] == [2] * 50 and chosen[59:67] == chosen[1:9]  # and again after every 50
+    assert chosen[-1] == 2 and numba.get_num_threads() == 2 and tuner.used == {1: 8, 2: 60}
 
 
 def test_a_load_that_comes_and_goes_is_followed_within_every_steps(restore_threads):
@@ -43,11 +43,11 @@ def test_a_load_that_comes_and_goes_is_followed_within_every_steps(restore_threa
 
 def test_a_forced_count_is_used_but_not_measured(restore_threads):
     tuner = Tuner(most=2, every=100, trials=1)
-    drive(tuner, {1: 2.0, 2: 1.0}.get, 1)  # one thread measured
+    drive(tuner, {1: 2.0, 2: 1.0}.get, 2)  # the first step, and one thread measured
     assert tuner.choose(forced=2) == 2 and numba.get_num_threads() == 2
     tuner.record(1000.0)  # a slow step at a forced count is not a measurement of that count
     drive(tuner, {1: 2.0, 2: 1.0}.get, 1)  # two threads measured
-    assert tuner.best == 2 and tuner.used == {1: 1, 2: 2}
+    assert tuner.best == 2 and tuner.used == {1: 1, 2: 3}
 
 
 def test_one_core_has_nothing_to_choose(restore_threads):
@@ -59,6 +59,8 @@ def test_a_run_whose_steps_grow_dearer_is_still_judged_fairly(restore_threads):
     """A step's cost changes as the body falls and lands: with both counts measured in turn, one thread
     measured early (cheap steps) does not beat two threads measured later."""
     tuner = Tuner(most=2, every=100, trials=4)
+    tuner.choose()
+    tuner.record(1000.0)  # the first step is not measured (it may pair a keyframe)
     for step in range(8):
         count = tuner.choose()
         phase = 1.0 + step  # each step dearer than the last, by far more than a real run's
