@@ -1,7 +1,7 @@
 """Real time: simulated seconds per wall second end to end, the longest gap between clouds, the particle budget.
 
     .venv/bin/python bench/bench_realtime.py [--steps 42] [--sizes 1000 2500 5000 10000 20000 50000]
-        [--seconds 0.3] [--out docs/realtime]
+        [--seconds 0.5] [--out docs/realtime]
 
 (a) The default scene through sim_node as `make run` starts it (as fast as
     possible, publishing, MCAP and rerun recording) and through slime-sim's
@@ -9,13 +9,14 @@
     second, the share of the node's busy time spent publishing and
     recording (its summary), and the longest wall-time gap between two
     clouds (received by a subscriber in this process) or, for slime-sim,
-    between two frames.
+    between two frames, in ms and in median gaps (as fast as possible, a
+    step's wall time is the output step).
 (b) The same beside one busy process (`yes > /dev/null`, started here).
 (c) The real-time particle budget: the default scene's ball (keyframe
     included) resized to each of --sizes, --seconds of simulated time in
-    slime-sim's loop after its first step (which pairs the keyframe in the
-    step; the node pairs later ones in its worker): simulated seconds per
-    wall second, and the largest count that keeps 1.0 (log-log
+    slime-sim's loop on 2 threads after its first step (which pairs the
+    keyframe in the step; the node pairs later ones in its worker):
+    simulated seconds per wall second, and the largest count that keeps 1.0 (log-log
     interpolation between the sizes measured).
 
 Writes OUT/e2e.csv, OUT/budget.csv and OUT/budget.png and prints both
@@ -62,24 +63,29 @@ def through_node(steps, ros):
     return {'run': 'sim_node (publishing, MCAP, rerun)', 'steps': summary['steps'],
             'simulated_s_per_wall_s': summary['simulated_seconds_per_wall_second'],
             'output_share': summary['output_seconds'] / busy,
-            'longest_gap_ms': longest_gap_ms(arrivals), 'clouds_received': len(arrivals),
+            **gaps(arrivals), 'clouds_received': len(arrivals),
             'output_step_ms': 1e3 * summary['simulated_seconds'] / summary['steps']}
 
 
-def through_solver(scene_path, steps, particles=None):
-    """slime-sim's loop (Tuner included), timing each frame; `particles` resizes the ball."""
+def through_solver(scene_path, steps, particles=None, tune_threads=True):
+    """slime-sim's loop, timing each frame; `particles` resizes the ball."""
     from bench_step import resized
     from slime_ros.runner import run
     from solver.simulation import Simulation
     sim = resized(scene_path, particles) if particles else Simulation.from_file(scene_path)
     arrivals = []
-    summary, _, _ = run(sim, steps, save_every=steps, progress=False,
+    summary, _, _ = run(sim, steps, save_every=steps, progress=False, tune_threads=tune_threads,
                         on_frame=lambda frame: arrivals.append(time.perf_counter()))
     return sim, summary, arrivals
 
 
-def longest_gap_ms(arrivals):
-    return 1e3 * max((b - a for a, b in zip(arrivals, arrivals[1:])), default=math.nan)
+def gaps(arrivals):
+    """The longest wall-time gap between two clouds, ms, and the same in median gaps."""
+    between = sorted(b - a for a, b in zip(arrivals, arrivals[1:]))
+    if not between:
+        return {'longest_gap_ms': math.nan, 'longest_gap_in_median_gaps': math.nan}
+    median = between[len(between) // 2]
+    return {'longest_gap_ms': 1e3 * between[-1], 'longest_gap_in_median_gaps': between[-1] / median}
 
 
 def end_to_end(steps, ros, load):
@@ -87,7 +93,7 @@ def end_to_end(steps, ros, load):
     _, summary, arrivals = through_solver(DEFAULT, steps)
     rows.append({'run': 'slime-sim loop (solver only)', 'steps': summary['steps'],
                  'simulated_s_per_wall_s': summary['simulated_seconds_per_wall_second'], 'output_share': 0.0,
-                 'longest_gap_ms': longest_gap_ms(arrivals), 'clouds_received': len(arrivals),
+                 **gaps(arrivals), 'clouds_received': len(arrivals),
                  'output_step_ms': 1e3 * summary['dt']})
     return [{'load': load, **r} for r in rows]
 
@@ -97,7 +103,7 @@ def budget(sizes, seconds):
     steps = max(2, round(seconds / load_scene(DEFAULT).time.dt))
     rows = []
     for n in sizes:
-        sim, summary, arrivals = through_solver(DEFAULT, steps + 1, n)
+        sim, summary, arrivals = through_solver(DEFAULT, steps + 1, n, tune_threads=False)  # 2 threads, quiet
         wall = arrivals[-1] - arrivals[0]  # from the first frame: its step pairs the keyframe in the step
         rows.append({'particles': sim.model.count, 'simulated_s_per_wall_s': steps * sim.dt / wall,
                      'ms_per_output_step': 1e3 * wall / steps, 'mean_substeps': summary['substeps']['mean']})
@@ -144,7 +150,7 @@ def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument('--steps', type=int, default=42)
     p.add_argument('--sizes', type=int, nargs='+', default=[1000, 2500, 5000, 10000, 20000, 50000])
-    p.add_argument('--seconds', type=float, default=0.3)
+    p.add_argument('--seconds', type=float, default=0.5)
     p.add_argument('--out', default=os.path.join(ROOT, 'docs/realtime'))
     args = p.parse_args(argv)
     os.makedirs(args.out, exist_ok=True)
@@ -162,10 +168,10 @@ def main(argv=None):
         busy.wait()
     ros.destroy_node()
     rclpy.shutdown()
-    print(f"{'load':12s}{'run':38s}{'sim s/wall s':>14s}{'output':>8s}{'longest gap':>13s}{'output step':>13s}")
+    print(f"{'load':12s}{'run':38s}{'sim s/wall s':>14s}{'output':>8s}{'longest gap':>13s}{'in medians':>12s}")
     for r in rows:
         print(f"{r['load']:12s}{r['run']:38s}{r['simulated_s_per_wall_s']:14.3f}{100 * r['output_share']:7.1f}%"
-              f"{r['longest_gap_ms']:10.1f} ms{r['output_step_ms']:10.1f} ms")
+              f"{r['longest_gap_ms']:10.1f} ms{r['longest_gap_in_median_gaps']:12.2f}")
     write(rows, os.path.join(args.out, 'e2e.csv'))
     print('real-time budget (quiet):')
     sizes = budget(args.sizes, args.seconds)

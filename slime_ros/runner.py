@@ -14,10 +14,12 @@ them, serialized by rclpy without a running graph; --rrd writes a rerun file.
 Both need the packages of requirements/all.txt."""
 import argparse
 import json
+import math
 import os
 import sys
 import time
 
+import numba
 import numpy as np
 from tqdm import tqdm
 
@@ -65,15 +67,16 @@ def run_log(args, sim):
     return log, lambda frame: log.frame(outputs, frame)
 
 
-def run(sim, steps, save_every, progress=True, on_frame=None):
-    """Step a simulation; return (summary dict, saved steps, saved positions)."""
+def run(sim, steps, save_every, progress=True, on_frame=None, tune_threads=True):
+    """Step a simulation; return (summary dict, saved steps, saved positions). tune_threads: the Tuner picks
+    the thread count of each step (else numba's count throughout)."""
     scene = sim.scene
     warm = sim.warm_up()
     frame = sim.frame()
     saved_steps, saved = [0], [frame.positions]
     max_speed, unstable = 0.0, None
     substeps, reached, redone = [], [], 0
-    tuner = Tuner()
+    tuner = Tuner() if tune_threads else Tuner(most=numba.get_num_threads(), every=math.inf, trials=0)
     start = time.perf_counter()
     for _ in tqdm(range(steps), desc=scene.name, unit='step', disable=not progress, mininterval=1.0):
         tuner.choose()

@@ -6,14 +6,19 @@ beside one busy process a thread that the OS has parked holds the other at
 every meeting, and two threads are slower than one (bench/bench_threads.py).
 The load is not known in advance and changes while a node runs, so the Tuner
 times the steps it is given, keeps the faster count, and measures both
-again every `every` steps: a load that comes or goes is followed within that
-many steps, at the cost of `trials` steps at the slower count each time.
+again every `every` steps, or at once when the kept count's steps come to
+cost twice what they did: a load that arrives is followed within a few
+steps, one that leaves within `every`, at the cost of `trials` steps at the
+slower count each time.
 
-The OpenMP wait policy is left as libgomp has it: with the Tuner, limiting the
-spin (GOMP_SPINCOUNT=3000) or making threads sleep (OMP_WAIT_POLICY=PASSIVE)
-cost 12% and more on a quiet machine and bought nothing the Tuner does not
-(bench/bench_threads.py: the figures are in the README).
+The OpenMP wait policy is left as libgomp has it: limiting the spin
+(GOMP_SPINCOUNT=3000) or making threads sleep at once
+(OMP_WAIT_POLICY=PASSIVE) cost a quiet 10k step 11-12% (PASSIVE doubles a
+1k one), and beside a busy process left two threads no faster than the one
+the Tuner picks (bench/bench_threads.py; the figures are in the README).
 """
+DRIFT = 2.0  # the best count's running cost over its measured one that calls for measuring again
+
 
 class Tuner:
     """Picks the thread count of each step from the measured time per substep of steps taken with each.
@@ -21,7 +26,8 @@ class Tuner:
     `choose()` gives the count for the next step (and sets it in numba); `record(seconds, substeps)` tells
     how long that step took. `most` is the largest count (numba's default: all cores). A measurement is
     `trials` steps at each count in Thue-Morse order (1 2 2 1 for 2, 1 2 2 1 2 1 1 2 for 4), from the
-    second step on (the first may pair a keyframe in the step), so that a cost drifting
+    second step on (the first may pair a keyframe in the step; trials 0: never, always `most`), so that a
+    cost drifting
     steadily through the run (the body falls, lands, flows) weighs on both counts alike, and is judged by
     the mean cost per substep."""
 
@@ -36,6 +42,8 @@ class Tuner:
         self._measure()
         self._plan.insert(0, None)  # the first step is not measured: it may pair a keyframe or compile
         self._trial = None  # the count of the step being taken, if it is a trial
+        self._at_best = False  # the step being taken runs at `best` (not a trial, not forced)
+        self._expected = self._running = None  # best's measured cost per substep, and a running mean since
 
     def _measure(self):
         order = [bin(k).count('1') % 2 for k in range(len(self.counts) * self.trials)]
@@ -47,7 +55,7 @@ class Tuner:
     def choose(self, forced=None):
         """The count for the next step; `forced` (say 1 while another process of ours computes) overrides,
         and that step is not measured."""
-        self._trial = None
+        self._trial, self._at_best = None, False
         if forced is not None:
             count = forced
         elif self._plan:
@@ -55,7 +63,7 @@ class Tuner:
             if count is None:
                 count = self.best
         else:
-            count = self.best
+            count, self._at_best = self.best, True
             self._since += 1
             if self._since >= self.every:
                 self._measure()
@@ -64,10 +72,17 @@ class Tuner:
         return count
 
     def record(self, seconds, substeps=1):
-        """The step just taken took `seconds` over `substeps` substeps."""
+        """The step just taken took `seconds` over `substeps` substeps. A best count whose steps have come to
+        cost twice what it was measured at (a load arrived) is measured again at once."""
+        cost = seconds / max(substeps, 1)
+        if self._at_best and self._expected is not None:
+            self._running = cost if self._running is None else 0.7 * self._running + 0.3 * cost
+            if self._running > DRIFT * self._expected and not self._plan:
+                self._measure()
         if self._trial is None:
             return
-        self._costs[self._trial].append(seconds / max(substeps, 1))
+        self._costs[self._trial].append(cost)
         if not self._plan:  # the measurement is complete
             means = {c: sum(v) / len(v) for c, v in self._costs.items() if v}
             self.best = min(means, key=means.get)
+            self._expected, self._running = means[self.best], None

@@ -66,3 +66,11 @@ def test_a_run_whose_steps_grow_dearer_is_still_judged_fairly(restore_threads):
         phase = 1.0 + step  # each step dearer than the last, by far more than a real run's
         tuner.record(phase * {1: 1.0, 2: 0.8}[count])
     assert tuner.best == 2
+
+
+def test_a_load_that_doubles_the_kept_counts_cost_is_measured_again_at_once(restore_threads):
+    tuner = Tuner(most=2, every=1000, trials=2)
+    drive(tuner, {1: 2.0, 2: 1.0}.get, 10)
+    assert tuner.best == 2
+    busy = drive(tuner, {1: 2.0, 2: 5.0}.get, 12)  # long before `every` steps
+    assert tuner.best == 1 and busy[-3:] == [1, 1, 1]
