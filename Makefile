@@ -45,6 +45,8 @@ test-solver-only: $(SOLVER_VENV)/.stamp
 	$(SOLVER_VENV)/bin/python -m pytest test/solver
 
 bench: $(VENV)/.stamp
+	$(VENV)/bin/python bench/bench_realtime.py
+	$(VENV)/bin/python bench/bench_threads.py
 	$(VENV)/bin/python bench/bench_step.py
 	$(VENV)/bin/python bench/profile_step.py
 	$(VENV)/bin/python bench/bench_recording.py

@@ -19,7 +19,6 @@ import os
 import sys
 import time
 
-import numba
 import numpy as np
 from tqdm import tqdm
 
@@ -69,14 +68,14 @@ def run_log(args, sim):
 
 def run(sim, steps, save_every, progress=True, on_frame=None, tune_threads=True):
     """Step a simulation; return (summary dict, saved steps, saved positions). tune_threads: the Tuner picks
-    the thread count of each step (else numba's count throughout)."""
+    the thread count of each step (else all of numba's threads throughout)."""
     scene = sim.scene
     warm = sim.warm_up()
     frame = sim.frame()
     saved_steps, saved = [0], [frame.positions]
     max_speed, unstable = 0.0, None
     substeps, reached, redone = [], [], 0
-    tuner = Tuner() if tune_threads else Tuner(most=numba.get_num_threads(), every=math.inf, trials=0)
+    tuner = Tuner() if tune_threads else Tuner(every=math.inf, trials=0)  # all threads throughout
     start = time.perf_counter()
     for _ in tqdm(range(steps), desc=scene.name, unit='step', disable=not progress, mininterval=1.0):
         tuner.choose()

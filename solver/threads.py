@@ -6,10 +6,10 @@ beside one busy process a thread that the OS has parked holds the other at
 every meeting, and two threads are slower than one (bench/bench_threads.py).
 The load is not known in advance and changes while a node runs, so the Tuner
 times the steps it is given, keeps the faster count, and measures both
-again every `every` steps, or at once when the kept count's steps come to
-cost twice what they did: a load that arrives is followed within a few
-steps, one that leaves within `every`, at the cost of `trials` steps at the
-slower count each time.
+again every `every` steps (more, when the other count was so much slower
+that its trial steps would take over 2% of the time), or at once when the
+kept count's steps come to cost twice what they did: a load that arrives is
+followed within a few steps, one that leaves within `every` or so.
 
 The OpenMP wait policy is left as libgomp has it: limiting the spin
 (GOMP_SPINCOUNT=3000) or making threads sleep at once
@@ -17,7 +17,10 @@ The OpenMP wait policy is left as libgomp has it: limiting the spin
 1k one), and beside a busy process left two threads no faster than the one
 the Tuner picks (bench/bench_threads.py; the figures are in the README).
 """
+import math
+
 DRIFT = 2.0  # the best count's running cost over its measured one that calls for measuring again
+OVERHEAD = 0.02  # at most this share of the time goes to trial steps at a slower count
 
 
 class Tuner:
@@ -37,6 +40,7 @@ class Tuner:
         self.most = most or numba.config.NUMBA_NUM_THREADS
         self.counts = sorted({1, self.most})
         self.every, self.trials = every, trials
+        self._every = every  # steps at `best` before measuring again (longer when the other count is far slower)
         self.best = self.most
         self.used = {}  # count -> steps taken with it, for summaries
         self._measure()
@@ -65,7 +69,7 @@ class Tuner:
         else:
             count, self._at_best = self.best, True
             self._since += 1
-            if self._since >= self.every:
+            if self._since >= self._every:
                 self._measure()
         self.used[count] = self.used.get(count, 0) + 1
         self._numba.set_num_threads(count)
@@ -86,3 +90,6 @@ class Tuner:
             means = {c: sum(v) / len(v) for c, v in self._costs.items() if v}
             self.best = min(means, key=means.get)
             self._expected, self._running = means[self.best], None
+            # the slower the other count, the dearer its trials: measure again less often
+            ratio = max(means.values()) / means[self.best]
+            self._every = max(self.every, math.ceil(self.trials * (ratio - 1.0) / OVERHEAD))

@@ -24,7 +24,7 @@ def restore_threads():
 
 def test_it_keeps_the_faster_count_and_measures_both_only_now_and_then(restore_threads):
     tuner = Tuner(most=2, every=50, trials=4)
-    quiet = {1: 2.0, 2: 1.0}.get  # two threads twice as fast
+    quiet = {1: 1.05, 2: 1.0}.get  # two threads a little faster: trials cheap enough to repeat every 50
     chosen = drive(tuner, quiet, 1 + 8 + 50 + 8 + 1)
     assert chosen[:9] == [2, 1, 2, 2, 1, 2, 1, 1, 2]  # the first step, then both measured in Thue-Morse order
     assert chosen[9:59] == [2] * 50 and chosen[59:67] == chosen[1:9]  # and again after every 50
@@ -33,11 +33,11 @@ def test_it_keeps_the_faster_count_and_measures_both_only_now_and_then(restore_t
 
 def test_a_load_that_comes_and_goes_is_followed_within_every_steps(restore_threads):
     tuner = Tuner(most=2, every=20, trials=2)
-    drive(tuner, {1: 2.0, 2: 1.0}.get, 30)
+    drive(tuner, {1: 1.1, 2: 1.0}.get, 30)
     assert tuner.best == 2
-    busy = drive(tuner, {1: 2.0, 2: 3.0}.get, 25)  # a busy process arrives: two threads now slower
+    busy = drive(tuner, {1: 1.1, 2: 1.2}.get, 25)  # a busy process arrives: two threads now slower
     assert tuner.best == 1 and busy[-1] == 1
-    drive(tuner, {1: 2.0, 2: 1.0}.get, 25)  # and leaves
+    drive(tuner, {1: 1.1, 2: 1.0}.get, 25)  # and leaves
     assert tuner.best == 2
 
 
@@ -74,3 +74,11 @@ def test_a_load_that_doubles_the_kept_counts_cost_is_measured_again_at_once(rest
     assert tuner.best == 2
     busy = drive(tuner, {1: 2.0, 2: 5.0}.get, 12)  # long before `every` steps
     assert tuner.best == 1 and busy[-3:] == [1, 1, 1]
+
+
+def test_a_far_slower_count_is_tried_less_often(restore_threads):
+    """Trials of a count 8 times slower would cost 2 x 7 / 100 = 14% at one measurement per 100 steps: they
+    come at most every 2 x 7 / 0.02 = 700 steps instead (2%)."""
+    tuner = Tuner(most=2, every=100, trials=2)
+    chosen = drive(tuner, {1: 1.0, 2: 8.0}.get, 1 + 4 + 700 + 4)
+    assert chosen[5:705] == [1] * 700 and chosen[705:] == [1, 2, 2, 1]
