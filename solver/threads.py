@@ -13,9 +13,9 @@ followed within a few steps, one that leaves within `every` or so.
 
 The OpenMP wait policy is left as libgomp has it: limiting the spin
 (GOMP_SPINCOUNT=3000) or making threads sleep at once
-(OMP_WAIT_POLICY=PASSIVE) cost a quiet 10k step 11-12% (PASSIVE doubles a
-1k one), and beside a busy process left two threads no faster than the one
-the Tuner picks (bench/bench_threads.py; the figures are in the README).
+(OMP_WAIT_POLICY=PASSIVE) cost a quiet step up to 19% (PASSIVE 36-121%),
+and beside a busy process two threads stayed slower than one at every size
+but one (bench/bench_threads.py; the figures are in the README).
 """
 import math
 
