@@ -227,8 +227,9 @@ def test_the_node_records_what_it_publishes_to_mcap(ros, sim_node, tmp_path):
     bag = tmp_path / 'node.mcap'
     pub = ros.create_publisher(Marker, 'keyframes', LATCHED)
     pub.publish(marker(step=100_000, mid=5))
-    # 30 steps in 3 s of wall time: the latched marker must be discovered before the run ends
-    proc = sim_node('max_steps:=30', f'record_mcap:={bag}', rtf='0.02')
+    # 30 steps in 6 s of wall time (the node keeps that clock, catching up after a slow step): the latched
+    # marker must be discovered, sampled and paired in the worker before the run ends, on a busy machine too
+    proc = sim_node('max_steps:=30', f'record_mcap:={bag}', rtf='0.01')
     assert proc.wait(timeout=60) == 0, proc.stderr.read()
     counts, times = _counts_and_times(bag, '/points')
     assert counts['/points'] == 30 and counts['/clock'] == 30 and counts['/keyframes'] == 1
