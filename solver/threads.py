@@ -19,6 +19,8 @@ but one (bench/bench_threads.py; the figures are in the README).
 """
 import math
 
+import numba
+
 DRIFT = 2.0  # the best count's running cost over its measured one that calls for measuring again
 OVERHEAD = 0.02  # at most this share of the time goes to trial steps at a slower count
 
@@ -28,15 +30,12 @@ class Tuner:
 
     `choose()` gives the count for the next step (and sets it in numba); `record(seconds, substeps)` tells
     how long that step took. `most` is the largest count (numba's default: all cores). A measurement is
-    `trials` steps at each count in Thue-Morse order (1 2 2 1 for 2, 1 2 2 1 2 1 1 2 for 4), from the
-    second step on (the first may pair a keyframe in the step; trials 0: never, always `most`), so that a
-    cost drifting
-    steadily through the run (the body falls, lands, flows) weighs on both counts alike, and is judged by
-    the mean cost per substep."""
+    `trials` steps at each count in Thue-Morse order (1 2 2 1 for 2, 1 2 2 1 2 1 1 2 for 4), so that a
+    cost drifting steadily through the run (the body falls, lands, flows) weighs on both counts alike, and
+    is judged by the mean cost per substep. Measuring starts at the second step (the first may pair a
+    keyframe in the step); trials 0: never, always `most`."""
 
     def __init__(self, most=None, every=100, trials=2):
-        import numba
-        self._numba = numba
         self.most = most or numba.config.NUMBA_NUM_THREADS
         self.counts = sorted({1, self.most})
         self.every, self.trials = every, trials
@@ -72,7 +71,7 @@ class Tuner:
             if self._since >= self._every:
                 self._measure()
         self.used[count] = self.used.get(count, 0) + 1
-        self._numba.set_num_threads(count)
+        numba.set_num_threads(count)
         return count
 
     def record(self, seconds, substeps=1):
