@@ -51,7 +51,12 @@ def test_keyframe_from_another_node_makes_the_rms_fall(ros, sim_node):
     pub.publish(marker(step=target))
     assert spin_until(ros, lambda: statuses(status, 'keyframe_accepted') or statuses(status, 'keyframe_rejected'))
     assert statuses(status, 'keyframe_accepted'), statuses(status, 'keyframe_rejected')
-    assert spin_until(ros, lambda: any(s['step'] >= target for s in statuses(status, 'running')))
+    # its segment starts once the worker has paired it (on a busy machine that may come after the target,
+    # which the status says); the RMS is published from then on
+    assert spin_until(ros, lambda: statuses(status, 'keyframe_started')), [json.loads(m.data) for m in status.items]
+    until = max(target, statuses(status, 'keyframe_started')[0]['step'] + 250)
+    assert spin_until(ros, lambda: any(s['step'] >= until for s in statuses(status, 'running')))
+    assert spin_until(ros, lambda: len(rms.items) >= 2, 10)
     first, last = rms.items[0].data, rms.items[-1].data
     assert last < 0.5 * first
     assert keyframe_points.items and keyframe_points.items[0].width == 257
