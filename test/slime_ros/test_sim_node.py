@@ -298,10 +298,11 @@ def test_a_failed_health_check_is_an_unstable_status_with_the_report_and_exit_1(
     assert summary['unstable']['step'] == event['report']['step']
 
 
-def _node_on(scene_text, tmp_path, *params):
+def _node_on(scene_text, tmp_path, *params, status_every=10):
     scene = tmp_path / 'scene.yaml'
     scene.write_text(scene_text)
-    args = [sys.executable, '-m', 'slime_ros.sim_node', '--ros-args', '-p', f'scene:={scene}', '-p', 'status_every:=10']
+    args = [sys.executable, '-m', 'slime_ros.sim_node', '--ros-args', '-p', f'scene:={scene}',
+            '-p', f'status_every:={status_every}']
     for p in params:
         args += ['-p', p]
     return subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -312,14 +313,15 @@ def test_real_time_factor_1_keeps_the_wall_clock_and_says_so(ros, tmp_path):
     clock, and the running status reports the factor made and no lag."""
     clock = Inbox(ros, Clock, '/clock')
     status = Inbox(ros, String, '/slime_sim/status', LATCHED)
-    proc = _node_on(SMALL.replace('time: {dt: 0.002}', 'time: {dt: 0.01}'), tmp_path, 'real_time_factor:=1.0')
+    proc = _node_on(SMALL.replace('time: {dt: 0.002}', 'time: {dt: 0.01}'), tmp_path, 'real_time_factor:=1.0',
+                    status_every=50)  # 0.5 s windows: one slow step and its catch-up barely move the factor
     try:
         assert spin_until(ros, lambda: len(clock.items) >= 20)
         start_wall, start_sim = time.monotonic(), _seconds(clock.items[-1].clock)
         assert spin_until(ros, lambda: time.monotonic() - start_wall > 3.0, 10) is True
         simulated = _seconds(clock.items[-1].clock) - start_sim
         assert 0.85 * 3.0 < simulated < 1.15 * 3.0  # the wall clock held, within what spinning the listener adds
-        running = statuses(status, 'running')[-5:]
+        running = statuses(status, 'running')[-3:]
         assert all(abs(s['real_time_factor'] - 1.0) < 0.25 and s['real_time_factor_asked'] == 1.0 for s in running)
         assert all(s['behind_seconds'] < 0.05 for s in running)
         assert not [s for s in statuses(status, 'warning') if 'behind the clock' in s['reason']]
