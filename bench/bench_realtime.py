@@ -22,7 +22,6 @@
 Writes OUT/e2e.csv, OUT/budget.csv and OUT/budget.png and prints both
 tables. A benchmark, not a test: compare figures from one run only."""
 import argparse
-import csv
 import json
 import math
 import os
@@ -34,6 +33,9 @@ import time
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
+sys.path.insert(0, os.path.join(ROOT, 'bench'))
+import table  # noqa: E402
+
 DEFAULT = os.path.join(ROOT, 'config/scenes/default.yaml')
 
 
@@ -122,18 +124,8 @@ def largest_real_time(rows):
     return pts[-1][0] if pts and pts[-1][1] >= 1.0 else None
 
 
-def write(rows, path):
-    with open(path, 'w', newline='') as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
-    print(f'csv: {path}')
-
-
 def plot(rows, at_one, path):
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
+    plt = table.pyplot()
     fig, ax = plt.subplots(figsize=(6, 4))
     ax.loglog([r['particles'] for r in rows], [r['simulated_s_per_wall_s'] for r in rows], 'o-')
     ax.axhline(1.0, color='grey', lw=0.8)
@@ -172,12 +164,12 @@ def main(argv=None):
     for r in rows:
         print(f"{r['load']:12s}{r['run']:38s}{r['simulated_s_per_wall_s']:14.3f}{100 * r['output_share']:7.1f}%"
               f"{r['longest_gap_ms']:10.1f} ms{r['longest_gap_in_median_gaps']:12.2f}")
-    write(rows, os.path.join(args.out, 'e2e.csv'))
+    table.write_csv(rows, os.path.join(args.out, 'e2e.csv'))
     print('real-time budget (quiet):')
     sizes = budget(args.sizes, args.seconds)
     at_one = largest_real_time(sizes)
     print(f'largest count at 1.0 simulated s per wall s: {at_one}')
-    write(sizes, os.path.join(args.out, 'budget.csv'))
+    table.write_csv(sizes, os.path.join(args.out, 'budget.csv'))
     plot(sizes, at_one, os.path.join(args.out, 'budget.png'))
     return rows, sizes, at_one
 

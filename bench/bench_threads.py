@@ -16,7 +16,6 @@ import json
 import os
 import subprocess
 import sys
-import time
 
 import table
 from bench_step import ROOT
@@ -31,26 +30,18 @@ SETTINGS = {  # name -> (environment, tuned)
 
 
 def child(particles, steps, tuned):
-    """Run in a fresh process: ms per substep over `steps` steps after the warm-up."""
+    """Run in a fresh process: ms per substep over `steps` steps of slime-sim's loop, after three untimed ones
+    (the first pairs the keyframe in the step)."""
     from bench_step import resized
-    from solver.threads import Tuner
+    from slime_ros.runner import run
     sim = resized(os.path.join(ROOT, 'config/scenes/default.yaml'), particles)
     sim.warm_up()
-    for _ in range(3):  # past the first step's pairing
+    for _ in range(3):
         sim.step()
-    tuner = Tuner() if tuned else None
-    substeps = 0
-    start = time.perf_counter()
-    for _ in range(steps):
-        if tuner:
-            tuner.choose()
-        began = time.perf_counter()
-        frame = sim.step()
-        if tuner:
-            tuner.record(time.perf_counter() - began, frame.substeps)
-        substeps += frame.substeps
-    wall = time.perf_counter() - start
-    print(json.dumps({'ms_per_substep': 1e3 * wall / substeps, 'used': tuner.used if tuner else None}))
+    summary, _, _ = run(sim, steps, save_every=steps, progress=False, tune_threads=tuned)
+    substeps = summary['substeps']['mean'] * summary['steps']
+    print(json.dumps({'ms_per_substep': 1e3 * summary['wall_seconds'] / substeps,
+                      'used': summary['steps_by_thread_count'] if tuned else None}))
 
 
 def measure(particles, steps, setting):

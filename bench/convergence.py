@@ -14,7 +14,6 @@ observed order (log-log slope of the error against the mean substep, over
 each dt's 1x, 2x, 4x). --quick: a 4 cm ball, 0.5 s, dt 1, 2, 4 ms (the
 test). A benchmark, not a test: wall times are from a shared machine."""
 import argparse
-import csv
 import os
 import sys
 import time
@@ -24,6 +23,8 @@ import numpy as np
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
+sys.path.insert(0, os.path.join(ROOT, 'bench'))
+import table  # noqa: E402  (bench/table.py, however this file is loaded)
 
 DTS = (0.0005, 0.001, 0.002, 0.004, 0.008, 0.0166667, 0.0333333)
 REFINE = (1, 2, 4)
@@ -109,9 +110,7 @@ def order(rows, dt_ms, key):
 
 
 def plot(rows, out):
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
+    plt = table.pyplot()
     fig, axes = plt.subplots(1, len(MEASURES), figsize=(4 * len(MEASURES), 3.6))
     for ax, key in zip(axes, MEASURES):
         for k in REFINE:
@@ -147,11 +146,7 @@ def main(argv=None):
                   f"{100 * row['settle']:.2f} cm, keyframe RMS {row['keyframe_rms']:.3f}, {row['drop_wall_s']:.1f} s",
                   flush=True)
     errors(rows, shapes, dropped.spacing)
-    os.makedirs(args.out, exist_ok=True)
-    with open(os.path.join(args.out, 'convergence.csv'), 'w', newline='') as f:
-        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
+    table.write_csv(rows, os.path.join(args.out, 'convergence.csv'), echo=False)
     plot(rows, args.out)
     print(f"{'dt ms':>7}" + ''.join(f'{m + " order":>22}' for m in MEASURES))
     for dt_ms in sorted({r['dt_ms'] for r in rows}):

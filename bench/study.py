@@ -29,6 +29,8 @@ import numpy as np
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
+sys.path.insert(0, os.path.join(ROOT, 'bench'))
+import table  # noqa: E402  (bench/table.py, however this file is loaded)
 
 DEFAULTS = {'spacing': 0.01, 'substeps': 1, 'dt': 0.0166667, 'sound_speed': 3.0, 'lag': 0.1, 'cluster_radius': 1.8,
             'rotation_iterations': 3, 'method': 'reference'}
@@ -131,9 +133,7 @@ def panel(rows, factor):
 
 
 def plot(rows, front, out):
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
+    plt = table.pyplot()
     fig, ax = plt.subplots(figsize=(7, 5))
     for factor in dict.fromkeys(r['factor'] for r in rows):
         sel = [r for r in rows if r['factor'] == factor]
@@ -188,12 +188,7 @@ def main(argv=None):
     for (row, x) in measured:
         row['chamfer_to_reference_spacings'] = chamfer(x, ref_x) / DEFAULTS['spacing']
         rows.append(row)
-    os.makedirs(args.out, exist_ok=True)
-    keys = list(dict.fromkeys(k for r in rows for k in r))
-    with open(os.path.join(args.out, 'study.csv'), 'w', newline='') as f:
-        writer = csv.DictWriter(f, fieldnames=keys)
-        writer.writeheader()
-        writer.writerows(rows)
+    table.write_csv(rows, os.path.join(args.out, 'study.csv'), echo=False)
     return finish(rows, ref_row, args.out)
 
 

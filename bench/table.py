@@ -14,11 +14,20 @@ def write(rows, path, width=24):
 
 
 def write_csv(rows, path, echo=True):
-    """Just the CSV (for a benchmark that prints its own table)."""
+    """Just the CSV (for a benchmark that prints its own table); the columns are every key of any row, in
+    the order they first appear (a row without one leaves its cell empty)."""
     os.makedirs(os.path.dirname(path), exist_ok=True)
     with open(path, 'w', newline='') as f:
-        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer = csv.DictWriter(f, fieldnames=list(dict.fromkeys(k for r in rows for k in r)))
         writer.writeheader()
         writer.writerows(rows)
     if echo:
         print(f'csv: {path}')
+
+
+def pyplot():
+    """matplotlib's pyplot on the Agg backend: the benchmarks write figures to files, never to a display."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    return plt

@@ -398,9 +398,10 @@ class Effect(EffectBase):
             self._steered = np.empty_like(self.history.shapes[0])
         self._steer = (target, float(s))
 
-    def reference(self, step):
-        """The reference shape used at `step`: the positions lag_time before (or the rest shape)."""
-        return self.history.at(step) if self.lagged else self.history.shapes[0]
+    def reference(self, step, latest=None):
+        """The reference shape at `step` (fractional: a time within a step, in steps): the positions lag_time
+        before, never later than the start of step `latest` (or the rest shape)."""
+        return self.history.at(step, latest) if self.lagged else self.history.shapes[0]
 
     def _steered_reference(self, state, substep):
         """The step's reference: the lagged shape (recorded at the step's start), moved toward a keyframe."""
@@ -410,10 +411,7 @@ class Effect(EffectBase):
 
     def _moved_reference(self, state, substep):
         """The lagged shape at this substep's start (interpolated in time), moved toward a keyframe."""
-        if self.lagged:
-            ref = self.history.at(state.step + substep.index * substep.h / self.dt, latest=state.step)
-        else:
-            ref = self.history.shapes[0]
+        ref = self.reference(state.step + substep.index * substep.h / self.dt, latest=state.step)
         if self._steer is not None:
             _blend_shapes(ref, self._steer[0], self._steer[1], self._steered)
             ref = self._steered

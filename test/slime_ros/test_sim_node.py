@@ -298,54 +298,36 @@ def test_a_failed_health_check_is_an_unstable_status_with_the_report_and_exit_1(
     assert summary['unstable']['step'] == event['report']['step']
 
 
-def _node_on(scene_text, tmp_path, *params, status_every=10):
-    scene = tmp_path / 'scene.yaml'
-    scene.write_text(scene_text)
-    args = [sys.executable, '-m', 'slime_ros.sim_node', '--ros-args', '-p', f'scene:={scene}',
-            '-p', f'status_every:={status_every}']
-    for p in params:
-        args += ['-p', p]
-    return subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-
-
-def test_real_time_factor_1_keeps_the_wall_clock_and_says_so(ros, tmp_path):
+def test_real_time_factor_1_keeps_the_wall_clock_and_says_so(ros, sim_node):
     """A scene far cheaper than real time (10 ms steps of 257 particles): /clock advances with the wall
     clock, and the running status reports the factor made and no lag."""
     clock = Inbox(ros, Clock, '/clock')
     status = Inbox(ros, String, '/slime_sim/status', LATCHED)
-    proc = _node_on(SMALL.replace('time: {dt: 0.002}', 'time: {dt: 0.01}'), tmp_path, 'real_time_factor:=1.0',
-                    status_every=50)  # 0.5 s windows: one slow step and its catch-up barely move the factor
-    try:
-        assert spin_until(ros, lambda: len(clock.items) >= 20)
-        start_wall, start_sim = time.monotonic(), _seconds(clock.items[-1].clock)
-        assert spin_until(ros, lambda: time.monotonic() - start_wall > 3.0, 10) is True
-        simulated = _seconds(clock.items[-1].clock) - start_sim
-        assert 0.85 * 3.0 < simulated < 1.15 * 3.0  # the wall clock held, within what spinning the listener adds
-        running = statuses(status, 'running')[-3:]
-        assert all(abs(s['real_time_factor'] - 1.0) < 0.25 and s['real_time_factor_asked'] == 1.0 for s in running)
-        assert all(s['behind_seconds'] < 0.05 for s in running)
-        assert not [s for s in statuses(status, 'warning') if 'behind the clock' in s['reason']]
-    finally:
-        proc.send_signal(signal.SIGINT)
-        proc.wait(timeout=20)
+    # 0.5 s status windows (status_every 50): one slow step and its catch-up barely move the factor
+    sim_node('status_every:=50', rtf='1.0', text=SMALL.replace('time: {dt: 0.002}', 'time: {dt: 0.01}'))
+    assert spin_until(ros, lambda: len(clock.items) >= 20)
+    start_wall, start_sim = time.monotonic(), _seconds(clock.items[-1].clock)
+    assert spin_until(ros, lambda: time.monotonic() - start_wall > 3.0, 10) is True
+    simulated = _seconds(clock.items[-1].clock) - start_sim
+    assert 0.85 * 3.0 < simulated < 1.15 * 3.0  # the wall clock held, within what spinning the listener adds
+    running = statuses(status, 'running')[-3:]
+    assert all(abs(s['real_time_factor'] - 1.0) < 0.25 and s['real_time_factor_asked'] == 1.0 for s in running)
+    assert all(s['behind_seconds'] < 0.05 for s in running)
+    assert not [s for s in statuses(status, 'warning') if 'behind the clock' in s['reason']]
 
 
-def test_falling_behind_the_clock_is_a_warning_with_the_figures(ros, tmp_path):
+def test_falling_behind_the_clock_is_a_warning_with_the_figures(ros, sim_node):
     """100 times real time at 2 ms steps (50,000 steps a second) cannot be kept: the status says so, with
     the factor made, the one asked and a lag that grows."""
     status = Inbox(ros, String, '/slime_sim/status', LATCHED)
-    proc = _node_on(SMALL, tmp_path, 'real_time_factor:=100.0')
-    try:
-        behind = lambda: [s for s in statuses(status, 'warning') if 'behind the clock' in s['reason']]  # noqa: E731
-        assert spin_until(ros, lambda: len(behind()) >= 3)
-        first, last = behind()[0], behind()[-1]
-        assert first['real_time_factor_asked'] == 100.0 and 0.0 < first['real_time_factor'] < 100.0
-        assert last['behind_seconds'] > first['behind_seconds'] > 2 * 0.002
-        assert 'lower real_time_factor' in first['reason']
-        assert statuses(status, 'running')[-1]['behind_seconds'] > 0.0
-    finally:
-        proc.send_signal(signal.SIGINT)
-        proc.wait(timeout=20)
+    sim_node(rtf='100.0')
+    behind = lambda: [s for s in statuses(status, 'warning') if 'behind the clock' in s['reason']]  # noqa: E731
+    assert spin_until(ros, lambda: len(behind()) >= 3)
+    first, last = behind()[0], behind()[-1]
+    assert first['real_time_factor_asked'] == 100.0 and 0.0 < first['real_time_factor'] < 100.0
+    assert last['behind_seconds'] > first['behind_seconds'] > 2 * 0.002
+    assert 'lower real_time_factor' in first['reason']
+    assert statuses(status, 'running')[-1]['behind_seconds'] > 0.0
 
 
 def _counts_and_times(bag, topic):
