@@ -1,6 +1,8 @@
 # The default slime steered by one keyframe: by 0.5 s (step 30) the ball,
 # dropped on the floor, should lie there as a five-pointed star (the paper's
-# figure 4). Method (ii): the shape-matching reference moves toward the star.
+# figure 4). Method (ii): the shape-matching reference moves toward the star,
+# and (control.arrival: on_time, the default) the body is steered in its last
+# 0.2 s to arrive on time, at rest, and held there.
 name: slime to star
 spacing: 0.01
 density: 1000.0

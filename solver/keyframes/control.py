@@ -34,6 +34,7 @@ from ..metrics import chamfer
 from ..rates import share_of_time
 from ..rotation import extract_rotation
 from ..state import Kept
+from .arrival import ARRIVE_AT_REST, POSE_LEAD, Arrival, steer_shape
 from .correspondence import correspond
 from .keyframe import KeyframeError, check_method
 from .schedule import Schedule
@@ -56,9 +57,10 @@ def _steer_direct(x, v, dv, targets, speed, dt, beta):
 
 @njit(cache=True)
 def _pose_error(x, v, dv, mass, targets, q, rot, out):
-    """Body pose against its targets, into `out` (10 x 3): rows 0-3 centroid,
+    """Body pose against its targets, into `out` (11 x 3): rows 0-3 centroid,
     target centroid, mean velocity (after dv), angular momentum about the
-    centroid; rows 4-6 the moment matrix, rows 7-9 the inertia tensor. `rot`
+    centroid; rows 4-6 the moment matrix, rows 7-9 the inertia tensor; row 10
+    the mean of dv (the external pull: gravity, as the internal forces cancel). `rot`
     receives the rotation that best turns the body onto its targets (q warm)."""
     m = 0.0
     out[:, :] = 0.0
@@ -68,10 +70,10 @@ def _pose_error(x, v, dv, mass, targets, q, rot, out):
             out[0, a] += mass[i] * x[i, a]
             out[1, a] += mass[i] * targets[i, a]
             out[2, a] += mass[i] * (v[i, a] + dv[i, a])
+            out[10, a] += mass[i] * dv[i, a]
     for a in range(3):
-        out[0, a] /= m
-        out[1, a] /= m
-        out[2, a] /= m
+        for row in (0, 1, 2, 10):
+            out[row, a] /= m
     moment = out[4:7, :]   # sum m (t - ct)(x - c)^T, for the rotation
     inertia = out[7:10, :]
     for i in range(x.shape[0]):
@@ -161,6 +163,7 @@ class Controller:
         self.params = params
         self.model, self.state, self.dt = model, state, dt
         self.steerable = steerable  # the effect whose reference the method `reference` moves, or None
+        self.arrival = Arrival(params) if params.arrival == 'on_time' else None
         self.schedule = Schedule(model.count, model.spacing, dt, limits)
         self.pairing = None       # pairing(source, target, principal) -> job (done(), result()), or in the step
         self.pending = None       # PendingPairing while a pairing runs elsewhere
@@ -168,7 +171,7 @@ class Controller:
         self.targets = np.zeros_like(state.x)
         self.quat = np.array([1.0, 0.0, 0.0, 0.0])
         self.rot = np.eye(3)
-        self.pose = np.zeros((10, 3))   # scratch of _pose_error
+        self.pose = np.zeros((11, 3))   # scratch of _pose_error
         self.dv_physics = np.zeros_like(state.x)  # scratch: dv before the control changed it
         self.agreement = np.zeros(3)            # running sums of _change_agreement
         self.current = None       # the Segment being steered
@@ -200,6 +203,7 @@ class Controller:
     def restart(self, params):
         """New control parameters; the next step starts the segment again with them."""
         self.params = params
+        self.arrival = Arrival(params) if params.arrival == 'on_time' else None
         self.current = None
 
     def _release(self):
@@ -292,16 +296,32 @@ class Controller:
         self.dv_physics[:] = dv
         if method in ('direct', 'blend'):
             _steer_direct(state.x, state.v, dv, self.targets, p.speed, substep.h, 0.0 if method == 'direct' else p.beta)
-        elif p.steer_pose:
-            _pose_error(state.x, state.v, dv, state.mass, self.targets, self.quat, self.rot, self.pose)
-            c, ct, u, ang, inertia = self.pose[0], self.pose[1], self.pose[2], self.pose[3], self.pose[7:10]
-            remaining = max(self.current.t_key - state.time, POSE_HORIZON)
-            gain = share_of_time(substep.h, p.pose_time) * self._progress(substep.h) ** 2
-            du = gain * ((ct - c) / remaining - u)
-            omega = np.linalg.solve(inertia + 1e-12 * np.trace(inertia) * np.eye(3), ang)
-            dw = gain * (_axis_angle(self.rot) / remaining - omega)
-            _add_rigid_velocity(state.x, c, du, dw, dv)
+        elif p.steer_pose or self.arrival is not None:
+            self._steer_pose(substep, dv)
         _change_agreement(state.mass, self.dv_physics, dv, self.agreement)
+
+    def _steer_pose(self, substep, dv):
+        """Method reference: the rigid motion toward the keyframe's pose and, arriving on time, the shape."""
+        state, p, h = self.state, self.params, substep.h
+        _pose_error(state.x, state.v, dv, state.mass, self.targets, self.quat, self.rot, self.pose)
+        c, ct, u, ang, inertia = self.pose[0], self.pose[1], self.pose[2], self.pose[3], self.pose[7:10]
+        omega = np.linalg.solve(inertia + 1e-12 * np.trace(inertia) * np.eye(3), ang)
+        remaining = self.current.t_key - state.time
+        aim = max(remaining, POSE_HORIZON)
+        du, dw = np.zeros(3), np.zeros(3)
+        if self.arrival is not None:
+            aim = max(aim, ARRIVE_AT_REST * h)  # never past the keyframe within one substep
+            k_pos, k_vel = self.arrival.shape_gains(h, remaining, aim)
+            steer_shape(state.x, state.v, dv, self.targets, c, ct, self.rot, u, omega, k_pos, k_vel)
+            du -= self.arrival.ramp(remaining) * self.pose[10]  # gravity's pull on the centre of mass
+        if p.steer_pose:
+            lead = 1.0 if self.arrival is None else ARRIVE_AT_REST
+            if self.arrival is not None:  # its velocity follows with a lag: aim earlier
+                aim = max(remaining - POSE_LEAD * p.pose_time, POSE_HORIZON, ARRIVE_AT_REST * h)
+            gain = share_of_time(h, p.pose_time) * self._progress(h) ** 2
+            du += gain * (lead * (ct - c) / aim - u)
+            dw += gain * (lead * _axis_angle(self.rot) / aim - omega)
+        _add_rigid_velocity(state.x, c, du, dw, dv)
 
     def after_step(self):
         """Measure the error to the keyframe in force; a KeyframeReached event at the keyframe's step.

@@ -26,6 +26,19 @@ CONTROL = Section('keyframe control: how the body is steered toward its keyframe
     'pose_time': Field('float', 'reference: time constant of the correction of the pose velocity error, s (a '
                        'substep h corrects 1 - exp(-h / pose_time) of it), ramped in as s^2 over the segment',
                        0.0189824, low=0.0, open_low=True, high=10.0, tested=(0.002, 0.2)),
+    'arrival': Field('choice', 'reference: on_time steers the shape and pose in the last arrival_window so that '
+                     'the body reaches the keyframe at its time, at rest, and holds it against gravity; paper: '
+                     'equation 4 and the pose steering alone', 'on_time', choices=('on_time', 'paper')),
+    'arrival_window': Field('float', 'on_time: the shape steering ramps in (as the square of the time spent in '
+                            'it) over this long before each keyframe, s; longer follows more surely, shorter '
+                            'leaves more of the motion free', 0.2, low=0.0, high=10.0, tested=(0.02, 1.0)),
+    'shape_time': Field('float', "on_time: time constant of the pull of the body's internal velocity toward the "
+                        'one that arrives at rest on time, s (a substep h applies 1 - exp(-h / shape_time) of it '
+                        'at full ramp)', 0.01, low=0.0, open_low=True, high=10.0, tested=(0.002, 0.2)),
+    'hold_period': Field('float', 'on_time, after_last hold: period of the spring that holds the keyframe shape, '
+                         's (shorter holds it more stiffly)', 0.28, low=0.05, high=100.0, tested=(0.05, 2.0)),
+    'hold_damping': Field('float', "on_time, after_last hold: that spring's damping ratio (1: no jiggle)",
+                          0.022, low=0.0, open_low=True, high=10.0, tested=(0.005, 2.0)),
     'principal_axes': Field('bool', 'correspondence: also align principal axes before pairing', False),
     'max_faces': Field('int', 'largest keyframe mesh accepted, in triangles', 500000, low=1),
     'min_volume_ratio': Field('float', "smallest keyframe volume accepted, as a share of the body's (flat, "

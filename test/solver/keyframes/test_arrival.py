@@ -1,0 +1,124 @@
+"""Arrival on time (control.arrival: on_time): the shape steering against numpy, its momentum balance,
+its gains, and the arrival and the hold it buys on a body that falls onto a floor."""
+import numpy as np
+import pytest
+from simhelpers import FLOOR, reached, run_steps, scene
+
+from solver.keyframes import arrival as arr
+from solver.keyframes import control as ctl
+from solver.keyframes.keyframe import Keyframe
+from solver.rotation import rotation_matrix
+from solver.scene import scene_from_dict
+from solver.schema import Params
+from solver.simulation import Simulation
+
+STAR = 'config/meshes/star.stl'
+BALL = [{'shape': 'sphere', 'center': [0.0, 0.0, 0.1], 'radius': 0.04}]
+SLIME = {'gravity': {}, 'sph': {}, 'shape_matching': {'lag_time': 0.1, 'response_time': 0.0189824},
+         'boundary': FLOOR}
+
+
+def numpy_steer_shape(x, v, dv, targets, c, ct, rot, u, omega, k_pos, k_vel):
+    goal = c + (targets - ct) @ rot  # rot^T (t - ct), row by row
+    rigid = u + np.cross(omega, x - c)
+    return dv + k_pos * (goal - x) - k_vel * (v + dv - rigid)
+
+
+def test_steer_shape_matches_numpy(rng):
+    x, v, dv, targets = (rng.normal(size=(400, 3)) for _ in range(4))
+    c, ct, u, omega = (rng.normal(size=3) for _ in range(4))
+    q = rng.normal(size=4)
+    rot = rotation_matrix(q / np.linalg.norm(q))
+    want = numpy_steer_shape(x, v, dv.copy(), targets, c, ct, rot, u, omega, 0.7, 0.3)
+    arr.steer_shape(x, v, dv, targets, c, ct, rot, u, omega, 0.7, 0.3)
+    assert np.allclose(dv, want, atol=1e-12)
+
+
+def test_steer_shape_on_the_bodys_own_fit_changes_no_momentum(rng):
+    """With the centroid, rotation and rigid velocity _pose_error finds, the pull sums to zero in linear and
+    angular momentum: it deforms the body and leaves its flight to the pose steering."""
+    n = 500
+    m = rng.uniform(0.5, 2.0, size=n)
+    x = rng.normal(size=(n, 3)) * [0.1, 0.05, 0.02]
+    v = rng.normal(size=(n, 3))
+    dv0 = rng.normal(scale=0.1, size=(n, 3))
+    turn = np.array([0.9, 0.1, 0.3, -0.2])
+    targets = (x + rng.normal(scale=0.02, size=x.shape)) @ rotation_matrix(turn / np.linalg.norm(turn)).T + [1, 0, 0]
+    pose, q, rot = np.zeros((11, 3)), np.array([1.0, 0, 0, 0]), np.empty((3, 3))
+    for _ in range(4):  # warm-started, as every substep is: a turn this large converges over a few calls
+        ctl._pose_error(x, v, dv0, m, targets, q, rot, pose)
+    omega = np.linalg.solve(pose[7:10], pose[3])
+    dv = dv0.copy()
+    arr.steer_shape(x, v, dv, targets, pose[0], pose[1], rot, pose[2], omega, 40.0, 0.6)
+    change = dv - dv0
+    assert np.abs(change).max() > 0.1  # it does steer
+    scale = (m[:, None] * np.abs(change)).sum()
+    assert np.linalg.norm((m[:, None] * change).sum(0)) < 1e-9 * scale
+    r = x - pose[0]
+    assert np.linalg.norm((m[:, None] * np.cross(r, change)).sum(0)) < 1e-6 * scale * np.abs(r).max()
+
+
+@pytest.mark.parametrize('remaining, want', [(0.5, 0.0), (0.2, 0.0), (0.1, 0.25), (0.05, 0.5625), (0.0, 1.0),
+                                             (-1.0, 1.0)])
+def test_the_ramp_rises_as_the_square_of_the_time_in_the_window(remaining, want):
+    a = arr.Arrival(Params(sim_params(), arrival_window=0.2))
+    assert a.ramp(remaining) == pytest.approx(want)
+
+
+def test_approach_gains_aim_at_rest_and_the_hold_spring_is_bounded_by_the_substep():
+    a = arr.Arrival(Params(sim_params(), arrival_window=0.2, shape_time=0.01, hold_period=0.28,
+                           hold_damping=0.02))
+    h = 0.002
+    k_pos, k_vel = a.shape_gains(h, 0.05, 0.05)
+    pull = (1 - np.exp(-h / 0.01)) * 0.5625
+    assert k_vel == pytest.approx(pull) and k_pos == pytest.approx(pull * 2 / 0.05)
+    omega = 2 * np.pi / 0.28
+    k_pos, k_vel = a.shape_gains(h, 0.0, 0.02)  # held
+    assert k_pos == pytest.approx(h * omega ** 2) and k_vel == pytest.approx(1 - np.exp(-h * 2 * 0.02 * omega))
+    k_pos, _ = a.shape_gains(0.5, -1.0, 1.0)  # a substep too long for the spring: it is softened to h omega = 1
+    assert k_pos == pytest.approx(1 / 0.5)
+
+
+def sim_params():
+    return scene(BALL, SLIME, alpha=0.2, control={'method': 'reference'}).control
+
+
+def ball(arrival):
+    """The default scene's material and steps, a small ball: the star at 0.5 s, output step 30."""
+    sim = Simulation(scene_from_dict({'spacing': 0.01, 'alpha': 0.2, 'bodies': BALL, 'effects': SLIME,
+                                      'time': {'dt': 1 / 60, 'adaptive': {'max_substeps': 64}},
+                                      'control': {'method': 'reference', 'arrival': arrival}}, source='<test>'))
+    sim.add_keyframe(Keyframe('star', STAR, time=0.5, position=(0.0, 0.0, 0.02), fit_volume=True))
+    return sim
+
+
+def test_on_time_reaches_the_keyframe_at_its_step_where_equation_4_trails_it():
+    rms = {}
+    for arrival in ('on_time', 'paper'):
+        sim = ball(arrival)
+        _, events = run_steps(sim, 30)
+        hit = reached(events)[0]
+        assert hit['step'] == 30
+        rms[arrival] = hit['rms_spacings']
+    assert rms['on_time'] < 0.25 < rms['paper']
+    assert rms['on_time'] < 0.5 * rms['paper']
+
+
+def test_hold_keeps_the_shape_and_the_pose_for_a_second_under_gravity():
+    sim = ball('on_time')
+    run_steps(sim, 30)
+    worst, low = 0.0, 0.0
+    for _ in range(60):  # 1 s
+        frame = sim.step()
+        worst = max(worst, frame.metrics['rms_spacings'])
+        centroid = (sim.model.mass[:, None] * sim.state.x).sum(0) / sim.model.mass.sum()
+        low = min(low, (centroid[2] - sim.control.targets[:, 2].mean()) / sim.model.spacing)
+    assert worst < 0.25 and low > -0.1  # no sag: gravity's pull on the centroid is taken off
+    paper = ball('paper')
+    run_steps(paper, 30)
+    sag = []
+    for _ in range(60):
+        paper.step()
+        centroid = (paper.model.mass[:, None] * paper.state.x).sum(0) / paper.model.mass.sum()
+        sag.append((centroid[2] - paper.control.targets[:, 2].mean()) / paper.model.spacing)
+    assert np.mean(sag[-20:]) < -0.2  # equation 4's hold sags: the pose steering is a spring against gravity
