@@ -1,7 +1,22 @@
-"""scripts/paper_experiment.py runs end to end and writes what the README shows."""
+"""scripts/paper_experiment.py runs end to end and writes what the README shows; method (ii) arriving on
+time reaches every shape and motion of its variants at the keyframe times."""
 import csv
+import importlib.util
 import subprocess
 import sys
+
+import pytest
+
+from solver.frame import KeyframeReached
+from solver.scene import load_scene
+from solver.simulation import Simulation
+
+
+def experiment():
+    spec = importlib.util.spec_from_file_location('paper_experiment', 'scripts/paper_experiment.py')
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
 
 def test_quick_experiment_writes_csv_and_figures(tmp_path):
@@ -11,10 +26,38 @@ def test_quick_experiment_writes_csv_and_figures(tmp_path):
     summary = list(csv.DictReader(open(tmp_path / 'summary.csv')))
     methods = [row['method'] for row in summary]
     assert methods == ['none', 'direct', 'blend 0.1', 'blend 0.3', 'blend 0.5', 'blend 0.7', 'reference',
-                       'direct k 0.5', 'blend 0.7 k 0.5']
+                       'reference paper', 'direct k 0.5', 'blend 0.7 k 0.5']
     rms = {row['method']: float(row['rms_spacings']) for row in summary}
     assert rms['reference'] < 0.25 * rms['none']  # the controls do follow the keyframe
+    assert rms['reference'] < rms['reference paper']  # arriving on time beats equation 4 alone
+    motion = {row['method']: float(row['motion_kept']) for row in summary}
+    assert motion['none'] == 1.0 and all(0.0 <= m <= 1.0 for m in motion.values())
     rows = list(csv.DictReader(open(tmp_path / 'rms.csv')))
-    assert len(rows) == 9 * 30  # 0.5 s at 1/60 s
+    assert len(rows) == 10 * 48  # 0.5 s and the 0.3 s after at 1/60 s
     for name in ('fig3_rms.png', 'fig4_snapshots.png'):
         assert (tmp_path / name).read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+
+
+def test_an_unknown_variant_is_refused_with_the_valid_ones(tmp_path):
+    out = subprocess.run([sys.executable, 'scripts/paper_experiment.py', '--variants', 'cube', '--out', str(tmp_path)],
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 2 and 'unknown variant(s) cube; choose from: star, torus' in out.stderr
+
+
+VARIANTS = experiment().variants(load_scene('config/scenes/default.yaml'))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize('name', list(VARIANTS))
+def test_reference_arrives_within_a_spacing_at_every_keyframe_of_every_variant(name):
+    """The default body (10k particles) under the default control: the README's table, 'reference' rows."""
+    scene, _ = VARIANTS[name]
+    sim = Simulation(scene)
+    steps = {kf.target_step(sim.dt): kf.id for kf in scene.keyframes}
+    reached = {}
+    for _ in range(max(steps)):
+        for event in sim.step().events:
+            if isinstance(event, KeyframeReached):
+                reached[event.keyframe] = event.rms_spacings
+    assert set(reached) == set(steps.values())
+    assert max(reached.values()) < 1.0, reached

@@ -307,17 +307,17 @@ class Controller:
         c, ct, u, ang, inertia = self.pose[0], self.pose[1], self.pose[2], self.pose[3], self.pose[7:10]
         omega = np.linalg.solve(inertia + 1e-12 * np.trace(inertia) * np.eye(3), ang)
         remaining = self.current.t_key - state.time
-        aim = max(remaining, POSE_HORIZON)
         du, dw = np.zeros(3), np.zeros(3)
+        lead, aim = 1.0, max(remaining, POSE_HORIZON)
         if self.arrival is not None:
-            aim = max(aim, ARRIVE_AT_REST * h)  # never past the keyframe within one substep
-            k_pos, k_vel = self.arrival.shape_gains(h, remaining, aim)
-            steer_shape(state.x, state.v, dv, self.targets, c, ct, self.rot, u, omega, k_pos, k_vel)
+            soonest = max(POSE_HORIZON, ARRIVE_AT_REST * h)  # never past the keyframe within one substep
+            k_pos, k_vel = self.arrival.shape_gains(h, remaining, max(remaining, soonest))
+            if k_pos > 0.0 or k_vel > 0.0:  # before the window: nothing to steer
+                steer_shape(state.x, state.v, dv, self.targets, c, ct, self.rot, u, omega, k_pos, k_vel)
             du -= self.arrival.ramp(remaining) * self.pose[10]  # gravity's pull on the centre of mass
+            # the pose velocity follows its aim with the lag pose_time: aim to arrive at rest earlier
+            lead, aim = ARRIVE_AT_REST, max(remaining - POSE_LEAD * p.pose_time, soonest)
         if p.steer_pose:
-            lead = 1.0 if self.arrival is None else ARRIVE_AT_REST
-            if self.arrival is not None:  # its velocity follows with a lag: aim earlier
-                aim = max(remaining - POSE_LEAD * p.pose_time, POSE_HORIZON, ARRIVE_AT_REST * h)
             gain = share_of_time(h, p.pose_time) * self._progress(h) ** 2
             du += gain * (lead * (ct - c) / aim - u)
             dw += gain * (lead * _axis_angle(self.rot) / aim - omega)
