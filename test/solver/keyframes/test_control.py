@@ -171,14 +171,17 @@ def test_release_after_the_last_keyframe_hands_the_body_back():
 
 def test_character_kept_is_high_for_reference_only():
     kept = {}
-    for method in ('direct', 'blend', 'reference'):
-        sim = slime(method, beta=0.5)
+    for method, arrival in (('direct', 'on_time'), ('blend', 'on_time'), ('reference', 'paper'),
+                            ('reference', 'on_time')):
+        sim = slime(method, beta=0.5, arrival=arrival)
         sim.add_keyframe(star(100))
         frame, _ = run_steps(sim, 100)
-        kept[method] = frame.metrics['character_kept']
-    # the realized velocity changes follow equation 1 under reference, not under the others
-    # (measured: direct 0.05, blend 0.02, reference 0.94)
-    assert kept['reference'] > 0.8 and max(kept['direct'], kept['blend']) < 0.3
+        kept[method, arrival] = frame.metrics['character_kept']
+    # the realized velocity changes follow equation 1 under reference, not under the others (measured: direct
+    # 0.05, blend 0.02, reference 0.94 with equation 4 alone, 0.78 arriving on time, whose 0.2 s window here
+    # spans the whole segment)
+    assert kept['reference', 'paper'] > 0.9 and kept['reference', 'on_time'] > 0.7
+    assert max(kept['direct', 'on_time'], kept['blend', 'on_time']) < 0.3
 
 
 def test_a_keyframe_halfway_between_two_steps_is_reached_at_the_earlier_one():
