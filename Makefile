@@ -52,6 +52,7 @@ bench: $(VENV)/.stamp
 	$(VENV)/bin/python bench/bench_recording.py
 	$(VENV)/bin/python bench/bench_keyframe_load.py
 	$(VENV)/bin/python bench/convergence.py
+	$(VENV)/bin/python bench/bench_batch.py
 	$(VENV)/bin/python bench/study.py
 
 clean:

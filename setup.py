@@ -37,6 +37,7 @@ setup(
     entry_points={
         'console_scripts': [
             'slime-sim = slime_ros.runner:main',
+            'slime-batch = slime_ros.batch:main',
             'sim_node = slime_ros.sim_node:main',
             'send_keyframe = slime_ros.send_keyframe:main',
             'replay = slime_ros.replay:main',

@@ -13,16 +13,17 @@ Chamfer to the keyframe in spacings, median density error, the kinetic +
 potential energy left, and the Chamfer distance to a reference run at the
 finest resolution and substeps). Writes OUT/study.csv, OUT/frontier.png (cost
 against RMS with the Pareto set) and OUT/factors.png, and prints the table
-and the frontier. Runs are deterministic; their points run in a process pool
-(--workers), each worker with one numba thread so they do not fight over
-cores. --quick: a 1,000-particle ball and four points, for the tests."""
+and the frontier. Runs are deterministic; their points run on slime-batch's
+Dask runner: a local cluster of --workers processes, each with one numba
+thread so they do not fight over cores, or the cluster at --scheduler
+(--workers 1 without --scheduler: in this process). --quick: a
+1,000-particle ball and four points, for the tests."""
 import argparse
 import csv
 import math
 import os
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
 
 import numpy as np
@@ -166,6 +167,7 @@ def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument('--quick', action='store_true', help='a small ball and four points (for the tests)')
     p.add_argument('--workers', type=int, default=2)
+    p.add_argument('--scheduler', help='address of a running Dask scheduler (default: a local cluster)')
     p.add_argument('--out', default=os.path.join(ROOT, 'docs/study'))
     p.add_argument('--from-csv', metavar='CSV', help='redraw the plots and the frontier of an earlier study.csv')
     args = p.parse_args(argv)
@@ -176,10 +178,15 @@ def main(argv=None):
     radius = 0.06 if args.quick else 0.134
     reference = dict(DEFAULTS, **REFERENCE) if not args.quick else dict(DEFAULTS, spacing=0.012, substeps=2)
     jobs = [(f, s, radius) for f, s in points(QUICK if args.quick else SWEEP)] + [('reference', reference, radius)]
-    if args.workers > 1:
-        os.environ['NUMBA_NUM_THREADS'] = '1'  # inherited by the workers
-        with ProcessPoolExecutor(args.workers) as pool:
-            results = list(pool.map(run, jobs))
+    if args.workers > 1 or args.scheduler:
+        from slime_ros.batch import client_for
+        client, cluster = client_for(args.scheduler, args.workers)
+        try:
+            results = client.gather(client.map(run, jobs, pure=False))
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()
     else:
         results = [run(job) for job in jobs]
     from solver.metrics import chamfer

@@ -66,16 +66,17 @@ def run_log(args, sim):
     return log, lambda frame: log.frame(outputs, frame)
 
 
-def run(sim, steps, save_every, progress=True, on_frame=None, tune_threads=True):
+def run(sim, steps, save_every, progress=True, on_frame=None, tune_threads=True, threads=None):
     """Step a simulation; return (summary dict, saved steps, saved positions). tune_threads: the Tuner picks
-    the thread count of each step (else all of numba's threads throughout)."""
+    the thread count of each step (else `threads` throughout); threads: the most it uses (default: numba's
+    all)."""
     scene = sim.scene
     warm = sim.warm_up()
     frame = sim.frame()
     saved_steps, saved = [0], [frame.positions]
     max_speed, unstable = 0.0, None
     substeps, reached, redone = [], [], 0
-    tuner = Tuner() if tune_threads else Tuner(every=math.inf, trials=0)  # all threads throughout
+    tuner = Tuner(threads) if tune_threads else Tuner(threads, every=math.inf, trials=0)
     start = time.perf_counter()
     for _ in tqdm(range(steps), desc=scene.name, unit='step', disable=not progress, mininterval=1.0):
         tuner.choose()

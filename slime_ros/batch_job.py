@@ -1,0 +1,105 @@
+"""One batch job, as a worker runs it: the offline runner into DIR/<job id>/, written atomically.
+
+Everything goes into a hidden temporary directory beside it first and is
+renamed into place at the end (one rename, atomic on a POSIX file system), so
+a job killed half-way leaves no directory that looks finished. A job whose
+directory already holds summary.json is done and is not run again; if two
+attempts of the same job race (a worker thought lost, then back), the
+second rename finds the first's result and keeps it. A failure is written
+as error.json the same way, and is run again by the next invocation."""
+import json
+import os
+import shutil
+import tempfile
+import traceback
+
+import numpy as np
+
+from slime_ros import runner
+from solver.scene import scene_from_dict
+from solver.simulation import Simulation
+
+SUMMARY, ERROR = 'summary.json', 'error.json'
+
+
+def clean_temporaries(out_dir, job_ids):
+    """Remove what killed attempts of these jobs left (their hidden temporary directories)."""
+    ids = set(job_ids)
+    for name in os.listdir(out_dir):
+        if name.startswith('.') and name[1:].split('.')[0] in ids:
+            shutil.rmtree(os.path.join(out_dir, name), ignore_errors=True)
+
+
+def finished(out_dir, job_id):
+    return os.path.isfile(os.path.join(out_dir, job_id, SUMMARY))
+
+
+def read(out_dir, job_id):
+    """The job's summary, or its error record, or None if it never finished either way."""
+    for name in (SUMMARY, ERROR):
+        path = os.path.join(out_dir, job_id, name)
+        if os.path.isfile(path):
+            with open(path, encoding='utf-8') as f:
+                return json.load(f)
+    return None
+
+
+def jitter_start(sim, seed, spacings):
+    """Move every particle by a seeded normal offset (standard deviation `spacings` spacings); seed 0: none."""
+    if seed and spacings:
+        rng = np.random.default_rng(seed)
+        sim.state.x += rng.normal(scale=spacings * sim.model.spacing, size=sim.state.x.shape).astype(sim.state.x.dtype)
+
+
+def _execute(job, options, tmp):
+    sim = Simulation(scene_from_dict(job.data, source=job.source, base_dir=job.base_dir))
+    jitter_start(sim, job.seed, options['jitter'])
+    log = record = None
+    if options['mcap'] or options['rrd']:
+        from slime_ros.outputs import StepOutputs
+        from slime_ros.run_log import RunLog
+        from slime_ros.mcap_settings import CHUNK_BYTES, COMPRESSIONS
+        log = RunLog(os.path.join(tmp, 'run.mcap') if options['mcap'] else None,
+                     os.path.join(tmp, 'run.rrd') if options['rrd'] else None, COMPRESSIONS[0], CHUNK_BYTES,
+                     radius=0.5 * sim.model.spacing)
+        outputs = StepOutputs()
+        record = lambda frame: log.frame(outputs, frame)  # noqa: E731
+    try:
+        summary, steps, saved = runner.run(sim, job.steps, max(1, job.steps // 10), progress=False, on_frame=record,
+                                           tune_threads=False, threads=1)  # one numba thread per job
+    finally:
+        if log is not None:
+            log.finish()
+    np.savez_compressed(os.path.join(tmp, 'trajectory.npz'), steps=steps, positions=saved, dt=sim.dt)
+    summary.update(job=job.id, settings=job.settings, seed=job.seed, status='unstable' if summary['unstable'] else 'ok')
+    return summary
+
+
+def _write_json(directory, name, data):
+    with open(os.path.join(directory, name), 'w', encoding='utf-8') as f:
+        json.dump(data, f, indent=2, default=str)
+
+
+def run_job(job, out_dir, options):
+    """Run `job` (batch_spec.Job) unless it is finished; returns its summary or error record."""
+    if finished(out_dir, job.id):
+        return read(out_dir, job.id)
+    final = os.path.join(out_dir, job.id)
+    tmp = tempfile.mkdtemp(prefix=f'.{job.id}.', dir=out_dir)
+    try:
+        try:
+            record, name = _execute(job, options, tmp), SUMMARY
+        except Exception as exc:  # recorded, and the sweep goes on
+            record, name = {'job': job.id, 'settings': job.settings, 'seed': job.seed, 'status': 'failed',
+                            'error': f'{type(exc).__name__}: {exc}', 'traceback': traceback.format_exc()}, ERROR
+        _write_json(tmp, name, record)
+        os.chmod(tmp, 0o755)  # mkdtemp's 0700 would hide the result from everyone else
+        if os.path.isdir(final) and not finished(out_dir, job.id):
+            shutil.rmtree(final)  # an earlier failure's record: replaced by this attempt
+        try:
+            os.rename(tmp, final)
+        except OSError:  # another attempt finished first: keep its result
+            return read(out_dir, job.id)
+        return record
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)

@@ -1,0 +1,156 @@
+"""A batch spec: a base scene and what to vary, expanded into jobs that are all checked before any runs.
+
+    base: ../scenes/drop.yaml          # relative to the spec file
+    steps: 60                          # per job (default: the base scene's time.steps)
+    grid:                              # every combination (a cartesian product)
+      effects.shape_matching.lag_time: [0.05, 0.1]
+      bodies[0].center: [[0, 0, 0.2], [0, 0, 0.3]]
+    jobs:                              # and/or a list of single settings, each a job
+      - {alpha: 0.5}
+    seeds: [0, 1]                      # each setting once per seed: the start jittered (seed 0: no jitter)
+    jitter: 0.05                       # spacings, the standard deviation of that jitter
+    record: {mcap: false, rrd: false}  # also write each job's MCAP / rerun file
+
+A key is a scene key by its dotted path (`a.b[0].c`); a value that names a
+mesh (a key ending in `mesh`) is relative to the spec file. A job's id is a
+hash of its settings, so the same setting always lands in the same
+directory (what makes a batch resumable). Every job's scene is built and
+validated here (unknown keys, values out of range, missing meshes), so a bad
+spec is refused before anything runs, naming the job and the problem."""
+import copy
+import hashlib
+import itertools
+import json
+import os
+import re
+from dataclasses import dataclass
+
+import yaml
+
+from solver.scene import SceneError, scene_from_dict
+
+SPEC_KEYS = {'base': 'the base scene file, relative to the spec', 'steps': 'steps per job',
+             'grid': 'dotted scene keys -> lists of values, every combination', 'jobs': 'a list of settings',
+             'seeds': 'seeds of the start jitter (0: none)', 'jitter': 'the jitter, spacings',
+             'record': '{mcap: bool, rrd: bool}'}
+PATH = re.compile(r'([A-Za-z_]\w*)|\[(\d+)\]')
+KEY = re.compile(r'[A-Za-z_]\w*(\[\d+\])*(\.[A-Za-z_]\w*(\[\d+\])*)*')
+
+
+class SpecError(ValueError):
+    """A spec that cannot run; the message names the problem and the way out."""
+
+
+@dataclass(frozen=True)
+class Job:
+    id: str
+    settings: dict    # dotted key -> value, as given (mesh paths made absolute)
+    seed: int
+    steps: int
+    data: dict        # the scene as a dict, settings applied
+    base_dir: str
+    source: str
+
+
+def parse_path(key):
+    """'a.b[0].c' -> ['a', 'b', 0, 'c']."""
+    if not isinstance(key, str) or not KEY.fullmatch(key):
+        raise SpecError(f'{key!r} is not a dotted scene key (e.g. effects.sph.sound_speed, bodies[0].center)')
+    return [m.group(1) if m.group(1) is not None else int(m.group(2)) for m in PATH.finditer(key)]
+
+
+def apply(data, key, value):
+    """Set `key` (dotted) in the nested scene dict; a missing mapping on the way is created (the scene's own
+    check then says whether the key exists), a missing list item is an error."""
+    node = data
+    parts = parse_path(key)
+    for part, following in zip(parts, parts[1:] + [None]):
+        last = following is None
+        if isinstance(part, int):
+            if not isinstance(node, list) or part >= len(node):
+                raise SpecError(f'{key}: the base scene has no item [{part}] there')
+            if last:
+                node[part] = value
+            else:
+                node = node[part]
+        else:
+            if not isinstance(node, dict):
+                raise SpecError(f'{key}: {part!r} is inside a value that is not a mapping')
+            if last:
+                node[part] = value
+            else:
+                node = node.setdefault(part, {} if isinstance(following, str) else [])
+
+
+def _job_id(settings, seed):
+    text = json.dumps({'settings': settings, 'seed': seed}, sort_keys=True)
+    return hashlib.sha1(text.encode()).hexdigest()[:12]
+
+
+def _settings(spec, spec_dir):
+    grid = spec.get('grid') or {}
+    if not isinstance(grid, dict):
+        raise SpecError('grid: must map dotted scene keys to lists of values')
+    for key, values in grid.items():
+        if not isinstance(values, list) or not values:
+            raise SpecError(f'grid: {key}: an axis needs a non-empty list of values, got {values!r}')
+    listed = spec.get('jobs') or []
+    if not isinstance(listed, list) or not all(isinstance(j, dict) for j in listed):
+        raise SpecError('jobs: must be a list of mappings (dotted scene key -> value)')
+    combos = [dict(zip(grid, values)) for values in itertools.product(*grid.values())] if grid else []
+    out = combos + [dict(j) for j in listed]
+    if not out:
+        out = [{}]  # the base scene alone (e.g. only seeds vary)
+    for settings in out:
+        for key in settings:
+            if key.split('.')[-1].split('[')[0] == 'mesh' and isinstance(settings[key], str):
+                settings[key] = os.path.normpath(os.path.join(spec_dir, settings[key]))
+    return out
+
+
+def load_spec(path):
+    """The spec's jobs (list of Job) and its record settings; SpecError for anything that would not run."""
+    with open(path, encoding='utf-8') as f:
+        spec = yaml.safe_load(f)
+    if not isinstance(spec, dict):
+        raise SpecError(f'{path}: a spec is a mapping with keys: {", ".join(SPEC_KEYS)}')
+    unknown = sorted(set(spec) - set(SPEC_KEYS))
+    if unknown:
+        raise SpecError(f'{path}: unknown key(s) {", ".join(unknown)}; valid: '
+                        + '; '.join(f'{k} ({doc})' for k, doc in SPEC_KEYS.items()))
+    spec_dir = os.path.dirname(os.path.abspath(path))
+    if 'base' not in spec:
+        raise SpecError(f'{path}: base: missing (the scene file the jobs start from)')
+    base = os.path.normpath(os.path.join(spec_dir, spec['base']))
+    if not os.path.isfile(base):
+        raise SpecError(f'{path}: base: {spec["base"]!r} does not exist (looked for {base})')
+    with open(base, encoding='utf-8') as f:
+        base_data = yaml.safe_load(f)
+    seeds = spec.get('seeds', [0])
+    if not isinstance(seeds, list) or not seeds or not all(isinstance(s, int) and s >= 0 for s in seeds):
+        raise SpecError(f'{path}: seeds: a non-empty list of integers >= 0, got {seeds!r}')
+    jitter = spec.get('jitter', 0.05)
+    if not isinstance(jitter, (int, float)) or not 0 <= jitter <= 1:
+        raise SpecError(f'{path}: jitter: spacings in [0, 1], got {jitter!r}')
+    record = spec.get('record') or {}
+    if not isinstance(record, dict) or set(record) - {'mcap', 'rrd'}:
+        raise SpecError(f'{path}: record: a mapping with mcap and/or rrd (true or false), got {record!r}')
+    jobs = []
+    for settings in _settings(spec, spec_dir):
+        data = copy.deepcopy(base_data)
+        for key, value in settings.items():
+            try:
+                apply(data, key, value)
+            except SpecError as exc:
+                raise SpecError(f'{path}: {exc}') from None
+        try:
+            scene = scene_from_dict(data, source=f'{path} job {settings}', base_dir=os.path.dirname(base))
+        except SceneError as exc:
+            raise SpecError(str(exc)) from None
+        steps = spec.get('steps', scene.time.steps)
+        if not isinstance(steps, int) or steps < 1:
+            raise SpecError(f'{path}: steps: a whole number >= 1, got {steps!r}')
+        for seed in seeds:
+            jobs.append(Job(_job_id(settings, seed), settings, seed, steps, data, os.path.dirname(base),
+                            f'{os.path.basename(path)}: {json.dumps(settings)} seed {seed}'))
+    return jobs, {'mcap': bool(record.get('mcap')), 'rrd': bool(record.get('rrd')), 'jitter': float(jitter)}

@@ -1,0 +1,175 @@
+"""slime-batch: specs are checked before anything runs, jobs run on Dask (a local cluster, and a real
+scheduler with two workers, one of them killed mid-run), outputs are atomic and a second run resumes."""
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+import yaml
+
+from slime_ros import runner
+from slime_ros.batch_job import jitter_start, run_job
+from slime_ros.batch_spec import Job, SpecError, apply, load_spec, parse_path
+from solver.scene import scene_from_dict
+from solver.simulation import Simulation
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+DROP = os.path.join(ROOT, 'config/scenes/drop.yaml')
+BIN = os.path.dirname(sys.executable)
+
+
+def spec(tmp_path, name='spec.yaml', **data):
+    path = tmp_path / name
+    path.write_text(yaml.safe_dump({'base': DROP, 'steps': 8, **data}))
+    return str(path)
+
+
+def direct(job):
+    """The job run straight through the offline runner, as a reference result."""
+    sim = Simulation(scene_from_dict(job.data, source=job.source, base_dir=job.base_dir))
+    jitter_start(sim, job.seed, 0.05)
+    summary, _, saved = runner.run(sim, job.steps, 10, progress=False, tune_threads=False, threads=1)
+    return summary, saved[-1]
+
+
+def test_dotted_paths():
+    assert parse_path('effects.sph.sound_speed') == ['effects', 'sph', 'sound_speed']
+    assert parse_path('bodies[0].center') == ['bodies', 0, 'center']
+    data = {'bodies': [{'radius': 1.0}]}
+    apply(data, 'bodies[0].radius', 2.0)
+    apply(data, 'effects.sph.sound_speed', 4.0)
+    assert data == {'bodies': [{'radius': 2.0}], 'effects': {'sph': {'sound_speed': 4.0}}}
+    with pytest.raises(SpecError, match=r'no item \[3\]'):
+        apply(data, 'bodies[3].radius', 1.0)
+    with pytest.raises(SpecError, match='not a dotted scene key'):
+        parse_path('bodies..radius')
+
+
+def test_grid_times_seeds_with_stable_ids(tmp_path):
+    jobs, options = load_spec(spec(tmp_path, grid={'bodies[0].radius': [0.03, 0.04], 'alpha': [0.2, 0.5]},
+                                   jobs=[{'alpha': 0.9}], seeds=[0, 1]))
+    assert len(jobs) == (4 + 1) * 2 and len({j.id for j in jobs}) == 10
+    assert {tuple(sorted(j.settings.items())) for j in jobs} >= {(('alpha', 0.9),)}
+    again, _ = load_spec(spec(tmp_path, name='again.yaml', grid={'bodies[0].radius': [0.03, 0.04],
+                                                                  'alpha': [0.2, 0.5]},
+                              jobs=[{'alpha': 0.9}], seeds=[0, 1]))
+    assert [j.id for j in again] == [j.id for j in jobs]  # same setting, same directory: resumable
+    assert options == {'mcap': False, 'rrd': False, 'jitter': 0.05}
+
+
+@pytest.mark.parametrize('data, message', [
+    ({'grid': {'effects.sph.nope': [1.0]}}, r'effects.sph.nope: unknown key; valid keys here: kernel_radius'),
+    ({'grid': {'alpha': []}}, r'grid: alpha: an axis needs a non-empty list'),
+    ({'grid': {'alpha': [0.2, 2.0]}}, r'alpha'),
+    ({'jobs': [{'keyframes': [{'mesh': 'missing.stl', 'time': 0.1}]}]}, r'missing.stl.* does not exist'),
+    ({'grdi': {'alpha': [0.2]}}, r'unknown key\(s\) grdi; valid: base'),
+    ({'seeds': []}, r'seeds: a non-empty list'),
+    ({'base': 'nowhere.yaml'}, r"base: 'nowhere.yaml' does not exist"),
+])
+def test_a_bad_spec_is_refused_before_anything_runs(tmp_path, data, message):
+    path = spec(tmp_path, **data)
+    with pytest.raises(SpecError, match=message):
+        load_spec(path)
+    out = subprocess.run([os.path.join(BIN, 'slime-batch'), path, '--out', str(tmp_path / 'out')],
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 2 and 'slime-batch:' in out.stderr
+    assert not (tmp_path / 'out').exists()  # nothing ran
+
+
+def read_table(out):
+    with open(os.path.join(out, 'table.csv'), encoding='utf-8') as f:
+        return list(csv.DictReader(f))
+
+
+def test_local_cluster_runs_every_job_and_a_second_run_skips_them(tmp_path):
+    path = spec(tmp_path, grid={'bodies[0].radius': [0.03, 0.04]}, seeds=[0, 2])
+    out = str(tmp_path / 'out')
+    cmd = [os.path.join(BIN, 'slime-batch'), path, '--out', out, '--workers', '2', '--no-progress']
+    first = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert first.returncode == 0, first.stderr
+    jobs, _ = load_spec(path)
+    rows = {r['job']: r for r in read_table(out)}
+    assert set(rows) == {j.id for j in jobs} and all(r['status'] == 'ok' for r in rows.values())
+    for job in jobs:  # the right result: what the offline runner gives for the same scene and seed
+        summary, _ = direct(job)
+        assert float(rows[job.id]['final_kinetic_energy']) == pytest.approx(summary['final_kinetic_energy'],
+                                                                             rel=1e-12)
+    assert rows[jobs[0].id]['final_kinetic_energy'] != rows[jobs[1].id]['final_kinetic_energy']  # the seed acts
+    stamps = {j.id: os.stat(os.path.join(out, j.id, 'summary.json')).st_mtime_ns for j in jobs}
+    second = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert second.returncode == 0, second.stderr
+    assert {j.id: os.stat(os.path.join(out, j.id, 'summary.json')).st_mtime_ns for j in jobs} == stamps
+    assert len(read_table(out)) == len(jobs)
+
+
+def test_a_failed_job_is_recorded_atomically_and_retried(tmp_path):
+    jobs, options = load_spec(spec(tmp_path))
+    good = jobs[0]
+    broken = Job('broken', {'x': 1}, 0, 5, {**good.data, 'bodies': 'not a list'}, good.base_dir, 'test')
+    record = run_job(broken, str(tmp_path), options)
+    assert record['status'] == 'failed' and 'bodies' in record['error']
+    assert os.listdir(tmp_path / 'broken') == ['error.json']
+    assert not [n for n in os.listdir(tmp_path) if n.startswith('.')]  # no temporary left behind
+    fixed = Job('broken', {'x': 1}, 0, 5, good.data, good.base_dir, 'test')
+    assert run_job(fixed, str(tmp_path), options)['status'] == 'ok'  # a failure is run again
+    assert sorted(os.listdir(tmp_path / 'broken')) == ['summary.json', 'trajectory.npz']
+
+
+def wait_for(predicate, seconds):
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        if predicate():
+            return True
+        time.sleep(0.1)
+    return False
+
+
+@pytest.mark.slow
+def test_a_real_scheduler_with_a_killed_worker_still_finishes_every_job_once(tmp_path):
+    """`dask scheduler` and two `dask worker` processes; one worker is killed (SIGKILL) while jobs run."""
+    path = spec(tmp_path, steps=500, grid={'bodies[0].radius': [0.03, 0.035, 0.04]}, seeds=[0, 1])
+    jobs, _ = load_spec(path)
+    out = str(tmp_path / 'out')
+    env = {**os.environ, 'NUMBA_NUM_THREADS': '1'}
+    sched_file = str(tmp_path / 'scheduler.json')
+    procs = [subprocess.Popen([os.path.join(BIN, 'dask'), 'scheduler', '--scheduler-file', sched_file, '--port', '0',
+                               '--no-dashboard'], env=env, cwd=ROOT, stdout=subprocess.DEVNULL,
+                              stderr=subprocess.DEVNULL, start_new_session=True)]
+    try:
+        assert wait_for(lambda: os.path.exists(sched_file), 60)
+        for _ in range(2):
+            procs.append(subprocess.Popen([os.path.join(BIN, 'dask'), 'worker', '--scheduler-file', sched_file,
+                                           '--nthreads', '1', '--no-nanny', '--no-dashboard'], env=env, cwd=ROOT,
+                                          stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                                          start_new_session=True))
+        address = json.load(open(sched_file))['address']
+        batch = subprocess.Popen([os.path.join(BIN, 'slime-batch'), path, '--out', out, '--scheduler', address,
+                                  '--no-progress'], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                 text=True)
+        done = lambda: [j for j in jobs if os.path.isfile(os.path.join(out, j.id, 'summary.json'))]  # noqa: E731
+        running = lambda: [n for n in os.listdir(out) if n.startswith('.')] if os.path.isdir(out) else []  # noqa: E731
+        # both workers inside a job (each has its temporary directory) after at least one job finished
+        assert wait_for(lambda: len(done()) >= 1 and len(running()) == 2, 300), \
+            batch.stderr.read() if batch.poll() is not None else ''
+        os.killpg(procs[1].pid, signal.SIGKILL)  # mid-job
+        assert len(done()) < len(jobs)
+        stdout, stderr = batch.communicate(timeout=600)
+        assert batch.returncode == 0, stderr
+    finally:
+        for p in procs:
+            try:
+                os.killpg(p.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+    rows = read_table(out)
+    assert sorted(r['job'] for r in rows) == sorted(j.id for j in jobs)  # every job once
+    assert sorted(os.listdir(out)) == sorted([j.id for j in jobs] + ['table.csv'])  # no temporaries left
+    by_id = {r['job']: r for r in rows}
+    for job in jobs:
+        summary, _ = direct(job)
+        assert by_id[job.id]['status'] == 'ok'
+        assert float(by_id[job.id]['final_kinetic_energy']) == pytest.approx(summary['final_kinetic_energy'], rel=1e-12)
