@@ -21,7 +21,7 @@ import sys
 
 from tqdm import tqdm
 
-from slime_ros.batch_job import clean_temporaries, finished, read, run_job
+from slime_ros.batch_job import clean_temporaries, finished, read, record_failure, run_job
 from slime_ros.batch_spec import SpecError, load_spec
 
 COLUMNS = ['job', 'seed', 'status', 'particles', 'steps', 'simulated_seconds', 'wall_seconds',
@@ -78,11 +78,14 @@ def run_batch(jobs, options, out, client, progress=True):
     from distributed import as_completed
     os.makedirs(out, exist_ok=True)
     todo = [job for job in jobs if not finished(out, job.id)]
-    futures = [client.submit(run_job, job, os.path.abspath(out), options, key=f'slime-{job.id}', pure=False)
-               for job in todo]
+    futures = {client.submit(run_job, job, os.path.abspath(out), options, key=f'slime-{job.id}', pure=False): job
+               for job in todo}
     bar = tqdm(total=len(jobs), initial=len(jobs) - len(todo), desc='jobs', unit='job', disable=not progress)
     for future in as_completed(futures):
-        record = future.result()
+        try:
+            record = future.result()
+        except Exception as exc:  # the task itself was lost (e.g. its workers kept dying): recorded here
+            record = record_failure(out, futures[future], exc)
         bar.update(1)
         if record.get('status') != 'ok':
             bar.write(f"job {record['job']} {record['status']}: {record.get('error') or 'see its summary'}")

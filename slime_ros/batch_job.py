@@ -80,26 +80,44 @@ def _write_json(directory, name, data):
         json.dump(data, f, indent=2, default=str)
 
 
+def _failure(job, exc):
+    return {'job': job.id, 'settings': job.settings, 'seed': job.seed, 'status': 'failed',
+            'error': f'{type(exc).__name__}: {exc}', 'traceback': traceback.format_exc()}
+
+
+def _place(out_dir, job, record, name, tmp):
+    """Write the record into `tmp` and rename it into place; returns what is in place after."""
+    final = os.path.join(out_dir, job.id)
+    _write_json(tmp, name, record)
+    os.chmod(tmp, 0o755)  # mkdtemp's 0700 would hide the result from everyone else
+    if os.path.isdir(final) and not finished(out_dir, job.id):
+        shutil.rmtree(final)  # an earlier failure's record: replaced by this attempt
+    try:
+        os.rename(tmp, final)
+    except OSError:  # another attempt finished first: keep its result
+        return read(out_dir, job.id)
+    return record
+
+
 def run_job(job, out_dir, options):
     """Run `job` (batch_spec.Job) unless it is finished; returns its summary or error record."""
     if finished(out_dir, job.id):
         return read(out_dir, job.id)
-    final = os.path.join(out_dir, job.id)
     tmp = tempfile.mkdtemp(prefix=f'.{job.id}.', dir=out_dir)
     try:
         try:
             record, name = _execute(job, options, tmp), SUMMARY
         except Exception as exc:  # recorded, and the sweep goes on
-            record, name = {'job': job.id, 'settings': job.settings, 'seed': job.seed, 'status': 'failed',
-                            'error': f'{type(exc).__name__}: {exc}', 'traceback': traceback.format_exc()}, ERROR
-        _write_json(tmp, name, record)
-        os.chmod(tmp, 0o755)  # mkdtemp's 0700 would hide the result from everyone else
-        if os.path.isdir(final) and not finished(out_dir, job.id):
-            shutil.rmtree(final)  # an earlier failure's record: replaced by this attempt
-        try:
-            os.rename(tmp, final)
-        except OSError:  # another attempt finished first: keep its result
-            return read(out_dir, job.id)
-        return record
+            record, name = _failure(job, exc), ERROR
+        return _place(out_dir, job, record, name, tmp)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+def record_failure(out_dir, job, exc):
+    """Record a job that never returned (its workers died, say) as run_job records a failure."""
+    tmp = tempfile.mkdtemp(prefix=f'.{job.id}.', dir=out_dir)
+    try:
+        return _place(out_dir, job, _failure(job, exc), ERROR, tmp)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)

@@ -12,7 +12,7 @@ import pytest
 import yaml
 
 from slime_ros import runner
-from slime_ros.batch_job import jitter_start, run_job
+from slime_ros.batch_job import jitter_start, read, record_failure, run_job
 from slime_ros.batch_spec import Job, SpecError, apply, load_spec, parse_path
 from solver.scene import scene_from_dict
 from solver.simulation import Simulation
@@ -117,6 +117,14 @@ def test_a_failed_job_is_recorded_atomically_and_retried(tmp_path):
     fixed = Job('broken', {'x': 1}, 0, 5, good.data, good.base_dir, 'test')
     assert run_job(fixed, str(tmp_path), options)['status'] == 'ok'  # a failure is run again
     assert sorted(os.listdir(tmp_path / 'broken')) == ['summary.json', 'trajectory.npz']
+
+
+def test_a_job_whose_task_was_lost_is_recorded_like_a_failure(tmp_path):
+    jobs, _ = load_spec(spec(tmp_path))
+    record = record_failure(str(tmp_path), jobs[0], RuntimeError('worker died 3 times'))
+    assert record['status'] == 'failed' and record['error'] == 'RuntimeError: worker died 3 times'
+    assert read(str(tmp_path), jobs[0].id) == record
+    assert not [n for n in os.listdir(tmp_path) if n.startswith('.')]
 
 
 def wait_for(predicate, seconds):
