@@ -30,7 +30,7 @@ COLUMNS = ['job', 'seed', 'status', 'particles', 'steps', 'simulated_seconds', '
 
 def parse_args(argv):
     p = argparse.ArgumentParser(prog='slime-batch', description=__doc__.splitlines()[0])
-    p.add_argument('spec', help='batch spec (YAML), e.g. config/batches/drop_heights.yaml')
+    p.add_argument('spec', help='batch spec (YAML), e.g. config/batches/dataset.yaml')
     p.add_argument('--out', required=True, help='output directory (one subdirectory per job, and table.csv)')
     p.add_argument('--scheduler', help='address of a running Dask scheduler (default: a local cluster)')
     p.add_argument('--workers', type=int, default=os.cpu_count(), help='local worker processes (default: cores)')

@@ -82,7 +82,7 @@ def _write_json(directory, name, data):
 
 def _failure(job, exc):
     return {'job': job.id, 'settings': job.settings, 'seed': job.seed, 'status': 'failed',
-            'error': f'{type(exc).__name__}: {exc}', 'traceback': traceback.format_exc()}
+            'error': f'{type(exc).__name__}: {exc}', 'traceback': ''.join(traceback.format_exception(exc))}
 
 
 def _place(out_dir, job, record, name, tmp):

@@ -111,7 +111,7 @@ def test_a_failed_job_is_recorded_atomically_and_retried(tmp_path):
     good = jobs[0]
     broken = Job('broken', {'x': 1}, 0, 5, {**good.data, 'bodies': 'not a list'}, good.base_dir, 'test')
     record = run_job(broken, str(tmp_path), options)
-    assert record['status'] == 'failed' and 'bodies' in record['error']
+    assert record['status'] == 'failed' and 'bodies' in record['error'] and 'Traceback' in record['traceback']
     assert os.listdir(tmp_path / 'broken') == ['error.json']
     assert not [n for n in os.listdir(tmp_path) if n.startswith('.')]  # no temporary left behind
     fixed = Job('broken', {'x': 1}, 0, 5, good.data, good.base_dir, 'test')
@@ -123,6 +123,7 @@ def test_a_job_whose_task_was_lost_is_recorded_like_a_failure(tmp_path):
     jobs, _ = load_spec(spec(tmp_path))
     record = record_failure(str(tmp_path), jobs[0], RuntimeError('worker died 3 times'))
     assert record['status'] == 'failed' and record['error'] == 'RuntimeError: worker died 3 times'
+    assert 'RuntimeError: worker died 3 times' in record['traceback']
     assert read(str(tmp_path), jobs[0].id) == record
     assert not [n for n in os.listdir(tmp_path) if n.startswith('.')]
 
