@@ -21,8 +21,8 @@ import sys
 
 from tqdm import tqdm
 
-from slime_ros.batch_job import clean_temporaries, finished, read, record_failure, run_job
-from slime_ros.batch_spec import SpecError, load_spec
+# Nothing here imports numba at module level: a local worker process re-imports the main module (this one, or a
+# script that imports it) when it spawns, before its environment (NUMBA_NUM_THREADS=1) is applied.
 
 COLUMNS = ['job', 'seed', 'status', 'particles', 'steps', 'simulated_seconds', 'wall_seconds',
            'simulated_seconds_per_wall_second', 'max_speed', 'final_kinetic_energy', 'error']
@@ -64,18 +64,26 @@ def write_table(path, records):
 
 def client_for(scheduler, workers):
     """(client, cluster): the cluster at `scheduler`, or a local one of `workers` processes with one thread
-    and one numba thread each (cluster None for a remote one; close both when done)."""
+    and one numba thread each (cluster None for a remote one; close both when done). The local workers get
+    their environment (NUMBA_NUM_THREADS=1 and distributed's usual pre-spawn variables) through `env`, never
+    through this process's: a changed NUMBA_NUM_THREADS here breaks every later numba compile in it."""
+    import dask
     from distributed import Client, LocalCluster
     if scheduler:
         return Client(scheduler), None
-    os.environ['NUMBA_NUM_THREADS'] = '1'  # inherited by the worker processes
-    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None)
+    env = {**{k: str(v) for k, v in (dask.config.get('distributed.nanny.pre-spawn-environ') or {}).items()},
+           'NUMBA_NUM_THREADS': '1'}
+    with dask.config.set({'distributed.nanny.pre-spawn-environ': {}}):  # it would be set in this process
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
+                               env=env)
     return Client(cluster), cluster
 
 
 def run_batch(jobs, options, out, client, progress=True):
     """Submit the jobs not finished, wait for all; returns every job's record in the spec's order."""
     from distributed import as_completed
+
+    from slime_ros.batch_job import clean_temporaries, finished, read, record_failure, run_job
     os.makedirs(out, exist_ok=True)
     todo = [job for job in jobs if not finished(out, job.id)]
     futures = {client.submit(run_job, job, os.path.abspath(out), options, key=f'slime-{job.id}', pure=False): job
@@ -95,6 +103,7 @@ def run_batch(jobs, options, out, client, progress=True):
 
 
 def main(argv=None):
+    from slime_ros.batch_spec import SpecError, load_spec
     args = parse_args(sys.argv[1:] if argv is None else argv)
     try:
         jobs, options = load_spec(args.spec)

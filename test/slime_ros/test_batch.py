@@ -80,6 +80,22 @@ def test_a_bad_spec_is_refused_before_anything_runs(tmp_path, data, message):
     assert not (tmp_path / 'out').exists()  # nothing ran
 
 
+def test_local_workers_get_one_numba_thread_and_this_process_keeps_its_environment():
+    """Setting NUMBA_NUM_THREADS in the calling process broke every later numba compile in it (found by CI)."""
+    from slime_ros.batch import client_for
+    before = dict(os.environ)
+    client, cluster = client_for(None, 2)
+    try:
+        # builtins only: the workers cannot import this test module
+        assert set(client.run(eval, "__import__('os').environ.get('NUMBA_NUM_THREADS')").values()) == {'1'}
+        assert set(client.run(eval, "__import__('numba').config.NUMBA_NUM_THREADS").values()) == {1}
+    finally:
+        client.close()
+        cluster.close()
+    threads = ('NUMBA_NUM_THREADS', 'OMP_NUM_THREADS', 'MKL_NUM_THREADS', 'OPENBLAS_NUM_THREADS')
+    assert {k: os.environ.get(k) for k in threads} == {k: before.get(k) for k in threads}
+
+
 def read_table(out):
     with open(os.path.join(out, 'table.csv'), encoding='utf-8') as f:
         return list(csv.DictReader(f))
