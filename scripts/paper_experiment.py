@@ -53,7 +53,7 @@ def variants(scene):
     t = star.time
 
     def kf(name, file, at, z, **kw):
-        return Keyframe(name, os.path.join(mesh, file), time=at, position=(kw.pop('x', 0.0), 0.0, z), **kw)
+        return Keyframe(name, os.path.join(mesh, file), time=at, position=(0.0, 0.0, z), **kw)
 
     body = scene.bodies[0]
     size = 2 * body.radius
@@ -168,7 +168,7 @@ def write(out, results):
         w.writerow(['variant', 'method', 'keyframe_step', 'rms_spacings', 'character_kept', *names, 'ms_per_step',
                     'failed'])
         for (variant, method), result in results.items():
-            found = measures(result, results[(variant, 'none')])
+            found = result['measures']
             for step, rms in result['at_keys'].items():
                 w.writerow([variant, method, step, f'{rms:.3f}', f"{result['kept']:.3f}",
                             *(f'{found[n]:.3f}' for n in names), f"{result['ms']:.1f}", result['failed'] or ''])
@@ -199,7 +199,7 @@ def main():
     for variant, (variant_scene, seconds) in todo.items():
         for method, extra in METHODS:
             result = results[(variant, method)] = run(variant_scene, method, extra, seconds)
-            found = measures(result, results[(variant, 'none')])
+            found = result['measures'] = measures(result, results[(variant, 'none')])
             print(f'{variant:9s} {method:16s} RMS at keyframes: '
                   + ', '.join(f'step {s}: {v:.2f}' for s, v in result['at_keys'].items())
                   + f"  character kept {result['kept']:.2f}  motion kept {found['motion_kept']:.2f}"

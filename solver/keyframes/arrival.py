@@ -74,11 +74,11 @@ class Arrival:
             return 1.0
         return max(0.0, 1.0 - remaining / self.window) ** 2 if self.window > 0.0 else 0.0
 
-    def shape_gains(self, h, remaining, aim):
-        """(k_pos, k_vel) of steer_shape: toward arriving at rest in `aim` s (remaining > 0), else the hold's
-        spring."""
+    def shape_gains(self, h, remaining, aim, ramp):
+        """(k_pos, k_vel) of steer_shape: toward arriving at rest in `aim` s (remaining > 0, `ramp` =
+        ramp(remaining)), else the hold's spring."""
         if remaining > 0.0:
-            pull = share_of_time(h, self.shape_time) * self.ramp(remaining)
+            pull = share_of_time(h, self.shape_time) * ramp
             return pull * ARRIVE_AT_REST / aim, pull
         omega = min(self.omega, 1.0 / h)  # a spring stiffer than the substep can follow would diverge
         return h * omega ** 2, share_of_time(h, 1.0 / (2.0 * self.damping * self.omega))

@@ -160,10 +160,9 @@ class Controller:
     them into its next Frame."""
 
     def __init__(self, params, model, state, dt, limits, steerable):
-        self.params = params
+        self._use(params)
         self.model, self.state, self.dt = model, state, dt
         self.steerable = steerable  # the effect whose reference the method `reference` moves, or None
-        self.arrival = Arrival(params) if params.arrival == 'on_time' else None
         self.schedule = Schedule(model.count, model.spacing, dt, limits)
         self.pairing = None       # pairing(source, target, principal) -> job (done(), result()), or in the step
         self.pending = None       # PendingPairing while a pairing runs elsewhere
@@ -202,9 +201,12 @@ class Controller:
 
     def restart(self, params):
         """New control parameters; the next step starts the segment again with them."""
-        self.params = params
-        self.arrival = Arrival(params) if params.arrival == 'on_time' else None
+        self._use(params)
         self.current = None
+
+    def _use(self, params):
+        self.params = params
+        self.arrival = Arrival(params) if params.arrival == 'on_time' else None  # None: equation 4 alone
 
     def _release(self):
         self.current = None
@@ -311,10 +313,11 @@ class Controller:
         lead, aim = 1.0, max(remaining, POSE_HORIZON)
         if self.arrival is not None:
             soonest = max(POSE_HORIZON, ARRIVE_AT_REST * h)  # never past the keyframe within one substep
-            k_pos, k_vel = self.arrival.shape_gains(h, remaining, max(remaining, soonest))
+            ramp = self.arrival.ramp(remaining)
+            k_pos, k_vel = self.arrival.shape_gains(h, remaining, max(remaining, soonest), ramp)
             if k_pos > 0.0 or k_vel > 0.0:  # before the window: nothing to steer
                 steer_shape(state.x, state.v, dv, self.targets, c, ct, self.rot, u, omega, k_pos, k_vel)
-            du -= self.arrival.ramp(remaining) * self.pose[10]  # gravity's pull on the centre of mass
+            du -= ramp * self.pose[10]  # gravity's pull on the centre of mass
             # the pose velocity follows its aim with the lag pose_time: aim to arrive at rest earlier
             lead, aim = ARRIVE_AT_REST, max(remaining - POSE_LEAD * p.pose_time, soonest)
         if p.steer_pose:

@@ -69,13 +69,13 @@ def test_approach_gains_aim_at_rest_and_the_hold_spring_is_bounded_by_the_subste
     a = arr.Arrival(Params(sim_params(), arrival_window=0.2, shape_time=0.01, hold_period=0.28,
                            hold_damping=0.02))
     h = 0.002
-    k_pos, k_vel = a.shape_gains(h, 0.05, 0.05)
+    k_pos, k_vel = a.shape_gains(h, 0.05, 0.05, a.ramp(0.05))
     pull = (1 - np.exp(-h / 0.01)) * 0.5625
     assert k_vel == pytest.approx(pull) and k_pos == pytest.approx(pull * 2 / 0.05)
     omega = 2 * np.pi / 0.28
-    k_pos, k_vel = a.shape_gains(h, 0.0, 0.02)  # held
+    k_pos, k_vel = a.shape_gains(h, 0.0, 0.02, 1.0)  # held
     assert k_pos == pytest.approx(h * omega ** 2) and k_vel == pytest.approx(1 - np.exp(-h * 2 * 0.02 * omega))
-    k_pos, _ = a.shape_gains(0.5, -1.0, 1.0)  # a substep too long for the spring: it is softened to h omega = 1
+    k_pos, _ = a.shape_gains(0.5, -1.0, 1.0, 1.0)  # a substep too long for the spring: it is softened to h omega = 1
     assert k_pos == pytest.approx(1 / 0.5)
 
 
