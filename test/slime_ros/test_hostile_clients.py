@@ -171,8 +171,11 @@ def set_atomically(ros, **values):
 
 
 def latest_weights(ros, status):
-    count = len(statuses(status, 'running'))
-    assert spin_until(ros, lambda: len(statuses(status, 'running')) >= count + 2)  # one taken after the change
+    # twice: the first wait may only drain statuses queued while the parameter call was pending (published
+    # before the change); the second gets ones published after it
+    for _ in range(2):
+        count = len(statuses(status, 'running'))
+        assert spin_until(ros, lambda: len(statuses(status, 'running')) >= count + 2)
     return statuses(status, 'running')[-1]['weights']
 
 
