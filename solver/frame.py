@@ -19,7 +19,7 @@ class Frame:
     cfl_number: float = 0.0                      # largest speed at the step's start x substep / spacing
     capped: int = 0                              # speeds capped by time.cfl in the last substep
     redone: int = 0                              # times the step was rolled back and taken again
-    events: tuple = ()                           # KeyframeStarted, KeyframeReached, Notice, in order
+    events: tuple = ()                           # KeyframeStarted, KeyframeReached, KeyframeReleased, Notice
 
     @property
     def count(self):
@@ -41,6 +41,10 @@ class KeyframeStarted:
     targets: np.ndarray   # (N, 3) the particle each body particle is steered to, in step-0 order
     outline: tuple        # (vertices, faces) of the mesh to draw, in its centred frame, or None
     info: dict            # the sampling's facts (mesh_volume, volume_ratio, ...)
+    # where the mesh file itself, as stored, goes to lie on the targets (turned by `orientation`, scaled by
+    # `mesh_scale`, its origin at `mesh_position`): what a viewer that loads the file (a Marker) draws
+    mesh_position: tuple
+    mesh_scale: float
     kind = 'keyframe_started'
 
     def fields(self):
@@ -64,6 +68,18 @@ class KeyframeReached:
     def fields(self):
         return {'keyframe': self.keyframe, 'step': self.step, 'time': self.time, 'rms': self.rms,
                 'rms_spacings': self.rms_spacings, 'chamfer': self.chamfer, 'chamfer_spacings': self.chamfer_spacings}
+
+
+@dataclass(frozen=True)
+class KeyframeReleased:
+    """The body is no longer steered toward a keyframe it had started on (removed, cleared, or released after
+    the last keyframe): whoever draws the target takes it away."""
+    id: str
+    reason: str
+    kind = 'keyframe_released'
+
+    def fields(self):
+        return {'id': self.id, 'reason': self.reason}
 
 
 @dataclass(frozen=True)

@@ -29,10 +29,10 @@ import numpy as np
 from numba import njit, prange
 from scipy.spatial import cKDTree
 
-from ..frame import KeyframeStarted, KeyframeReached, Notice
+from ..frame import KeyframeReached, KeyframeReleased, KeyframeStarted, Notice
 from ..metrics import chamfer
 from ..rates import share_of_time
-from ..rotation import extract_rotation
+from ..rotation import extract_rotation, rotation_matrix
 from ..state import Kept
 from .arrival import ARRIVE_AT_REST, POSE_LEAD, Arrival, steer_shape
 from .correspondence import correspond
@@ -193,11 +193,11 @@ class Controller:
     def remove(self, kf_id):
         self.schedule.remove(kf_id)
         if self.current is not None and self.current.entry.keyframe.id == kf_id:
-            self._release()
+            self._release('removed')
 
     def clear(self):
         self.schedule.clear()
-        self._release()
+        self._release('cleared')
 
     def restart(self, params):
         """New control parameters; the next step starts the segment again with them."""
@@ -208,7 +208,9 @@ class Controller:
         self.params = params
         self.arrival = Arrival(params) if params.arrival == 'on_time' else None  # None: equation 4 alone
 
-    def _release(self):
+    def _release(self, reason):
+        if self.current is not None:
+            self.events.append(KeyframeReleased(self.current.entry.keyframe.id, reason))
         self.current = None
         self.pending = None
         if self.steerable is not None:
@@ -237,9 +239,10 @@ class Controller:
         kf = entry.keyframe
         t_key = kf.target_time(dt)
         self.current = Segment(entry, max(t_prev, state.time), t_key, kf.method or self.params.method)
+        origin = position + rotation_matrix(kf.orientation) @ np.asarray(entry.info['mesh_origin'])
         self.events.append(KeyframeStarted(kf.id, t_key, kf.mesh, kf.scale, tuple(float(c) for c in position),
                                            tuple(kf.orientation), state.in_step0_order(self.targets), entry.outline,
-                                           entry.info))
+                                           entry.info, tuple(float(c) for c in origin), entry.info['scale_used']))
         if kf.target_step(dt) <= state.step:
             self.events.append(Notice('keyframe_late', 'its pairing (in the mesh worker) came back after its '
                                       'target time', kf.id, t_key))
@@ -278,7 +281,7 @@ class Controller:
                     t_prev = passed[-1].keyframe.target_time(dt) if passed else 0.0
                     self._activate(upcoming[0], t_prev)
             elif self.current is not None and self.params.after_last == 'release':
-                self._release()
+                self._release('released after the last keyframe (control.after_last: release)')
 
     def before_substep(self, substep):
         """Steer the reference to where equation 4 has it at the end of this substep."""

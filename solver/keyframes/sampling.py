@@ -24,7 +24,9 @@ class Limits:
 @dataclass(frozen=True)
 class Sampled:
     points: np.ndarray  # count x 3, centred on their centroid, in the mesh's frame
-    info: dict          # spacing_used, spacing_ratio, mesh_volume, body_volume, volume_ratio, watertight
+    info: dict          # spacing_used, spacing_ratio, mesh_volume, body_volume, volume_ratio, watertight,
+                        # scale_used (the file's scale, fit_volume included), mesh_origin (the file's origin, scaled,
+                        # relative to the particles' centroid): what puts the file itself on the particles
     outline: tuple      # (vertices float32 about the particles' centroid, faces uint32): the mesh to draw
 
 
@@ -32,12 +34,15 @@ def sample_keyframe(kf, count, spacing, limits):
     """Load, scale, check and fill the keyframe's mesh; a KeyframeError says why it cannot be used."""
     mesh = load_mesh(kf.mesh, limits.max_faces, limits.max_bytes, limits.roots)
     mesh.apply_scale(kf.scale)
+    scale = kf.scale
     body_volume = count * spacing ** 3
     if kf.fit_volume:
         volume = mesh.volume if mesh.is_watertight else None
         if not volume or volume <= 0:
             raise KeyframeError('fit_volume needs a watertight mesh with a volume')
-        mesh.apply_scale((body_volume / volume) ** (1.0 / 3.0))
+        fit = (body_volume / volume) ** (1.0 / 3.0)
+        mesh.apply_scale(fit)
+        scale *= fit
     volume = mesh_volume(mesh, count)
     ratio = volume / body_volume
     if not limits.min_volume_ratio <= ratio <= limits.max_volume_ratio:
@@ -53,6 +58,7 @@ def sample_keyframe(kf, count, spacing, limits):
         volume = count * used ** 3  # open: the fill's
     info = {'spacing_used': used, 'spacing_ratio': used / spacing, 'mesh_volume': volume,
             'body_volume': body_volume, 'volume_ratio': volume / body_volume,
-            'watertight': bool(mesh.is_watertight)}
+            'watertight': bool(mesh.is_watertight), 'scale_used': scale,
+            'mesh_origin': [float(c) for c in -centre]}
     outline = ((np.asarray(mesh.vertices) - centre).astype(np.float32), np.asarray(mesh.faces, np.uint32))
     return Sampled(points, info, outline)

@@ -190,3 +190,45 @@ def test_a_keyframe_halfway_between_two_steps_is_reached_at_the_earlier_one():
     sim.add_keyframe(Keyframe('half', STAR, time=0.02, position=(0.0, 0.0, 0.03), fit_volume=True))  # step 2.5
     _, events = run_steps(sim, 4)
     assert [(e['keyframe'], e['step']) for e in reached(events)] == [('half', 2)]
+
+
+def test_the_started_keyframe_says_where_the_mesh_file_itself_lies(tmp_path):
+    """A viewer draws the file as stored, turned, scaled by mesh_scale and moved to mesh_position: the keyframe
+    particles must lie inside that, for a file whose origin is far from its middle and a fit_volume scale."""
+    import trimesh
+    mesh = trimesh.load('config/meshes/letter_e.stl')
+    mesh.apply_translation([0.3, -0.2, 0.1] - mesh.bounds[0])  # origin well outside the letter
+    path = tmp_path / 'far.stl'
+    mesh.export(path)
+    turn = (np.cos(0.6), 0.3 * np.sin(0.6), 0.0, np.sqrt(0.91) * np.sin(0.6))
+    sim = slime('reference')
+    sim.add_keyframe(Keyframe('e', str(path), step=50, position=(0.02, -0.01, 0.05), orientation=turn, fit_volume=True))
+    (started,) = [e for e in sim.step().events if e.kind == 'keyframe_started']
+    shown = trimesh.load(path)
+    shown.apply_scale(started.mesh_scale)
+    w, x, y, z = turn
+    pose = trimesh.transformations.quaternion_matrix([w, x, y, z])
+    pose[:3, 3] = started.mesh_position
+    shown.apply_transform(pose)
+    assert shown.volume == pytest.approx(sim.model.count * sim.model.spacing ** 3, rel=0.05)  # fit_volume's scale
+    assert shown.contains(started.targets).mean() > 0.97
+    assert np.linalg.norm(shown.center_mass - started.targets.mean(axis=0)) < sim.model.spacing  # a fill of 257
+
+
+def test_a_started_keyframe_that_stops_being_steered_is_released_once():
+    for release in ('remove', 'clear', 'after_last'):
+        sim = slime('reference', after_last='release' if release == 'after_last' else 'hold')
+        sim.add_keyframe(star(30))
+        _, events = run_steps(sim, 10)
+        if release == 'remove':
+            sim.remove_keyframe('star')
+        elif release == 'clear':
+            sim.clear_keyframes()
+        _, events = run_steps(sim, 30)
+        gone = [e for e in events if e.kind == 'keyframe_released']
+        assert [e.id for e in gone] == ['star'], release
+        assert release.split('_')[0] in gone[0].reason
+    sim = slime('reference', after_last='hold')
+    sim.add_keyframe(star(30))
+    _, events = run_steps(sim, 40)
+    assert not [e for e in events if e.kind == 'keyframe_released']  # held: still steered
