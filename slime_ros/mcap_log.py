@@ -128,7 +128,8 @@ def recover(src, dst):
                     elif isinstance(record, Message):
                         channel = channels[record.channel_id]
                         schema = schemas[channel.schema_id]
-                        out.channel(channel.topic, schema.name, offered_qos(channel), schema.data.decode())
+                        out.channel(channel.topic, schema.name, offered_qos(channel), schema.data.decode(),
+                                    channel.metadata.get('topic_type_hash'))
                         out.write(channel.topic, schema.name, record.data, record.log_time)
                         count += 1
                         last = record.log_time
@@ -152,10 +153,10 @@ def nearest_spacing(positions):
 
 
 def to_rerun(path, out, speed_scale=1.0):
-    """Convert a log to a rerun .rrd: clouds, keyframes (with their meshes when the
-    files exist here), RMS and kinetic energy. Returns the number of clouds."""
+    """Convert a log to a rerun .rrd: clouds, keyframes (their particles, and the mesh of their target marker
+    when its file exists here), RMS and kinetic energy. Returns the number of clouds."""
     from slime_ros.messages import cloud_to_array
-    from slime_ros.rerun_recording import RerunRecorder, file_outline, posed_mesh
+    from slime_ros.rerun_recording import RerunRecorder
     rec = RerunRecorder(out, speed_scale)
     clouds, radius, targets = 0, None, None  # the n-th cloud is step n: both writers record every step from 1
     try:
@@ -174,16 +175,26 @@ def to_rerun(path, out, speed_scale=1.0):
                 rec.points(clouds, t, xyz, points['speed'], radius)
             elif kind == 'std_msgs/msg/Float64' and topic.rsplit('/', 1)[-1] in ('rms', 'kinetic_energy'):
                 rec.scalars(clouds, t, **{topic.rsplit('/', 1)[-1]: decode(schema, message).data})
-            elif kind == 'std_msgs/msg/String' and topic.endswith('/status'):
-                event = json.loads(decode(schema, message).data)
-                if event.get('event') == 'keyframe_started' and targets is not None:
-                    mesh = None
-                    try:
-                        outline = file_outline(event['mesh'], event['scale'], event.get('mesh_volume'))
-                        mesh = posed_mesh(outline, event['orientation'], targets.mean(axis=0))
-                    except (KeyError, OSError, ValueError):
-                        pass  # the mesh file is not here: the keyframe particles still show its shape
-                    rec.keyframe(clouds, t, targets, radius, mesh)
+            elif kind == 'visualization_msgs/msg/Marker' and topic.endswith('/keyframe_target'):
+                marker = decode(schema, message)
+                if marker.action == marker.DELETE:
+                    rec.keyframe_released(clouds, t)
+                elif targets is not None:
+                    rec.keyframe(clouds, t, targets, radius, marker_mesh(marker))
     finally:
         rec.finish()
     return clouds
+
+
+def marker_mesh(marker):
+    """(vertices, faces) of a target marker's mesh file, scaled and posed as the marker says; None if the
+    file is not here (the keyframe particles still show its shape)."""
+    from urllib.parse import unquote, urlparse
+
+    from slime_ros.rerun_recording import file_mesh, posed_mesh
+    q, p = marker.pose.orientation, marker.pose.position
+    try:
+        mesh = file_mesh(unquote(urlparse(marker.mesh_resource).path))
+    except (OSError, ValueError):
+        return None
+    return posed_mesh(mesh, (q.w, q.x, q.y, q.z), (p.x, p.y, p.z), marker.scale.x)

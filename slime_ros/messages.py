@@ -1,17 +1,21 @@
 """Pure conversions between solver objects and ROS messages (no node, no graph).
 
-- Frame -> sensor_msgs/PointCloud2: float32 x, y, z, speed, density (NaN where
-  the scene has no SPH) and uint32 body, one point per particle in step-0
-  order; `is_dense` only when every value is finite. The byte buffer is filled
+- Frame -> sensor_msgs/PointCloud2: float32 x, y, z, speed, density (left
+  out where the scene has no SPH: no field is ever all NaN) and uint32 body,
+  one point per particle in step-0 order; `is_dense` only when every value
+  is finite. The byte buffer is filled
   from the packed numpy array through a memoryview (array('B').frombytes),
   which is 50-100x faster than assigning a list or an array.
 - visualization_msgs/Marker (MESH_RESOURCE) -> Keyframe: the mesh path or
   file:// URI, checked to lie below an allowed root (no URL is ever fetched);
   pose and scale; the target time from header.stamp, or a step index written
   as `step:240` in the marker's text; ns/id as the keyframe id.
+- KeyframeStarted -> the target Marker the node publishes: the file itself,
+  posed where the keyframe particles are (RViz and Foxglove draw it).
 """
 import math
 import os
+import pathlib
 import stat
 from array import array
 from urllib.parse import unquote, urlparse
@@ -27,9 +31,18 @@ MAX_NAME = 256   # longest marker ns and text accepted (they name the keyframe i
 MAX_URI = 4096   # longest mesh_resource (PATH_MAX)
 MAX_ITEMS = 1024  # longest points, colors, texture or embedded mesh data accepted (a keyframe uses none)
 
-FIELDS = (('x', PointField.FLOAT32), ('y', PointField.FLOAT32), ('z', PointField.FLOAT32),
-          ('speed', PointField.FLOAT32), ('density', PointField.FLOAT32), ('body', PointField.UINT32))
-POINT_DTYPE = np.dtype([(name, np.float32 if kind == PointField.FLOAT32 else np.uint32) for name, kind in FIELDS])
+FLOAT, UINT = PointField.FLOAT32, PointField.UINT32
+# every field a slime_ros cloud may carry, in this order; a cloud leaves out the ones it has no value for
+FIELDS = (('x', FLOAT), ('y', FLOAT), ('z', FLOAT), ('speed', FLOAT), ('density', FLOAT), ('body', UINT))
+KINDS = dict(FIELDS)
+NUMPY = {FLOAT: np.float32, UINT: np.uint32}
+TARGET = ('keyframe_target', 0)  # ns and id of the target marker: one at a time, each start replaces it
+TARGET_COLOR = (0.47, 0.78, 0.47, 0.5)
+
+
+def point_dtype(names):
+    """The packed point layout of the named fields (FIELDS names, in FIELDS order)."""
+    return np.dtype([(name, NUMPY[KINDS[name]]) for name in names])
 
 
 def stamp(seconds):
@@ -42,48 +55,82 @@ def seconds(t):
     return t.sec + t.nanosec * 1e-9
 
 
-def cloud(points, frame_id, t):
-    """A PointCloud2 of a structured array with POINT_DTYPE fields."""
+def cloud(columns, frame_id, t):
+    """A PointCloud2 of per-point columns (FIELDS name -> (N,) values), packed in FIELDS order."""
+    names = [name for name, _ in FIELDS if name in columns]
+    layout = point_dtype(names)
+    points = np.empty(len(columns['x']), dtype=layout)
+    for name in names:
+        points[name] = columns[name]
     msg = PointCloud2()
     msg.header.frame_id = frame_id
     msg.header.stamp = stamp(t)
     msg.height = 1
     msg.width = len(points)
-    msg.fields = [PointField(name=name, offset=POINT_DTYPE.fields[name][1], datatype=kind, count=1)
-                  for name, kind in FIELDS]
+    msg.fields = [PointField(name=name, offset=layout.fields[name][1], datatype=KINDS[name], count=1)
+                  for name in names]
     msg.is_bigendian = False
-    msg.point_step = POINT_DTYPE.itemsize
+    msg.point_step = layout.itemsize
     msg.row_step = msg.point_step * msg.width
     buf = array('B')
-    buf.frombytes(memoryview(np.ascontiguousarray(points)).cast('B'))
+    buf.frombytes(memoryview(points).cast('B'))
     msg.data = buf
-    finite = all(np.isfinite(points[name]).all() for name, kind in FIELDS if kind == PointField.FLOAT32)
-    msg.is_dense = bool(finite)
+    msg.is_dense = bool(all(np.isfinite(points[name]).all() for name in names if KINDS[name] == FLOAT))
     return msg
 
 
 def frame_to_cloud(frame, frame_id):
-    points = np.empty(frame.count, dtype=POINT_DTYPE)
-    points['x'], points['y'], points['z'] = frame.positions.T
-    points['speed'] = frame.fields['speed']
-    points['density'] = frame.fields.get('density', np.float32(np.nan))
-    points['body'] = frame.fields['body']
-    return cloud(points, frame_id, frame.time)
+    """The slime: x, y, z, speed, density (only where the scene has SPH) and body of every particle."""
+    x, y, z = frame.positions.T
+    columns = {'x': x, 'y': y, 'z': z, 'speed': frame.fields['speed'], 'body': frame.fields['body']}
+    if 'density' in frame.fields:
+        columns['density'] = frame.fields['density']
+    return cloud(columns, frame_id, frame.time)
 
 
-def positions_to_cloud(positions, frame_id, t):
-    points = np.zeros(len(positions), dtype=POINT_DTYPE)
-    points['x'], points['y'], points['z'] = np.asarray(positions, dtype=np.float32).T
-    points['density'] = np.nan
-    return cloud(points, frame_id, t)
+def positions_to_cloud(positions, body, frame_id, t):
+    """Keyframe particles: x, y, z and the body of the particle each one is paired with."""
+    x, y, z = np.asarray(positions, dtype=np.float32).T
+    return cloud({'x': x, 'y': y, 'z': z, 'body': body}, frame_id, t)
 
 
 def cloud_to_array(msg):
-    """The structured array back from a PointCloud2 this module wrote."""
+    """The structured array back from a PointCloud2 this module wrote (whichever of FIELDS it carries)."""
     names = [f.name for f in msg.fields]
-    if names != [name for name, _ in FIELDS] or msg.point_step != POINT_DTYPE.itemsize:
+    known = [name for name, _ in FIELDS if name in names]
+    if (names != known or any(f.datatype != KINDS[f.name] for f in msg.fields)
+            or msg.point_step != point_dtype(names).itemsize):
         raise ValueError(f'not a slime_ros cloud: fields {names}, point_step {msg.point_step}')
-    return np.frombuffer(bytes(msg.data), dtype=POINT_DTYPE, count=msg.width * msg.height)
+    return np.frombuffer(bytes(msg.data), dtype=point_dtype(names), count=msg.width * msg.height)
+
+
+def target_marker(event, frame_id, t):
+    """A started keyframe's mesh where the body is steered to (solver.frame.KeyframeStarted): MESH_RESOURCE of
+    the file as a file:// URI, posed and scaled so that the file lies on the keyframe particles; the
+    keyframe's id in `text`."""
+    marker = _target(Marker.ADD, frame_id, t)
+    marker.type = Marker.MESH_RESOURCE
+    marker.mesh_resource = pathlib.Path(os.path.abspath(event.mesh)).as_uri()
+    marker.pose.position.x, marker.pose.position.y, marker.pose.position.z = event.mesh_position
+    w, x, y, z = np.asarray(event.orientation, np.float64) / np.linalg.norm(event.orientation)
+    q = marker.pose.orientation
+    q.w, q.x, q.y, q.z = float(w), float(x), float(y), float(z)
+    marker.scale.x = marker.scale.y = marker.scale.z = float(event.mesh_scale)
+    marker.color.r, marker.color.g, marker.color.b, marker.color.a = TARGET_COLOR
+    marker.text = event.id
+    return marker
+
+
+def target_removed(frame_id, t):
+    """DELETE of the target marker: the body is no longer steered to it."""
+    return _target(Marker.DELETE, frame_id, t)
+
+
+def _target(action, frame_id, t):
+    marker = Marker(ns=TARGET[0], id=TARGET[1], action=action)
+    marker.header.frame_id = frame_id
+    marker.header.stamp = stamp(t)
+    return marker
 
 
 def mesh_path(uri, allowed_roots):

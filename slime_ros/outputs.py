@@ -11,7 +11,7 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64, String
 
 from slime_ros import messages
-from solver.frame import KeyframeStarted
+from solver.frame import KeyframeReleased, KeyframeStarted
 
 NODE_NAME = 'slime_sim'
 STREAM = QoSProfile(depth=5, reliability=ReliabilityPolicy.RELIABLE)
@@ -27,6 +27,7 @@ TOPICS = {
     'rms': ('~/rms', 'std_msgs/msg/Float64', STREAM),
     'kinetic_energy': ('~/kinetic_energy', 'std_msgs/msg/Float64', STREAM),
     'keyframe_points': ('~/keyframe_points', 'sensor_msgs/msg/PointCloud2', LATCHED),
+    'keyframe_target': ('~/keyframe_target', 'visualization_msgs/msg/Marker', LATCHED),
     'status': ('~/status', 'std_msgs/msg/String', STATUS),
 }
 
@@ -79,7 +80,8 @@ class StepOutputs:
 
     def messages(self, frame, cloud=True):
         """[(key, message)] for one frame: the cloud (if `cloud`), the clock, the energy, the RMS, and one
-        status line per event (with the keyframe's particles when one started)."""
+        status line per event (after the keyframe's particles and target marker when one started, after the
+        marker's DELETE when one was released)."""
         self.step, self.time = frame.step, frame.time
         out = [('points', messages.frame_to_cloud(frame, self.frame_id))] if cloud else []
         out += [('clock', Clock(clock=messages.stamp(frame.time))),
@@ -88,6 +90,10 @@ class StepOutputs:
             out.append(('rms', Float64(data=frame.metrics['rms'])))
         for event in frame.events:
             if isinstance(event, KeyframeStarted):
-                out.append(('keyframe_points', messages.positions_to_cloud(event.targets, self.frame_id, frame.time)))
+                out.append(('keyframe_points', messages.positions_to_cloud(event.targets, frame.fields['body'],
+                                                                           self.frame_id, frame.time)))
+                out.append(('keyframe_target', messages.target_marker(event, self.frame_id, frame.time)))
+            elif isinstance(event, KeyframeReleased):
+                out.append(('keyframe_target', messages.target_removed(self.frame_id, frame.time)))
             out.append(('status', self.status(event.kind, **event.fields())))
         return out

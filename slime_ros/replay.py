@@ -11,8 +11,9 @@ Messages go out as their recorded bytes, with each topic's recorded QoS, at
 their recorded (simulation) times scaled by --rate (0 = as fast as
 possible). `/clock` is republished as recorded, or made from the log times
 if the log has none, so `use_sim_time` nodes follow. With --start the
-messages of each latched topic before the start (up to its recorded depth)
-are sent first, so late joiners see the state they would have seen. Exit codes: 0
+messages of each latched topic before the start (up to its depth: the
+recorded one, or for a log recorded as rosbag2 does, with depth 0, the
+node's own for its topics and 10 for others) are sent first, so late joiners see the state they would have seen. Exit codes: 0
 done, 1 the log cannot be read, 2 bad arguments."""
 import argparse
 import sys
@@ -36,7 +37,8 @@ def parse_args(argv):
     p.add_argument('--remap', action='append', default=[], metavar='FROM:=TO', help='publish topic FROM as TO')
     p.add_argument('--topics', nargs='+', help='play only these (recorded) topics')
     p.add_argument('--depth', type=int, metavar='N',
-                   help="history depth of every publisher (default: each topic's recorded depth)")
+                   help="history depth of every publisher (default: each topic's recorded depth, or the node's own "
+                        "for its topics where that is 0, else 10)")
     p.add_argument('--wait-for-subscribers', type=float, default=0.0, metavar='S',
                    help='wait up to S seconds for every topic to have a subscriber before playing')
     p.add_argument('--speed-scale', type=float, default=1.0, help='--to-rerun: speed (m/s) drawn in red')
@@ -54,12 +56,23 @@ def parse_args(argv):
     return args
 
 
-def qos_of(profile):
-    """An rclpy QoSProfile from a recorded profile dict (history, depth, reliability, durability)."""
+PLAYER_DEPTH = 10  # what `ros2 bag play` keeps for a topic whose depth is not known (rosbag2's Rosbag2QoS)
+
+
+def depth_of(topic, profile):
+    """The history depth to replay a topic with: the recorded one; where that is 0 (rosbag2 records what the
+    graph reports, which has no depth) the node's own for its topics, else the player's default."""
+    from slime_ros.outputs import TOPICS, resolve
+    own = {resolve(name): qos.depth for name, _, qos in TOPICS.values()}
+    return int(profile.get('depth', 0)) or own.get(topic, PLAYER_DEPTH)
+
+
+def qos_of(profile, depth):
+    """An rclpy QoSProfile from a recorded profile dict (history, reliability, durability) and a depth."""
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
     return QoSProfile(
         history=HistoryPolicy.KEEP_ALL if profile.get('history') in ('keep_all', 2) else HistoryPolicy.KEEP_LAST,
-        depth=max(int(profile.get('depth', 10)), 1),
+        depth=depth,
         reliability=(ReliabilityPolicy.BEST_EFFORT if profile.get('reliability') in ('best_effort', 2)
                      else ReliabilityPolicy.RELIABLE),
         durability=(DurabilityPolicy.TRANSIENT_LOCAL if profile.get('durability') in ('transient_local', 1)
@@ -84,13 +97,12 @@ class Player:
             if wanted is not None and channel.topic not in wanted:
                 continue
             profile = offered_qos(channel)
-            if args.depth is not None:
-                profile = {**profile, 'depth': args.depth}
+            depth = args.depth if args.depth is not None else depth_of(channel.topic, profile)
             kind = message_class(summary.schemas[channel.schema_id].name)
             self.pubs[channel.topic] = node.create_publisher(kind, args.remap.get(channel.topic, channel.topic),
-                                                             qos_of(profile))
+                                                             qos_of(profile, depth))
             if profile.get('durability') in ('transient_local', 1):
-                self.latched[channel.topic] = max(int(profile.get('depth', 1)), 1)
+                self.latched[channel.topic] = depth
         if wanted is not None and wanted - set(self.pubs):
             raise LogError(f"no topic {', '.join(sorted(wanted - set(self.pubs)))} in {path}; it has "
                            f"{', '.join(sorted(c.topic for c in summary.channels.values()))}")

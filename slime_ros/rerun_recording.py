@@ -1,19 +1,23 @@
-"""A rerun `.rrd` of a run, written headless (rerun-sdk 0.41).
+"""A rerun `.rrd` of a run, written headless (rerun-sdk 0.46), with the layout it opens in.
 
 Entities: `slime/points` (Points3D coloured by speed), `keyframe/points`
-and `keyframe/mesh` (Mesh3D) when a keyframe starts, `metrics/<name>`
-scalars (RMS to the keyframe, kinetic energy). Timelines: `step` (sequence)
-and `sim_time` (duration, seconds). Colours use a fixed speed scale, so a
-colour means the same speed at every step."""
+and `keyframe/mesh` (Mesh3D) when a keyframe starts (cleared when it is
+released), `metrics/<name>` scalars (RMS to the keyframe, kinetic energy).
+Timelines: `step` (sequence) and `sim_time` (duration, seconds). Colours use
+a fixed speed scale, so a colour means the same speed at every step. The
+file carries a blueprint (`layout`): the viewer opens on a 3D view of the
+slime and the keyframe, the two plots beside it and the step timeline."""
 import os
 
 import numpy as np
 import rerun as rr
+import rerun.blueprint as rrb
 
 from solver.keyframes.mesh_files import load_mesh
 from solver.rotation import rotation_matrix
 
 STILL, FAST = np.array([40, 90, 220], np.float32), np.array([230, 40, 30], np.float32)
+PLOTS = {'rms': 'RMS to the keyframe, m', 'kinetic_energy': 'kinetic energy, J'}
 
 
 def speed_colors(speed, top):
@@ -22,22 +26,27 @@ def speed_colors(speed, top):
     return ((1.0 - s) * STILL + s * FAST).astype(np.uint8)
 
 
-def file_outline(path, scale, volume=None):
-    """The outline of a mesh file (for a log converted later, when only the path is known): scaled (to
-    `volume` if given and the mesh is watertight), about its centre of mass (else its vertices' mean)."""
+def layout():
+    """The viewer's layout: the 3D view (slime and keyframe) with the plots stacked beside it, and the time
+    panel open on the `step` timeline."""
+    scene = rrb.Spatial3DView(origin='/', contents=['/slime/**', '/keyframe/**'], name='slime')
+    plots = rrb.Vertical(*[rrb.TimeSeriesView(origin=f'/metrics/{name}', name=title) for name, title in PLOTS.items()])
+    return rrb.Blueprint(rrb.Horizontal(scene, plots, column_shares=[3, 2]),
+                         rrb.TimePanel(timeline='step', state='expanded'), collapse_panels=True)
+
+
+def file_mesh(path):
+    """(vertices, faces) of a mesh file as stored (for a log converted later, posed by its target marker)."""
     mesh = load_mesh(path, 2_000_000)
-    if volume is not None and mesh.is_watertight and mesh.volume > 0:
-        scale = (volume / mesh.volume) ** (1.0 / 3.0)
-    vertices = np.asarray(mesh.vertices, np.float64) * scale
-    middle = mesh.center_mass * scale if mesh.is_watertight else vertices.mean(axis=0)
-    return (vertices - middle).astype(np.float32), np.asarray(mesh.faces, np.uint32)
+    return np.asarray(mesh.vertices, np.float64), np.asarray(mesh.faces, np.uint32)
 
 
-def posed_mesh(outline, orientation, centre):
-    """(vertices, faces) of a keyframe's outline (the scaled mesh about its
-    particles' centroid) turned by `orientation` and moved to `centre`."""
+def posed_mesh(outline, orientation, centre, scale=1.0):
+    """(vertices, faces) of a mesh scaled by `scale`, turned by `orientation` and moved by `centre`: a
+    keyframe's outline (the scaled mesh about its particles' centroid) onto the centroid, or a file as stored
+    by its target marker's scale and pose."""
     vertices, faces = outline
-    posed = np.asarray(vertices, np.float64) @ rotation_matrix(orientation).T + np.asarray(centre, np.float64)
+    posed = scale * np.asarray(vertices, np.float64) @ rotation_matrix(orientation).T + np.asarray(centre, np.float64)
     return posed.astype(np.float32), faces
 
 
@@ -49,7 +58,7 @@ class RerunRecorder:
         self.speed_scale = speed_scale
         os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
         self._rec = rr.RecordingStream(app_id)
-        self._rec.save(path)
+        self._rec.save(path, default_blueprint=layout())
         self.finished = False
 
     def _at(self, step, t):
@@ -67,14 +76,21 @@ class RerunRecorder:
             self._rec.log(f'metrics/{name}', rr.Scalars(float(value)))
 
     def keyframe(self, step, t, positions, radius, mesh=None):
-        """The keyframe's particles, and its (vertices, faces) mesh if given."""
+        """The keyframe's particles, and its (vertices, faces) mesh if given (else an earlier one is cleared)."""
         self._at(step, t)
         self._rec.log('keyframe/points', rr.Points3D(np.asarray(positions, np.float32), radii=radius,
                                                      colors=[120, 200, 120]))
-        if mesh is not None:
-            vertices, faces = mesh
-            self._rec.log('keyframe/mesh', rr.Mesh3D(vertex_positions=vertices, triangle_indices=faces,
-                                                     albedo_factor=[120, 200, 120, 90]))
+        if mesh is None:
+            self._rec.log('keyframe/mesh', rr.Clear(recursive=False))
+            return
+        vertices, faces = mesh
+        self._rec.log('keyframe/mesh', rr.Mesh3D(vertex_positions=vertices, triangle_indices=faces,
+                                                 albedo_factor=[120, 200, 120, 90]))
+
+    def keyframe_released(self, step, t):
+        """The keyframe is no longer steered to: its particles and mesh leave the view."""
+        self._at(step, t)
+        self._rec.log('keyframe', rr.Clear(recursive=True))
 
     def finish(self):
         if self.finished:

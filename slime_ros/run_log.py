@@ -1,13 +1,13 @@
 """The files one run leaves: an MCAP log of the messages it emits and a rerun
 `.rrd`, either or both. sim_node and slime-sim feed it the same way (`frame`);
 the node also publishes the bytes it hands over here."""
-from rclpy.qos import DurabilityPolicy
+from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
 from rclpy.serialization import serialize_message
 
 from slime_ros.mcap_settings import CHUNK_BYTES
 from slime_ros.outputs import TOPICS, resolve, type_name
 from slime_ros.recording import McapRecorder, qos_profile
-from solver.frame import KeyframeStarted
+from solver.frame import KeyframeReleased, KeyframeStarted
 
 
 def serialized(outputs, frame):
@@ -35,9 +35,9 @@ class RunLog:
     def message(self, topic, type_name, data, t, qos):
         """Record serialized bytes at simulation time t (seconds), offered with `qos` (an rclpy QoSProfile)."""
         if self.mcap is not None:
-            latched = qos.durability == DurabilityPolicy.TRANSIENT_LOCAL
             self.mcap.write(topic, type_name, data, int(round(t * 1e9)),
-                            qos_profile(transient_local=latched, depth=qos.depth))
+                            qos_profile(reliable=qos.reliability == ReliabilityPolicy.RELIABLE,
+                                        transient_local=qos.durability == DurabilityPolicy.TRANSIENT_LOCAL))
 
     def record(self, key, type_name, data, t):
         """Record the bytes of one of the run's own topics (a TOPICS key)."""
@@ -60,7 +60,7 @@ class RunLog:
 
     def rerun_frame(self, frame, cloud=True):
         """The frame's rerun entities: the slime by speed (if `cloud`), the energy and RMS, a keyframe that
-        started."""
+        started or was released."""
         if self.rerun is None:
             return
         if cloud:
@@ -74,6 +74,8 @@ class RunLog:
                 from slime_ros.rerun_recording import posed_mesh
                 mesh = posed_mesh(event.outline, event.orientation, event.targets.mean(axis=0))
                 self.rerun.keyframe(frame.step, frame.time, event.targets, self.radius, mesh)
+            elif isinstance(event, KeyframeReleased):
+                self.rerun.keyframe_released(frame.step, frame.time)
 
     def finish(self):
         for part in (self.mcap, self.rerun):

@@ -60,7 +60,7 @@ def test_summary_lists_topics_counts_duration_and_the_keyframe_rms(recorded, cap
     topics = info['topics']
     assert {t: m['count'] for t, m in topics.items()} == {
         '/points': 40, '/clock': 40, '/slime_sim/kinetic_energy': 40, '/slime_sim/rms': 40,
-        '/slime_sim/keyframe_points': 1, '/slime_sim/status': 2}
+        '/slime_sim/keyframe_points': 1, '/slime_sim/keyframe_target': 1, '/slime_sim/status': 2}
     assert topics['/points']['type'] == 'sensor_msgs/msg/PointCloud2'
     assert info['duration_seconds'] == pytest.approx(39 * 0.002)
     expected = recorded['summary']['keyframes']['reached'][0]
@@ -124,6 +124,34 @@ def test_a_log_converts_to_the_same_rerun_content(recorded, tmp_path):
     out = tmp_path / 'converted.rrd'
     assert mcap_log.to_rerun(str(recorded['mcap']), str(out)) == 40
     check_rerun(out, recorded)
+    # the log's target marker (the file as stored, posed) draws the mesh where the run drew its own outline
+    (live,), (converted,) = rrd_rows(recorded['rrd'])['/keyframe/mesh'], rrd_rows(out)['/keyframe/mesh']
+    vertices = [np.array(b.column('Mesh3D:vertex_positions')[0].as_py()) for b in (live, converted)]
+    assert vertices[0].shape == vertices[1].shape and np.abs(vertices[0] - vertices[1]).max() < 1e-5
+
+
+def test_the_rerun_file_passes_rerun_rrd_verify_and_opens_on_its_layout(recorded, tmp_path):
+    import os
+    import subprocess
+    import sys
+
+    from rerun.chunk import RrdReader
+    rerun = os.path.join(os.path.dirname(sys.executable), 'rerun')
+    out = subprocess.run([rerun, 'rrd', 'verify', str(recorded['rrd'])], capture_output=True, text=True, timeout=120,
+                         env=dict(os.environ, HOME=str(tmp_path)))  # its first-run analytics notice stays here
+    assert out.returncode == 0 and '1 file verified without error' in out.stdout + out.stderr, out.stderr
+    reader = RrdReader(str(recorded['rrd']))
+    (blueprint,) = reader.blueprints()
+    assert blueprint.application_id == reader.recordings()[0].application_id
+    parts = {}  # blueprint component -> its values, over every blueprint entity
+    for chunk in reader.stream(store=blueprint).collect().stream():
+        batch = chunk.to_record_batch()
+        for name in (n for n in batch.schema.names if ':' in n):
+            parts.setdefault(name, []).extend(v for row in batch.column(name).to_pylist() for v in row)
+    views = dict(zip(parts['ViewBlueprint:space_origin'], parts['ViewBlueprint:class_identifier']))
+    assert views == {'/': '3D', '/metrics/rms': 'TimeSeries', '/metrics/kinetic_energy': 'TimeSeries'}
+    assert parts['TimePanelBlueprint:timeline'] == ['step']
+    assert {'/slime/**', '/keyframe/**'} <= set(parts['ViewContents:query'])
 
 
 def test_a_log_whose_mesh_file_is_gone_converts_with_the_keyframe_particles_only(recorded, tmp_path, monkeypatch):
@@ -133,4 +161,5 @@ def test_a_log_whose_mesh_file_is_gone_converts_with_the_keyframe_particles_only
     out = tmp_path / 'converted.rrd'
     assert mcap_log.to_rerun(str(recorded['mcap']), str(out)) == 40
     rows = rrd_rows(out)
-    assert '/keyframe/points' in rows and '/keyframe/mesh' not in rows
+    assert '/keyframe/points' in rows
+    assert not any('Mesh3D:vertex_positions' in b.schema.names for b in rows.get('/keyframe/mesh', []))

@@ -35,12 +35,30 @@ def test_cloud_round_trip_keeps_every_value_and_the_stamp():
     assert np.array_equal(back['speed'], f.fields['speed']) and np.array_equal(back['body'], f.fields['body'])
 
 
-def test_is_dense_only_when_every_value_is_finite_and_density_is_nan_without_sph():
+def test_is_dense_only_when_every_value_is_finite_and_a_scene_without_sph_has_no_density_field():
     assert not messages.frame_to_cloud(frame(nan=True), 'w').is_dense
     f = frame()
     del f.fields['density']
     msg = messages.frame_to_cloud(f, 'w')
-    assert np.isnan(messages.cloud_to_array(msg)['density']).all() and not msg.is_dense
+    assert [m.name for m in msg.fields] == ['x', 'y', 'z', 'speed', 'body'] and msg.point_step == 20 and msg.is_dense
+    back = messages.cloud_to_array(msg)
+    assert back.dtype.names == ('x', 'y', 'z', 'speed', 'body') and np.array_equal(back['body'], f.fields['body'])
+
+
+def test_keyframe_particles_carry_position_and_body_only():
+    targets = np.random.default_rng(1).normal(size=(50, 3))
+    msg = messages.positions_to_cloud(targets, np.arange(50) % 2, 'world', 0.5)
+    assert [m.name for m in msg.fields] == ['x', 'y', 'z', 'body'] and msg.is_dense
+    back = messages.cloud_to_array(msg)
+    assert np.allclose(np.stack([back['x'], back['y'], back['z']], 1), targets, atol=1e-6)
+    assert list(back['body'][:4]) == [0, 1, 0, 1]
+
+
+def test_a_cloud_of_other_fields_is_refused_by_name():
+    msg = messages.positions_to_cloud(np.zeros((3, 3)), np.zeros(3), 'w', 0.0)
+    msg.fields[3].name = 'intensity'
+    with pytest.raises(ValueError, match='intensity'):
+        messages.cloud_to_array(msg)
 
 
 def test_stamps_are_exact_nanoseconds():
@@ -96,3 +114,30 @@ def test_non_uniform_nan_scale_and_oversized_files_are_refused():
     with pytest.raises(KeyframeError, match='max_mesh_bytes'):
         messages.marker_to_request(marker(), ROOTS, 0.002, 100)
 
+
+
+def test_the_target_marker_names_the_file_and_puts_it_where_the_keyframe_particles_are(tmp_path):
+    import shutil
+
+    from simhelpers import scene
+
+    from solver.keyframes.keyframe import Keyframe
+    from solver.simulation import Simulation
+    odd = tmp_path / 'a star é #1.stl'  # a name a URI must escape
+    shutil.copy(STAR, odd)
+    sim = Simulation(scene([{'shape': 'sphere', 'center': [0, 0, 0.06], 'radius': 0.03}],
+                           {'gravity': {}, 'shape_matching': {}}, control={'method': 'reference'}))
+    sim.add_keyframe(Keyframe('star', str(odd), step=20, position=(0.1, 0.0, 0.05), orientation=(2.0, 0.0, 0.0, 2.0),
+                              fit_volume=True))
+    (started,) = [e for e in sim.step().events if e.kind == 'keyframe_started']
+    m = messages.target_marker(started, 'world', 0.002)
+    assert (m.ns, m.id, m.type, m.action, m.text) == ('keyframe_target', 0, Marker.MESH_RESOURCE, Marker.ADD, 'star')
+    assert m.mesh_resource.startswith('file:///') and ' ' not in m.mesh_resource
+    assert messages.mesh_path(m.mesh_resource, [str(tmp_path)]) == os.path.realpath(odd)
+    p, q = m.pose.position, m.pose.orientation
+    assert (p.x, p.y, p.z) == pytest.approx(started.mesh_position)
+    assert (q.w, q.x, q.y, q.z) == pytest.approx((math.sqrt(0.5), 0.0, 0.0, math.sqrt(0.5)))  # normalised
+    assert m.scale.x == m.scale.y == m.scale.z == pytest.approx(started.mesh_scale) and m.color.a > 0
+    assert (m.header.frame_id, m.header.stamp.nanosec) == ('world', 2_000_000)
+    gone = messages.target_removed('world', 0.5)
+    assert (gone.ns, gone.id, gone.action) == ('keyframe_target', 0, Marker.DELETE)

@@ -1,6 +1,7 @@
 """The replay tool on a real ROS 2 graph, and a recording node killed with SIGKILL."""
 import json
 import math
+import pathlib
 import signal
 import subprocess
 import sys
@@ -11,9 +12,10 @@ from mcap.reader import make_reader
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import Float64, String
+from visualization_msgs.msg import Marker
 
 from rosgraph import Inbox, spin_until, unpadded
-from simhelpers import record_keyframed_run
+from simhelpers import keyframed_ball, record_keyframed_run
 from slime_ros import mcap_log, replay
 from slime_ros.outputs import LATCHED
 
@@ -39,10 +41,12 @@ def test_replay_sends_the_recorded_messages_in_order_with_their_timing(ros, log)
     clock = Inbox(ros, Clock, '/clock', 100, raw=True)
     status = Inbox(ros, String, '/slime_sim/status', LATCHED)
     keyframe = Inbox(ros, PointCloud2, '/slime_sim/keyframe_points', LATCHED, raw=True)
+    target = Inbox(ros, Marker, '/slime_sim/keyframe_target', LATCHED)
     arrivals = []
     ros.create_subscription(PointCloud2, '/points', lambda m: arrivals.append(time.monotonic()), 100)
     proc = start_replay(log, '--rate', '0.25', '--topics', '/points', '/clock', '/slime_sim/status',
-                        '/slime_sim/keyframe_points')  # 30 steps of 2 ms at a quarter speed: 0.23 s first to last
+                        '/slime_sim/keyframe_points', '/slime_sim/keyframe_target')  # 30 steps of 2 ms at a quarter
+    # speed: 0.23 s first to last
     assert spin_until(ros, lambda: len(clouds.items) >= 30 and len(clock.items) >= 30, timeout=60)
     assert proc.wait(timeout=30) == 0, proc.stderr.read()
     for topic, inbox in (('/points', clouds), ('/clock', clock)):
@@ -51,6 +55,10 @@ def test_replay_sends_the_recorded_messages_in_order_with_their_timing(ros, log)
     assert [json.loads(m.data)['event'] for m in status.items] == ['keyframe_started', 'keyframe_reached']
     sent = [d for _, d in recorded(log, '/slime_sim/keyframe_points')]
     assert len(sent) == 1 and [unpadded(w, r) for w, r in zip(keyframe.items, sent)] == sent
+    assert spin_until(ros, lambda: target.items, timeout=10)
+    (marker,) = target.items  # the scene's keyframe: its file, posed by the run
+    assert marker.mesh_resource == pathlib.Path(keyframed_ball(30)['keyframes'][0]['mesh']).as_uri()
+    assert marker.text == 'star' and marker.scale.x > 0 and marker.pose.orientation.w == 1.0
     assert arrivals[-1] - arrivals[0] >= 0.9 * 29 * 0.002 / 0.25  # never faster than the rate asks
     assert 'replay: ' in proc.stdout.read()
 
@@ -134,3 +142,14 @@ def test_a_recording_node_killed_with_sigkill_leaves_a_recoverable_log(ros, sim_
     assert [unpadded(w, r) for w, r in zip(received, kept)] == kept  # the bytes published, in order
     open_chunk = math.ceil(chunk / len(kept[0])) + 1  # most steps a chunk can hold (their clouds alone fill it)
     assert len(kept) >= len(received) - open_chunk, (len(kept), len(received), open_chunk)
+
+
+def test_a_topic_recorded_without_its_depth_replays_with_the_nodes_own_or_the_players_default():
+    from slime_ros.outputs import STATUS, STREAM
+    from slime_ros.recording import qos_profile
+    recorded = qos_profile(transient_local=True)  # as rosbag2 records it: depth 0
+    assert recorded['depth'] == 0
+    assert replay.depth_of('/slime_sim/status', recorded) == STATUS.depth  # every verdict for a late joiner
+    assert replay.depth_of('/points', recorded) == STREAM.depth
+    assert replay.depth_of('/someone/else', recorded) == 10  # ros2 bag play's
+    assert replay.depth_of('/slime_sim/status', {**recorded, 'depth': 7}) == 7  # a depth that was recorded

@@ -8,6 +8,7 @@ import subprocess
 import sys
 import time
 
+import numpy as np
 import pytest
 
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
@@ -342,3 +343,61 @@ def _counts_and_times(bag, topic):
 
 def _seconds(stamp):
     return stamp.sec + 1e-9 * stamp.nanosec
+
+
+def test_scene_keyframes_become_latched_target_markers_and_the_log_is_what_ros2_bag_record_writes(ros, sim_node,
+                                                                                               tmp_path):
+    import pathlib
+
+    import trimesh
+    import yaml
+    from mcap.reader import make_reader
+    from rclpy.serialization import deserialize_message
+
+    from slime_ros.outputs import TOPICS, resolve
+    scene = SMALL + (f'keyframes: [{{id: star, mesh: {STAR}, step: 40, fit_volume: true, position: [0, 0, 0.03],'
+                     ' orientation: [0.9239, 0, 0, 0.3827]}]\ncontrol: {method: reference}\n')
+    status = Inbox(ros, String, '/slime_sim/status', LATCHED)
+    proc = sim_node(f'record_mcap:={tmp_path / "run.mcap"}', text=scene)
+    assert spin_until(ros, lambda: statuses(status, 'keyframe_started'))
+    target = Inbox(ros, Marker, '/slime_sim/keyframe_target', LATCHED)  # joins after the keyframe started
+    points = Inbox(ros, PointCloud2, '/slime_sim/keyframe_points', LATCHED)
+    assert spin_until(ros, lambda: target.items and points.items)
+    topics = [resolve(name) for name, _, _ in TOPICS.values()]
+    assert spin_until(ros, lambda: all(ros.get_publishers_info_by_topic(t) for t in topics))
+    graph = {t: ros.get_publishers_info_by_topic(t)[0] for t in topics}  # what ros2 bag record takes
+    proc.send_signal(signal.SIGINT)
+    assert proc.wait(timeout=20) == 0, proc.stderr.read()
+
+    (marker,) = target.items
+    assert marker.type == Marker.MESH_RESOURCE and marker.mesh_resource == pathlib.Path(STAR).as_uri()
+    assert marker.text == 'star' and marker.header.frame_id == 'world'
+    particles = messages.cloud_to_array(points.items[0])
+    assert particles.dtype.names == ('x', 'y', 'z', 'body')  # no all-NaN density
+    shown = trimesh.load(STAR)  # drawn as RViz draws it: the file, scaled, then posed
+    shown.apply_scale(marker.scale.x)
+    q, p = marker.pose.orientation, marker.pose.position
+    pose = trimesh.transformations.quaternion_matrix([q.w, q.x, q.y, q.z])
+    pose[:3, 3] = p.x, p.y, p.z
+    shown.apply_transform(pose)
+    inside = shown.contains(np.stack([particles['x'], particles['y'], particles['z']], axis=1).astype(np.float64))
+    assert inside.mean() > 0.97
+
+    with open(tmp_path / 'run.mcap', 'rb') as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        logged = [deserialize_message(m.data, Marker) for _, c, m in reader.iter_messages(
+            topics=['/slime_sim/keyframe_target'])]
+    assert [(m.mesh_resource, m.pose, m.scale) for m in logged] == [(marker.mesh_resource, marker.pose, marker.scale)]
+    channels = {c.topic: c for c in summary.channels.values()}
+    for topic, info in graph.items():  # rosbag2 (Jazzy) records the publisher's QoS and type hash as the graph has them
+        meta = channels[topic].metadata
+        assert meta['topic_type_hash'] == str(info.topic_type_hash), topic
+        qos, offered = yaml.safe_load(meta['offered_qos_profiles'])[0], info.qos_profile
+        duration = {name: {'sec': d.nanoseconds // 10**9, 'nsec': d.nanoseconds % 10**9} for name, d in (
+            ('deadline', offered.deadline), ('lifespan', offered.lifespan),
+            ('liveliness_lease_duration', offered.liveliness_lease_duration))}
+        assert qos == {'history': offered.history.name.lower(), 'depth': offered.depth,
+                       'reliability': offered.reliability.name.lower(), 'durability': offered.durability.name.lower(),
+                       'liveliness': offered.liveliness.name.lower(),
+                       'avoid_ros_namespace_conventions': offered.avoid_ros_namespace_conventions, **duration}, topic
