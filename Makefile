@@ -11,7 +11,7 @@ STEPS ?= 42
 # The main job runs on its own ROS 2 domain, localhost only, so it never talks to other machines.
 RUN_ENV := ROS_DOMAIN_ID=$${ROS_DOMAIN_ID:-73} ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 
-.PHONY: run run-offline test test-all test-solver-only bench clean
+.PHONY: run run-offline animation test test-all test-solver-only bench clean
 
 $(VENV)/.stamp: requirements/*.txt setup.py setup.cfg
 	test -x $(VENV)/bin/python || $(PYTHON) -m venv $(VENV)
@@ -33,6 +33,10 @@ run: $(VENV)/.stamp
 # The same scene without ROS: slime-sim writes a trajectory and a summary.
 run-offline: $(VENV)/.stamp
 	$(VENV)/bin/slime-sim $(SCENE) --out $(OUT)-offline
+
+# The README's animation (docs/slime.gif) from make run's log.
+animation: run
+	$(VENV)/bin/python scripts/animate.py $(OUT)/run.mcap docs/slime.gif
 
 # The whole suite, then the solver's tests again where no ROS wheel is installed.
 test: test-all test-solver-only
