@@ -23,10 +23,11 @@ from mcap.writer import CompressionType, Writer
 from slime_ros.mcap_settings import CHUNK_BYTES, COMPRESSIONS, MIN_CHUNK_BYTES
 
 # rosbag2's (Jazzy, rosbag2_cpp LocalMessageDefinitionSource) reading of a .msg: the first word of each line
-# is a field type; these need no definition (wstring is missing there too, kept as it is)
+# is a field type; these need no definition (rosbag2 lacks wstring and falls back to the .idl text for a type
+# with one; none of the types recorded here has one)
 FIELD_TYPE = re.compile(r'(?:^|\n)\s*([a-zA-Z0-9_/]+)(?:\[[^\]]*\])?\s+')
 PRIMITIVES = {'bool', 'byte', 'char', 'float32', 'float64', 'int8', 'uint8', 'int16', 'uint16', 'int32',
-              'uint32', 'int64', 'uint64', 'string'}
+              'uint32', 'int64', 'uint64', 'string', 'wstring'}
 SEPARATOR = '=' * 80
 
 
@@ -59,7 +60,8 @@ def message_definition(type_name):
 
     def text_of(name):
         package, kind = name.split('/')[0], name.split('/')[-1]  # pkg/Type or pkg/msg/Type
-        text = open(_interface_file(package, 'msg', f'{kind}.msg'), encoding='utf-8').read()
+        with open(_interface_file(package, 'msg', f'{kind}.msg'), encoding='utf-8') as f:
+            text = f.read()
         for dep in _dependencies(package, text):
             if dep not in seen:
                 seen.add(dep)
@@ -74,7 +76,8 @@ def type_hash(type_name):
     `topic_type_hash`), from the type description rosidl installs beside the .msg; '' where that is absent."""
     package, _, kind = type_name.split('/')
     try:
-        description = json.load(open(_interface_file(package, 'msg', f'{kind}.json'), encoding='utf-8'))
+        with open(_interface_file(package, 'msg', f'{kind}.json'), encoding='utf-8') as f:
+            description = json.load(f)
     except FileNotFoundError:
         return ''
     return next((h['hash_string'] for h in description.get('type_hashes', ()) if h['type_name'] == type_name), '')

@@ -13,8 +13,9 @@ possible). `/clock` is republished as recorded, or made from the log times
 if the log has none, so `use_sim_time` nodes follow. With --start the
 messages of each latched topic before the start (up to its depth: the
 recorded one, or for a log recorded as rosbag2 does, with depth 0, the
-node's own for its topics and 10 for others) are sent first, so late joiners see the state they would have seen. Exit codes: 0
-done, 1 the log cannot be read, 2 bad arguments."""
+node's own for its topics and 10 for others) are sent first, so late
+joiners see the state they would have seen. Exit codes: 0 done, 1 the log
+cannot be read, 2 bad arguments."""
 import argparse
 import sys
 import time

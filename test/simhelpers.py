@@ -72,3 +72,16 @@ def run_steps(sim, n):
 def reached(events):
     """The keyframe_reached events' fields, in order."""
     return [e.fields() for e in events if e.kind == 'keyframe_reached']
+
+
+def rerun_verify(path, home):
+    """`rerun rrd verify` on a .rrd (the CLI of the rerun-sdk wheel), its first-run analytics notice written
+    below `home`; (passed, what it printed)."""
+    import os
+    import subprocess
+    import sys
+    rerun = os.path.join(os.path.dirname(sys.executable), 'rerun')
+    out = subprocess.run([rerun, 'rrd', 'verify', str(path)], capture_output=True, text=True, timeout=120,
+                         env=dict(os.environ, HOME=str(home)))
+    text = out.stdout + out.stderr
+    return out.returncode == 0 and '1 file verified without error' in text, text

@@ -45,7 +45,7 @@ def test_a_trajectory_animates_with_speed_from_the_saved_steps(run, tmp_path):
     frames, targets = animate_module().from_trajectory(str(run / 'o' / 'trajectory.npz'))
     data = np.load(run / 'o' / 'trajectory.npz')
     assert len(frames) == len(data['steps']) and targets == []
-    (t1, x1, s1), (t2, x2, s2) = frames[1], frames[2]
+    (t1, x1, _), (t2, x2, s2) = frames[1], frames[2]
     gap = (data['steps'][2] - data['steps'][1]) * float(data['dt'])
     assert t2 - t1 == pytest.approx(gap)
     assert np.allclose(s2, np.sqrt(((x2 - x1) ** 2).sum(axis=1)) / gap, rtol=1e-5)

@@ -9,7 +9,7 @@ from mcap.reader import make_reader
 from mcap.records import Chunk, Message
 from mcap.stream_reader import StreamReader, breakup_chunk
 
-from simhelpers import record_keyframed_run
+from simhelpers import record_keyframed_run, rerun_verify
 from slime_ros import mcap_log
 
 @pytest.fixture(scope='module')
@@ -131,15 +131,9 @@ def test_a_log_converts_to_the_same_rerun_content(recorded, tmp_path):
 
 
 def test_the_rerun_file_passes_rerun_rrd_verify_and_opens_on_its_layout(recorded, tmp_path):
-    import os
-    import subprocess
-    import sys
-
     from rerun.chunk import RrdReader
-    rerun = os.path.join(os.path.dirname(sys.executable), 'rerun')
-    out = subprocess.run([rerun, 'rrd', 'verify', str(recorded['rrd'])], capture_output=True, text=True, timeout=120,
-                         env=dict(os.environ, HOME=str(tmp_path)))  # its first-run analytics notice stays here
-    assert out.returncode == 0 and '1 file verified without error' in out.stdout + out.stderr, out.stderr
+    passed, printed = rerun_verify(recorded['rrd'], tmp_path)
+    assert passed, printed
     reader = RrdReader(str(recorded['rrd']))
     (blueprint,) = reader.blueprints()
     assert blueprint.application_id == reader.recordings()[0].application_id

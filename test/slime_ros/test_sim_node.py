@@ -19,6 +19,7 @@ from std_msgs.msg import Float64, String
 from visualization_msgs.msg import Marker
 
 from rosgraph import SMALL, STAR, STAR_SCALE, Inbox, marker, spin_until, statuses
+from simhelpers import rerun_verify
 from slime_ros import messages
 from slime_ros.outputs import LATCHED
 
@@ -134,6 +135,8 @@ def test_sigint_and_sigterm_shut_down_cleanly_and_finish_the_recordings(ros, sim
     rows = sum(c.num_rows for c in RrdReader(str(tmp_path / 'run.rrd')).stream().collect().stream()
                if c.entity_path == '/slime/points')
     assert steps - 1 <= rows <= steps
+    passed, printed = rerun_verify(tmp_path / 'run.rrd', tmp_path)  # the node's file, as make run writes it
+    assert passed, printed
 
 
 def test_max_steps_stops_the_node_with_exit_0(sim_node, tmp_path):
