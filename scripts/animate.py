@@ -20,16 +20,12 @@ def from_log(path):
     """[(time, positions, speed)] of the slime's clouds and [(time, (vertices, faces) or None)] of the target
     marker in a log (None: released, or its file is not here)."""
     from slime_ros import mcap_log
-    from slime_ros.messages import cloud_to_array
     frames, targets = [], []
-    for channel, schema, message in mcap_log.messages(path):
-        t = message.log_time * 1e-9
-        if schema.name == 'sensor_msgs/msg/PointCloud2' and not channel.topic.endswith('/keyframe_points'):
-            points = cloud_to_array(mcap_log.decode(schema, message))
-            frames.append((t, np.stack([points['x'], points['y'], points['z']], axis=1), points['speed']))
-        elif schema.name == 'visualization_msgs/msg/Marker' and channel.topic.endswith('/keyframe_target'):
-            marker = mcap_log.decode(schema, message)
-            targets.append((t, None if marker.action == marker.DELETE else mcap_log.marker_mesh(marker)))
+    for what, t, value in mcap_log.drawn(path):
+        if what == 'cloud':
+            frames.append((t, *value))
+        elif what == 'target':
+            targets.append((t, None if value.action == value.DELETE else mcap_log.marker_mesh(value)))
     return frames, targets
 
 

@@ -152,35 +152,50 @@ def nearest_spacing(positions):
     return float(np.median(d))
 
 
+def drawn(path):
+    """What a log shows, in order, for the tools that draw it: ('cloud', t, (xyz, speed)) of the slime,
+    ('keyframe_points', t, (xyz, None)), ('target', t, Marker) of the keyframe target and
+    ('rms' | 'kinetic_energy', t, value); t in seconds."""
+    from slime_ros.messages import cloud_to_array
+    for channel, schema, message in messages(path):
+        t, kind, topic = message.log_time * 1e-9, schema.name, channel.topic
+        if kind == 'sensor_msgs/msg/PointCloud2':
+            points = cloud_to_array(decode(schema, message))
+            xyz = np.stack([points['x'], points['y'], points['z']], axis=1)
+            if topic.endswith('/keyframe_points'):
+                yield 'keyframe_points', t, (xyz, None)
+            else:
+                yield 'cloud', t, (xyz, points['speed'])
+        elif kind == 'std_msgs/msg/Float64' and topic.rsplit('/', 1)[-1] in ('rms', 'kinetic_energy'):
+            yield topic.rsplit('/', 1)[-1], t, decode(schema, message).data
+        elif kind == 'visualization_msgs/msg/Marker' and topic.endswith('/keyframe_target'):
+            yield 'target', t, decode(schema, message)
+
+
 def to_rerun(path, out, speed_scale=1.0):
     """Convert a log to a rerun .rrd: clouds, keyframes (their particles, and the mesh of their target marker
     when its file exists here), RMS and kinetic energy. Returns the number of clouds."""
-    from slime_ros.messages import cloud_to_array
     from slime_ros.rerun_recording import RerunRecorder
     rec = RerunRecorder(out, speed_scale)
     clouds, radius, targets = 0, None, None  # the n-th cloud is step n: both writers record every step from 1
     try:
-        for channel, schema, message in messages(path):
-            t = message.log_time * 1e-9
-            kind, topic = schema.name, channel.topic
-            if kind == 'sensor_msgs/msg/PointCloud2':
-                points = cloud_to_array(decode(schema, message))
-                xyz = np.stack([points['x'], points['y'], points['z']], axis=1)
+        for what, t, value in drawn(path):
+            if what in ('cloud', 'keyframe_points'):
+                xyz, speed = value
                 if radius is None:
                     radius = 0.5 * nearest_spacing(xyz)
-                if topic.endswith('/keyframe_points'):
+                if what == 'keyframe_points':
                     targets = xyz
                     continue
                 clouds += 1
-                rec.points(clouds, t, xyz, points['speed'], radius)
-            elif kind == 'std_msgs/msg/Float64' and topic.rsplit('/', 1)[-1] in ('rms', 'kinetic_energy'):
-                rec.scalars(clouds, t, **{topic.rsplit('/', 1)[-1]: decode(schema, message).data})
-            elif kind == 'visualization_msgs/msg/Marker' and topic.endswith('/keyframe_target'):
-                marker = decode(schema, message)
-                if marker.action == marker.DELETE:
+                rec.points(clouds, t, xyz, speed, radius)
+            elif what == 'target':
+                if value.action == value.DELETE:
                     rec.keyframe_released(clouds, t)
                 elif targets is not None:
-                    rec.keyframe(clouds, t, targets, radius, marker_mesh(marker))
+                    rec.keyframe(clouds, t, targets, radius, marker_mesh(value))
+            else:
+                rec.scalars(clouds, t, **{what: value})
     finally:
         rec.finish()
     return clouds
@@ -189,12 +204,11 @@ def to_rerun(path, out, speed_scale=1.0):
 def marker_mesh(marker):
     """(vertices, faces) of a target marker's mesh file, scaled and posed as the marker says; None if the
     file is not here (the keyframe particles still show its shape)."""
-    from urllib.parse import unquote, urlparse
-
+    from slime_ros.messages import local_path
     from slime_ros.rerun_recording import file_mesh, posed_mesh
     q, p = marker.pose.orientation, marker.pose.position
     try:
-        mesh = file_mesh(unquote(urlparse(marker.mesh_resource).path))
+        mesh = file_mesh(local_path(marker.mesh_resource))
     except (OSError, ValueError):
         return None
     return posed_mesh(mesh, (q.w, q.x, q.y, q.z), (p.x, p.y, p.z), marker.scale.x)

@@ -133,13 +133,18 @@ def _target(action, frame_id, t):
     return marker
 
 
-def mesh_path(uri, allowed_roots):
-    """The local file a marker's mesh_resource names, if it lies below an allowed root."""
+def local_path(uri):
+    """The real path of a mesh_resource (a local path or file:// URI); KeyframeError for any other scheme."""
     parsed = urlparse(uri)
     if parsed.scheme not in ('', 'file'):
         raise KeyframeError(f'mesh_resource {uri!r}: only local paths and file:// URIs are read '
                             f'(scheme {parsed.scheme!r} is refused; nothing is ever fetched)')
-    path = os.path.realpath(unquote(parsed.path) if parsed.scheme == 'file' else uri)
+    return os.path.realpath(unquote(parsed.path) if parsed.scheme == 'file' else uri)
+
+
+def mesh_path(uri, allowed_roots):
+    """The local file a marker's mesh_resource names, if it lies below an allowed root."""
+    path = local_path(uri)
     roots = [os.path.realpath(r) for r in allowed_roots]
     if not any(os.path.commonpath([path, r]) == r for r in roots):
         raise KeyframeError(f'mesh_resource {uri!r} is outside the allowed roots ({", ".join(roots)}); '

@@ -44,8 +44,12 @@ class KeyframeStarted:
     # where the mesh file itself, as stored, goes to lie on the targets (turned by `orientation`, scaled by
     # `mesh_scale`, its origin at `mesh_position`): what a viewer that loads the file (a Marker) draws
     mesh_position: tuple
-    mesh_scale: float
     kind = 'keyframe_started'
+
+    @property
+    def mesh_scale(self):
+        """The file's scale onto the targets (the keyframe's, fit_volume's included), from the sampling."""
+        return self.info['scale_used']
 
     def fields(self):
         """The JSON-able facts, for a status message."""

@@ -242,7 +242,7 @@ class Controller:
         origin = position + rotation_matrix(kf.orientation) @ np.asarray(entry.info['mesh_origin'])
         self.events.append(KeyframeStarted(kf.id, t_key, kf.mesh, kf.scale, tuple(float(c) for c in position),
                                            tuple(kf.orientation), state.in_step0_order(self.targets), entry.outline,
-                                           entry.info, tuple(float(c) for c in origin), entry.info['scale_used']))
+                                           entry.info, tuple(float(c) for c in origin)))
         if kf.target_step(dt) <= state.step:
             self.events.append(Notice('keyframe_late', 'its pairing (in the mesh worker) came back after its '
                                       'target time', kf.id, t_key))
