@@ -59,7 +59,8 @@ class KeyframeStarted:
 
 @dataclass(frozen=True)
 class KeyframeReached:
-    """The step at a keyframe's target time, and how close the body came."""
+    """The step at a keyframe's target time (or, for one whose turn came after it, the first step steered
+    toward it), and how close the body came."""
     keyframe: str
     step: int
     time: float
@@ -88,16 +89,22 @@ class KeyframeReleased:
 
 @dataclass(frozen=True)
 class Notice:
-    """Something the user should know: kind 'keyframe_late' (its pairing came back after its target
-    time) or 'warning' (a CFL number over its limit, a pairing done in the step after the worker failed)."""
+    """Something the user should know: kind 'keyframe_late' (its pairing came back after its target time, or
+    the control's bounds cannot bring the body there by then), 'keyframe_unreachable' (not within
+    control.max_lateness either), 'keyframe_reached_late' (a late keyframe reached after all), or 'warning'
+    (a CFL number over its limit, a pairing done in the step after the worker failed, a keyframe released
+    because a step failed its health check with it). `details`: figures that go with it (distance left,
+    expected lateness, RMS)."""
     kind: str
     reason: str
     id: str = None
     target_time: float = None
+    details: dict = None
 
     def fields(self):
-        return {k: v for k, v in (('id', self.id), ('target_time', self.target_time), ('reason', self.reason))
-                if v is not None}
+        out = {k: v for k, v in (('id', self.id), ('target_time', self.target_time), ('reason', self.reason))
+               if v is not None}
+        return {**out, **(self.details or {})}
 
 
 def describe_reached(hit):
@@ -105,3 +112,9 @@ def describe_reached(hit):
     chamfer = hit.get('chamfer_spacings')
     return (f"keyframe {hit['keyframe']!r} at step {hit['step']} ({hit['time']:.3f} s): RMS "
             f"{hit['rms_spacings']:.2f} spacings" + (f', Chamfer {chamfer:.2f} spacings' if chamfer is not None else ''))
+
+
+def describe_notice(notice):
+    """One line for a notice's fields (Notice.fields() with its kind, or its status JSON)."""
+    about = f" {notice['id']!r}" if notice.get('id') is not None else ''
+    return f"{notice['kind']}{about}: {notice['reason']}"

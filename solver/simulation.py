@@ -27,7 +27,7 @@ from numba import njit, prange
 from . import blend
 from . import effects as effect_registry
 from .frame import Frame, Notice
-from .health import Guard, UnstableError
+from .health import Guard, UnstableError, describe
 from .metrics import kinetic_energy
 from .model import build_model
 from .neighbors import NeighborGrid
@@ -138,6 +138,7 @@ class Simulation:
         self._cfl_over = False
         self.control = None
         self._pairing = None  # control_pairing()
+        self.stop_on_keyframe_failure = False  # True: a failed step the control caused raises, as any other
         for kf in scene.keyframes:
             self.add_keyframe(kf)
 
@@ -159,7 +160,7 @@ class Simulation:
         if self.control is None:
             from .keyframes.control import Controller
             self.control = Controller(self.control_settings(), self.model, self.state, self.dt,
-                                      self.keyframe_limits(), self._steerable())
+                                      self.keyframe_limits(), self._steerable(), self.guard.max_speed)
             self.control.pairing = self._pairing
             self.seconds.update(keyframes=0.0, keyframe_metrics=0.0)
         return self.control.add(keyframe, sampled)
@@ -243,24 +244,40 @@ class Simulation:
 
         A failed check raises UnstableError with the report, or with
         guard.on_failure rollback first redoes the step from its start with
-        2x, 4x ... the substeps, up to guard.max_retries times."""
+        2x, 4x ... the substeps, up to guard.max_retries times. A failure
+        the keyframe control caused is not the scene's: unless
+        `stop_on_keyframe_failure`, the keyframe being steered is taken off
+        the schedule (a warning and a KeyframeReleased event say so) and
+        the step is taken again without it."""
         self._reorder_if_due()
         self.state.save()
-        retries = self.guard.params.max_retries if self.rollback else 0
         self._redone = 0
+        report = self._checked_substeps()
+        if report is not None and report['effect'] == 'keyframes' and not self.stop_on_keyframe_failure:
+            self._restore()
+            self.control.drop_current(f'the step failed its health check with it ({describe(report)})')
+            self._redone += 1
+            report = self._checked_substeps()
+        if report is not None:
+            raise UnstableError(report)
+        self._after_step()
+        return self.frame(self._events())
+
+    def _checked_substeps(self):
+        """The step's substeps, redone with more of them while the scene's guard allows; None when the state
+        passes the health check, else the failure's report (its effect diagnosed)."""
+        retries = self.guard.params.max_retries if self.rollback else 0
         for attempt in range(retries + 1):
             self._substeps(2 ** attempt)
             report = self.guard.check(self.state, self.substep.count, self._bad_effect)
             if report is None:
-                break
+                return None
             if attempt == retries:
                 if report['effect'] is None:
                     report['effect'] = self._diagnose(self.guard.worst, 2 ** attempt)
-                raise UnstableError(report)
+                return report
             self._restore()
             self._redone += 1
-        self._after_step()
-        return self.frame(self._events())
 
     def step_unchecked(self):
         """One output step without the health check, its rollback or a Frame: what benchmarks time."""

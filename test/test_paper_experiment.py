@@ -5,6 +5,7 @@ import importlib.util
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from solver.frame import KeyframeReached
@@ -47,17 +48,26 @@ def test_an_unknown_variant_is_refused_with_the_valid_ones(tmp_path):
 VARIANTS = experiment().variants(load_scene('config/scenes/default.yaml'))
 
 
+JITTER = 1e-7  # m: a few float32 ulps of a position (3e-8 m at 0.25 m), the size of another processor's rounding
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize('name', list(VARIANTS))
-def test_reference_arrives_within_a_spacing_at_every_keyframe_of_every_variant(name):
-    """The default body (10k particles) under the default control: the README's table, 'reference' rows."""
+@pytest.mark.parametrize('name, seed', [(name, 0) for name in VARIANTS] + [('turn 90', 1), ('turn 90', 2)])
+def test_reference_arrives_within_a_spacing_at_every_keyframe_of_every_variant(name, seed):
+    """The default body (10k particles) under the default control: the README's table, 'reference' rows; the
+    case that sat at the edge of the health check once (the 90-degree turn) also from starts jittered by a
+    rounding's size, each of which must arrive as surely."""
     scene, _ = VARIANTS[name]
     sim = Simulation(scene)
+    if seed:
+        sim.state.x += np.random.default_rng(seed).normal(scale=JITTER, size=sim.state.x.shape).astype(np.float32)
     steps = {kf.target_step(sim.dt): kf.id for kf in scene.keyframes}
-    reached = {}
+    reached, events = {}, []
     for _ in range(max(steps)):
         for event in sim.step().events:
+            events.append(event)
             if isinstance(event, KeyframeReached):
                 reached[event.keyframe] = event.rms_spacings
     assert set(reached) == set(steps.values())
     assert max(reached.values()) < 1.0, reached
+    assert not [e for e in events if e.kind in ('keyframe_late', 'keyframe_unreachable', 'warning')], events

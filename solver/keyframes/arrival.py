@@ -74,11 +74,15 @@ class Arrival:
             return 1.0
         return max(0.0, 1.0 - remaining / self.window) ** 2 if self.window > 0.0 else 0.0
 
-    def shape_gains(self, h, remaining, aim, ramp):
+    def shape_gains(self, h, remaining, aim, ramp, reach_time):
         """(k_pos, k_vel) of steer_shape: toward arriving at rest in `aim` s (remaining > 0, `ramp` =
-        ramp(remaining)), else the hold's spring."""
+        ramp(remaining)), else the hold's spring. `reach_time`: the farthest particle's distance from its goal
+        over the control's speed bound; the arrival is never aimed sooner than that allows, and the spring
+        never swings faster."""
         if remaining > 0.0:
             pull = share_of_time(h, self.shape_time) * ramp
-            return pull * ARRIVE_AT_REST / aim, pull
+            return pull * ARRIVE_AT_REST / max(aim, ARRIVE_AT_REST * reach_time), pull
         omega = min(self.omega, 1.0 / h)  # a spring stiffer than the substep can follow would diverge
+        if omega * reach_time > 1.0:  # released from reach, it would pass its goal faster than the bound
+            omega = 1.0 / reach_time
         return h * omega ** 2, share_of_time(h, 1.0 / (2.0 * self.damping * self.omega))

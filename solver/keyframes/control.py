@@ -17,10 +17,15 @@ Each steered step the controller also compares the velocity change that
 happens with the one the viscoelastic model asked for (character_kept): a
 plain, mechanistic measure of how much of the motion is still the slime's.
 
-The segment toward a keyframe starts (t0) when the previous keyframe is
-reached, or when this keyframe becomes the next one. When it starts, every
-particle is paired with one keyframe particle (correspondence.correspond).
-After the last keyframe: `hold` keeps steering to it, `release` stops.
+Whatever the method, what the control commands stays within control.max_speed and
+control.max_acceleration (bounds.py): a keyframe the body cannot reach by its time is announced
+(keyframe_late, with the distance left and the expected lateness) and, with control.late continue, steered
+past its time until it is reached or control.max_lateness has passed.
+
+The keyframes are taken in the order of their times, each in turn: the segment toward one starts (t0) when
+the previous one is done (its time has passed and it is not being steered late), or when it becomes the
+first keyframe not done. When it starts, every particle is paired with one keyframe particle
+(correspondence.correspond). After the last keyframe: `hold` keeps steering to it, `release` stops.
 Method `none` pairs and measures but never steers: the uncontrolled baseline.
 """
 from dataclasses import dataclass
@@ -35,6 +40,7 @@ from ..rates import share_of_time
 from ..rotation import extract_rotation, rotation_matrix
 from ..state import Kept
 from .arrival import ARRIVE_AT_REST, POSE_LEAD, Arrival, steer_shape
+from .bounds import Bounds, max_distance, shape_reach
 from .correspondence import correspond
 from .keyframe import KeyframeError, check_method
 from .schedule import Schedule
@@ -57,10 +63,11 @@ def _steer_direct(x, v, dv, targets, speed, dt, beta):
 
 @njit(cache=True)
 def _pose_error(x, v, dv, mass, targets, q, rot, out):
-    """Body pose against its targets, into `out` (11 x 3): rows 0-3 centroid,
+    """Body pose against its targets, into `out` (12 x 3): rows 0-3 centroid,
     target centroid, mean velocity (after dv), angular momentum about the
     centroid; rows 4-6 the moment matrix, rows 7-9 the inertia tensor; row 10
-    the mean of dv (the external pull: gravity, as the internal forces cancel). `rot`
+    the mean of dv (the external pull: gravity, as the internal forces cancel);
+    out[11, 0] the body's radius (its farthest particle from the centroid). `rot`
     receives the rotation that best turns the body onto its targets (q warm)."""
     m = 0.0
     out[:, :] = 0.0
@@ -88,6 +95,7 @@ def _pose_error(x, v, dv, mass, targets, q, rot, out):
         out[3, 1] += mi * (r2 * w0 - r0 * w2)
         out[3, 2] += mi * (r0 * w1 - r1 * w0)
         rr = r0 * r0 + r1 * r1 + r2 * r2
+        out[11, 0] = max(out[11, 0], rr)
         for a in range(3):
             ra = x[i, a] - out[0, a]
             ta = targets[i, a] - out[1, a]
@@ -95,6 +103,7 @@ def _pose_error(x, v, dv, mass, targets, q, rot, out):
                 rb = x[i, b] - out[0, b]
                 moment[a, b] += mi * ta * rb
                 inertia[a, b] += mi * ((rr if a == b else 0.0) - ra * rb)
+    out[11, 0] = np.sqrt(out[11, 0])
     extract_rotation(moment, q, rot, 20, 1e-9)
 
 
@@ -131,6 +140,13 @@ def _axis_angle(rot):
 
 
 POSE_HORIZON = 0.02  # s: the pose is steered to arrive over at least this long, however close t_key is
+# s: an expected lateness within this (or one output step) is not announced: the estimate counts from rest, and a
+# body already on its way gets there sooner
+LATE_MARGIN = 0.02
+# a segment whose pose move (the centroid's way plus the turn at the body's rim) takes more than this share of
+# its time even at the control's bounds is steered at full gain from its start, not ramped in as s^2: a turn
+# left for the end would need more than the bounds allow (the 90-degree turn: 3.7 spacings at its time, ramped)
+HURRY_SHARE = 1.0 / 3.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -159,7 +175,8 @@ class Controller:
     `events` collects what happened (KeyframeStarted, KeyframeReached, Notice) until the simulation puts
     them into its next Frame."""
 
-    def __init__(self, params, model, state, dt, limits, steerable):
+    def __init__(self, params, model, state, dt, limits, steerable, guard_speed):
+        self.guard_speed = guard_speed  # the health check's speed bound, m/s: the control stays well below it
         self._use(params)
         self.model, self.state, self.dt = model, state, dt
         self.steerable = steerable  # the effect whose reference the method `reference` moves, or None
@@ -170,10 +187,15 @@ class Controller:
         self.targets = np.zeros_like(state.x)
         self.quat = np.array([1.0, 0.0, 0.0, 0.0])
         self.rot = np.eye(3)
-        self.pose = np.zeros((11, 3))   # scratch of _pose_error
+        self.pose = np.zeros((12, 3))   # scratch of _pose_error
         self.dv_physics = np.zeros_like(state.x)  # scratch: dv before the control changed it
         self.agreement = np.zeros(3)            # running sums of _change_agreement
         self.current = None       # the Segment being steered
+        self.finished = set()     # schedule entries whose segment is over
+        self.late = None          # while the current keyframe cannot be reached on time: when it can, s
+        self._reported = False
+        self._hurry = None
+        self.limited = 0          # particles whose control the bounds limited, this step
         self.key_tree = None
         self.metrics = {}
         for kept in (Kept('keyframes.targets', self.targets, 0, rolled_back=False),
@@ -207,12 +229,14 @@ class Controller:
     def _use(self, params):
         self.params = params
         self.arrival = Arrival(params) if params.arrival == 'on_time' else None  # None: equation 4 alone
+        self.bounds = Bounds.of(params, self.guard_speed)
 
     def _release(self, reason):
         if self.current is not None:
             self.events.append(KeyframeReleased(self.current.entry.keyframe.id, reason))
         self.current = None
         self.pending = None
+        self.late = None
         if self.steerable is not None:
             self.steerable.steer_reference(None, 0.0)
 
@@ -239,13 +263,13 @@ class Controller:
         kf = entry.keyframe
         t_key = kf.target_time(dt)
         self.current = Segment(entry, max(t_prev, state.time), t_key, kf.method or self.params.method)
+        self.late = None
+        self._reported = False  # its KeyframeReached event
+        self._hurry = None      # whether its pose is steered at full gain from the start (HURRY_SHARE)
         origin = position + rotation_matrix(kf.orientation) @ np.asarray(entry.info['mesh_origin'])
         self.events.append(KeyframeStarted(kf.id, t_key, kf.mesh, kf.scale, tuple(float(c) for c in position),
                                            tuple(kf.orientation), state.in_step0_order(self.targets), entry.outline,
                                            entry.info, tuple(float(c) for c in origin)))
-        if kf.target_step(dt) <= state.step:
-            self.events.append(Notice('keyframe_late', 'its pairing (in the mesh worker) came back after its '
-                                      'target time', kf.id, t_key))
 
     def _finish_pairing(self):
         """Start the pending segment if its pairing is back."""
@@ -264,24 +288,84 @@ class Controller:
             by_id[p.ids] = perm
             by_slot = by_id[self.state.ids]
         self._start(p.entry, p.t_prev, p.world, p.position, by_slot)
+        if p.entry.keyframe.target_step(self.dt) <= self.state.step:
+            self._check_on_time('its pairing (in the mesh worker) came back after its target time')
 
     def before_velocity(self):
-        """Pick the segment for the step about to be taken and steer the reference."""
+        """Pick the segment for the step about to be taken (the first keyframe not done) and check that it can
+        be reached on time."""
         dt = self.dt
         entries = self.schedule.ordered()
+        self.finished.intersection_update(entries)  # forget the removed and replaced ones
+        self.limited = 0
         if self.pending is not None and not any(e is self.pending.entry for e in entries):
             self.pending = None  # removed or replaced while its pairing ran
         if self.pending is not None:
             self._finish_pairing()  # its segment starts once the pairing is back; the schedule waits for it
         else:
-            upcoming = [e for e in entries if e.keyframe.target_step(dt) > self.state.step]
-            passed = entries[:len(entries) - len(upcoming)]  # sorted by time: the passed ones come first
-            if upcoming:
-                if self.current is None or self.current.entry is not upcoming[0]:
-                    t_prev = passed[-1].keyframe.target_time(dt) if passed else 0.0
-                    self._activate(upcoming[0], t_prev)
+            seg = self.current
+            if seg is not None and seg.entry.keyframe.target_step(dt) <= self.state.step and not self._steered_late():
+                self.finished.add(seg.entry)
+            todo = [e for e in entries if e not in self.finished]
+            if todo:
+                if self.current is None or self.current.entry is not todo[0]:
+                    done = entries[:entries.index(todo[0])]
+                    t_prev = done[-1].keyframe.target_time(dt) if done else 0.0
+                    self._activate(todo[0], t_prev)
             elif self.current is not None and self.params.after_last == 'release':
                 self._release('released after the last keyframe (control.after_last: release)')
+        self._check_on_time()
+
+    def _steered_late(self):
+        """Whether the current keyframe, late, is still being steered past its time (control.late continue)."""
+        return self.late is not None and self.params.late == 'continue'
+
+    def _check_on_time(self, cause=None):
+        """Announce a keyframe the bounds cannot bring the body to by its time (or, with `cause`, one that
+        started after it), once; while it is late, keep the estimate of when they can."""
+        seg = self.current
+        if seg is None or seg.method == 'none' or seg.entry in self.finished:
+            return
+        state, p, kf = self.state, self.params, seg.entry.keyframe
+        distance = max_distance(state.x, self.targets)
+        expected = state.time + self.bounds.travel_time(distance)
+        if self.late is not None:
+            self.late = expected
+            return
+        if expected <= seg.t_key + max(self.dt, LATE_MARGIN):
+            if cause is not None:
+                self.events.append(Notice('keyframe_late', cause, kf.id, seg.t_key))
+            return
+        self.late = expected
+        lateness = expected - seg.t_key
+        details = {'distance_left': distance, 'expected_lateness': lateness,
+                   'rms_spacings': self._rms() / self.model.spacing}
+        bound = (f'{distance:.3g} m left for the farthest particle at control.max_speed {self.bounds.speed:.3g} m/s '
+                 f'and max_acceleration {self.bounds.acceleration:g} m/s^2')
+        self.events.append(Notice('keyframe_late', f'{cause or "cannot be reached by its time"}: {bound}; '
+                                  f'expected {lateness:.3g} s late', kf.id, seg.t_key, details))
+        if p.late == 'release' or lateness > p.max_lateness:
+            then = ('the schedule moves on at its time (control.late: release)' if p.late == 'release' else
+                    f'steered for control.max_lateness = {p.max_lateness:g} s past its time, then left')
+            self.events.append(Notice('keyframe_unreachable', f'not reachable within control.max_lateness: '
+                                      f'{then}; raise control.max_speed or max_acceleration, or give it a later '
+                                      'time', kf.id, seg.t_key, details))
+
+    def _rms(self):
+        return float(np.sqrt(np.mean(np.sum((self.state.x - self.targets) ** 2, axis=1))))
+
+    def drop_current(self, reason):
+        """Take the keyframe being steered off the schedule (a step failed its health check with it); its id,
+        or None if none was steered."""
+        seg = self.current
+        if seg is None:
+            return None
+        kf_id = seg.entry.keyframe.id
+        self.events.append(Notice('warning', f'released: {reason}', kf_id, seg.t_key))
+        if kf_id in self.schedule.ids():
+            self.schedule.remove(kf_id)
+        self._release(f'released: {reason}')
+        return kf_id
 
     def before_substep(self, substep):
         """Steer the reference to where equation 4 has it at the end of this substep."""
@@ -300,33 +384,46 @@ class Controller:
         state, method, p = self.state, self.current.method, self.params
         self.dv_physics[:] = dv
         if method in ('direct', 'blend'):
-            _steer_direct(state.x, state.v, dv, self.targets, p.speed, substep.h, 0.0 if method == 'direct' else p.beta)
+            _steer_direct(state.x, state.v, dv, self.targets, min(p.speed, self.bounds.speed), substep.h,
+                          0.0 if method == 'direct' else p.beta)
         elif p.steer_pose or self.arrival is not None:
             self._steer_pose(substep, dv)
+        # equation 2 replaces the velocity outright: direct and blend are bounded in speed only (k above)
+        self.limited += self.bounds.limit(state.v, self.dv_physics, dv, substep.h, method == 'reference')
         _change_agreement(state.mass, self.dv_physics, dv, self.agreement)
 
     def _steer_pose(self, substep, dv):
         """Method reference: the rigid motion toward the keyframe's pose and, arriving on time, the shape."""
-        state, p, h = self.state, self.params, substep.h
+        state, p, h, bounds = self.state, self.params, substep.h, self.bounds
         _pose_error(state.x, state.v, dv, state.mass, self.targets, self.quat, self.rot, self.pose)
         c, ct, u, ang, inertia = self.pose[0], self.pose[1], self.pose[2], self.pose[3], self.pose[7:10]
+        radius = self.pose[11, 0]
         omega = np.linalg.solve(inertia + 1e-12 * np.trace(inertia) * np.eye(3), ang)
         remaining = self.current.t_key - state.time
+        if remaining <= 0.0 and self._steered_late():
+            remaining = self.late - state.time  # past its time, late: aim at the soonest the bounds allow
         du, dw = np.zeros(3), np.zeros(3)
         lead, aim = 1.0, max(remaining, POSE_HORIZON)
         if self.arrival is not None:
             soonest = max(POSE_HORIZON, ARRIVE_AT_REST * h)  # never past the keyframe within one substep
-            ramp = self.arrival.ramp(remaining)
-            k_pos, k_vel = self.arrival.shape_gains(h, remaining, max(remaining, soonest), ramp)
-            if k_pos > 0.0 or k_vel > 0.0:  # before the window: nothing to steer
+            ramp = self.arrival.ramp(self.current.t_key - state.time)
+            if ramp > 0.0:  # before the window: nothing to steer
+                reach = shape_reach(state.x, self.targets, c, ct, self.rot)
+                k_pos, k_vel = self.arrival.shape_gains(h, remaining, max(remaining, soonest), ramp,
+                                                        reach / bounds.speed)
                 steer_shape(state.x, state.v, dv, self.targets, c, ct, self.rot, u, omega, k_pos, k_vel)
             du -= ramp * self.pose[10]  # gravity's pull on the centre of mass
             # the pose velocity follows its aim with the lag pose_time: aim to arrive at rest earlier
             lead, aim = ARRIVE_AT_REST, max(remaining - POSE_LEAD * p.pose_time, soonest)
         if p.steer_pose:
-            gain = share_of_time(h, p.pose_time) * self._progress(h) ** 2
-            du += gain * (lead * (ct - c) / aim - u)
-            dw += gain * (lead * _axis_angle(self.rot) / aim - omega)
+            if self._hurry is None:  # decided once, at the segment's first substep
+                distance = float(np.linalg.norm(ct - c)) + float(np.linalg.norm(_axis_angle(self.rot))) * radius
+                self._hurry = bounds.travel_time(distance) > HURRY_SHARE * remaining
+            gain = share_of_time(h, p.pose_time) * (1.0 if self._hurry else self._progress(h) ** 2)
+            steer_u, steer_w = bounds.rigid_change(u, omega, gain * (lead * (ct - c) / aim - u),
+                                                   gain * (lead * _axis_angle(self.rot) / aim - omega), radius, h)
+            du += steer_u
+            dw += steer_w
         _add_rigid_velocity(state.x, c, du, dw, dv)
 
     def after_step(self):
@@ -340,9 +437,10 @@ class Controller:
         state = self.state
         x = state.x
         spacing = self.model.spacing
-        rms = float(np.sqrt(np.mean(np.sum((x - self.targets) ** 2, axis=1))))
+        rms = self._rms()
         seg = self.current
-        at_key = seg is not None and state.step == seg.entry.keyframe.target_step(self.dt)
+        # at the keyframe's step, or at the first one after it for a segment that began after its time
+        at_key = seg is not None and not self._reported and state.step >= seg.entry.keyframe.target_step(self.dt)
         metrics = {'keyframe': seg.entry.keyframe.id if seg is not None else None, 'rms': rms,
                    'rms_spacings': rms / spacing}
         if at_key or state.step % self.params.chamfer_every == 0:
@@ -351,8 +449,29 @@ class Controller:
         metrics['character_kept'] = self.character_kept()
         self.metrics = metrics
         if at_key:
+            self._reported = True
             self.events.append(KeyframeReached(metrics['keyframe'], state.step, state.time, rms, rms / spacing,
                                                metrics['chamfer'], metrics['chamfer_spacings']))
+        if self._steered_late() and state.step >= seg.entry.keyframe.target_step(self.dt):
+            self._late_outcome(seg, rms / spacing)
+
+    def _late_outcome(self, seg, rms_spacings):
+        """A late keyframe past its time: reached (within reach_tolerance), or given up after max_lateness."""
+        p, now = self.params, self.state.time
+        lateness = now - seg.t_key
+        details = {'lateness': lateness, 'rms_spacings': rms_spacings}
+        if rms_spacings <= p.reach_tolerance:
+            self.events.append(Notice('keyframe_reached_late', f'reached {lateness:.3g} s after its time (RMS '
+                                      f'{rms_spacings:.2f} spacings)', seg.entry.keyframe.id, seg.t_key, details))
+        elif lateness >= p.max_lateness - 1e-9:
+            self.events.append(Notice('keyframe_unreachable', f'not reached {lateness:.3g} s after its time (RMS '
+                                      f'{rms_spacings:.2f} spacings, control.reach_tolerance '
+                                      f'{p.reach_tolerance:g}); the schedule moves on', seg.entry.keyframe.id,
+                                      seg.t_key, details))
+        else:
+            return
+        self.late = None
+        self.finished.add(seg.entry)
 
     def character_kept(self):
         """How far the velocity changes that happened agree with the ones the

@@ -39,6 +39,23 @@ CONTROL = Section('keyframe control: how the body is steered toward its keyframe
                          's (shorter holds it more stiffly)', 0.28, low=0.05, high=100.0, tested=(0.05, 2.0)),
     'hold_damping': Field('float', "on_time, after_last hold: that spring's damping ratio (1: no jiggle)",
                           0.022, low=0.0, open_low=True, high=10.0, tested=(0.005, 2.0)),
+    'max_speed': Field('float', 'the fastest the control moves any particle, m/s (and never over half of '
+                       "guard.max_speed): a keyframe that needs more is reached late, at this speed; 3 m/s is about "
+                       'the speed of a slime dropped from 0.45 m', 3.0, low=0.0, open_low=True, high=1000.0,
+                       tested=(0.05, 6.0)),
+    'max_acceleration': Field('float', "the largest change per second the control makes to any particle's "
+                              'velocity, m/s^2 (98.1: 10 g)', 98.1, low=0.0, open_low=True, high=1e6,
+                              tested=(1.0, 1000.0)),
+    'late': Field('choice', 'a keyframe that max_speed and max_acceleration cannot reach by its time (a '
+                  'keyframe_late notice when that is known): continue steers it past its time until the RMS is '
+                  'within reach_tolerance or max_lateness has passed; release moves on at its time',
+                  'continue', choices=('continue', 'release')),
+    'max_lateness': Field('float', 'late continue: the longest a late keyframe is steered past its time, s (then '
+                          'a keyframe_unreachable notice and the schedule moves on)', 1.0, low=0.0, high=1e6,
+                          tested=(0.0, 5.0)),
+    'reach_tolerance': Field('float', 'late continue: a late keyframe counts as reached once the RMS to it is '
+                             'within this many spacings', 0.5, low=0.0, open_low=True, high=100.0,
+                             tested=(0.1, 2.0)),
     'principal_axes': Field('bool', 'correspondence: also align principal axes before pairing', False),
     'max_faces': Field('int', 'largest keyframe mesh accepted, in triangles', 500000, low=1),
     'min_volume_ratio': Field('float', "smallest keyframe volume accepted, as a share of the body's (flat, "

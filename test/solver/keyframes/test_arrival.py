@@ -44,7 +44,7 @@ def test_steer_shape_on_the_bodys_own_fit_changes_no_momentum(rng):
     dv0 = rng.normal(scale=0.1, size=(n, 3))
     turn = np.array([0.9, 0.1, 0.3, -0.2])
     targets = (x + rng.normal(scale=0.02, size=x.shape)) @ rotation_matrix(turn / np.linalg.norm(turn)).T + [1, 0, 0]
-    pose, q, rot = np.zeros((11, 3)), np.array([1.0, 0, 0, 0]), np.empty((3, 3))
+    pose, q, rot = np.zeros((12, 3)), np.array([1.0, 0, 0, 0]), np.empty((3, 3))
     for _ in range(4):  # warm-started, as every substep is: a turn this large converges over a few calls
         ctl._pose_error(x, v, dv0, m, targets, q, rot, pose)
     omega = np.linalg.solve(pose[7:10], pose[3])
@@ -69,14 +69,24 @@ def test_approach_gains_aim_at_rest_and_the_hold_spring_is_bounded_by_the_subste
     a = arr.Arrival(Params(sim_params(), arrival_window=0.2, shape_time=0.01, hold_period=0.28,
                            hold_damping=0.02))
     h = 0.002
-    k_pos, k_vel = a.shape_gains(h, 0.05, 0.05, a.ramp(0.05))
+    k_pos, k_vel = a.shape_gains(h, 0.05, 0.05, a.ramp(0.05), 0.0)
     pull = (1 - np.exp(-h / 0.01)) * 0.5625
     assert k_vel == pytest.approx(pull) and k_pos == pytest.approx(pull * 2 / 0.05)
     omega = 2 * np.pi / 0.28
-    k_pos, k_vel = a.shape_gains(h, 0.0, 0.02, 1.0)  # held
+    k_pos, k_vel = a.shape_gains(h, 0.0, 0.02, 1.0, 0.0)  # held
     assert k_pos == pytest.approx(h * omega ** 2) and k_vel == pytest.approx(1 - np.exp(-h * 2 * 0.02 * omega))
-    k_pos, _ = a.shape_gains(0.5, -1.0, 1.0, 1.0)  # a substep too long for the spring: it is softened to h omega = 1
+    k_pos, _ = a.shape_gains(0.5, -1.0, 1.0, 1.0, 0.0)  # a substep too long for the spring: it is softened to h omega = 1
     assert k_pos == pytest.approx(1 / 0.5)
+
+
+def test_the_gains_never_aim_faster_than_the_speed_bound_allows():
+    a = arr.Arrival(Params(sim_params(), arrival_window=0.2, shape_time=0.01, hold_period=0.28,
+                           hold_damping=0.02))
+    h, reach, speed = 0.002, 0.3, 3.0  # 0.3 m to go at 3 m/s: 0.1 s at the least, 0.2 s arriving at rest
+    k_pos, k_vel = a.shape_gains(h, 0.05, 0.05, 1.0, reach / speed)
+    assert k_pos / k_vel * reach == pytest.approx(speed)  # the aimed velocity of the farthest particle
+    k_pos, _ = a.shape_gains(h, 0.0, 0.02, 1.0, reach / speed)  # held from 0.3 m away: omega reach = speed
+    assert np.sqrt(k_pos / h) * reach == pytest.approx(speed)
 
 
 def sim_params():

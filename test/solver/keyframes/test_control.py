@@ -51,7 +51,7 @@ def test_pose_error_and_change_agreement_match_numpy(rng):
     m = rng.uniform(0.5, 2.0, size=300)
     turn = np.array([[0, -1, 0], [1, 0, 0], [0, 0, 1.0]])
     targets = (x - x.mean(0)) @ turn.T + [1, 2, 3]
-    out, q, rot = np.zeros((11, 3)), np.array([1.0, 0, 0, 0]), np.empty((3, 3))
+    out, q, rot = np.zeros((12, 3)), np.array([1.0, 0, 0, 0]), np.empty((3, 3))
     ctl._pose_error(x, v, dv, m, targets, q, rot, out)
     c = (m[:, None] * x).sum(0) / m.sum()
     u = (m[:, None] * (v + dv)).sum(0) / m.sum()
@@ -62,6 +62,7 @@ def test_pose_error_and_change_agreement_match_numpy(rng):
     inertia = (m * (r ** 2).sum(1)).sum() * np.eye(3) - (m[:, None] * r).T @ r
     assert np.allclose(out[7:10], inertia)
     assert np.allclose(out[10], (m[:, None] * dv).sum(0) / m.sum())
+    assert out[11, 0] == pytest.approx(np.linalg.norm(r, axis=1).max())  # the body's radius
     assert np.allclose(rot, turn, atol=1e-6)
     sums = np.zeros(3)
     ctl._change_agreement(m, dv, v, sums)
