@@ -13,9 +13,12 @@ keyframe in force) and, when a keyframe starts, `~/keyframe_points`
 file. Keyframes arrive as visualization_msgs/Marker (MESH_RESOURCE) on
 `keyframes` (reliable + transient_local, so ones sent before the node starts
 are kept); every accepted or rejected keyframe, the step rate, instability
-warnings and a failed health check (which stops the node with exit code 1)
-go to `~/status` as JSON strings. The node never dies of a bad message: it
-logs the reason, says it on the status topic and keeps simulating.
+warnings, late and unreachable keyframes and a failed health check go to
+`~/status` as JSON strings. A failure the keyframe control caused releases
+that keyframe (a warning and keyframe_released say so) and the node goes on;
+only the physics of the scene itself failing stops it, with exit code 1. The
+node never dies of a bad message, nor of a demanding one: it logs the reason,
+says it on the status topic and keeps simulating.
 
 Keyframes from other nodes are untrusted: the marker callback only checks the
 message and hands the mesh to a worker process (solver.keyframes.worker),

@@ -7,7 +7,10 @@ Writes DIR/trajectory.npz (positions every K steps, float32, particles in
 step-0 order) and DIR/summary.json, prints a closing summary, and exits 1 if a
 step failed the health check (non-finite values, a speed over guard.max_speed,
 particles outside the domain): the run stops there and the summary holds the
-report. With --mcap the
+report. A failure the keyframe control caused is not the scene's: the keyframe
+is released, the step taken again and the run goes on (the summary's notices
+say so), unless --stop-on-keyframe-failure. Late and unreachable keyframes
+are printed as they are known. With --mcap the
 messages sim_node would publish (points, /clock, /slime_sim/rms,
 kinetic_energy, keyframe_points, status) go to an MCAP file as rosbag2 writes
 them, serialized by rclpy without a running graph; --rrd writes a rerun file.
@@ -23,7 +26,7 @@ import numpy as np
 from tqdm import tqdm
 
 from slime_ros.mcap_settings import CHUNK_BYTES, COMPRESSIONS, MIN_CHUNK_BYTES
-from solver.frame import KeyframeReached, describe_reached
+from solver.frame import KeyframeReached, Notice, describe_notice, describe_reached
 from solver.health import UnstableError, describe
 from solver.scene import SceneError, load_scene
 from solver.simulation import Simulation
@@ -45,6 +48,9 @@ def parse_args(argv):
                    help=f'MCAP chunk size in uncompressed bytes; a crash loses at most one chunk (default '
                         f'{CHUNK_BYTES})')
     p.add_argument('--rrd', help='record the run to this rerun .rrd file')
+    p.add_argument('--stop-on-keyframe-failure', action='store_true',
+                   help='stop (exit 1) when a step fails its health check because of the keyframe control, '
+                        'instead of releasing that keyframe and going on')
     args = p.parse_args(argv)
     if args.chunk_bytes < MIN_CHUNK_BYTES:
         p.error(f'--chunk-bytes must be at least {MIN_CHUNK_BYTES}')
@@ -75,7 +81,7 @@ def run(sim, steps, save_every, progress=True, on_frame=None, tune_threads=True,
     frame = sim.frame()
     saved_steps, saved = [0], [frame.positions]
     max_speed, unstable = 0.0, None
-    substeps, reached, redone = [], [], 0
+    substeps, reached, notices, redone = [], [], [], 0
     tuner = Tuner(threads) if tune_threads else Tuner(threads, every=math.inf, trials=0)
     start = time.perf_counter()
     for _ in tqdm(range(steps), desc=scene.name, unit='step', disable=not progress, mininterval=1.0):
@@ -90,6 +96,10 @@ def run(sim, steps, save_every, progress=True, on_frame=None, tune_threads=True,
         substeps.append(frame.substeps)
         redone += frame.redone
         reached += [e.fields() for e in frame.events if isinstance(e, KeyframeReached)]
+        for notice in (e for e in frame.events if isinstance(e, Notice)):
+            notices.append({'kind': notice.kind, 'step': frame.step, 'time': frame.time, **notice.fields()})
+            if progress:  # as it is known; without a progress bar, main prints them at the end
+                tqdm.write(f'  step {frame.step}: {describe_notice(notices[-1])}')
         max_speed = max(max_speed, float(frame.fields['speed'].max()))
         if on_frame is not None:
             on_frame(frame)
@@ -104,7 +114,7 @@ def run(sim, steps, save_every, progress=True, on_frame=None, tune_threads=True,
         'wall_seconds': wall, 'warm_up_seconds': warm, 'steps_per_second': done / wall if wall else None,
         'simulated_seconds_per_wall_second': frame.time / wall if wall else None,
         'max_speed': max_speed, 'final_kinetic_energy': frame.kinetic_energy,
-        'unstable': unstable, 'steps_redone': redone,
+        'unstable': unstable, 'steps_redone': redone, 'notices': notices,
         'substeps': {'mean': float(np.mean(substeps)), 'max': int(max(substeps))} if substeps else None,
         'steps_by_thread_count': {str(k): v for k, v in sorted(tuner.used.items())},
         'capped_speeds_last_step': frame.capped,
@@ -126,6 +136,7 @@ def main(argv=None):
         return 2
     steps = args.steps or scene.time.steps
     sim = Simulation(scene)
+    sim.stop_on_keyframe_failure = args.stop_on_keyframe_failure
     try:
         log, record = run_log(args, sim)
     except ImportError as exc:
@@ -155,6 +166,8 @@ def main(argv=None):
           f"simulated s per wall s; max speed {summary['max_speed']:.3f} m/s")
     for hit in summary.get('keyframes', {}).get('reached', []):
         print(f'  {describe_reached(hit)}')
+    for notice in summary['notices'] if args.no_progress else ():
+        print(f"  step {notice['step']}: {describe_notice(notice)}")
     print(f'  trajectory: {trajectory}\n  summary:    {summary_path}')
     if summary['unstable'] is not None:
         print(f"slime-sim: unstable at {describe(summary['unstable'])}; the run stopped there "

@@ -7,6 +7,7 @@ import numpy as np
 from solver.scene import scene_from_dict
 from solver.simulation import Simulation
 
+UPSIDE_DOWN = [0.0, 1.0, 0.0, 0.0]  # a keyframe orientation: half a turn about x
 FLOOR = {'box': {'min': [-1.0, -1.0, 0.0], 'max': [1.0, 1.0, 2.0]}, 'friction': 0.3, 'restitution': 0.0}
 
 
@@ -85,3 +86,15 @@ def rerun_verify(path, home):
                          env=dict(os.environ, HOME=str(home)))
     text = out.stdout + out.stderr
     return out.returncode == 0 and '1 file verified without error' in text, text
+
+
+def demanding_scene(keyframes, steps=150):
+    """The default scene (its material, 1/60 s steps, adaptive substeps, box) with a small ball (about 900
+    particles) and `keyframes`."""
+    import yaml
+    with open('config/scenes/default.yaml', encoding='utf-8') as f:
+        data = yaml.safe_load(f)
+    data['bodies'] = [{'shape': 'sphere', 'center': [0.0, 0.0, 0.25], 'radius': 0.06}]
+    data['keyframes'] = keyframes
+    data['time']['steps'] = steps
+    return data

@@ -404,3 +404,43 @@ def test_scene_keyframes_become_latched_target_markers_and_the_log_is_what_ros2_
                        'reliability': offered.reliability.name.lower(), 'durability': offered.durability.name.lower(),
                        'liveliness': offered.liveliness.name.lower(),
                        'avoid_ros_namespace_conventions': offered.avoid_ros_namespace_conventions, **duration}, topic
+
+
+def test_demanding_keyframes_from_another_node_are_reached_late_and_never_stop_it(ros, sim_node):
+    """test/stability/test_demanding_keyframes.py's cases sent by an rclpy client, one after another, each
+    due 0.15 s of simulated time ahead: far to the side, high above the floor, upside down and away, then a
+    chain of three 0.1 s apart. The node says each is late, reaches each, and is still running."""
+    import yaml
+    from simhelpers import UPSIDE_DOWN, demanding_scene
+    status = Inbox(ros, String, '/slime_sim/status', LATCHED)
+    node = sim_node(rtf='0.03', text=yaml.safe_dump(demanding_scene([])))  # 0.15 s ahead = 5 s of wall time
+    pub = ros.create_publisher(Marker, 'keyframes', LATCHED)
+    scale = (0.9e-3 / 0.01) ** (1 / 3)  # the star at the ball's volume (about 0.9 l)
+
+    def send(mid, ahead, x=0.0, y=0.0, z=0.03, flip=False):
+        m = marker(step=max(s['step'] for s in statuses(status, 'running')) + ahead, scale=scale, mid=mid, z=z)
+        m.pose.position.x, m.pose.position.y = x, y
+        if flip:
+            m.pose.orientation.w, m.pose.orientation.x = UPSIDE_DOWN[0], UPSIDE_DOWN[1]
+        pub.publish(m)
+        return f'test/{mid}'
+
+    def reached_late(ids, timeout=120):
+        done = lambda: {s['id'] for s in statuses(status, 'keyframe_reached_late')} >= set(ids)  # noqa: E731
+        return spin_until(ros, lambda: done() or statuses(status, 'unstable'), timeout) and done()
+
+    assert spin_until(ros, lambda: statuses(status, 'running'), 60)
+    cases = [dict(x=0.45), dict(z=0.6), dict(x=-0.4, flip=True)]
+    rounds = []
+    for mid, case in enumerate(cases, 1):  # one at a time, each sent when the one before was reached
+        rounds.append(send(mid, 9, **case))
+        assert reached_late(rounds[-1:]), json.dumps([json.loads(m.data) for m in status.items if 'running' not in m.data])
+    chain = [send(4, 9, x=0.4), send(5, 15, x=-0.4, z=0.5), send(6, 21, y=0.4, flip=True)]
+    assert reached_late(chain)
+    ids = rounds + chain
+    late = {s['id'] for s in statuses(status, 'keyframe_late')}
+    assert late >= set(ids)  # each announced
+    assert {s['id'] for s in statuses(status, 'keyframe_accepted')} >= set(ids)
+    assert not statuses(status, 'unstable') and node.poll() is None
+    node.send_signal(signal.SIGINT)
+    assert node.wait(timeout=30) == 0
