@@ -49,6 +49,17 @@ class Job:
         self.args = None
 
 
+def _allocate_blas_buffers():
+    """Make OpenBLAS take its work buffers now, under no limit: it allocates them at its first call, in a
+    size that depends on the processor, and exits the process (not a MemoryError) if that fails, so under
+    the address-space limit a job's first product would kill the worker on some machines."""
+    import numpy as np
+
+    a = np.ones((64, 64))
+    a @ a
+    np.linalg.svd(a[:8, :8])
+
+
 def _serve(conn, memory_bytes):
     """The child's loop: (kind, args) in, (True, value) or (False, reason) out."""
     import resource
@@ -59,6 +70,7 @@ def _serve(conn, memory_bytes):
     from .correspondence import correspond
     from .sampling import sample_keyframe
 
+    _allocate_blas_buffers()
     with open('/proc/self/statm') as f:
         size = int(f.read().split()[0]) * resource.getpagesize()
     resource.setrlimit(resource.RLIMIT_AS, (size + memory_bytes, size + memory_bytes))
