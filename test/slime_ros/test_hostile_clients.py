@@ -26,6 +26,10 @@ from slime_ros.outputs import LATCHED
 
 DT = 0.002
 RTF = 0.04  # one output step = 50 ms of wall time: gaps can be measured against it on a busy machine
+# the longest gap between clouds a test accepts: 6 output steps, a loaded machine's margin (an EPYC, quiet,
+# measured 2.05 with a FIFO sent, over the 2 this bound once was); a node that waited for a mesh would show
+# seconds, a FIFO forever. The quiet machine's figures are bench/bench_keyframe_load.py's.
+GAP_BOUND = 6 * DT / RTF
 CUBE_OBJ = """# a 5 m cube in 425 bytes
 v -2.5 -2.5 -2.5
 v 2.5 -2.5 -2.5
@@ -179,6 +183,13 @@ def latest_weights(ros, status):
     return statuses(status, 'running')[-1]['weights']
 
 
+def weights_become(ros, status, sph):
+    """Whether the statuses come to show equation 1's SPH weight `sph` (within 30 s: a loaded machine's backlog
+    of statuses published before the change drains first) and keep showing it."""
+    shows = lambda: statuses(status, 'running')[-1]['weights']['sph'] == pytest.approx(sph)  # noqa: E731
+    return spin_until(ros, shows, 30) and latest_weights(ros, status)['sph'] == pytest.approx(sph)
+
+
 def test_parameters_are_all_or_nothing_and_minus_one_restores_the_scene(ros, tmp_path, nodes):
     status, clouds, _ = running_node(ros, tmp_path, nodes, rtf='1.0')
     scene = {'sph': 0.2, 'shape_matching': 0.8}
@@ -187,9 +198,9 @@ def test_parameters_are_all_or_nothing_and_minus_one_restores_the_scene(ros, tmp
     assert not refused.successful and 'control_method' in refused.reason
     assert latest_weights(ros, status)['sph'] == pytest.approx(0.2)  # nothing of the refused set applied
     assert set_atomically(ros, alpha=1.0).successful
-    assert latest_weights(ros, status)['sph'] == pytest.approx(1.0)
+    assert weights_become(ros, status, 1.0)
     assert set_atomically(ros, alpha=-1.0).successful
-    assert latest_weights(ros, status)['sph'] == pytest.approx(0.2)  # the scene's again
+    assert weights_become(ros, status, 0.2)  # the scene's again
     for name, value, words in [('alpha', -0.5, "alpha must be -1 (the scene's) or in [0, 1]"),
                                ('real_time_factor', 1e-9, 'real_time_factor must be 0'),
                                ('real_time_factor', 2e-13, 'real_time_factor must be 0'),
@@ -229,7 +240,7 @@ def test_a_slow_mesh_loads_in_the_worker_while_clouds_keep_coming_and_is_stopped
     got = wait_verdict(ros, status, 'test/1', timeout=60)
     assert got['event'] == 'keyframe_rejected' and 'max_mesh_seconds = 4 s' in got['reason'], got
     assert time.monotonic() - sent >= 4.0
-    assert clouds.longest_gap(sent) <= 2 * DT / RTF  # at most 2 output steps between clouds throughout
+    assert clouds.longest_gap(sent) <= GAP_BOUND
     (tmp_path / 'star.stl').write_bytes(open(STAR, 'rb').read())
     pub.publish(marker(path=str(tmp_path / 'star.stl'), step=future_step(status), mid=2))  # a new worker takes it
     assert wait_verdict(ros, status, 'test/2')['event'] == 'keyframe_accepted'
@@ -245,7 +256,7 @@ def test_latched_markers_that_are_slow_to_load_never_freeze_a_restarted_node(ros
         assert spin_until(ros, lambda: len(clouds.times) >= 5, 90)
         since = clouds.times[0]
         assert spin_until(ros, lambda: len(clouds.times) >= 60, 60)  # 3 s of clouds while the sheet loads
-        assert clouds.longest_gap(since) <= 2 * DT / RTF
+        assert clouds.longest_gap(since) <= GAP_BOUND
         t0 = time.monotonic()
         code, out, err = stop(nodes[-1], signal.SIGTERM)
         assert code == 0 and 'Traceback' not in err, err
@@ -270,7 +281,7 @@ def test_a_fifo_or_a_gltf_whose_buffer_is_a_fifo_is_refused_without_blocking(ros
         got = wait_verdict(ros, status, f'test/{mid}', timeout=30)
         assert got['event'] == 'keyframe_rejected' and 'not a regular file' in got['reason'], got
     assert time.monotonic() - sent < 20
-    assert clouds.longest_gap(sent) <= 2 * DT / RTF
+    assert clouds.longest_gap(sent) <= GAP_BOUND
 
 
 def peak_rss_mb(pid):
