@@ -55,6 +55,7 @@ bench: $(VENV)/.stamp
 	$(VENV)/bin/python bench/profile_step.py
 	$(VENV)/bin/python bench/bench_recording.py
 	$(VENV)/bin/python bench/bench_keyframe_load.py
+	$(VENV)/bin/python bench/soak_keyframes.py
 	$(VENV)/bin/python bench/convergence.py
 	$(VENV)/bin/python bench/bench_batch.py
 	$(VENV)/bin/python bench/study.py
