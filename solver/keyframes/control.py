@@ -477,6 +477,7 @@ class Controller:
         """How far the velocity changes that happened agree with the ones the
         viscoelastic model (equation 1) asked for, over every steered step and
         particle: their correlation, 1 when the physics alone moved the body,
-        near 0 when the control overrode it."""
+        near 0 (or a little under, where it works against the physics) when the
+        control overrode it."""
         dot, done, asked = self.agreement
         return float(dot / np.sqrt(done * asked)) if done > 0 and asked > 0 else 1.0

@@ -79,7 +79,8 @@ def test_keyframe_scene_reports_the_rms_at_each_keyframe(tmp_path, capsys):
     summary = json.loads((tmp_path / 'k' / 'summary.json').read_text())
     hit = summary['keyframes']['reached'][0]
     assert hit['keyframe'] == 'star' and hit['step'] == 20 and hit['rms_spacings'] > 0
-    assert 0.0 <= summary['keyframes']['character_kept'] <= 1.0
+    # a correlation: near 0 (or a little under) when, as here (a ball made a star in 40 ms), the control overrides
+    assert -1.0 <= summary['keyframes']['character_kept'] <= 1.0
     assert summary['keyframes']['sampling']['star']['watertight'] is True
     assert "keyframe 'star' at step 20 (0.040 s): RMS" in capsys.readouterr().out
 
