@@ -33,6 +33,8 @@ def kernels(sim, substeps=1.0):
                 for name, effect in effects for label, calls, per, call in effect.profile(state, sub, dv)]
     rows += effect_rows(sim.velocity_effects)
     if sim.control is not None:
+        from solver.keyframes.bounds import max_distance
+        rows.append(('keyframe on-time check', 1, lambda: max_distance(state.x, sim.control.targets)))
         rows.append(('keyframe control', substeps, lambda: sim.control.adjust_velocity(sub, dv.copy())))
     xc, vc = state.x.copy(), state.v.copy()
     rows.append(('integrate', substeps, lambda: _integrate(xc, vc, dv, sub.h, np.inf)))

@@ -41,8 +41,8 @@ slime_sim:
     # Memory the mesh worker may take beyond its own (address space), MiB; a mesh that needs more is
     # rejected. Read-only.
     max_mesh_memory_mb: 1024
-    # Keyframes scheduled or loading at once; a marker beyond it is rejected ("too many pending
-    # keyframes"). Live.
+    # Keyframes ahead (scheduled, not yet reached) or loading at once; a marker beyond it is rejected
+    # ("too many pending keyframes"); the ones reached count no more. Live.
     max_keyframes: 32
     # Keyframe markers the subscription holds before the node takes them (a burst larger than this,
     # arriving faster than the node takes them, can be dropped by the middleware). Read-only.

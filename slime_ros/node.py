@@ -24,7 +24,8 @@ Keyframes from other nodes are untrusted: the marker callback only checks the
 message and hands the mesh to a worker process (solver.keyframes.worker),
 which loads and samples it within a time and memory limit and later pairs
 the body with it; the step never waits for a mesh. Every marker gets a
-verdict on `~/status`; at most `max_keyframes` are scheduled or loading."""
+verdict on `~/status`; at most `max_keyframes` are ahead (scheduled, not yet
+reached) or loading."""
 import json
 import os
 import sys
@@ -140,7 +141,8 @@ def parameters():
                                      low=0.1, high=3600.0)),
         ('max_mesh_memory_mb', 1024, d('memory the mesh worker may take beyond its own, MiB', read_only=True,
                                        low=64, high=65536, integer=True)),
-        ('max_keyframes', 32, d('keyframes scheduled or loading at once; more are rejected', low=1, high=1000,
+        ('max_keyframes', 32, d('keyframes ahead (scheduled and not yet reached) or loading at once; more are '
+                                'rejected', low=1, high=1000,
                                 integer=True)),
         ('keyframe_queue_depth', 1000, d('markers the keyframe subscription holds before the node takes them',
                                          read_only=True, low=1, high=100000, integer=True)),
@@ -322,11 +324,10 @@ class SimNode(Node):
         check(kf, self.outputs.time, self.sim.dt)
         if kf.id in self.loading:
             self._drop_loading(kf.id, 'replaced by a newer marker with the same id before its mesh was loaded')
-        scheduled = self.sim.keyframe_ids()
-        busy = len(self.loading) + len(scheduled - {kf.id})
+        busy = len(self.loading) + len(self.sim.keyframes_ahead() - {kf.id})  # the ones reached count no more
         limit = self.get_parameter('max_keyframes').value
         if busy >= limit:
-            raise KeyframeError(f'keyframe {kf.id!r}: too many pending keyframes ({busy} scheduled or loading, '
+            raise KeyframeError(f'keyframe {kf.id!r}: too many pending keyframes ({busy} ahead or loading, '
                                 f'max_keyframes = {limit}); wait for verdicts, delete some or raise max_keyframes')
         limits = replace(self.sim.keyframe_limits(), max_bytes=self.get_parameter('max_mesh_bytes').value,
                          roots=tuple(self.roots))

@@ -212,6 +212,10 @@ class Simulation:
     def keyframe_ids(self):
         return set() if self.control is None else self.control.schedule.ids()
 
+    def keyframes_ahead(self):
+        """The ids of the scheduled keyframes the body has yet to be steered to (their segment not over)."""
+        return set() if self.control is None else self.control.ahead()
+
     def keyframe_sampling(self):
         """Keyframe id -> the facts of its sampling (mesh volume, volume ratio, ...), for summaries."""
         return {} if self.control is None else {e.keyframe.id: e.info for e in self.control.schedule.ordered()}

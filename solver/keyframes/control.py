@@ -351,6 +351,10 @@ class Controller:
                                       f'{then}; raise control.max_speed or max_acceleration, or give it a later '
                                       'time', kf.id, seg.t_key, details))
 
+    def ahead(self):
+        """Ids of the scheduled keyframes whose segment is not over."""
+        return {e.keyframe.id for e in self.schedule.ordered() if e not in self.finished}
+
     def _rms(self):
         return float(np.sqrt(np.mean(np.sum((self.state.x - self.targets) ** 2, axis=1))))
 

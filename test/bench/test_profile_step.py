@@ -20,7 +20,7 @@ from bench_step import resized  # noqa: E402
 
 MODULES = ['solver.simulation', 'solver.neighbors', 'solver.health', 'solver.metrics', 'solver.rotation',
            'solver.effects.gravity', 'solver.effects.sph', 'solver.effects.shape_matching',
-           'solver.effects.boundary', 'solver.keyframes.control']
+           'solver.effects.boundary', 'solver.keyframes.control', 'solver.keyframes.bounds']
 
 
 def count_kernel_calls(monkeypatch):

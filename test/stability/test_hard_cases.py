@@ -164,7 +164,8 @@ def test_08_parameter_corners_stay_finite(alpha, method, control):
 
 
 def test_08_a_direct_speed_beyond_the_remaining_distance_lands_without_oscillating():
-    sim = keyframed('direct', control={'speed': 100.0, 'after_last': 'hold'})  # 0.2 m per step
+    # 0.2 m per step asked; the control's own bound raised to match (the health check's half, 25 m/s, still holds)
+    sim = keyframed('direct', control={'speed': 100.0, 'max_speed': 100.0, 'after_last': 'hold'})
     distances = []
     for _ in range(30):
         sim.step()

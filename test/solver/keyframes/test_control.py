@@ -157,6 +157,19 @@ def test_reference_needs_shape_matching():
     sim.add_keyframe(star(100, method='direct'))  # direct works without it
 
 
+def test_keyframes_reached_are_no_longer_ahead_so_a_stream_of_them_never_fills_the_schedule():
+    sim = slime('reference')
+    for k in range(1, 4):
+        sim.add_keyframe(Keyframe(f'k{k}', STAR, step=60 * k, position=(0.0, 0.0, 0.03), fit_volume=True))
+    assert sim.keyframes_ahead() == {'k1', 'k2', 'k3'}
+    run_steps(sim, 61)
+    assert sim.keyframes_ahead() == {'k2', 'k3'} and sim.keyframe_ids() == {'k1', 'k2', 'k3'}
+    run_steps(sim, 120)
+    assert sim.keyframes_ahead() == set()  # k3 is held, and reached
+    sim.add_keyframe(Keyframe('k4', STAR, step=240, position=(0.0, 0.0, 0.03), fit_volume=True))
+    assert sim.keyframes_ahead() == {'k4'}
+
+
 def test_release_after_the_last_keyframe_hands_the_body_back():
     sim = slime('reference', after_last='release')
     sim.add_keyframe(star(60))
