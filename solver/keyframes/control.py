@@ -305,7 +305,7 @@ class Controller:
         else:
             seg = self.current
             if seg is not None and seg.entry.keyframe.target_step(dt) <= self.state.step and not self._steered_late():
-                self.finished.add(seg.entry)
+                self._finish(seg.entry)
             todo = [e for e in entries if e not in self.finished]
             if todo:
                 if self.current is None or self.current.entry is not todo[0]:
@@ -315,6 +315,11 @@ class Controller:
             elif self.current is not None and self.params.after_last == 'release':
                 self._release('released after the last keyframe (control.after_last: release)')
         self._check_on_time()
+
+    def _finish(self, entry):
+        """Its segment is over: never steered to again, so its particles need not be kept."""
+        self.finished.add(entry)
+        entry.points = None
 
     def _steered_late(self):
         """Whether the current keyframe, late, is still being steered past its time (control.late continue)."""
@@ -475,7 +480,7 @@ class Controller:
         else:
             return
         self.late = None
-        self.finished.add(seg.entry)
+        self._finish(seg.entry)
 
     def character_kept(self):
         """How far the velocity changes that happened agree with the ones the

@@ -19,10 +19,12 @@ from .keyframe import KeyframeError, check
 from .sampling import Limits, Sampled, sample_keyframe
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(eq=False)
 class Entry:
     """A scheduled keyframe: its particles in the mesh's frame (centred), the
-    fill's facts and the mesh to draw."""
+    fill's facts and the mesh to draw. `points` becomes None once its segment
+    is over (the pairing lives on in the controller's targets): a stream of
+    keyframes keeps the particles of the ones ahead only."""
     keyframe: object
     points: np.ndarray
     info: dict

@@ -164,6 +164,8 @@ def test_keyframes_reached_are_no_longer_ahead_so_a_stream_of_them_never_fills_t
     assert sim.keyframes_ahead() == {'k1', 'k2', 'k3'}
     run_steps(sim, 61)
     assert sim.keyframes_ahead() == {'k2', 'k3'} and sim.keyframe_ids() == {'k1', 'k2', 'k3'}
+    particles = {e.keyframe.id: e.points for e in sim.control.schedule.ordered()}
+    assert particles['k1'] is None and particles['k2'].shape == (sim.model.count, 3)  # the reached one's freed
     run_steps(sim, 120)
     assert sim.keyframes_ahead() == set()  # k3 is held, and reached
     sim.add_keyframe(Keyframe('k4', STAR, step=240, position=(0.0, 0.0, 0.03), fit_volume=True))
