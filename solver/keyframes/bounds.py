@@ -97,7 +97,8 @@ class Bounds:
 
     def travel_time(self, distance):
         """The shortest time to move `distance` from rest to rest within the bounds (accelerate, cruise at
-        `speed` if there is room, decelerate): a lower bound on when a particle that far away can arrive."""
+        `speed` if there is room, decelerate): when a particle that far away, at rest, can arrive under the
+        control alone (moving already, or helped by gravity, it may arrive sooner)."""
         a, v = self.acceleration, self.speed
         if distance * a >= v * v:
             return distance / v + v / a
