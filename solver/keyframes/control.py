@@ -195,7 +195,6 @@ class Controller:
         self.late = None          # while the current keyframe cannot be reached on time: when it can, s
         self._reported = False
         self._hurry = None
-        self.limited = 0          # particles whose control the bounds limited, this step
         self.key_tree = None
         self.metrics = {}
         for kept in (Kept('keyframes.targets', self.targets, 0, rolled_back=False),
@@ -297,7 +296,6 @@ class Controller:
         dt = self.dt
         entries = self.schedule.ordered()
         self.finished.intersection_update(entries)  # forget the removed and replaced ones
-        self.limited = 0
         if self.pending is not None and not any(e is self.pending.entry for e in entries):
             self.pending = None  # removed or replaced while its pairing ran
         if self.pending is not None:
@@ -398,7 +396,7 @@ class Controller:
         elif p.steer_pose or self.arrival is not None:
             self._steer_pose(substep, dv)
         # equation 2 replaces the velocity outright: direct and blend are bounded in speed only (k above)
-        self.limited += self.bounds.limit(state.v, self.dv_physics, dv, substep.h, method == 'reference')
+        self.bounds.limit(state.v, self.dv_physics, dv, substep.h, method == 'reference')
         _change_agreement(state.mass, self.dv_physics, dv, self.agreement)
 
     def _steer_pose(self, substep, dv):
