@@ -362,17 +362,15 @@ class Controller:
         return float(np.sqrt(np.mean(np.sum((self.state.x - self.targets) ** 2, axis=1))))
 
     def drop_current(self, reason):
-        """Take the keyframe being steered off the schedule (a step failed its health check with it); its id,
-        or None if none was steered."""
+        """Take the keyframe being steered, if any, off the schedule (a step failed its health check with it)."""
         seg = self.current
         if seg is None:
-            return None
+            return
         kf_id = seg.entry.keyframe.id
         self.events.append(Notice('warning', f'released: {reason}', kf_id, seg.t_key))
         if kf_id in self.schedule.ids():
             self.schedule.remove(kf_id)
         self._release(f'released: {reason}')
-        return kf_id
 
     def before_substep(self, substep):
         """Steer the reference to where equation 4 has it at the end of this substep."""
