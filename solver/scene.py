@@ -46,13 +46,19 @@ TIME = Section('time stepping', {
                  low=0.0, open_low=True, high=1.0, nullable=True),
     'substeps': Field('int', 'substeps inside each output step (time.adaptive, if given, may choose more)',
                       1, low=1, high=1024),
+    'integrator': Field('choice', 'explicit: a substep adds up the effects\' velocity changes and moves once '
+                        '(the reference); sweeps: a substep takes the shape-matching damping, the other effects\' '
+                        'changes and the walls together in time.sweeps passes, which holds at long substeps',
+                        'explicit', choices=('explicit', 'sweeps')),
+    'sweeps': Field('int', 'with integrator sweeps: passes per substep (more: closer to the damping\'s exact '
+                    'decay, each about a fifth of a substep\'s cost)', 8, low=1, high=64, tested=(1, 16)),
     'adaptive': Section('substeps inside each output step, chosen every step so that each limit below holds '
                         '(omit: one step of dt); the output rate stays 1 / dt', {
                             'cfl': Field('float', 'a particle moves at most this many spacings in a substep',
                                          0.4, low=0.0, open_low=True, high=1.0, tested=(0.1, 1.0)),
                             'force': Field('float', 'substep <= force * sqrt(spacing / largest acceleration)',
                                            0.25, low=0.0, open_low=True, high=1.0, tested=(0.1, 1.0)),
-                            'sound': Field('float', 'with sph: substep <= sound * kernel support / sound_speed',
+                            'sound': Field('float', 'with sph and integrator explicit: substep <= sound * kernel support / sound_speed',
                                            0.4, low=0.0, open_low=True, high=1.0, tested=(0.1, 1.0)),
                             'max_substeps': Field('int', 'most substeps in one output step', 16, low=1, high=1024),
                         }, optional=True),

@@ -128,6 +128,13 @@ class Simulation:
         radii = [e.support for e in self.effects.values() if e.needs_neighbors]
         self.substep.grid = NeighborGrid(self.model.count, max(radii)) if radii else None
         self.dv = np.zeros_like(self.state.x)
+        self.sweeps = scene.time.sweeps if scene.time.integrator == 'sweeps' else None
+        if self.sweeps is not None:
+            for effect in self.effects.values():
+                effect.prepare_sweeps(self.sweeps)
+            self.relaxing = [(k, e) for k, e in self.velocity_effects if e.relaxes]
+            self.forcing = [(k, e) for k, e in self.velocity_effects if not e.relaxes]
+            self._trial = None if self.relaxing else np.empty(self.state.x.shape, dtype=np.float64)
         boxes = [box for box in (e.bounds() for e in self.effects.values()) if box is not None]
         self.guard = Guard(scene.guard, scene.spacing, self.dt, self.model.count, boxes)
         self.rollback = self.guard.params.on_failure == 'rollback'
@@ -350,13 +357,11 @@ class Simulation:
                 sub.grid.build(state.x)
             dv[:] = 0.0
             lap('neighbors')
-            for name, effect in self.velocity_effects:
-                before = self._watched_dv()
-                effect.add_velocity(state, sub, dv)
-                if self._bad_effect is None and not math.isfinite(_max_norm2(dv)):
-                    self._bad_effect = name
-                self._blame(name, before)
-                lap(name)
+            if self.sweeps is None:
+                self._add_velocities(self.velocity_effects, lambda effect: effect.add_velocity(state, sub, dv), lap)
+            else:
+                self._add_velocities(self.forcing, lambda effect: effect.add_velocity(state, sub, dv), lap)
+                self._relax(lap)
             if self.control is not None:
                 before = self._watched_dv()
                 self.control.adjust_velocity(sub, dv)
@@ -372,6 +377,32 @@ class Simulation:
             state.time = t_start + (k + 1) * h
         state.step += 1
         state.time = state.step * self.dt
+
+    def _add_velocities(self, effects, call, lap):
+        """call(effect) for each (name, effect), each checked for a non-finite dv, blamed and timed."""
+        for name, effect in effects:
+            before = self._watched_dv()
+            call(effect)
+            if self._bad_effect is None and not math.isfinite(_max_norm2(self.dv)):
+                self._bad_effect = name
+            self._blame(name, before)
+            lap(name)
+
+    def _relax(self, lap):
+        """time.integrator sweeps: the relaxing effects take the substep's change so far (the forcing) into their
+        sweeps; with none, the walls limit the velocity the change leaves (speculative contact) once."""
+        state, sub, dv = self.state, self.substep, self.dv
+        if self.relaxing:
+            self._add_velocities(self.relaxing, lambda effect: effect.relax(state, sub, dv, self.sweeps,
+                                                                           self._limit_velocity), lap)
+            return
+        np.add(state.v, dv, out=self._trial)
+        self._limit_velocity(self._trial)
+        np.subtract(self._trial, state.v, out=dv)
+
+    def _limit_velocity(self, v):
+        for _, effect in self.collision_effects:
+            effect.limit_velocity(self.state, self.substep.h, v)
 
     def _watched_dv(self):
         return None if self._watch is None else self.dv[self._watch[0]].astype(np.float64)

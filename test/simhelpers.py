@@ -11,8 +11,8 @@ UPSIDE_DOWN = [0.0, 1.0, 0.0, 0.0]  # a keyframe orientation: half a turn about 
 FLOOR = {'box': {'min': [-1.0, -1.0, 0.0], 'max': [1.0, 1.0, 2.0]}, 'friction': 0.3, 'restitution': 0.0}
 
 
-def scene(bodies, effects, dt=0.002, spacing=0.01, cfl=None, **top):
-    data = {'spacing': spacing, 'bodies': copy.deepcopy(bodies), 'time': {'dt': dt, 'cfl': cfl},
+def scene(bodies, effects, dt=0.002, spacing=0.01, cfl=None, time=None, **top):
+    data = {'spacing': spacing, 'bodies': copy.deepcopy(bodies), 'time': {'dt': dt, 'cfl': cfl, **(time or {})},
             'effects': copy.deepcopy(effects), **top}
     return scene_from_dict(data, source='<test>')
 
@@ -98,3 +98,23 @@ def demanding_scene(keyframes, steps=150):
     data['keyframes'] = keyframes
     data['time']['steps'] = steps
     return data
+
+
+def numpy_limit(x, v, points, normals, h, mu, e):
+    """Speculative contact by the formula: a normal velocity below -depth / h becomes that plus e times the excess
+    turned back, the tangential part cut by mu times the change (never past zero)."""
+    v = v.astype(np.float64).copy()
+    for p, n in zip(points, normals):
+        depth = (x.astype(np.float64) - p) @ n
+        vn = v @ n
+        least = -np.maximum(depth, 0.0) / h
+        hit = vn < least
+        after = least + e * (least - vn)
+        change = after - vn
+        vt = v - vn[:, None] * n
+        speed_t = np.linalg.norm(vt, axis=1)
+        with np.errstate(divide='ignore', invalid='ignore'):
+            scale = np.where(speed_t > mu * change, 1 - mu * change / speed_t, 0.0)
+        v[hit] = scale[hit, None] * vt[hit] + after[hit, None] * n
+    return v
+

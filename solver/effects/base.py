@@ -11,6 +11,7 @@ class EffectBase:
     blend = None              # blend.VISCOUS or blend.ELASTIC: weighted by alpha in equation 1, else weight 1
     needs_neighbors = False   # reads substep.grid, the step's shared NeighborGrid (then defines `support`, m)
     steers_reference = False  # has steer_reference(target, s): the keyframe method `reference` moves its shape
+    relaxes = False           # time.integrator sweeps: relax(state, substep, dv, sweeps, limit) replaces add_velocity
 
     @staticmethod
     def check(params, source):
@@ -27,6 +28,13 @@ class EffectBase:
 
     def state_changed(self):
         """The particles were reordered or a step was rolled back: drop what was derived from their order."""
+
+    def prepare_sweeps(self, sweeps):
+        """time.integrator sweeps, `sweeps` a substep: allocate what relax() needs, once, before the first step."""
+
+    def limit_velocity(self, state, h, v):
+        """Collision effects, time.integrator sweeps: change v (N x 3, float64, in place) so that no particle
+        ends a substep of h behind a wall, as the contact would leave it (speculative contact)."""
 
     def largest_substep(self, adaptive):
         """The longest substep (s) this effect is stable at, under time.adaptive's limits (`adaptive`)."""

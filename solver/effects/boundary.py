@@ -81,6 +81,34 @@ def _solve_walls(x, v, points, normals, friction, restitution):
             v[i, 2] = scale * t2 + vn_after * n2
 
 
+@njit(cache=True, parallel=True)
+def _limit_walls(x, v, points, normals, h, friction, restitution):
+    """Speculative contact: a normal velocity that would carry a particle behind a wall within h becomes the
+    one that ends it on the wall, plus the restitution's share of the excess turned back (at the wall: -e vn,
+    as _solve_walls leaves it); the tangential speed drops by friction times that change, never past zero."""
+    for i in prange(x.shape[0]):
+        for k in range(points.shape[0]):
+            n0, n1, n2 = normals[k, 0], normals[k, 1], normals[k, 2]
+            depth = ((x[i, 0] - points[k, 0]) * n0 + (x[i, 1] - points[k, 1]) * n1
+                     + (x[i, 2] - points[k, 2]) * n2)
+            vn = v[i, 0] * n0 + v[i, 1] * n1 + v[i, 2] * n2
+            least = -max(depth, 0.0) / h
+            if vn >= least:
+                continue
+            after = least + restitution * (least - vn)
+            change = after - vn
+            t0 = v[i, 0] - vn * n0
+            t1 = v[i, 1] - vn * n1
+            t2 = v[i, 2] - vn * n2
+            vt = np.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
+            scale = 0.0
+            if vt > friction * change:
+                scale = 1.0 - friction * change / vt
+            v[i, 0] = scale * t0 + after * n0
+            v[i, 1] = scale * t1 + after * n1
+            v[i, 2] = scale * t2 + after * n2
+
+
 class Effect(EffectBase):
     stage = 'collision'
 
@@ -100,3 +128,6 @@ class Effect(EffectBase):
 
     def collide(self, state, substep):
         _solve_walls(state.x, state.v, self.points, self.normals, self.friction, self.restitution)
+
+    def limit_velocity(self, state, h, v):
+        _limit_walls(state.x, v, self.points, self.normals, h, self.friction, self.restitution)

@@ -301,6 +301,148 @@ def _eval_goal_velocity(x, v, ref, table, counts, rot, c_ref, c_cur, vel, spin, 
 
 
 @njit(cache=True, parallel=True)
+def _eval_goal_offsets(x, ref, table, counts, rot, c_ref, c_cur, gain, out):
+    """out_i = gain (goal_i - x_i), goal_i the mean of its clusters' goals: the sweeps integrator's goal
+    velocity, held over the sweeps of a substep (positions do not move within them)."""
+    for i in prange(x.shape[0]):
+        g0 = 0.0
+        g1 = 0.0
+        g2 = 0.0
+        for kk in range(counts[i]):
+            j = table[i, kk]
+            p0 = ref[i, 0] - c_ref[j, 0]
+            p1 = ref[i, 1] - c_ref[j, 1]
+            p2 = ref[i, 2] - c_ref[j, 2]
+            r = rot[j]
+            g0 += r[0, 0] * p0 + r[0, 1] * p1 + r[0, 2] * p2
+            g1 += r[1, 0] * p0 + r[1, 1] * p1 + r[1, 2] * p2
+            g2 += r[2, 0] * p0 + r[2, 1] * p1 + r[2, 2] * p2
+            g0 += c_cur[j, 0]
+            g1 += c_cur[j, 1]
+            g2 += c_cur[j, 2]
+        inv = 1.0 / counts[i]
+        out[i, 0] = gain * (g0 * inv - x[i, 0])
+        out[i, 1] = gain * (g1 * inv - x[i, 1])
+        out[i, 2] = gain * (g2 * inv - x[i, 2])
+
+
+@njit(cache=True, parallel=True)
+def _eval_inverse_inertia(x, table, counts, weights, c_cur, out):
+    """Per cluster, its inertia tensor about the centre c_cur inverted (regularised as _spin does), as the six
+    entries 00, 01, 02, 11, 12, 22: fixed over a substep's sweeps, so each sweep only sums momenta."""
+    for j in prange(x.shape[0]):
+        c0, c1, c2 = c_cur[j, 0], c_cur[j, 1], c_cur[j, 2]
+        q00 = 0.0
+        q11 = 0.0
+        q22 = 0.0
+        q01 = 0.0
+        q02 = 0.0
+        q12 = 0.0
+        for kk in range(counts[j]):
+            i = table[j, kk]
+            wi = weights[i]
+            q0 = x[i, 0] - c0
+            q1 = x[i, 1] - c1
+            q2 = x[i, 2] - c2
+            q00 += wi * q0 * q0
+            q11 += wi * q1 * q1
+            q22 += wi * q2 * q2
+            q01 += wi * q0 * q1
+            q02 += wi * q0 * q2
+            q12 += wi * q1 * q2
+        trace = q00 + q11 + q22
+        ixx, iyy, izz, ixy, ixz, iyz = trace - q00, trace - q11, trace - q22, -q01, -q02, -q12
+        reg = 1e-9 * (ixx + iyy + izz) + 1e-30
+        a, b, c = ixx + reg, iyy + reg, izz + reg
+        e00 = b * c - iyz * iyz
+        e01 = ixz * iyz - ixy * c
+        e02 = ixy * iyz - ixz * b
+        det = a * e00 + ixy * e01 + ixz * e02
+        out[j, 0] = e00 / det
+        out[j, 1] = e01 / det
+        out[j, 2] = e02 / det
+        out[j, 3] = (a * c - ixz * ixz) / det
+        out[j, 4] = (ixy * ixz - a * iyz) / det
+        out[j, 5] = (a * b - ixy * ixy) / det
+
+
+@njit(cache=True, parallel=True)
+def _eval_cluster_motion(x, v, table, counts, weights, c_cur, inv_inertia, vel, spin):
+    """Per cluster, the rigid motion of velocities v: weighted mean velocity, and angular velocity I^-1 L about
+    the centre c_cur (momenta only; the inverse inertia comes from _eval_inverse_inertia)."""
+    for j in prange(x.shape[0]):
+        c0, c1, c2 = c_cur[j, 0], c_cur[j, 1], c_cur[j, 2]
+        wsum = 0.0
+        u0 = 0.0
+        u1 = 0.0
+        u2 = 0.0
+        l0 = 0.0
+        l1 = 0.0
+        l2 = 0.0
+        for kk in range(counts[j]):
+            i = table[j, kk]
+            wi = weights[i]
+            q0 = x[i, 0] - c0
+            q1 = x[i, 1] - c1
+            q2 = x[i, 2] - c2
+            w0 = wi * v[i, 0]
+            w1 = wi * v[i, 1]
+            w2 = wi * v[i, 2]
+            wsum += wi
+            u0 += w0
+            u1 += w1
+            u2 += w2
+            l0 += q1 * w2 - q2 * w1
+            l1 += q2 * w0 - q0 * w2
+            l2 += q0 * w1 - q1 * w0
+        e = inv_inertia[j]
+        vel[j, 0] = u0 / wsum
+        vel[j, 1] = u1 / wsum
+        vel[j, 2] = u2 / wsum
+        spin[j, 0] = e[0] * l0 + e[1] * l1 + e[2] * l2
+        spin[j, 1] = e[1] * l0 + e[3] * l1 + e[4] * l2
+        spin[j, 2] = e[2] * l0 + e[4] * l1 + e[5] * l2
+
+
+@njit(cache=True, parallel=True)
+def _sweep(x, v, table, counts, c_cur, vel, spin, goal_velocity, share, out):
+    """out_i = v_i + share (rigid_i + goal_velocity_i - v_i), rigid_i the mean over i's clusters of their rigid
+    motion at x_i: sum_j (vel_j - spin_j x c_j) and sum_j spin_j are gathered, then crossed with x_i once."""
+    for i in prange(x.shape[0]):
+        a0 = 0.0
+        a1 = 0.0
+        a2 = 0.0
+        s0 = 0.0
+        s1 = 0.0
+        s2 = 0.0
+        for kk in range(counts[i]):
+            j = table[i, kk]
+            w0, w1, w2 = spin[j, 0], spin[j, 1], spin[j, 2]
+            a0 += vel[j, 0] - (w1 * c_cur[j, 2] - w2 * c_cur[j, 1])
+            a1 += vel[j, 1] - (w2 * c_cur[j, 0] - w0 * c_cur[j, 2])
+            a2 += vel[j, 2] - (w0 * c_cur[j, 1] - w1 * c_cur[j, 0])
+            s0 += w0
+            s1 += w1
+            s2 += w2
+        inv = 1.0 / counts[i]
+        x0, x1, x2 = x[i, 0], x[i, 1], x[i, 2]
+        r0 = (a0 + s1 * x2 - s2 * x1) * inv
+        r1 = (a1 + s2 * x0 - s0 * x2) * inv
+        r2 = (a2 + s0 * x1 - s1 * x0) * inv
+        out[i, 0] = v[i, 0] + share * (r0 + goal_velocity[i, 0] - v[i, 0])
+        out[i, 1] = v[i, 1] + share * (r1 + goal_velocity[i, 1] - v[i, 1])
+        out[i, 2] = v[i, 2] + share * (r2 + goal_velocity[i, 2] - v[i, 2])
+
+
+@njit(cache=True, parallel=True)
+def _add_share(v, dv, share):
+    """v += share dv (the part of the other effects' velocity change one sweep takes)."""
+    for i in prange(v.shape[0]):
+        for k in range(3):
+            v[i, k] += share * dv[i, k]
+
+
+@njit(cache=True, parallel=True)
 def _blend_shapes(a, b, s, out):
     """out = a + s (b - a): the reference moved toward a keyframe shape (equation 4)."""
     for i in prange(a.shape[0]):
@@ -352,6 +494,7 @@ class History:
 class Effect(EffectBase):
     blend = ELASTIC
     steers_reference = True
+    relaxes = True
 
     def __init__(self, params, model, weight, dt):
         n = model.count
@@ -454,6 +597,46 @@ class Effect(EffectBase):
         closing = share_of_time(substep.h, self.response_time)  # of the gap to the goal in h: never past it
         _eval_goal_velocity(state.x, state.v, ref, self.clusters.table, self.clusters.counts, self.rot, self.c_ref,
                             self.c_cur, self.vel, self.spin, closing / substep.h, 1.0, applied, dv)
+
+    def prepare_sweeps(self, sweeps):
+        # a rotation's error enters each sweep's goal velocity once, so it is taken `sweeps` times: the extraction
+        # may iterate that many times more (it stops at its tolerance, so a converged cluster costs nothing more)
+        self.iterations *= sweeps
+        n = self.c_cur.shape[0]
+        self.trial = np.empty((n, 3), dtype=np.float64)  # the velocity being swept, and the next sweep's
+        self.trial_next = np.empty((n, 3), dtype=np.float64)
+        self.goal_velocity = np.empty((n, 3), dtype=np.float64)
+        self.inv_inertia = np.empty((n, 6), dtype=np.float64)
+
+    def relax(self, state, substep, dv, sweeps, limit):
+        """The sweeps integrator's velocity (time.integrator: sweeps). The damping toward the clusters' rigid
+        motion is the stiff part of the material (rate w / damping_time, 800/s by default): one pull per
+        substep, as the explicit step takes it, spreads a change one cluster further per substep, so a long
+        substep leaves the body too soft and splashes at an impact. Here a substep's pull is taken in
+        `sweeps` passes of h / sweeps, each with its share of the other effects' change `dv` and the walls'
+        limit (`limit(v)`, in place) before it, positions and rotations held; dv becomes the total change."""
+        ref = self._reference_for(state, substep)
+        table, counts = self.clusters.table, self.clusters.counts
+        if self.lagged:
+            _drop_torn_members(state.x, table, counts, self.tear_radius)
+        _eval_member_weights(counts, state.mass, self.weights)
+        self._solve(state, ref)
+        h = substep.h
+        _eval_goal_offsets(state.x, ref, table, counts, self.rot, self.c_ref, self.c_cur,
+                           share_of_time(h, self.response_time) / h, self.goal_velocity)
+        _eval_inverse_inertia(state.x, table, counts, self.weights, self.c_cur, self.inv_inertia)
+        share = share_of_time(self.weight * h / sweeps, self.damping_time)
+        v, nxt = self.trial, self.trial_next
+        v[:] = state.v
+        for _ in range(sweeps):
+            _add_share(v, dv, 1.0 / sweeps)
+            limit(v)
+            _eval_cluster_motion(state.x, v, table, counts, self.weights, self.c_cur, self.inv_inertia, self.vel,
+                                 self.spin)
+            _sweep(state.x, v, table, counts, self.c_cur, self.vel, self.spin, self.goal_velocity, share, nxt)
+            v, nxt = nxt, v
+        limit(v)
+        np.subtract(v, state.v, out=dv)
 
     def profile(self, state, substep, dv):
         """The kernels of one substep, clusters rebuilt once per refresh_time (a moving reference)."""

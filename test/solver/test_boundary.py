@@ -1,6 +1,6 @@
 """Walls against a numpy reference, and a fast body thrown at a wall stays in."""
 import numpy as np
-from simhelpers import simulate
+from simhelpers import numpy_limit, simulate
 
 from solver.effects import boundary
 
@@ -41,3 +41,26 @@ def test_fast_body_thrown_at_a_wall_stays_inside_and_finite():
     assert frame.is_finite()
     p = frame.positions
     assert p.min(axis=0).min() >= -0.2 - 1e-6 and p[:, :2].max() <= 0.2 + 1e-6 and p[:, 2].min() >= -1e-6
+
+
+def test_speculative_walls_match_numpy_reference(rng):
+    points = np.array([[0, 0, 0], [0, 0, 0], [1, 1, 1]], dtype=np.float64)
+    normals = np.array([[0, 0, 1], [1, 0, 0], [-1, -1, -1]], dtype=np.float64) / np.array([[1], [1], [np.sqrt(3)]])
+    x = rng.uniform(-0.1, 1.1, size=(2000, 3)).astype(np.float32)
+    v = rng.normal(scale=20.0, size=(2000, 3))
+    want = numpy_limit(x, v, points, normals, 0.01, 0.4, 0.3)
+    boundary._limit_walls(x, v, points, normals, 0.01, 0.4, 0.3)
+    assert np.abs(v - want).max() < 1e-9 * np.abs(want).max()
+    assert (np.abs(want - numpy_limit(x, want, points, normals, 0.01, 0.0, 0.0)) > 0).sum() < 0.2 * want.size
+
+
+def test_speculative_walls_stop_a_particle_on_the_wall_within_the_substep():
+    points, normals = np.zeros((1, 3)), np.array([[0.0, 0.0, 1.0]])
+    x = np.array([[0.0, 0.0, 0.003]], dtype=np.float32)
+    v = np.array([[0.5, 0.0, -2.0]])
+    boundary._limit_walls(x, v, points, normals, 0.01, 0.1, 0.0)
+    assert abs(v[0, 2] + 0.3) < 1e-7                # 3 mm in 10 ms: it ends on the wall, no further (float32 x)
+    assert abs(v[0, 0] - (0.5 - 0.1 * 1.7)) < 1e-8  # Coulomb: mu times the normal change off the tangential speed
+    free = np.array([[0.5, 0.0, -0.2]])
+    boundary._limit_walls(x, free, points, normals, 0.01, 0.1, 0.0)
+    assert free.tolist() == [[0.5, 0.0, -0.2]]  # 2 mm in 10 ms does not reach it: untouched

@@ -1,8 +1,10 @@
 """Shape matching against a numpy reference, and the elastic claims: rigid
 motion costs nothing, a squash springs back, momentum is conserved."""
 import numpy as np
-from simhelpers import best_fit_rms, scene
+import pytest
+from simhelpers import best_fit_rms, numpy_limit, scene
 
+from solver.effects import boundary
 from solver.effects import shape_matching as sm
 from solver.neighbors import NeighborGrid
 from solver.simulation import Simulation
@@ -104,8 +106,10 @@ def test_lagged_reference_keeps_part_of_a_deformation():
     assert kept['lagged'] > 0.5 * best_fit_rms(rest, rest * [1.25, 1.25, 0.5])
 
 
-def test_shape_matching_conserves_linear_and_angular_momentum(rng):
-    sim = Simulation(scene(BLOB, {'shape_matching': {'reference': 'lagged', 'response_time': 0.00288539, 'damping_time': 0.0}}))
+@pytest.mark.parametrize('integrator', ['explicit', 'sweeps'])
+def test_shape_matching_conserves_linear_and_angular_momentum(rng, integrator):
+    sim = Simulation(scene(BLOB, {'shape_matching': {'reference': 'lagged', 'response_time': 0.00288539, 'damping_time': 0.0}},
+                           time={'integrator': integrator}))
     sim.state.v[:] = rng.normal(scale=0.3, size=sim.state.v.shape)
     m = sim.model.mass.astype(np.float64)
     mom = lambda: (m[:, None] * sim.state.v).sum(0)
@@ -135,3 +139,39 @@ def test_torn_links_are_dropped_exactly_as_numpy_filters_them(rng):
         before = grid.neighbors_of(j)
         keep = before[np.linalg.norm(moved[before] - moved[j], axis=1) < 0.025]
         assert table[j, :counts[j]].tolist() == keep.tolist()
+
+
+def test_relax_matches_its_sweeps_done_with_numpy(rng):
+    """The sweeps integrator's shape matching: each sweep takes its share of the forcing, the walls' limit, then the
+    explicit update of a substep of h / sweeps (toward rigid motion plus the goal velocity of the whole substep)."""
+    d, h, sweeps = 0.01, 0.008, 3
+    sim = Simulation(scene(BLOB, {'shape_matching': {'reference': 'rest', 'response_time': 0.0189824,
+                                                     'damping_time': 0.000994}},
+                          dt=h, time={'integrator': 'sweeps', 'sweeps': sweeps}))
+    ref = sim.model.rest_positions
+    x = np.ascontiguousarray((ref @ rotation([1, 2, 3], 0.4).T) * [1.1, 0.9, 1.0] + [0, 0, 0.002]
+                             + rng.normal(scale=0.001, size=ref.shape), dtype=np.float32)
+    v = rng.normal(size=ref.shape).astype(np.float32)
+    forcing = rng.normal(scale=0.05, size=ref.shape).astype(np.float32)
+    effect = sim.effects['shape_matching']
+    effect.iterations = 100
+    sim.state.x[:] = x
+    sim.state.v[:] = v
+    floor = x[:, 2].min() + 0.004  # a wall through the body's bottom layers, so that the limit acts
+    points, normals = np.array([[0.0, 0.0, floor]]), np.array([[0.0, 0.0, 1.0]])
+
+    def limit(u):
+        boundary._limit_walls(sim.state.x, u, points, normals, h, 0.3, 0.0)
+
+    dv = forcing.copy()
+    effect.relax(sim.state, sim.substep, dv, sweeps, limit)
+    share = 1.0 - np.exp(-h / sweeps / 0.000994)  # weight 1: no alpha in this scene
+    closing = 1.0 - np.exp(-h / 0.0189824)
+    want = v.astype(np.float64)
+    for _ in range(sweeps):
+        want = numpy_limit(x, want + forcing / sweeps, points, normals, h, 0.3, 0.0)
+        want = want + numpy_shape_matching(x, want, ref, sim.model.mass.astype(np.float64), 1.8 * d,
+                                           share * closing / h, share)
+    want = numpy_limit(x, want, points, normals, h, 0.3, 0.0)
+    assert np.abs(dv - (want - v)).max() < 1e-4 * np.abs(want - v).max()
+    assert (want[:, 2] < -(x[:, 2] - floor) / h + 1e-6).any()  # some particles are stopped on the wall

@@ -15,6 +15,7 @@ from solver.effects import classes
 from solver.simulation import Simulation
 
 BALL = [{'shape': 'sphere', 'center': [0.0, 0.0, 0.1], 'radius': 0.05}]
+BOTH = pytest.mark.parametrize('integrator', ['explicit', 'sweeps'])
 FREE_FALL = r'''
 import json, sys
 import numpy as np
@@ -59,26 +60,28 @@ def test_blend_weights_are_equation_1_and_zero_weight_effects_are_not_built():
     assert fluid_only.effects['sph'].weight == 1.0
 
 
-def drop(alpha, reference):
+def drop(alpha, reference, integrator):
     shape_matching = {'reference': reference, 'response_time': 0.00288539}
     effects = {'gravity': {}, 'sph': {}, 'shape_matching': shape_matching, 'boundary': FLOOR}
-    sim, frame = simulate(BALL, effects, steps=300, alpha=alpha)  # 0.6 s: fallen 5 cm and settled
+    sim, frame = simulate(BALL, effects, steps=300, alpha=alpha,  # 0.6 s: fallen 5 cm and settled
+                          time={'integrator': integrator})
     return aspect_ratio(frame.positions), frame
 
 
-def test_fluid_drop_spreads_while_elastic_drop_keeps_its_aspect_ratio():
-    fluid, f1 = drop(1.0, 'lagged')
-    elastic, f0 = drop(0.0, 'rest')
+@BOTH
+def test_fluid_drop_spreads_while_elastic_drop_keeps_its_aspect_ratio(integrator):
+    fluid, f1 = drop(1.0, 'lagged', integrator)
+    elastic, f0 = drop(0.0, 'rest', integrator)
     assert f1.is_finite() and f0.is_finite()
     # measured: fluid about 140 (a one-particle puddle), elastic about 1.1 (the ball was 1.0)
     assert fluid > 20.0
     assert 0.85 < elastic < 1.3
 
 
-def pull_apart(speed):
+def pull_apart(speed, integrator):
     """The default slime material (alpha 0.2, lag 0.1 s, response 20 ms, tear_stretch 1.5) as a bar."""
     sim = Simulation(scene([{'shape': 'box', 'size': [0.12, 0.04, 0.04]}], {'sph': {}, 'shape_matching': {}},
-                           alpha=0.2))
+                           alpha=0.2, time={'integrator': integrator}))
     left = sim.state.x[:, 0] < 0
     sim.state.v[left, 0] = -speed
     sim.state.v[~left, 0] = speed
@@ -87,19 +90,21 @@ def pull_apart(speed):
     return connected_components(frame.positions, 1.8 * 0.01)[1], float(frame.fields['speed'].max())
 
 
-def test_fast_pull_tears_the_body_and_slow_ones_do_not():
-    fast, fast_speed = pull_apart(3.0)
+@BOTH
+def test_fast_pull_tears_the_body_and_slow_ones_do_not(integrator):
+    fast, fast_speed = pull_apart(3.0, integrator)
     assert len(fast) >= 2 and fast[1] > 0.3 * fast.sum()  # two real pieces, not a few strays
     assert fast_speed < 3.0  # torn links let go: no snap-back faster than the pull
     for speed in (1.0, 0.05):
-        pieces, _ = pull_apart(speed)
+        pieces, _ = pull_apart(speed, integrator)
         assert len(pieces) == 1
 
 
-def two_blobs_pushed_together(reference):
+def two_blobs_pushed_together(reference, integrator):
     bodies = [{'shape': 'sphere', 'center': [-0.045, 0, 0], 'radius': 0.03, 'velocity': [0.2, 0, 0]},
               {'shape': 'sphere', 'center': [0.045, 0, 0], 'radius': 0.03, 'velocity': [-0.2, 0, 0]}]
-    sim = Simulation(scene(bodies, {'sph': {}, 'shape_matching': {'reference': reference}}, alpha=0.5))
+    sim = Simulation(scene(bodies, {'sph': {}, 'shape_matching': {'reference': reference}}, alpha=0.5,
+                           time={'integrator': integrator}))
     for _ in range(500):  # 1 s, most of it in contact
         frame = sim.step()
     clusters, body = sim.effects['shape_matching'].clusters, sim.model.body
@@ -107,18 +112,21 @@ def two_blobs_pushed_together(reference):
     return connected_components(frame.positions, 1.8 * 0.01)[1], cross
 
 
-def test_blobs_kept_in_contact_merge_into_one_body():
-    sizes, cross = two_blobs_pushed_together('lagged')
+@BOTH
+def test_blobs_kept_in_contact_merge_into_one_body(integrator):
+    sizes, cross = two_blobs_pushed_together('lagged', integrator)
     assert len(sizes) == 1
     assert cross > 50  # clusters now span both blobs: they move as one elastic body
-    sizes_rest, cross_rest = two_blobs_pushed_together('rest')
+    sizes_rest, cross_rest = two_blobs_pushed_together('rest', integrator)
     assert cross_rest == 0  # without the lagged reference they never link
 
 
-def test_reordering_particles_changes_no_result():
+@BOTH
+def test_reordering_particles_changes_no_result(integrator):
     effects = {'gravity': {}, 'sph': {}, 'shape_matching': {}, 'boundary': FLOOR}
-    _, plain = simulate(BALL, effects, steps=40, alpha=0.5, reorder_every=0)
-    sim, sorted_ = simulate(BALL, effects, steps=40, alpha=0.5, reorder_every=3)
+    time = {'integrator': integrator}
+    _, plain = simulate(BALL, effects, steps=40, alpha=0.5, reorder_every=0, time=time)
+    sim, sorted_ = simulate(BALL, effects, steps=40, alpha=0.5, reorder_every=3, time=time)
     assert not np.array_equal(sim.state.ids, np.arange(sim.model.count))  # it did reorder
     assert np.abs(plain.positions - sorted_.positions).max() < 1e-5
     assert np.array_equal(plain.fields['body'], sorted_.fields['body'])
@@ -141,13 +149,16 @@ def test_warm_up_compiles_on_a_tiny_copy_and_leaves_the_simulation_untouched():
     assert seconds > 0 and sim.state.step == 0 and np.array_equal(sim.state.x, x0)
 
 
-def test_default_slime_squashes_springs_part_way_back_and_keeps_the_rest():
+@BOTH
+def test_default_slime_squashes_springs_part_way_back_and_keeps_the_rest(integrator):
     """The product's claim, on the drop scene's material (the default slime) with a smaller ball (16 cm)."""
     from dataclasses import replace
 
     from solver.scene import load_scene
+    from solver.schema import Params
     base = load_scene('config/scenes/drop.yaml')
-    sim = Simulation(replace(base, bodies=[type(base.bodies[0])(base.bodies[0], radius=0.08)]))
+    sim = Simulation(replace(base, bodies=[type(base.bodies[0])(base.bodies[0], radius=0.08)],
+                             time=Params(base.time, integrator=integrator)))
     h0 = float(np.ptp(sim.state.x[:, 2]))
     heights = []
     for _ in range(400):  # 0.8 s: falls 9 cm, hits, rebounds, settles
@@ -185,3 +196,18 @@ def test_a_cfl_number_rising_over_half_is_one_warning_each_time_it_rises():
     assert not sim.step().events  # fell below
     sim.state.v[:] = [10.0, 0, 0]
     assert [e.kind for e in sim.step().events] == ['warning']  # and rose again
+
+
+def test_sweeps_keep_a_slime_ball_in_free_fall_rigid_and_falling_as_the_explicit_step_does():
+    """The rigid motion is what the sweeps never damp: a slime ball (sph and shape matching) falling with no wall in
+    reach, 2 substeps of 8.3 ms, falls exactly as symplectic Euler does and keeps its shape."""
+    effects = {'gravity': {}, 'sph': {}, 'shape_matching': {}}
+    sim = Simulation(scene(BALL, effects, dt=1 / 60, alpha=0.2, time={'integrator': 'sweeps', 'substeps': 2}))
+    x0 = sim.state.x.astype(np.float64)
+    for _ in range(30):
+        frame = sim.step()
+    n, h, g = 60, 1 / 120, 9.81
+    drop = x0[:, 2] - frame.positions[:, 2]
+    assert np.mean(drop) == pytest.approx(g * h * h * n * (n + 1) / 2, rel=1e-4)  # 1.25 m in 0.5 s
+    shape = frame.positions - frame.positions.mean(axis=0) - (x0 - x0.mean(axis=0))
+    assert np.abs(shape).max() < 1e-4  # m: 1% of a spacing
