@@ -1,11 +1,13 @@
 """Real time: simulated seconds per wall second end to end, the longest gap between clouds, the particle budget.
 
     .venv/bin/python bench/bench_realtime.py [--steps 42] [--sizes 1000 2500 5000 10000 20000 50000]
-        [--seconds 0.5] [--out docs/realtime]
+        [--seconds 0.5] [--integrators explicit sweeps] [--out docs/realtime]
 
 (a) The default scene through sim_node as `make run` starts it (as fast as
     possible, publishing, MCAP and rerun recording) and through slime-sim's
-    loop (the solver alone, nothing recorded): simulated seconds per wall
+    loop (the solver alone, nothing recorded), under each integrator
+    (explicit as the scene has it; sweeps with two substeps of 1/120 s,
+    bench_step.under), one after the other: simulated seconds per wall
     second, the share of the node's busy time spent publishing and
     recording (its summary), and the longest wall-time gap between two
     clouds (received by a subscriber in this process) or, for slime-sim,
@@ -39,8 +41,27 @@ import table  # noqa: E402
 DEFAULT = os.path.join(ROOT, 'config/scenes/default.yaml')
 
 
-def through_node(steps, ros):
-    """sim_node on the default scene as make run starts it; a subscriber here times the clouds."""
+def scene_file(integrator, directory):
+    """The default scene stepped by `integrator` (bench_step.under) as a file in `directory` (mesh paths made
+    absolute), for the node and slime-sim, which read scene files."""
+    import yaml
+
+    from bench_step import under
+    from solver.scene import load_scene
+    stepped = under(load_scene(DEFAULT), integrator).time
+    with open(DEFAULT, encoding='utf-8') as f:
+        data = yaml.safe_load(f)
+    for kf in data.get('keyframes', []):
+        kf['mesh'] = os.path.normpath(os.path.join(os.path.dirname(DEFAULT), kf['mesh']))
+    data['time'] = {k: dict(v) if hasattr(v, 'keys') else v for k, v in dict(stepped).items() if v is not None}
+    path = os.path.join(directory, f'default_{integrator}.yaml')
+    with open(path, 'w', encoding='utf-8') as f:
+        yaml.safe_dump(data, f)
+    return path
+
+
+def through_node(steps, ros, scene=DEFAULT):
+    """sim_node on a scene (the default) as make run starts it; a subscriber here times the clouds."""
     from sensor_msgs.msg import PointCloud2
     arrivals = []
     sub = ros.create_subscription(PointCloud2, 'points', lambda _: arrivals.append(time.perf_counter()), 10,
@@ -48,7 +69,7 @@ def through_node(steps, ros):
     with tempfile.TemporaryDirectory() as out:
         summary_path = os.path.join(out, 'summary.json')
         proc = subprocess.Popen(
-            [sys.executable, '-m', 'slime_ros.sim_node', '--ros-args', '-p', f'scene:={DEFAULT}',
+            [sys.executable, '-m', 'slime_ros.sim_node', '--ros-args', '-p', f'scene:={scene}',
              '-p', f'max_steps:={steps}', '-p', 'real_time_factor:=0.0', '-p', f'summary_path:={summary_path}',
              '-p', f'record_mcap:={out}/run.mcap', '-p', f'record_rrd:={out}/run.rrd'],
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -90,27 +111,32 @@ def gaps(arrivals):
     return {'longest_gap_ms': 1e3 * between[-1], 'longest_gap_in_median_gaps': between[-1] / median}
 
 
-def end_to_end(steps, ros, load):
-    rows = [through_node(steps, ros)]
-    _, summary, arrivals = through_solver(DEFAULT, steps)
-    rows.append({'run': 'slime-sim loop (solver only)', 'steps': summary['steps'],
-                 'simulated_s_per_wall_s': summary['simulated_seconds_per_wall_second'], 'output_share': 0.0,
-                 **gaps(arrivals), 'clouds_received': len(arrivals),
-                 'output_step_ms': 1e3 * summary['dt']})
+def end_to_end(steps, ros, load, scenes):
+    """Each integrator's scene through the node and through slime-sim's loop, alternating."""
+    rows = []
+    for integrator, scene in scenes.items():
+        rows.append({'integrator': integrator, **through_node(steps, ros, scene)})
+        _, summary, arrivals = through_solver(scene, steps)
+        rows.append({'integrator': integrator, 'run': 'slime-sim loop (solver only)', 'steps': summary['steps'],
+                     'simulated_s_per_wall_s': summary['simulated_seconds_per_wall_second'], 'output_share': 0.0,
+                     **gaps(arrivals), 'clouds_received': len(arrivals),
+                     'output_step_ms': 1e3 * summary['dt']})
     return [{'load': load, **r} for r in rows]
 
 
-def budget(sizes, seconds):
+def budget(sizes, seconds, scenes):
     from solver.scene import load_scene
     steps = max(2, round(seconds / load_scene(DEFAULT).time.dt))
     rows = []
     for n in sizes:
-        sim, summary, arrivals = through_solver(DEFAULT, steps + 1, n, tune_threads=False)  # 2 threads, quiet
-        wall = arrivals[-1] - arrivals[0]  # from the first frame: its step pairs the keyframe in the step
-        rows.append({'particles': sim.model.count, 'simulated_s_per_wall_s': steps * sim.dt / wall,
-                     'ms_per_output_step': 1e3 * wall / steps, 'mean_substeps': summary['substeps']['mean']})
-        print(f"  {sim.model.count:7d} particles: {rows[-1]['simulated_s_per_wall_s']:.3f} simulated s per wall s",
-              flush=True)
+        for integrator, scene in scenes.items():
+            sim, summary, arrivals = through_solver(scene, steps + 1, n, tune_threads=False)  # 2 threads, quiet
+            wall = arrivals[-1] - arrivals[0]  # from the first frame: its step pairs the keyframe in the step
+            rows.append({'integrator': integrator, 'particles': sim.model.count,
+                         'simulated_s_per_wall_s': steps * sim.dt / wall, 'ms_per_output_step': 1e3 * wall / steps,
+                         'mean_substeps': summary['substeps']['mean']})
+            print(f"  {integrator:8s} {sim.model.count:7d} particles: "
+                  f"{rows[-1]['simulated_s_per_wall_s']:.3f} simulated s per wall s", flush=True)
     return rows
 
 
@@ -125,15 +151,21 @@ def largest_real_time(rows):
 
 
 def plot(rows, at_one, path):
+    """Simulated s per wall s against the particle count, one curve per integrator (at_one: integrator -> the
+    count at 1.0, or None)."""
     plt = table.pyplot()
     fig, ax = plt.subplots(figsize=(6, 4))
-    ax.loglog([r['particles'] for r in rows], [r['simulated_s_per_wall_s'] for r in rows], 'o-')
+    for integrator, count in at_one.items():
+        sel = [r for r in rows if r['integrator'] == integrator]
+        ax.loglog([r['particles'] for r in sel], [r['simulated_s_per_wall_s'] for r in sel], 'o-',
+                  label=f'{integrator}: {count or "no size"} at 1.0')
+        if count:
+            ax.axvline(count, color='grey', lw=0.8, ls='--')
     ax.axhline(1.0, color='grey', lw=0.8)
-    if at_one:
-        ax.axvline(at_one, color='grey', lw=0.8, ls='--')
+    ax.legend()
     ax.set_xlabel('particles (the default material, keyframe included)')
     ax.set_ylabel('simulated s per wall s')
-    ax.set_title(f'real-time budget on 2 cores: {at_one or "no size"} particles at 1.0')
+    ax.set_title('real-time budget on 2 cores')
     fig.tight_layout()
     fig.savefig(path, dpi=90)
 
@@ -143,6 +175,8 @@ def main(argv=None):
     p.add_argument('--steps', type=int, default=42)
     p.add_argument('--sizes', type=int, nargs='+', default=[1000, 2500, 5000, 10000, 20000, 50000])
     p.add_argument('--seconds', type=float, default=0.5)
+    p.add_argument('--integrators', nargs='+', choices=('explicit', 'sweeps'), default=['explicit', 'sweeps'],
+                   help='each run under each (sweeps: substeps of at most 1/120 s)')
     p.add_argument('--out', default=os.path.join(ROOT, 'docs/realtime'))
     args = p.parse_args(argv)
     os.makedirs(args.out, exist_ok=True)
@@ -151,24 +185,28 @@ def main(argv=None):
     import rclpy
     rclpy.init()
     ros = rclpy.create_node('bench_realtime')
-    rows = end_to_end(args.steps, ros, 'quiet')
-    busy = subprocess.Popen(['yes'], stdout=subprocess.DEVNULL)
-    try:
-        rows += end_to_end(args.steps, ros, 'beside yes')
-    finally:
-        busy.kill()
-        busy.wait()
-    ros.destroy_node()
-    rclpy.shutdown()
-    print(f"{'load':12s}{'run':38s}{'sim s/wall s':>14s}{'output':>8s}{'longest gap':>13s}{'in medians':>12s}")
-    for r in rows:
-        print(f"{r['load']:12s}{r['run']:38s}{r['simulated_s_per_wall_s']:14.3f}{100 * r['output_share']:7.1f}%"
-              f"{r['longest_gap_ms']:10.1f} ms{r['longest_gap_in_median_gaps']:12.2f}")
-    table.write_csv(rows, os.path.join(args.out, 'e2e.csv'))
-    print('real-time budget (quiet):')
-    sizes = budget(args.sizes, args.seconds)
-    at_one = largest_real_time(sizes)
-    print(f'largest count at 1.0 simulated s per wall s: {at_one}')
+    with tempfile.TemporaryDirectory() as scenes_dir:
+        scenes = {name: scene_file(name, scenes_dir) for name in args.integrators}
+        rows = end_to_end(args.steps, ros, 'quiet', scenes)
+        busy = subprocess.Popen(['yes'], stdout=subprocess.DEVNULL)
+        try:
+            rows += end_to_end(args.steps, ros, 'beside yes', scenes)
+        finally:
+            busy.kill()
+            busy.wait()
+        ros.destroy_node()
+        rclpy.shutdown()
+        print(f"{'load':12s}{'integrator':11s}{'run':38s}{'sim s/wall s':>14s}{'output':>8s}{'longest gap':>13s}"
+              f"{'in medians':>12s}")
+        for r in rows:
+            print(f"{r['load']:12s}{r['integrator']:11s}{r['run']:38s}{r['simulated_s_per_wall_s']:14.3f}"
+                  f"{100 * r['output_share']:7.1f}%{r['longest_gap_ms']:10.1f} ms{r['longest_gap_in_median_gaps']:12.2f}")
+        table.write_csv(rows, os.path.join(args.out, 'e2e.csv'))
+        print('real-time budget (quiet):')
+        sizes = budget(args.sizes, args.seconds, scenes)
+    at_one = {name: largest_real_time([r for r in sizes if r['integrator'] == name]) for name in args.integrators}
+    print('largest count at 1.0 simulated s per wall s: '
+          + ', '.join(f'{name} {count}' for name, count in at_one.items()))
     table.write_csv(sizes, os.path.join(args.out, 'budget.csv'))
     plot(sizes, at_one, os.path.join(args.out, 'budget.png'))
     return rows, sizes, at_one

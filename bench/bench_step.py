@@ -1,14 +1,17 @@
 """Milliseconds per step, by part, for the default scene at several particle counts.
 
-    .venv/bin/python bench/bench_step.py [--sizes 10000 50000 200000] [--steps 60] [--csv bench/results/step.csv]
+    .venv/bin/python bench/bench_step.py [--sizes 1000 10000 50000 100000] [--steps 60]
+        [--integrators explicit sweeps] [--csv bench/results/step.csv]
 
 The scene's ball (default: config/scenes/default.yaml, the keyframed slime)
 is resized to each count (same spacing and parameters; the ball keeps its
 clearance above the floor and the keyframe is scaled to its volume, resting
-on the floor as before). Each size runs in its own process after the JIT warm-up, takes
+on the floor as before), under each integrator (explicit as the scene has it; sweeps with substeps of at
+most 1/120 s). Each size and integrator runs in its own process after the JIT warm-up, takes
 a few untimed steps, then times --steps steps; the table gives the median of
 each part of a step, the simulated seconds per wall second (dt / median
-step), the warm-up time and the memory held in arrays per particle. A
+step), the cost per 1,000 particles (flat when the step scales linearly), the warm-up time and
+the memory held in arrays per particle. A
 benchmark, not a test: these machines are shared, so compare figures from
 one run only."""
 import argparse
@@ -37,12 +40,30 @@ def array_bytes(*objects):
     return total
 
 
-def resized(scene_path, particles):
-    """A Simulation of the scene with its (first) ball resized to about `particles` particles."""
+SWEEP_SUBSTEP = 0.0083334  # s: sweeps runs take substeps of at most this: two in a scene's 1/60 s (0.0166667)
+
+
+def under(scene, integrator, longest=SWEEP_SUBSTEP):
+    """The scene stepped by `integrator`: explicit with the scene's own time settings; sweeps with fixed substeps
+    of at most `longest` (no time.adaptive) and the scene's time.sweeps."""
+    import math
+
+    from solver.schema import Params
+    if integrator == 'explicit':
+        return replace(scene, time=Params(scene.time, integrator='explicit'))
+    n = max(1, math.ceil(scene.time.dt / longest - 1e-6))
+    return replace(scene, time=Params(scene.time, integrator='sweeps', substeps=n, adaptive=None))
+
+
+def resized(scene_path, particles, integrator=None):
+    """A Simulation of the scene with its (first) ball resized to about `particles` particles (and stepped by
+    `integrator`, if given)."""
     from solver.bodies import sample
     from solver.scene import load_scene
     from solver.simulation import Simulation
     scene = load_scene(scene_path)
+    if integrator is not None:
+        scene = under(scene, integrator)
     body = scene.bodies[0]
     n0 = len(sample(body, scene.spacing, scene.base_dir))
     ratio = (particles / n0) ** (1 / 3)
@@ -54,21 +75,24 @@ def resized(scene_path, particles):
     return Simulation(replace(scene, bodies=[ball], keyframes=keyframes))
 
 
-def measure(scene_path, particles, steps, untimed):
-    sim = resized(scene_path, particles)
+def measure(scene_path, particles, steps, untimed, integrator=None):
+    sim = resized(scene_path, particles, integrator)
     warm = sim.warm_up()
     for _ in range(untimed):
         sim.step_unchecked()
-    samples = []
+    samples, substeps = [], []
     for _ in range(steps):
         before = dict(sim.seconds)
         sim.step_unchecked()
         samples.append({k: sim.seconds[k] - before[k] for k in before})
+        substeps.append(sim.substep.count)
     parts = {k: 1e3 * float(np.median([s[k] for s in samples])) for k in samples[0]}
     total = 1e3 * float(np.median([sum(s.values()) for s in samples]))
     holders = [sim, sim.model, sim.state, *sim.effects.values()] + [g for g in (sim.substep.grid,) if g is not None]
     holders += [e.clusters for e in sim.effects.values() if hasattr(e, 'clusters')]
-    return {'particles': sim.model.count, 'step_ms': total, **{f'{k}_ms': v for k, v in parts.items()},
+    return {'particles': sim.model.count, 'integrator': sim.scene.time.integrator,
+            'mean_substeps': float(np.mean(substeps)), 'step_ms': total,
+            'ms_per_1k_particles': total / (sim.model.count / 1e3), **{f'{k}_ms': v for k, v in parts.items()},
             'frame_ms': median_ms(sim.frame), 'health_check_ms': median_ms(lambda: sim.guard.check(sim.state, 1)),
             'step_save_ms': median_ms(sim.state.save),
             **pair_rates(sim), 'sim_s_per_wall_s': sim.dt / (total / 1e3),
@@ -96,30 +120,34 @@ def pair_rates(sim):
     rates = {'pairs_per_particle': pairs / sim.model.count}
     for name, effect in sim.effects.items():
         if effect.needs_neighbors:
-            for label, _, call in effect.profile(sim.state, sim.substep, dv):
+            for label, _, _, call in effect.profile(sim.state, sim.substep, dv):
                 rates[f"{name}_{label or 'pass'}_mpairs_per_s"] = pairs / median_ms(call) / 1e3
     return rates
 
 
-def main():
+def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument('--scene', default=os.path.join(ROOT, 'config/scenes/default.yaml'))
-    p.add_argument('--sizes', type=int, nargs='+', default=[10000, 50000, 200000])
+    p.add_argument('--sizes', type=int, nargs='+', default=[1000, 10000, 50000, 100000])
     p.add_argument('--steps', type=int, default=60)
     p.add_argument('--untimed', type=int, default=10)
+    p.add_argument('--integrators', nargs='+', choices=('explicit', 'sweeps'), default=['explicit', 'sweeps'],
+                   help='each size under each (sweeps: substeps of at most 1/120 s)')
     p.add_argument('--csv', default=os.path.join(ROOT, 'bench/results/step.csv'))
     p.add_argument('--one', type=int, help=argparse.SUPPRESS)  # child process: measure one size
-    args = p.parse_args()
+    args = p.parse_args(argv)
     if args.one:
-        print(json.dumps(measure(args.scene, args.one, args.steps, args.untimed)))
+        print(json.dumps(measure(args.scene, args.one, args.steps, args.untimed, args.integrators[0])))
         return
     rows = []
     for n in args.sizes:
-        out = subprocess.run([sys.executable, __file__, '--scene', args.scene, '--one', str(n), '--steps',
-                              str(args.steps), '--untimed', str(args.untimed)],
-                             capture_output=True, text=True, check=True)
-        rows.append(json.loads(out.stdout.strip().splitlines()[-1]))
+        for integrator in args.integrators:
+            out = subprocess.run([sys.executable, __file__, '--scene', args.scene, '--one', str(n), '--steps',
+                                  str(args.steps), '--untimed', str(args.untimed), '--integrators', integrator],
+                                 capture_output=True, text=True, check=True)
+            rows.append(json.loads(out.stdout.strip().splitlines()[-1]))
     table.write(rows, args.csv)
+    return rows
 
 
 if __name__ == '__main__':

@@ -1,7 +1,7 @@
 """Where a step's time goes, kernel by kernel: the profile to read before optimising.
 
     .venv/bin/python bench/profile_step.py [--scene config/scenes/default.yaml] [--particles 10000]
-        [--untimed 30] [--repeats 15] [--csv bench/results/profile.csv]
+        [--untimed 30] [--repeats 15] [--integrator explicit|sweeps] [--csv bench/results/profile.csv]
 
 Runs the scene (its ball resized to --particles) for --untimed steps, then
 calls each kernel of a step on that state --repeats times and reports the
@@ -39,6 +39,9 @@ def kernels(sim, substeps=1.0):
     xc, vc = state.x.copy(), state.v.copy()
     rows.append(('integrate', substeps, lambda: _integrate(xc, vc, dv, sub.h, np.inf)))
     rows += effect_rows(sim.collision_effects)
+    if sim.sweeps is not None:  # the walls' speculative contact, before each sweep and after the last
+        trial = state.v.astype(np.float64)
+        rows.append(('walls: speculative contact', (sim.sweeps + 1) * substeps, lambda: sim._limit_velocity(trial)))
     # the largest speed before the substeps; each velocity effect's dv (and, adaptive, the whole dv) checked
     checks = len(sim.velocity_effects) + (sim.scene.time.adaptive is not None)
     rows.append(('speed and finite checks', 1 + checks * substeps, lambda: _max_norm2(dv)))
@@ -58,9 +61,11 @@ def main(argv=None):
     p.add_argument('--particles', type=int, default=10000)
     p.add_argument('--untimed', type=int, default=30)
     p.add_argument('--repeats', type=int, default=15)
+    p.add_argument('--integrator', choices=('explicit', 'sweeps'),
+                   help="step by this one (sweeps: substeps of at most 1/120 s; default: the scene's)")
     p.add_argument('--csv', default=os.path.join(ROOT, 'bench/results/profile.csv'))
     args = p.parse_args(argv)
-    sim = resized(args.scene, args.particles)
+    sim = resized(args.scene, args.particles, args.integrator)
     sim.warm_up()
     substeps = np.mean([sim.step().substeps for _ in range(args.untimed)])
     rows = []
@@ -71,7 +76,8 @@ def main(argv=None):
     total = sum(r['ms_per_step'] for r in rows)
     rows.append({'kernel': 'total', 'calls_per_step': 1.0, 'ms_per_call': total, 'ms_per_step': total})
     os.makedirs(os.path.dirname(args.csv), exist_ok=True)
-    print(f'{sim.model.count} particles, {args.scene}, after {args.untimed} steps ({substeps:.1f} substeps each)')
+    print(f'{sim.model.count} particles, {args.scene}, integrator {sim.scene.time.integrator}, after {args.untimed} '
+          f'steps ({substeps:.1f} substeps each)')
     print(f"{'kernel':28s}{'calls/step':>12s}{'ms/call':>10s}{'ms/step':>10s}{'share':>8s}")
     for r in rows:
         print(f"{r['kernel']:28s}{r['calls_per_step']:12.2f}{r['ms_per_call']:10.3f}{r['ms_per_step']:10.3f}"

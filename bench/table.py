@@ -7,10 +7,14 @@ def write(rows, path, width=24):
     """Write rows (dicts with the same keys, the first one the column title) to CSV and print them."""
     keys = list(rows[0])
     write_csv(rows, path, echo=False)
-    print(f"{'':{width}s}" + ''.join(f'{r[keys[0]]:>12d}' for r in rows))
+    print(f"{'':{width}s}" + ''.join(_cell(r[keys[0]]) for r in rows))
     for k in keys[1:]:
-        print(f'{k:{width}s}' + ''.join(f'{r[k]:12.3f}' for r in rows))
+        print(f'{k:{width}s}' + ''.join(_cell(r.get(k, '')) for r in rows))
     print(f'csv: {path}')
+
+
+def _cell(value):
+    return f'{value:12.3f}' if isinstance(value, float) else f'{value!s:>12}'
 
 
 def write_csv(rows, path, echo=True):

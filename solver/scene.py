@@ -51,14 +51,14 @@ TIME = Section('time stepping', {
                         'changes and the walls together in time.sweeps passes, which holds at long substeps',
                         'explicit', choices=('explicit', 'sweeps')),
     'sweeps': Field('int', 'with integrator sweeps: passes per substep (more: closer to the damping\'s exact '
-                    'decay, each about a fifth of a substep\'s cost)', 8, low=1, high=64, tested=(1, 16)),
+                    'decay, each about a sixth of a substep\'s cost)', 4, low=1, high=64, tested=(1, 16)),
     'adaptive': Section('substeps inside each output step, chosen every step so that each limit below holds '
                         '(omit: one step of dt); the output rate stays 1 / dt', {
                             'cfl': Field('float', 'a particle moves at most this many spacings in a substep',
                                          0.4, low=0.0, open_low=True, high=1.0, tested=(0.1, 1.0)),
                             'force': Field('float', 'substep <= force * sqrt(spacing / largest acceleration)',
                                            0.25, low=0.0, open_low=True, high=1.0, tested=(0.1, 1.0)),
-                            'sound': Field('float', 'with sph and integrator explicit: substep <= sound * kernel support / sound_speed',
+                            'sound': Field('float', 'with sph: substep <= sound * kernel support / sound_speed',
                                            0.4, low=0.0, open_low=True, high=1.0, tested=(0.1, 1.0)),
                             'max_substeps': Field('int', 'most substeps in one output step', 16, low=1, high=1024),
                         }, optional=True),

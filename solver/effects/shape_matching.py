@@ -520,6 +520,7 @@ class Effect(EffectBase):
         self.spin = np.empty((n, 3), dtype=np.float64)
         self.history = History(model.rest_positions, steps(self.lag_time, dt) if self.lagged else 0.0)
         self._clusters_stale = True
+        self.sweeps = None    # passes per substep, with time.integrator sweeps (prepare_sweeps)
         self._steer = None    # (target shape, s) while a keyframe moves the reference
         self._steered = None  # its scratch, allocated on the first keyframe
 
@@ -602,6 +603,7 @@ class Effect(EffectBase):
         # a rotation's error enters each sweep's goal velocity once, so it is taken `sweeps` times: the extraction
         # may iterate that many times more (it stops at its tolerance, so a converged cluster costs nothing more)
         self.iterations *= sweeps
+        self.sweeps = sweeps
         n = self.c_cur.shape[0]
         self.trial = np.empty((n, 3), dtype=np.float64)  # the velocity being swept, and the next sweep's
         self.trial_next = np.empty((n, 3), dtype=np.float64)
@@ -653,4 +655,19 @@ class Effect(EffectBase):
                 ('drop torn', 1, 'substep', lambda: _drop_torn_members(state.x, c.table, c.counts, self.tear_radius)),
                 ('weights', 1, 'substep', lambda: _eval_member_weights(c.counts, state.mass, self.weights)),
                 ('solve clusters', 1, 'substep', lambda: self._solve(state, ref)),
-                ('goal velocity', 1, 'substep', lambda: self._goal_velocity(state, substep, ref, dv))]
+                *(self._sweep_profile(state, substep, ref, dv) if self.sweeps else
+                  [('goal velocity', 1, 'substep', lambda: self._goal_velocity(state, substep, ref, dv))])]
+
+    def _sweep_profile(self, state, substep, ref, dv):
+        x, c, v = state.x, self.clusters, self.trial
+        v[:] = state.v
+        return [('goal offsets', 1, 'substep', lambda: _eval_goal_offsets(
+                    x, ref, c.table, c.counts, self.rot, self.c_ref, self.c_cur, 1.0, self.goal_velocity)),
+                ('inverse inertia', 1, 'substep', lambda: _eval_inverse_inertia(
+                    x, c.table, c.counts, self.weights, self.c_cur, self.inv_inertia)),
+                ('sweep: share', self.sweeps, 'substep', lambda: _add_share(v, dv, 0.0)),
+                ('sweep: cluster motion', self.sweeps, 'substep', lambda: _eval_cluster_motion(
+                    x, v, c.table, c.counts, self.weights, self.c_cur, self.inv_inertia, self.vel, self.spin)),
+                ('sweep: pull', self.sweeps, 'substep', lambda: _sweep(
+                    x, v, c.table, c.counts, self.c_cur, self.vel, self.spin, self.goal_velocity, 0.5,
+                    self.trial_next))]

@@ -21,3 +21,14 @@ def test_gaps_are_the_longest_in_ms_and_in_median_gaps():
     assert got['longest_gap_ms'] == pytest.approx(300.0)
     assert got['longest_gap_in_median_gaps'] == pytest.approx(3.0)
     assert math.isnan(bench_realtime.gaps([0.0])['longest_gap_ms'])
+
+
+def test_the_scene_files_step_the_default_scene_by_each_integrator(tmp_path):
+    from solver.scene import load_scene
+    explicit = load_scene(bench_realtime.scene_file('explicit', str(tmp_path)))
+    sweeps = load_scene(bench_realtime.scene_file('sweeps', str(tmp_path)))
+    default = load_scene(bench_realtime.DEFAULT)
+    assert explicit.time == default.time  # the default scene's own stepping
+    assert (sweeps.time.integrator, sweeps.time.substeps, sweeps.time.adaptive) == ('sweeps', 2, None)
+    assert sweeps.time.dt == default.time.dt and sweeps.effects == default.effects
+    assert os.path.samefile(sweeps.keyframes[0].mesh, default.keyframes[0].mesh)

@@ -54,6 +54,8 @@ def test_defaults_are_filled():
     (('alpha',), KeyError, ['alpha', 'missing', 'sph and shape_matching']),
     (('spacing',), KeyError, ['spacing', 'missing required key']),
     (('effects', 'shape_matching', 'reference'), 'past', ['reference', 'lagged', 'rest']),
+    (('time', 'integrator'), 'implicit', ['time.integrator', 'explicit', 'sweeps']),
+    (('time', 'sweeps'), 0, ['time.sweeps', 'out of range']),
     (('effects', 'shape_matching', 'rotation_iterations'), 2.5, ['rotation_iterations', 'an integer']),
     (('effects', 'boundary', 'box', 'max'), [1, 1], ['box.max', '3 numbers']),
     (('effects', 'boundary', 'box', 'max'), [1, 1, -2], ['box', 'must exceed min']),
