@@ -63,6 +63,9 @@ def test_a_setting_changes_only_its_own_keys_and_the_material_stays_in_seconds()
     assert longer.effects == base.effects and longer.control == base.control  # the same slime
     assert longer.time.adaptive.sound == base.time.adaptive.sound / 2  # twice the substeps
     assert longer.keyframes[0].time == base.keyframes[0].time == pytest.approx(0.5)
+    swept = study.build({**study.DEFAULTS, 'integrator': 'sweeps', 'substeps': 2}, 0.05)
+    assert (swept.time.integrator, swept.time.substeps, swept.time.adaptive) == ('sweeps', 4, None)  # of 4.2 ms
+    assert swept.effects == base.effects and swept.time.dt == base.time.dt
 
 
 def test_each_factor_panel_shows_the_default_in_its_place():
