@@ -7,17 +7,14 @@ One factor at a time around the default scene (config/scenes/default.yaml,
 substeps (time.adaptive's choice times 1, 2, 4), the output time step dt,
 SPH sound speed, shape-matching lag, cluster radius and rotation iterations,
 the control method and the integrator (sweeps: fixed substeps of at most
-1/120 s divided by `substeps`). The material is given in seconds, so dt compares time
-steps, not materials. Each run goes to the keyframe and measures its cost
-(wall seconds per simulated second, ms per step by part) and its accuracy
-(RMS and Chamfer to the keyframe in spacings, median density error, the
-kinetic + potential energy left, and the Chamfer distance to a reference run
-at the finest resolution and substeps, explicit, at the keyframe and at
-BEFORE = 0.2 s, mid-impact and before the arrival window). Writes
-OUT/study.csv, OUT/frontier.png (cost against the shape error at 0.2 s with
-the Pareto set: every setting reaches the star, so the keyframe RMS ranks
-nothing) and OUT/factors.png, and prints the table and the frontier (its
-slope only with three points or more). Runs are deterministic; their points run on slime-batch's
+1/120 s divided by `substeps`). The material is given in seconds, so dt compares
+time steps, not materials. Each run goes to the keyframe and measures its cost (wall
+seconds per simulated second, ms per step by part) and its accuracy (RMS and
+Chamfer to the keyframe in spacings, median density error, the kinetic +
+potential energy left, and the Chamfer distance to a reference run at the
+finest resolution and substeps). Writes OUT/study.csv, OUT/frontier.png (cost
+against RMS with the Pareto set) and OUT/factors.png, and prints the table
+and the frontier. Runs are deterministic; their points run on slime-batch's
 Dask runner: a local cluster of --workers processes, each with one numba
 thread so they do not fight over cores, or the cluster at --scheduler
 (--workers 1 without --scheduler: in this process). --quick: a
@@ -45,8 +42,6 @@ SWEEP = {'integrator': ['explicit', 'sweeps'], 'spacing': [0.016, 0.0126, 0.01, 
          'rotation_iterations': [1, 2, 3, 8], 'method': ['direct', 'blend', 'reference']}
 REFERENCE = {'spacing': 0.0079, 'substeps': 4}  # the finest resolution and time step of the sweep (explicit)
 QUICK = {'integrator': ['explicit', 'sweeps'], 'spacing': [0.02, 0.016], 'method': ['direct', 'reference']}
-BEFORE = 0.2  # s: the shape compared with the reference run's, mid-impact and before the arrival window (0.3 s)
-ERROR = 'shape_before_to_reference_spacings'  # the accuracy the frontier ranks: every setting reaches the star
 
 
 def points(sweep):
@@ -99,14 +94,11 @@ def run(job):
     mass = sim.model.mass.astype(np.float64)
     energy0 = float(np.sum(mass * 9.81 * sim.model.rest_positions[:, 2]))
     steps = int(round(scene.keyframes[0].target_time(sim.dt) / sim.dt))  # to the keyframe
-    before = int(round(BEFORE / sim.dt))
     hits = []
     start = time.perf_counter()
     for _ in range(steps):
         frame = sim.step()
         hits += [e for e in frame.events if isinstance(e, KeyframeReached)]
-        if frame.step == before:
-            shape_before = frame.positions
     wall = time.perf_counter() - start
     hit = hits[0].fields()
     density = frame.fields['density'] / sim.model.rest_density
@@ -117,7 +109,7 @@ def run(job):
            'rms_spacings': hit['rms_spacings'], 'chamfer_spacings': hit['chamfer_spacings'],
            'rms_mm': 1e3 * hit['rms'], 'chamfer_mm': 1e3 * hit['chamfer'],
            'density_error': float(np.median(np.abs(density - 1.0))), 'energy_left': energy / energy0}
-    return row, (shape_before, frame.positions)
+    return row, frame.positions
 
 
 def pareto(rows, cost='wall_s_per_sim_s', error='rms_mm'):
@@ -153,12 +145,12 @@ def plot(rows, front, out):
     fig, ax = plt.subplots(figsize=(7, 5))
     for factor in dict.fromkeys(r['factor'] for r in rows):
         sel = [r for r in rows if r['factor'] == factor]
-        ax.scatter([r['wall_s_per_sim_s'] for r in sel], [r[ERROR] for r in sel], label=factor)
-    ax.plot([rows[i]['wall_s_per_sim_s'] for i in front], [rows[i][ERROR] for i in front], 'k--',
+        ax.scatter([r['wall_s_per_sim_s'] for r in sel], [r['rms_mm'] for r in sel], label=factor)
+    ax.plot([rows[i]['wall_s_per_sim_s'] for i in front], [rows[i]['rms_mm'] for i in front], 'k--',
             label='Pareto frontier')
     ax.set_xscale('log')
     ax.set_xlabel('wall seconds per simulated second (lower is cheaper)')
-    ax.set_ylabel(f'shape at {BEFORE} s: Chamfer to the reference run, spacings')
+    ax.set_ylabel('keyframe RMS, mm (lower is more accurate)')
     ax.legend()
     fig.tight_layout()
     fig.savefig(os.path.join(out, 'frontier.png'), dpi=110)
@@ -167,9 +159,9 @@ def plot(rows, front, out):
     for ax, factor in zip(axes[0], factors):
         sel = panel(rows, factor)
         labels = [str(r[factor]) for r in sel]
-        ax.bar(labels, [r[ERROR] for r in sel], color='tab:blue')
+        ax.bar(labels, [r['rms_mm'] for r in sel], color='tab:blue')
         ax.set_title(factor)
-        ax.set_ylabel(f'shape at {BEFORE} s, spacings')
+        ax.set_ylabel('RMS, mm')
         twin = ax.twinx()
         twin.plot(labels, [r['wall_s_per_sim_s'] for r in sel], 'o-', color='tab:red')
         twin.set_ylabel('wall s / sim s', color='tab:red')
@@ -205,11 +197,10 @@ def main(argv=None):
     else:
         results = [run(job) for job in jobs]
     from solver.metrics import chamfer
-    *measured, (ref_row, (ref_before, ref_x)) = results
+    *measured, (ref_row, ref_x) = results
     rows = []
-    for (row, (before, x)) in measured:
+    for (row, x) in measured:
         row['chamfer_to_reference_spacings'] = chamfer(x, ref_x) / DEFAULTS['spacing']
-        row['shape_before_to_reference_spacings'] = chamfer(before, ref_before) / DEFAULTS['spacing']
         rows.append(row)
     table.write_csv(rows, os.path.join(args.out, 'study.csv'), echo=False)
     return finish(rows, ref_row, args.out)
@@ -228,23 +219,23 @@ def number(text):
 def finish(rows, ref_row, out):
     """Plots, table and frontier of the measured rows."""
     os.makedirs(out, exist_ok=True)
-    front = pareto(rows, error=ERROR)
+    front = pareto(rows)
     plot(rows, front, out)
     print(f"{'factor':20s}{'setting':>10s}{'particles':>10s}{'wall/sim':>10s}{'RMS mm':>8s}{'spacings':>9s}"
-          f"{'Chamfer':>8s}{'to ref':>8s}{'before':>8s}{'rho err':>8s}")
+          f"{'Chamfer':>8s}{'to ref':>8s}{'rho err':>8s}")
     for i, r in enumerate(rows):
         mark = ' *' if i in front else ''
         print(f"{r['factor']:20s}{str(r[r['factor']]):>10s}{r['particles']:>10d}{r['wall_s_per_sim_s']:>10.2f}"
               f"{r['rms_mm']:>8.2f}{r['rms_spacings']:>9.2f}{r['chamfer_spacings']:>8.2f}"
-              f"{r['chamfer_to_reference_spacings']:>8.2f}{r[ERROR]:>8.2f}{r['density_error']:>8.3f}{mark}")
-    halving = cost_of_halving(rows, front, error=ERROR) if len(front) >= 3 else None
+              f"{r['chamfer_to_reference_spacings']:>8.2f}{r['density_error']:>8.3f}{mark}")
+    halving = cost_of_halving(rows, front)
     if ref_row is not None:
         print(f"reference run: {ref_row['particles']} particles, {ref_row['substeps']} substeps, "
               f"{ref_row['wall_s_per_sim_s']:.1f} wall s per sim s")
     print('Pareto frontier (* above), cheapest first: '
           + '; '.join(f"{rows[i]['factor']}={rows[i][rows[i]['factor']]}" for i in front))
     if halving is not None and math.isfinite(halving):
-        print(f'along the frontier, halving the shape error at {BEFORE} s costs {halving:.1f}x the time')
+        print(f'along the frontier, halving the keyframe RMS costs {halving:.1f}x the time')
     print(f'csv and plots: {out}')
     return rows, front
 
