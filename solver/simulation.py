@@ -10,6 +10,12 @@ the CFL and force limits and each effect's largest stable substep. Whatever n
 is, the output step stays dt: keyframe times, the shape-matching lag (in
 output steps) and what the node publishes do not change with it.
 
+That is `time.integrator: explicit`, the reference. With `sweeps` the
+effects that do not relax (gravity, sph) add their change first and the one
+that does (shape matching) takes it into `time.sweeps` passes over the
+substep, the walls' speculative contact inside each (`_relax`): the
+damping's many pulls per substep are what let a substep be long.
+
 The pieces: the Model (static: masses, rest shape), the State (everything a
 step changes, declared by whoever keeps it), the effects (hooks in
 effects/base.py; equation 1's weights from blend.py), the keyframe Controller,

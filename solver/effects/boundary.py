@@ -5,7 +5,10 @@ After integration each particle found behind a wall is put back on it; its
 velocity into the wall is reversed and scaled by the restitution, and its
 tangential speed is reduced by friction times the normal speed change
 (Coulomb: the tangential impulse is at most mu times the normal one), never
-past zero. Each particle is handled on its own, so the kernel is parallel."""
+past zero. Each particle is handled on its own, so the kernel is parallel.
+For the sweeps integrator the same contact acts on velocities before the
+move (`limit_velocity`): one that would carry a particle behind a wall
+within the substep is cut so that the particle ends on it."""
 import numpy as np
 from numba import njit, prange
 
