@@ -417,6 +417,7 @@ def test_roots_default_to_the_package_meshes_and_never_admit_a_system_directory(
 def test_the_working_directory_when_allowed_is_resolved_once_and_named(ros, tmp_path, nodes):
     (tmp_path / 'mine.stl').write_bytes(open(STAR, 'rb').read())
     status, clouds, pub = running_node(ros, tmp_path, nodes, roots=['.'], cwd=str(tmp_path))
+    assert spin_until(ros, lambda: statuses(status, 'started'), 90)  # latched: it may come after the clouds
     assert statuses(status, 'started')[0]['allowed_mesh_roots'] == [os.path.realpath(tmp_path)]
     pub.publish(marker(path=str(tmp_path / 'mine.stl'), step=future_step(status), mid=1))
     assert wait_verdict(ros, status, 'test/1')['event'] == 'keyframe_accepted'
