@@ -139,7 +139,9 @@ def test_a_recording_node_killed_with_sigkill_leaves_a_recoverable_log(ros, sim_
     first = next((i for i, r in enumerate(kept) if unpadded(received[0], r) == r), None)
     assert first is not None, 'the first cloud received is not in the recovered log'
     kept = kept[first:]
-    assert [unpadded(w, r) for w, r in zip(received, kept)] == kept  # the bytes published, in order
+    # the bytes published, in order; the log may also hold a cloud or two the listener had not received yet
+    both = min(len(received), len(kept))
+    assert [unpadded(w, r) for w, r in zip(received[:both], kept[:both])] == kept[:both]
     open_chunk = math.ceil(chunk / len(kept[0])) + 1  # most steps a chunk can hold (their clouds alone fill it)
     assert len(kept) >= len(received) - open_chunk, (len(kept), len(received), open_chunk)
 
