@@ -328,7 +328,7 @@ def _eval_goal_offsets(x, ref, table, counts, rot, c_ref, c_cur, gain, out):
 
 @njit(cache=True, parallel=True)
 def _eval_inverse_inertia(x, table, counts, weights, c_cur, out):
-    """Per cluster, its inertia tensor about the centre c_cur inverted (regularised as _spin does), as the six
+    """Per cluster, its inertia tensor about the centre c_cur inverted (by _spin, regularised), as the six
     entries 00, 01, 02, 11, 12, 22: fixed over a substep's sweeps, so each sweep only sums momenta."""
     for j in prange(x.shape[0]):
         c0, c1, c2 = c_cur[j, 0], c_cur[j, 1], c_cur[j, 2]
@@ -351,19 +351,17 @@ def _eval_inverse_inertia(x, table, counts, weights, c_cur, out):
             q02 += wi * q0 * q2
             q12 += wi * q1 * q2
         trace = q00 + q11 + q22
-        ixx, iyy, izz, ixy, ixz, iyz = trace - q00, trace - q11, trace - q22, -q01, -q02, -q12
-        reg = 1e-9 * (ixx + iyy + izz) + 1e-30
-        a, b, c = ixx + reg, iyy + reg, izz + reg
-        e00 = b * c - iyz * iyz
-        e01 = ixz * iyz - ixy * c
-        e02 = ixy * iyz - ixz * b
-        det = a * e00 + ixy * e01 + ixz * e02
-        out[j, 0] = e00 / det
-        out[j, 1] = e01 / det
-        out[j, 2] = e02 / det
-        out[j, 3] = (a * c - ixz * ixz) / det
-        out[j, 4] = (ixy * ixz - a * iyz) / det
-        out[j, 5] = (a * b - ixy * ixy) / det
+        ixx, iyy, izz = trace - q00, trace - q11, trace - q22
+        # the columns of _spin's regularised inverse: I^-1 applied to the unit vectors
+        e00, e01, e02 = _spin(ixx, iyy, izz, -q01, -q02, -q12, 1.0, 0.0, 0.0)
+        _, e11, e12 = _spin(ixx, iyy, izz, -q01, -q02, -q12, 0.0, 1.0, 0.0)
+        e22 = _spin(ixx, iyy, izz, -q01, -q02, -q12, 0.0, 0.0, 1.0)[2]
+        out[j, 0] = e00
+        out[j, 1] = e01
+        out[j, 2] = e02
+        out[j, 3] = e11
+        out[j, 4] = e12
+        out[j, 5] = e22
 
 
 @njit(cache=True, parallel=True)
