@@ -56,10 +56,12 @@ TIME = Section('time stepping', {
                         '(omit: one step of dt); the output rate stays 1 / dt', {
                             'cfl': Field('float', 'a particle moves at most this many spacings in a substep',
                                          0.4, low=0.0, open_low=True, high=1.0, tested=(0.1, 1.0)),
-                            'force': Field('float', 'substep <= force * sqrt(spacing / largest acceleration)',
-                                           0.25, low=0.0, open_low=True, high=1.0, tested=(0.1, 1.0)),
-                            'sound': Field('float', 'with sph: substep <= sound * kernel support / sound_speed',
-                                           0.4, low=0.0, open_low=True, high=1.0, tested=(0.1, 1.0)),
+                            'force': Field('float', 'substep <= force * sqrt(spacing / largest acceleration) '
+                                           '(null: off)', 0.25, low=0.0, open_low=True, high=1.0,
+                                           nullable=True, tested=(0.1, 1.0)),
+                            'sound': Field('float', 'with sph: substep <= sound * kernel support / sound_speed '
+                                           '(null: off; integrator sweeps holds beyond it)', 0.4, low=0.0,
+                                           open_low=True, high=1.0, nullable=True, tested=(0.1, 1.0)),
                             'max_substeps': Field('int', 'most substeps in one output step', 16, low=1, high=1024),
                         }, optional=True),
 })

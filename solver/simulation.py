@@ -41,7 +41,7 @@ from .scene import load_scene
 from .schema import Params, check_section
 from .state import Kept, State
 
-CFL_WARNING = 0.5  # a Notice when the CFL number rises over this: particles cross half a spacing a substep
+CFL_WARNING = 0.5  # a Notice when the CFL number rises over this (or over time.adaptive.cfl, if higher)
 
 
 @njit(cache=True, parallel=True)
@@ -149,6 +149,8 @@ class Simulation:
         self._capped = 0    # speeds capped by time.cfl in the last substep
         self._cfl = 0.0     # the last step's largest speed at its start x substep / spacing
         self._cfl_over = False
+        adaptive = scene.time.adaptive  # a scene that asks for larger substeps is warned beyond them only
+        self.cfl_warning = CFL_WARNING if adaptive is None else max(CFL_WARNING, adaptive.cfl)
         self.control = None
         self._pairing = None  # control_pairing()
         self.stop_on_keyframe_failure = False  # True: a failed step the control caused raises, as any other
@@ -333,7 +335,7 @@ class Simulation:
         h = self.dt
         if vmax > 0.0:
             h = min(h, limits.cfl * spacing / vmax)
-        if self._max_accel[0] > 0.0:
+        if limits.force is not None and self._max_accel[0] > 0.0:
             h = min(h, limits.force * math.sqrt(spacing / self._max_accel[0]))
         for effect in self.effects.values():
             h = min(h, effect.largest_substep(limits))
@@ -431,16 +433,16 @@ class Simulation:
 
     def _events(self):
         """What happened in the step just taken: the controller's events, and a Notice when the CFL number
-        rises over CFL_WARNING."""
+        rises over cfl_warning."""
         events = []
         if self.control is not None:
             events, self.control.events = self.control.events, []
-        cfl = self._cfl
-        if cfl > CFL_WARNING and not self._cfl_over:
-            events.append(Notice('warning', f'CFL number {cfl:.2f} > {CFL_WARNING}: particles move over half a '
-                                 'spacing per step; the run may blow up (lower time.dt, or set time.cfl or '
+        cfl, limit = self._cfl, self.cfl_warning
+        if cfl > limit and not self._cfl_over:
+            events.append(Notice('warning', f'CFL number {cfl:.2f} > {limit:g}: particles move over {limit:g} '
+                                 'spacings a substep; the run may blow up (lower time.dt, or set time.cfl or '
                                  'time.adaptive)'))
-        self._cfl_over = cfl > CFL_WARNING
+        self._cfl_over = cfl > limit
         return tuple(events)
 
     def frame(self, events=()):

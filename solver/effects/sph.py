@@ -146,6 +146,8 @@ class Effect(EffectBase):
 
     def largest_substep(self, adaptive):
         """time.adaptive's sound limit: a pressure wave crosses at most `sound` kernel supports a substep."""
+        if adaptive.sound is None:
+            return math.inf
         return adaptive.sound * self.support / math.sqrt(self.c2)
 
     def profile(self, state, substep, dv):

@@ -2,6 +2,7 @@
 fluid spreads while elastic keeps its shape, fast pulls tear, contact merges,
 and reordering particles changes nothing but memory layout."""
 import json
+import math
 import subprocess
 import sys
 
@@ -184,6 +185,31 @@ def test_alpha_and_control_change_while_running_and_bad_values_are_refused():
     from solver.schema import SceneError
     with pytest.raises(SceneError, match='beta'):
         sim.set_control(beta=2.0)
+
+
+def test_a_scene_whose_adaptive_substeps_allow_a_higher_cfl_is_warned_only_beyond_it():
+    fast = [{'shape': 'box', 'size': [0.03, 0.03, 0.03], 'velocity': [10.0, 0, 0]}]
+    allowed = Simulation(scene(fast, {'gravity': {}}, time={'adaptive': {'cfl': 1.0}}))
+    frame = allowed.step()
+    assert frame.substeps == 2 and frame.cfl_number == pytest.approx(1.0, rel=1e-3) and not frame.events
+    capped = Simulation(scene(fast, {'gravity': {}}, time={'adaptive': {'cfl': 1.0, 'max_substeps': 1}}))
+    warnings = [e for e in capped.step().events if e.kind == 'warning']
+    assert len(warnings) == 1 and 'CFL number 2.00 > 1: particles move over 1 spacings' in warnings[0].reason
+
+
+def test_adaptive_force_and_sound_limits_set_to_null_are_off():
+    ball = [{'shape': 'sphere', 'center': [0.0, 0.0, 0.1], 'radius': 0.03}]
+    effects = {'gravity': {}, 'sph': {'sound_speed': 3.0}, 'boundary': FLOOR}
+
+    def needed(**limits):
+        sim = Simulation(scene(ball, effects, dt=0.0166667, time={'adaptive': {'cfl': 1.0, 'max_substeps': 64,
+                                                                             **limits}}))
+        sim._max_accel[0] = 1e3  # m/s^2: an impact's
+        return sim.substeps_needed(0.0)
+    support, c = Simulation(scene(ball, effects)).effects['sph'].support, 3.0
+    assert needed(force=None) == math.ceil(0.0166667 / (0.4 * support / c))  # the sound limit alone
+    assert needed(sound=None) == math.ceil(0.0166667 / (0.25 * math.sqrt(0.01 / 1e3)))  # the force limit alone
+    assert needed(force=None, sound=None) == 1
 
 
 def test_a_cfl_number_rising_over_half_is_one_warning_each_time_it_rises():
