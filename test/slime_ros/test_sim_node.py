@@ -48,7 +48,7 @@ def test_keyframe_from_another_node_makes_the_rms_fall(ros, sim_node):
     keyframe_points = Inbox(ros, PointCloud2, '/slime_sim/keyframe_points', LATCHED)
     sim_node()
     assert spin_until(ros, lambda: statuses(status, 'running'))
-    target = statuses(status, 'running')[-1]['step'] + 750  # 3 s ahead, whatever discovery or a busy machine took
+    target = statuses(status, 'running')[-1]['step'] + 1500  # 6 s ahead, whatever discovery or a busy machine took
     pub = ros.create_publisher(Marker, 'keyframes', LATCHED)
     pub.publish(marker(step=target))
     assert spin_until(ros, lambda: statuses(status, 'keyframe_accepted') or statuses(status, 'keyframe_rejected'))
@@ -204,9 +204,10 @@ def test_send_keyframe_client_reports_the_nodes_verdict(ros, sim_node):
         return subprocess.run([sys.executable, '-m', 'slime_ros.send_keyframe', *args, '--timeout', '60'],
                               capture_output=True, text=True, timeout=120)
 
-    ok = send(STAR, '--step', '2000', '--z', '0.03', '--scale', str(STAR_SCALE), '--id', '7')
+    # far ahead: the client's own start-up (seconds on a loaded machine) must not carry the node past it
+    ok = send(STAR, '--step', '100000', '--z', '0.03', '--scale', str(STAR_SCALE), '--id', '7')
     assert ok.returncode == 0 and 'keyframe_accepted send_keyframe/7' in ok.stdout, ok.stderr
-    bad = send('README.md', '--step', '2000', '--id', '8')
+    bad = send('README.md', '--step', '100000', '--id', '8')
     assert bad.returncode == 1 and 'outside the allowed roots' in bad.stderr  # the working directory is no root
     gone = send('--delete', '--id', '7')
     assert gone.returncode == 0 and 'keyframe_delete' in gone.stdout, gone.stderr
