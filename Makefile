@@ -52,7 +52,7 @@ bench: $(VENV)/.stamp
 	$(VENV)/bin/python bench/bench_realtime.py
 	$(VENV)/bin/python bench/bench_threads.py
 	$(VENV)/bin/python bench/bench_step.py
-	$(VENV)/bin/python bench/profile_step.py
+	$(VENV)/bin/python bench/profile_step.py --integrator explicit
 	$(VENV)/bin/python bench/profile_step.py --integrator sweeps --csv bench/results/profile_sweeps.csv
 	$(VENV)/bin/python bench/bench_recording.py
 	$(VENV)/bin/python bench/bench_keyframe_load.py

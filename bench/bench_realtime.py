@@ -6,8 +6,8 @@
 (a) The default scene through sim_node as `make run` starts it (as fast as
     possible, publishing, MCAP and rerun recording) and through slime-sim's
     loop (the solver alone, nothing recorded), under each integrator
-    (explicit as the scene has it; sweeps with two substeps of 1/120 s,
-    bench_step.under), one after the other: simulated seconds per wall
+    (sweeps: the default scene, two substeps of 1/120 s; explicit: its
+    reference, config/scenes/default_explicit.yaml), one after the other: simulated seconds per wall
     second, the share of the node's busy time spent publishing and
     recording (its summary), and the longest wall-time gap between two
     clouds (received by a subscriber in this process) or, for slime-sim,
@@ -42,18 +42,16 @@ DEFAULT = os.path.join(ROOT, 'config/scenes/default.yaml')
 
 
 def scene_file(integrator, directory):
-    """The default scene stepped by `integrator` (bench_step.under) as a file in `directory` (mesh paths made
-    absolute), for the node and slime-sim, which read scene files."""
+    """The default scene of `integrator` (bench_step.SCENES: the explicit reference or the default) as a file in
+    `directory` with its mesh paths made absolute, for the node and slime-sim, which read scene files."""
     import yaml
 
-    from bench_step import under
-    from solver.scene import load_scene
-    stepped = under(load_scene(DEFAULT), integrator).time
-    with open(DEFAULT, encoding='utf-8') as f:
+    from bench_step import SCENES
+    source = SCENES[integrator]
+    with open(source, encoding='utf-8') as f:
         data = yaml.safe_load(f)
     for kf in data.get('keyframes', []):
-        kf['mesh'] = os.path.normpath(os.path.join(os.path.dirname(DEFAULT), kf['mesh']))
-    data['time'] = {k: dict(v) if hasattr(v, 'keys') else v for k, v in dict(stepped).items() if v is not None}
+        kf['mesh'] = os.path.normpath(os.path.join(os.path.dirname(source), kf['mesh']))
     path = os.path.join(directory, f'default_{integrator}.yaml')
     with open(path, 'w', encoding='utf-8') as f:
         yaml.safe_dump(data, f)
@@ -176,7 +174,7 @@ def main(argv=None):
     p.add_argument('--sizes', type=int, nargs='+', default=[1000, 2500, 5000, 10000, 20000, 50000])
     p.add_argument('--seconds', type=float, default=0.5)
     p.add_argument('--integrators', nargs='+', choices=('explicit', 'sweeps'), default=['explicit', 'sweeps'],
-                   help='each run under each (sweeps: substeps of at most 1/120 s)')
+                   help='each run under each (bench_step.SCENES: the default and its explicit reference)')
     p.add_argument('--out', default=os.path.join(ROOT, 'docs/realtime'))
     args = p.parse_args(argv)
     os.makedirs(args.out, exist_ok=True)

@@ -3,11 +3,10 @@
     .venv/bin/python bench/bench_step.py [--sizes 1000 10000 50000 100000] [--steps 60]
         [--integrators explicit sweeps] [--csv bench/results/step.csv]
 
-The scene's ball (default: config/scenes/default.yaml, the keyframed slime)
-is resized to each count (same spacing and parameters; the ball keeps its
-clearance above the floor and the keyframe is scaled to its volume, resting
-on the floor as before), under each integrator (explicit as the scene has it; sweeps with substeps of at
-most 1/120 s). Each size and integrator runs in its own process after the JIT warm-up, takes
+The scene's ball (default: the keyframed slime, config/scenes/default_explicit.yaml
+for explicit and default.yaml for sweeps) is resized to each count (same spacing and parameters; the ball
+keeps its clearance above the floor and the keyframe is scaled to its volume, resting on the floor as before),
+under each integrator (explicit as the scene has it; sweeps with substeps of at most 1/120 s). Each size and integrator runs in its own process after the JIT warm-up, takes
 a few untimed steps, then times --steps steps; the table gives the median of
 each part of a step, the simulated seconds per wall second (dt / median
 step), the cost per 1,000 particles (flat when the step scales linearly), the warm-up time and
@@ -41,27 +40,33 @@ def array_bytes(*objects):
 
 
 SWEEP_SUBSTEP = 0.0083334  # s: sweeps runs take substeps of at most this: two in a scene's 1/60 s (0.0166667)
+SCENES = {'explicit': os.path.join(ROOT, 'config/scenes/default_explicit.yaml'),  # the reference
+          'sweeps': os.path.join(ROOT, 'config/scenes/default.yaml')}  # the default: the same slime, large steps
 
 
 def under(scene, integrator, longest=SWEEP_SUBSTEP):
-    """The scene stepped by `integrator`: explicit with the scene's own time settings; sweeps with fixed substeps
-    of at most `longest` (no time.adaptive) and the scene's time.sweeps."""
+    """The scene stepped by `integrator`: explicit with the scene's own time settings (it needs time.adaptive to
+    hold SPH's sound limit); sweeps with fixed substeps of at most `longest` (no time.adaptive) and the scene's
+    time.sweeps."""
     import math
 
     from solver.schema import Params
     if integrator == 'explicit':
+        if scene.time.integrator != 'explicit' and scene.time.adaptive is None:
+            raise ValueError(f'scene {scene.name!r} has no time.adaptive for the explicit integrator to choose its '
+                             f"substeps with: give the explicit reference's own scene ({SCENES['explicit']})")
         return replace(scene, time=Params(scene.time, integrator='explicit'))
     n = max(1, math.ceil(scene.time.dt / longest - 1e-6))
     return replace(scene, time=Params(scene.time, integrator='sweeps', substeps=n, adaptive=None))
 
 
 def resized(scene_path, particles, integrator=None):
-    """A Simulation of the scene with its (first) ball resized to about `particles` particles (and stepped by
-    `integrator`, if given)."""
+    """A Simulation of the scene (None: the default scene of `integrator`, SCENES) with its (first) ball resized
+    to about `particles` particles (and stepped by `integrator`, if given)."""
     from solver.bodies import sample
     from solver.scene import load_scene
     from solver.simulation import Simulation
-    scene = load_scene(scene_path)
+    scene = load_scene(scene_path or SCENES[integrator or 'sweeps'])
     if integrator is not None:
         scene = under(scene, integrator)
     body = scene.bodies[0]
@@ -127,7 +132,7 @@ def pair_rates(sim):
 
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument('--scene', default=os.path.join(ROOT, 'config/scenes/default.yaml'))
+    p.add_argument('--scene', help="a scene file (default: each integrator's default scene, SCENES)")
     p.add_argument('--sizes', type=int, nargs='+', default=[1000, 10000, 50000, 100000])
     p.add_argument('--steps', type=int, default=60)
     p.add_argument('--untimed', type=int, default=10)
@@ -142,7 +147,8 @@ def main(argv=None):
     rows = []
     for n in args.sizes:
         for integrator in args.integrators:
-            out = subprocess.run([sys.executable, __file__, '--scene', args.scene, '--one', str(n), '--steps',
+            scene = ['--scene', args.scene] if args.scene else []
+            out = subprocess.run([sys.executable, __file__, *scene, '--one', str(n), '--steps',
                                   str(args.steps), '--untimed', str(args.untimed), '--integrators', integrator],
                                  capture_output=True, text=True, check=True)
             rows.append(json.loads(out.stdout.strip().splitlines()[-1]))

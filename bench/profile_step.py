@@ -1,6 +1,6 @@
 """Where a step's time goes, kernel by kernel: the profile to read before optimising.
 
-    .venv/bin/python bench/profile_step.py [--scene config/scenes/default.yaml] [--particles 10000]
+    .venv/bin/python bench/profile_step.py [--scene SCENE] [--particles 10000]
         [--untimed 30] [--repeats 15] [--integrator explicit|sweeps] [--csv bench/results/profile.csv]
 
 Runs the scene (its ball resized to --particles) for --untimed steps, then
@@ -57,7 +57,7 @@ def grid_stages(label, grid, x, per_step=1.0):
 
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument('--scene', default=os.path.join(ROOT, 'config/scenes/default.yaml'))
+    p.add_argument('--scene', help="a scene file (default: the integrator's default scene, bench_step.SCENES)")
     p.add_argument('--particles', type=int, default=10000)
     p.add_argument('--untimed', type=int, default=30)
     p.add_argument('--repeats', type=int, default=15)
@@ -76,7 +76,7 @@ def main(argv=None):
     total = sum(r['ms_per_step'] for r in rows)
     rows.append({'kernel': 'total', 'calls_per_step': 1.0, 'ms_per_call': total, 'ms_per_step': total})
     os.makedirs(os.path.dirname(args.csv), exist_ok=True)
-    print(f'{sim.model.count} particles, {args.scene}, integrator {sim.scene.time.integrator}, after {args.untimed} '
+    print(f'{sim.model.count} particles, {args.scene or sim.scene.name}, integrator {sim.scene.time.integrator}, after {args.untimed} '
           f'steps ({substeps:.1f} substeps each)')
     print(f"{'kernel':28s}{'calls/step':>12s}{'ms/call':>10s}{'ms/step':>10s}{'share':>8s}")
     for r in rows:

@@ -2,12 +2,12 @@
 
     .venv/bin/python bench/study.py [--quick] [--workers 2] [--out docs/study]
 
-One factor at a time around the default scene (config/scenes/default.yaml,
-10k particles steered into the star at 0.5 s): resolution (spacing), the
+One factor at a time around the default slime on the explicit reference
+(config/scenes/default_explicit.yaml, 10k particles steered into the star at
+0.5 s; the integrator factor's sweeps point is config/scenes/default.yaml): resolution (spacing), the
 substeps (time.adaptive's choice times 1, 2, 4), the output time step dt,
 SPH sound speed, shape-matching lag, cluster radius and rotation iterations,
-the control method and the integrator (sweeps: fixed substeps of at most
-1/120 s divided by `substeps`). The material is given in seconds, so dt compares
+the control method and the integrator. The material is given in seconds, so dt compares
 time steps, not materials. Each run goes to the keyframe and measures its cost (wall
 seconds per simulated second, ms per step by part) and its accuracy (RMS and
 Chamfer to the keyframe in spacings, median density error, the kinetic +
@@ -58,12 +58,13 @@ def points(sweep):
 
 
 def build(setting, radius):
-    """The default scene at a setting. The material is in seconds, so dt is only the output step; `substeps`
-    multiplies the substeps time.adaptive chooses (its limits divided by it) or, with the sweeps integrator, its
-    fixed substeps of at most 1/120 s (bench_step.under)."""
+    """The default scene of the setting's integrator (bench_step.SCENES) at a setting. The material is in
+    seconds, so dt is only the output step; `substeps` multiplies the substeps time.adaptive chooses (its limits
+    divided by it) and, with the sweeps integrator, the least it takes (time.substeps)."""
     from solver.scene import load_scene
     from solver.schema import Params
-    base = load_scene(os.path.join(ROOT, 'config/scenes/default.yaml'))
+    from bench_step import SCENES
+    base = load_scene(SCENES[setting['integrator']])
     body = type(base.bodies[0])(base.bodies[0], radius=radius)
     effects = dict(base.effects)
     effects['sph'] = Params(effects['sph'], sound_speed=setting['sound_speed'])
@@ -71,16 +72,13 @@ def build(setting, radius):
                                        cluster_radius=setting['cluster_radius'],
                                        rotation_iterations=setting['rotation_iterations'])
     n, limits = setting['substeps'], base.time.adaptive
-    adaptive = Params(limits, cfl=limits.cfl / n, force=limits.force / n, sound=limits.sound / n,
-                      max_substeps=limits.max_substeps * n)
     keyframes = [replace(kf, fit_volume=True) for kf in base.keyframes]
-    scene = replace(base, spacing=setting['spacing'], bodies=[body], effects=effects, keyframes=keyframes,
-                    time=Params(base.time, dt=setting['dt'], adaptive=adaptive),
-                    control=Params(base.control, method=setting['method']))
-    if setting['integrator'] == 'sweeps':
-        from bench_step import SWEEP_SUBSTEP, under
-        scene = under(scene, 'sweeps', SWEEP_SUBSTEP / n)
-    return scene
+    adaptive = Params(limits, cfl=limits.cfl / n, force=None if limits.force is None else limits.force / n,
+                      sound=None if limits.sound is None else limits.sound / n, max_substeps=limits.max_substeps * n)
+    least = base.time.substeps * n if setting['integrator'] == 'sweeps' else base.time.substeps
+    return replace(base, spacing=setting['spacing'], bodies=[body], effects=effects, keyframes=keyframes,
+                   time=Params(base.time, dt=setting['dt'], substeps=least, adaptive=adaptive),
+                   control=Params(base.control, method=setting['method']))
 
 
 def run(job):

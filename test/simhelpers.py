@@ -89,7 +89,7 @@ def rerun_verify(path, home):
 
 
 def demanding_scene(keyframes, steps=150):
-    """The default scene (its material, 1/60 s steps, adaptive substeps, box) with a small ball (about 900
+    """The default scene (its material, 1/60 s steps, its integrator, box) with a small ball (about 900
     particles) and `keyframes`."""
     import yaml
     with open('config/scenes/default.yaml', encoding='utf-8') as f:

@@ -2,7 +2,9 @@
 # dropped on the floor, should lie there as a five-pointed star (the paper's
 # figure 4). Method (ii): the shape-matching reference moves toward the star,
 # and (control.arrival: on_time, the default) the body is steered in its last
-# 0.2 s to arrive on time, at rest, and held there.
+# 0.2 s to arrive on time, at rest, and held there. Stepped by the large-step
+# integrator (two substeps per 1/60 s); default_explicit.yaml is the same slime
+# on the explicit reference integrator, which every accuracy figure is measured against.
 name: slime to star
 spacing: 0.01
 density: 1000.0
@@ -12,9 +14,11 @@ bodies:
     center: [0.0, 0.0, 0.25]
     radius: 0.134
 time:
-  dt: 0.0166667   # 1/60 s: what the node publishes, each step split where the physics needs it
+  dt: 0.0166667   # 1/60 s: what the node publishes
   steps: 42       # 0.7 s
-  adaptive: {max_substeps: 64}  # substeps chosen every step (sound speed, CFL, forces): about 10 here
+  integrator: sweeps  # the damping, gravity, SPH and the walls taken together in time.sweeps passes per substep
+  substeps: 2     # of 8.3 ms, more while a particle would move over a spacing in one (the fall, the impact);
+  adaptive: {cfl: 1.0, force: null, sound: null}  # the explicit reference needs about 10 (SPH's sound limit)
 effects:
   gravity: {}
   sph: {sound_speed: 3.0, viscosity_rate: 52.6803}
@@ -30,4 +34,7 @@ keyframes:
 control:
   method: reference
   after_last: hold
-  pose_time: 0.0189824
+  # the control corrects once per substep and the physics pushes back within it: at 2 substeps it pulls
+  # harder than the explicit reference's 0.0189824 and 0.01 s so that the body arrives and holds as that does
+  pose_time: 0.017
+  shape_time: 0.0058

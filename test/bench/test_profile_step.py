@@ -38,7 +38,7 @@ def count_kernel_calls(monkeypatch):
 
 @pytest.mark.parametrize('integrator', ['explicit', 'sweeps'])
 def test_the_profile_rows_call_each_kernel_as_often_as_a_step_does(monkeypatch, integrator):
-    sim = resized(os.path.join('config', 'scenes', 'default.yaml'), 600, integrator)
+    sim = resized(None, 600, integrator)  # each integrator's default scene
     for _ in range(3):  # compiled, and past the first step's pairing
         sim.step()
     steps = 10  # one Chamfer (chamfer_every 10); clusters rebuilt every step (refresh_time 10 ms < 1/60 s)

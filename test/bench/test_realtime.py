@@ -23,12 +23,24 @@ def test_gaps_are_the_longest_in_ms_and_in_median_gaps():
     assert math.isnan(bench_realtime.gaps([0.0])['longest_gap_ms'])
 
 
-def test_the_scene_files_step_the_default_scene_by_each_integrator(tmp_path):
+def test_the_scene_files_are_each_integrators_default_scene_with_absolute_meshes(tmp_path):
+    from bench_step import SCENES
     from solver.scene import load_scene
-    explicit = load_scene(bench_realtime.scene_file('explicit', str(tmp_path)))
-    sweeps = load_scene(bench_realtime.scene_file('sweeps', str(tmp_path)))
-    default = load_scene(bench_realtime.DEFAULT)
-    assert explicit.time == default.time  # the default scene's own stepping
-    assert (sweeps.time.integrator, sweeps.time.substeps, sweeps.time.adaptive) == ('sweeps', 2, None)
-    assert sweeps.time.dt == default.time.dt and sweeps.effects == default.effects
-    assert os.path.samefile(sweeps.keyframes[0].mesh, default.keyframes[0].mesh)
+    for name, source in SCENES.items():
+        written, own = load_scene(bench_realtime.scene_file(name, str(tmp_path))), load_scene(source)
+        assert (written.time, written.effects, written.control) == (own.time, own.effects, own.control)
+        assert written.time.integrator == name
+        assert os.path.isabs(written.keyframes[0].mesh) and os.path.samefile(written.keyframes[0].mesh,
+                                                                             own.keyframes[0].mesh)
+
+
+def test_the_explicit_reference_is_the_default_slime_stepped_and_steered_for_short_substeps():
+    from dataclasses import replace
+
+    from bench_step import SCENES
+    from solver.scene import load_scene
+    default, reference = load_scene(SCENES['sweeps']), load_scene(SCENES['explicit'])
+    assert (default.time.integrator, default.time.substeps, default.time.adaptive) == ('sweeps', 2, None)
+    assert reference.time.adaptive is not None
+    same = ('time', 'control', 'name', 'source')
+    assert replace(default, **{k: getattr(reference, k) for k in same}) == reference  # the same slime and keyframe

@@ -5,6 +5,8 @@ import itertools
 import os
 
 import pytest
+from solver.scene import load_scene
+from solver.schema import Params
 
 SPEC = importlib.util.spec_from_file_location('study', os.path.join('bench', 'study.py'))
 study = importlib.util.module_from_spec(SPEC)
@@ -64,8 +66,11 @@ def test_a_setting_changes_only_its_own_keys_and_the_material_stays_in_seconds()
     assert longer.time.adaptive.sound == base.time.adaptive.sound / 2  # twice the substeps
     assert longer.keyframes[0].time == base.keyframes[0].time == pytest.approx(0.5)
     swept = study.build({**study.DEFAULTS, 'integrator': 'sweeps', 'substeps': 2}, 0.05)
-    assert (swept.time.integrator, swept.time.substeps, swept.time.adaptive) == ('sweeps', 4, None)  # of 4.2 ms
+    default = load_scene('config/scenes/default.yaml')
+    assert (swept.time.integrator, swept.time.substeps) == ('sweeps', 2 * default.time.substeps)  # of 4.2 ms
+    assert swept.time.adaptive.cfl == default.time.adaptive.cfl / 2 and swept.time.adaptive.sound is None
     assert swept.effects == base.effects and swept.time.dt == base.time.dt
+    assert swept.control == Params(default.control, method='reference')  # the default's own steering
 
 
 def test_each_factor_panel_shows_the_default_in_its_place():

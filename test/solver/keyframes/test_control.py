@@ -88,24 +88,26 @@ def test_direct_never_overshoots_reaches_the_target_and_stays():
     assert sim.frame().metrics['rms'] < 1e-6 and np.abs(sim.state.v).max() < 1e-6  # held there, at rest
 
 
-def keyframe_scene_rms(method, **control):
+def keyframe_scene_rms(scene, method, **control):
     from dataclasses import replace
 
     from solver.schema import Params
-    base = load_scene('config/scenes/default.yaml')
+    base = load_scene(f'config/scenes/{scene}.yaml')
     sim = Simulation(replace(base, control=Params(base.control, method=method, **control)))
     frame, events = run_steps(sim, round(sim.scene.keyframes[0].time / sim.dt))
     return reached(events)[0], frame.metrics['character_kept']
 
 
 @pytest.mark.slow
-def test_reference_follows_the_default_keyframe_better_than_blend_at_beta_0_7():
-    reference, share_ref = keyframe_scene_rms('reference')
-    blend, share_blend = keyframe_scene_rms('blend', beta=0.7)
-    # measured at 1/60 s steps: see the README's paper-experiment table
+@pytest.mark.parametrize('scene, kept', [('default', 0.8), ('default_explicit', 0.9)])
+def test_reference_follows_the_default_keyframe_better_than_blend_at_beta_0_7(scene, kept):
+    reference, share_ref = keyframe_scene_rms(scene, 'reference')
+    blend, share_blend = keyframe_scene_rms(scene, 'blend', beta=0.7)
+    # measured at 1/60 s steps: see the README's paper-experiment table. Character kept at the keyframe: 0.97 on
+    # explicit, 0.87 on sweeps (at two substeps each of the control's changes is a larger share of a substep's)
     assert reference['rms_spacings'] < 2.0 and reference['chamfer_spacings'] < 1.0
     assert reference['rms_spacings'] < blend['rms_spacings']
-    assert share_ref > 0.9 > 0.5 > share_blend
+    assert share_ref > kept > 0.5 > share_blend
 
 
 def test_reference_reaches_the_keyframe_pose_and_shape():
