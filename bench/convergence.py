@@ -3,8 +3,9 @@ integrator's accuracy costs in time.
 
     .venv/bin/python bench/convergence.py [--quick] [--out docs/convergence]
 
-Runs config/scenes/drop.yaml (1.2 s) and config/scenes/default.yaml (to its
-keyframe) with only the time stepping changed, under both integrators:
+Runs config/scenes/drop.yaml (1.2 s) and config/scenes/default_explicit.yaml (the keyframed default slime
+with the explicit reference's control gains for both integrators, so that the keyframe column compares the
+integrators alone; to its keyframe) with only the time stepping changed, under both integrators:
 explicit at time.dt 0.5, 1, 2, 4, 8, 16.7 and 33 ms and at 1, 2 and 4 times
 the substeps time.adaptive chooses (time.substeps = k and its limits divided
 by k); sweeps (time.sweeps as the scene has it) at dt 1, 8, 16.7 and 33 ms
@@ -84,14 +85,12 @@ def scenes(quick):
     from solver.scene import load_scene
     from solver.schema import Params
     dropped = load_scene(os.path.join(ROOT, 'config/scenes/drop.yaml'))
-    keyed = load_scene(os.path.join(ROOT, 'config/scenes/default.yaml'))
+    keyed = load_scene(os.path.join(ROOT, 'config/scenes/default_explicit.yaml'))
     if quick:
         small = Params(dropped.bodies[0], radius=0.04, center=(0.0, 0.0, 0.1))
         dropped = replace(dropped, bodies=[small])
         keyed = replace(keyed, bodies=[small], keyframes=[replace(keyed.keyframes[0], fit_volume=True, time=0.2,
                                                                   position=(0.0, 0.0, 0.02))])
-    if keyed.time.adaptive is None:  # the explicit runs refine what the adaptive substeps choose
-        keyed = replace(keyed, time=Params(keyed.time, adaptive=dropped.time.adaptive))
     return dropped, keyed
 
 

@@ -14,6 +14,7 @@ import time
 import psutil
 import pytest
 import trimesh
+import yaml
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParametersAtomically
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -299,10 +300,12 @@ def test_a_5_m_cube_at_the_default_1_cm_scene_costs_the_body_not_the_mesh(ros, t
     """The default scene (10k particles, 1 cm), its volume limit lifted so that the cube is really
     sampled: 10k keyframe particles over 125 m^3, in the worker, with bounded memory everywhere."""
     (tmp_path / 'cube.obj').write_text(CUBE_OBJ)
-    scene = open('config/scenes/default.yaml').read().replace('../meshes/star.stl', os.path.abspath(STAR))
-    scene = scene.replace('  pose_time: 0.0189824', '  pose_time: 0.0189824\n  max_volume_ratio: 1.0e+6')
+    data = yaml.safe_load(open('config/scenes/default.yaml'))
+    data['keyframes'][0]['mesh'] = os.path.abspath(STAR)
+    data['control']['max_volume_ratio'] = 1.0e6
+    scene = yaml.safe_dump(data)
     from solver.scene import load_scene
-    period = 0.5  # s of wall time per output step: a 10k step (about 10 substeps) fits, worker or not
+    period = 0.5  # s of wall time per output step: a 10k step (2 to 4 substeps) fits, worker or not
     rtf = load_scene('config/scenes/default.yaml').time.dt / period
     status, clouds, pub = running_node(ros, tmp_path, nodes, scene=scene, rtf=f'{rtf:.6g}')
     node = psutil.Process(nodes[0].pid)
