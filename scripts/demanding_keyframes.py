@@ -1,7 +1,7 @@
 """The demanding keyframes of test/stability/test_demanding_keyframes.py (far to the side, high above the
 floor, upside down, a chain of three 0.1 s apart, each due 0.1 s after the start) on the default material
 and step with a small ball: when each was announced late and by how much, its RMS at its time, and when it
-was reached. The README's table.
+was reached. docs/stability.md's table.
 
     .venv/bin/python scripts/demanding_keyframes.py [--late continue|release]
 """

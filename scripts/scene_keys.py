@@ -1,9 +1,9 @@
 """Print the scene-file key reference (Markdown) from the schema itself.
 
     python scripts/scene_keys.py            # print
-    python scripts/scene_keys.py --write    # replace the block in README.md
+    python scripts/scene_keys.py --write    # replace the block in docs/scenes.md
 
-The README's block between the SCENE-KEYS markers is this output; a test
+docs/scenes.md's block between the SCENE-KEYS markers is this output; a test
 checks that they agree, so no key can be accepted without being documented."""
 import os
 import sys
@@ -68,11 +68,11 @@ def main():
     if '--write' not in sys.argv:
         sys.stdout.write(text)
         return
-    readme = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), 'README.md')
-    with open(readme, encoding='utf-8') as f:
+    page = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), 'docs', 'scenes.md')
+    with open(page, encoding='utf-8') as f:
         body = f.read()
     start, end = body.index(BEGIN) + len(BEGIN), body.index(END)
-    with open(readme, 'w', encoding='utf-8') as f:
+    with open(page, 'w', encoding='utf-8') as f:
         f.write(body[:start] + '\n' + text + body[end:])
 
 

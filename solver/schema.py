@@ -1,7 +1,7 @@
 """A small declarative schema for scene files.
 
 Every key a scene may hold is declared once, with its type, range, default and
-one line of documentation; validation and the README's key tables both come
+one line of documentation; validation and the key tables of docs/scenes.md both come
 from these declarations, so a key cannot be accepted without being documented.
 Unknown keys are errors that list the valid ones (a misspelt key that is
 silently ignored is the classic scene-file bug).

@@ -15,7 +15,7 @@ The OpenMP wait policy is left as libgomp has it: limiting the spin
 (GOMP_SPINCOUNT=3000) or making threads sleep at once
 (OMP_WAIT_POLICY=PASSIVE) cost a quiet step up to 19% (PASSIVE 36-121%),
 and beside a busy process two threads stayed slower than one at every size
-but one (bench/bench_threads.py; the figures are in the README).
+but one (bench/bench_threads.py; the figures are in docs/performance.md).
 """
 import math
 

@@ -1,4 +1,4 @@
-"""scripts/paper_experiment.py runs end to end and writes what the README shows; method (ii) arriving on
+"""scripts/paper_experiment.py runs end to end and writes what docs/keyframes.md shows; method (ii) arriving on
 time reaches every shape and motion of its variants at the keyframe times."""
 import csv
 import importlib.util
@@ -54,7 +54,7 @@ JITTER = 1e-7  # m: a few float32 ulps of a position (3e-8 m at 0.25 m), the siz
 @pytest.mark.slow
 @pytest.mark.parametrize('name, seed', [(name, 0) for name in VARIANTS] + [('turn 90', 1), ('turn 90', 2)])
 def test_reference_arrives_within_a_spacing_at_every_keyframe_of_every_variant(name, seed):
-    """The default body (10k particles) under the default control: the README's table, 'reference' rows; the
+    """The default body (10k particles) under the default control: docs/keyframes.md's table, 'reference' rows; the
     case that sat at the edge of the health check once (the 90-degree turn) also from starts jittered by a
     rounding's size, each of which must arrive as surely."""
     scene, _ = VARIANTS[name]

@@ -1,4 +1,4 @@
-"""The README's recipe for a new effect, followed from outside the package: a uniform drag, registered from
+"""docs/solver.md's recipe for a new effect, followed from outside the package: a uniform drag, registered from
 this module, validated as a scene block, run by the simulation, and measured against its exact decay."""
 import sys
 

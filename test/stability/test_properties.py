@@ -1,10 +1,10 @@
 """Property-based: every scene key with a `tested` range in the schema is drawn
-from that range (the README's "tested stable" column is the same data), and a
+from that range (docs/scenes.md's "tested stable" column is the same data), and a
 short keyframed run must stay finite, inside its box and with bounded energy.
 
 The one coupling the ranges cannot state per key: with SPH, a time step
 longer than the kernel support over the sound speed (c dt > H) is run with
-time.adaptive, as the README tells users to. Failures found while choosing
+time.adaptive, as docs/scenes.md tells users to. Failures found while choosing
 the ranges are kept below as @example regression cases."""
 import os
 
