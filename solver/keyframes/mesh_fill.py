@@ -16,7 +16,7 @@ once whatever the mesh's extent, scale or face count."""
 import numpy as np
 from numba import njit, prange
 
-from ..bodies import grid_points, lattice_axes
+from ..lattice import grid_points, lattice_axes
 from ..neighbors import cell_key
 from .keyframe import KeyframeError
 
