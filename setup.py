@@ -20,7 +20,7 @@ def tree(src, dst_root):
 setup(
     name=package_name,
     version='0.1.0',
-    packages=find_packages(include=['slime_ros', 'solver', 'solver.*']),
+    packages=find_packages(include=['slime_ros', 'slime_ros.*', 'solver', 'solver.*']),
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),

@@ -45,8 +45,8 @@ def measure(scene_name, case, seconds, work):
     from std_msgs.msg import String
     from visualization_msgs.msg import Marker
 
-    from slime_ros.messages import stamp
-    from slime_ros.outputs import LATCHED
+    from slime_ros.topics.messages import stamp
+    from slime_ros.topics.outputs import LATCHED
 
     text, rtf = SCENES[scene_name]
     scene = os.path.join(work, 'scene.yaml')

@@ -54,8 +54,8 @@ def soak(minutes, seed):
     from std_msgs.msg import String
     from visualization_msgs.msg import Marker
 
-    from slime_ros import messages
-    from slime_ros.outputs import LATCHED
+    from slime_ros.topics import messages
+    from slime_ros.topics.outputs import LATCHED
     from solver.scene import load_scene
 
     meshes = os.path.join(ROOT, 'config', 'meshes')

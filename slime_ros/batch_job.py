@@ -56,7 +56,7 @@ def _execute(job, options, tmp):
     jitter_start(sim, job.seed, options['jitter'])
     log = record = None
     if options['mcap'] or options['rrd']:
-        from slime_ros.outputs import StepOutputs
+        from slime_ros.topics.outputs import StepOutputs
         from slime_ros.run_log import RunLog
         from slime_ros.mcap_settings import CHUNK_BYTES, COMPRESSIONS
         log = RunLog(os.path.join(tmp, 'run.mcap') if options['mcap'] else None,

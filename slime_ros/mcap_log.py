@@ -25,7 +25,7 @@ class LogError(ValueError):
 
 def message_class(type_name):
     """The rclpy message class of a logged `pkg/msg/Type`, or a LogError."""
-    from slime_ros.outputs import message_class as find
+    from slime_ros.topics.outputs import message_class as find
     try:
         return find(type_name)
     except ImportError as exc:
@@ -156,7 +156,7 @@ def drawn(path):
     """What a log shows, in order, for the tools that draw it: ('cloud', t, (xyz, speed)) of the slime,
     ('keyframe_points', t, (xyz, None)), ('target', t, Marker) of the keyframe target and
     ('rms' | 'kinetic_energy', t, value); t in seconds."""
-    from slime_ros.messages import cloud_to_array
+    from slime_ros.topics.messages import cloud_to_array
     for channel, schema, message in messages(path):
         t, kind, topic = message.log_time * 1e-9, schema.name, channel.topic
         if kind == 'sensor_msgs/msg/PointCloud2':
@@ -204,7 +204,7 @@ def to_rerun(path, out, speed_scale=1.0):
 def marker_mesh(marker):
     """(vertices, faces) of a target marker's mesh file, scaled and posed as the marker says; None if the
     file is not here (the keyframe particles still show its shape)."""
-    from slime_ros.messages import local_path
+    from slime_ros.topics.messages import local_path
     from slime_ros.rerun_recording import file_mesh, posed_mesh
     q, p = marker.pose.orientation, marker.pose.position
     try:

@@ -43,9 +43,9 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.serialization import serialize_message
 from visualization_msgs.msg import Marker
 
-from slime_ros import messages
+from slime_ros.topics import messages
 from slime_ros.mcap_settings import CHUNK_BYTES, COMPRESSIONS, MIN_CHUNK_BYTES
-from slime_ros.outputs import LATCHED, NODE_NAME, TOPICS, StepOutputs, message_class, type_name
+from slime_ros.topics.outputs import LATCHED, NODE_NAME, TOPICS, StepOutputs, message_class, type_name
 from slime_ros.run_log import RunLog
 from solver.frame import KeyframeReached, describe_reached
 from solver.health import UnstableError

@@ -63,7 +63,7 @@ PLAYER_DEPTH = 10  # what `ros2 bag play` keeps for a topic whose depth is not k
 def depth_of(topic, profile):
     """The history depth to replay a topic with: the recorded one; where that is 0 (rosbag2 records what the
     graph reports, which has no depth) the node's own for its topics, else the player's default."""
-    from slime_ros.outputs import TOPICS, resolve
+    from slime_ros.topics.outputs import TOPICS, resolve
     own = {resolve(name): qos.depth for name, _, qos in TOPICS.values()}
     return int(profile.get('depth', 0)) or own.get(topic, PLAYER_DEPTH)
 
@@ -87,7 +87,7 @@ class Player:
         from rosgraph_msgs.msg import Clock
 
         from slime_ros.mcap_log import message_class
-        from slime_ros.messages import stamp
+        from slime_ros.topics.messages import stamp
         self._clock_msg = lambda ns: Clock(clock=stamp(ns * 1e-9))
         summary = read_summary(path)
         self.node, self.path, self.args = node, path, args

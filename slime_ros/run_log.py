@@ -5,7 +5,7 @@ from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
 from rclpy.serialization import serialize_message
 
 from slime_ros.mcap_settings import CHUNK_BYTES
-from slime_ros.outputs import TOPICS, resolve, type_name
+from slime_ros.topics.outputs import TOPICS, resolve, type_name
 from slime_ros.recording import McapRecorder, qos_profile
 from solver.frame import KeyframeReleased, KeyframeStarted
 

@@ -17,8 +17,8 @@ import rclpy
 from std_msgs.msg import String
 from visualization_msgs.msg import Marker
 
-from slime_ros.messages import stamp
-from slime_ros.outputs import LATCHED, NODE_NAME
+from slime_ros.topics.messages import stamp
+from slime_ros.topics.outputs import LATCHED, NODE_NAME
 
 
 def parse_args(argv):

@@ -7,7 +7,7 @@ import time
 import rclpy
 from visualization_msgs.msg import Marker
 
-from slime_ros import messages
+from slime_ros.topics import messages
 
 SMALL = """name: small
 spacing: 0.01

@@ -11,12 +11,12 @@ PARAMS = yaml.safe_load(open('config/sim_node.yaml'))['slime_sim']['ros__paramet
 
 def node_topic(key):
     """The absolute name of one of the node's topics (outputs.TOPICS key), as the shipped parameters name it."""
-    from slime_ros.outputs import TOPICS, resolve
+    from slime_ros.topics.outputs import TOPICS, resolve
     return '/' + PARAMS['topic'] if key == 'points' else resolve(TOPICS[key][0])
 
 
 def test_rviz_config_shows_the_published_topics_in_the_node_frame():
-    from slime_ros.messages import FIELDS, TARGET
+    from slime_ros.topics.messages import FIELDS, TARGET
     rviz = yaml.safe_load(open('config/slime.rviz'))
     manager = rviz['Visualization Manager']
     assert manager['Global Options']['Fixed Frame'] == PARAMS['frame_id']
@@ -30,7 +30,7 @@ def test_rviz_config_shows_the_published_topics_in_the_node_frame():
 
 
 def test_foxglove_layout_shows_the_nodes_topics_coloured_by_a_field_the_cloud_has():
-    from slime_ros.messages import FIELDS
+    from slime_ros.topics.messages import FIELDS
     layout = json.load(open('config/slime.foxglove.json'))
     panels = layout['configById']
 

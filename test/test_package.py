@@ -25,9 +25,9 @@ def setup_arguments(monkeypatch):
 
 def test_setup_installs_both_packages_the_index_marker_package_xml_and_all_of_config(monkeypatch):
     kw = setup_arguments(monkeypatch)
-    on_disk = {os.path.dirname(p).replace(os.sep, '.') for p in
-               [os.path.join(d, '__init__.py') for d, _, fs in os.walk('solver') if '__init__.py' in fs]}
-    assert on_disk | {'slime_ros'} <= set(kw['packages'])  # every solver subpackage, not only the top
+    on_disk = {d.replace(os.sep, '.') for top in ('slime_ros', 'solver') for d, _, fs in os.walk(top)
+               if '__init__.py' in fs}
+    assert {'slime_ros', 'solver'} < on_disk <= set(kw['packages'])  # every subpackage of both, not only the tops
     assert 'slime-sim = slime_ros.runner:main' in kw['entry_points']['console_scripts']
     destinations = dict(kw['data_files'])
     assert destinations['share/ament_index/resource_index/packages'] == ['resource/slime_ros']

@@ -22,7 +22,7 @@ from std_msgs.msg import String
 from visualization_msgs.msg import Marker
 
 from rosgraph import SMALL, STAR, STAR_SCALE, Inbox, marker, spin_until, statuses
-from slime_ros.outputs import LATCHED
+from slime_ros.topics.outputs import LATCHED
 
 DT = 0.002
 RTF = 0.04  # one output step = 50 ms of wall time: gaps can be measured against it on a busy machine

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from visualization_msgs.msg import Marker
 
-from slime_ros import messages
+from slime_ros.topics import messages
 from solver.frame import Frame
 from solver.keyframes.keyframe import KeyframeError
 

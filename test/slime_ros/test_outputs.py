@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from slime_ros.outputs import StepOutputs
+from slime_ros.topics.outputs import StepOutputs
 from solver.frame import Frame
 
 

@@ -17,7 +17,7 @@ from visualization_msgs.msg import Marker
 from rosgraph import Inbox, spin_until, unpadded
 from simhelpers import keyframed_ball, record_keyframed_run
 from slime_ros import mcap_log, replay
-from slime_ros.outputs import LATCHED
+from slime_ros.topics.outputs import LATCHED
 
 @pytest.fixture(scope='module')
 def log(tmp_path_factory):
@@ -147,7 +147,7 @@ def test_a_recording_node_killed_with_sigkill_leaves_a_recoverable_log(ros, sim_
 
 
 def test_a_topic_recorded_without_its_depth_replays_with_the_nodes_own_or_the_players_default():
-    from slime_ros.outputs import STATUS, STREAM
+    from slime_ros.topics.outputs import STATUS, STREAM
     from slime_ros.recording import qos_profile
     recorded = qos_profile(transient_local=True)  # as rosbag2 records it: depth 0
     assert recorded['depth'] == 0

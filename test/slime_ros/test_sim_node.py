@@ -20,8 +20,8 @@ from visualization_msgs.msg import Marker
 
 from rosgraph import SMALL, STAR, STAR_SCALE, Inbox, marker, spin_until, statuses
 from simhelpers import rerun_verify
-from slime_ros import messages
-from slime_ros.outputs import LATCHED
+from slime_ros.topics import messages
+from slime_ros.topics.outputs import LATCHED
 
 
 def test_publishes_clouds_with_the_declared_layout_stamps_dt_apart_and_clock(ros, sim_node):
@@ -358,7 +358,7 @@ def test_scene_keyframes_become_latched_target_markers_and_the_log_is_what_ros2_
     from mcap.reader import make_reader
     from rclpy.serialization import deserialize_message
 
-    from slime_ros.outputs import TOPICS, resolve
+    from slime_ros.topics.outputs import TOPICS, resolve
     scene = SMALL + (f'keyframes: [{{id: star, mesh: {STAR}, step: 40, fit_volume: true, position: [0, 0, 0.03],'
                      ' orientation: [0.9239, 0, 0, 0.3827]}]\ncontrol: {method: reference}\n')
     status = Inbox(ros, String, '/slime_sim/status', LATCHED)

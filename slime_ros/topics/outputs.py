@@ -10,7 +10,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64, String
 
-from slime_ros import messages
+from slime_ros.topics import messages
 from solver.frame import KeyframeReleased, KeyframeStarted
 
 NODE_NAME = 'slime_sim'

@@ -1,0 +1,1 @@
+"""What a run publishes (topics, types, QoS, the messages of a step) and how solver objects convert to ROS messages: the lowest layer over the solver."""
