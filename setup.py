@@ -40,7 +40,7 @@ setup(
             'slime-batch = slime_ros.batch:main',
             'sim_node = slime_ros.sim_node:main',
             'send_keyframe = slime_ros.send_keyframe:main',
-            'replay = slime_ros.replay:main',
+            'replay = slime_ros.logs.replay:main',
         ],
     },
 )

@@ -19,7 +19,7 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 def from_log(path):
     """[(time, positions, speed)] of the slime's clouds and [(time, (vertices, faces) or None)] of the target
     marker in a log (None: released, or its file is not here)."""
-    from slime_ros import mcap_log
+    from slime_ros.logs import mcap_log
     frames, targets = [], []
     for what, t, value in mcap_log.drawn(path):
         if what == 'cloud':

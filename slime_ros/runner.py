@@ -25,7 +25,7 @@ import time
 import numpy as np
 from tqdm import tqdm
 
-from slime_ros.mcap_settings import CHUNK_BYTES, COMPRESSIONS, MIN_CHUNK_BYTES
+from slime_ros.logs.mcap_settings import CHUNK_BYTES, COMPRESSIONS, MIN_CHUNK_BYTES
 from solver.frame import KeyframeReached, Notice, describe_notice, describe_reached
 from solver.health import UnstableError, describe
 from solver.scene import SceneError, load_scene
@@ -66,7 +66,7 @@ def run_log(args, sim):
     if not (args.mcap or args.rrd):
         return None, None
     from slime_ros.topics.outputs import StepOutputs
-    from slime_ros.run_log import RunLog
+    from slime_ros.logs.run_log import RunLog
     log = RunLog(args.mcap, args.rrd, args.mcap_compression, args.chunk_bytes, radius=0.5 * sim.model.spacing)
     outputs = StepOutputs()
     return log, lambda frame: log.frame(outputs, frame)

@@ -476,7 +476,7 @@ def test_sigint_at_any_moment_of_start_up_exits_0_without_a_traceback(tmp_path, 
 
 
 def test_a_second_sigint_while_shutting_down_is_ignored_and_the_log_is_finished(ros, tmp_path, nodes):
-    from slime_ros.mcap_log import summarize
+    from slime_ros.logs.mcap_log import summarize
     status, clouds, pub = running_node(ros, tmp_path, nodes, f'record_mcap:={tmp_path / "run.mcap"}',
                                        f'record_rrd:={tmp_path / "run.rrd"}')
     proc = nodes[0]

@@ -10,7 +10,7 @@ from mcap.records import Chunk, Message
 from mcap.stream_reader import StreamReader, breakup_chunk
 
 from simhelpers import record_keyframed_run, rerun_verify
-from slime_ros import mcap_log
+from slime_ros.logs import mcap_log
 
 @pytest.fixture(scope='module')
 def recorded(tmp_path_factory):
@@ -149,7 +149,7 @@ def test_the_rerun_file_passes_rerun_rrd_verify_and_opens_on_its_layout(recorded
 
 
 def test_a_log_whose_mesh_file_is_gone_converts_with_the_keyframe_particles_only(recorded, tmp_path, monkeypatch):
-    from slime_ros import rerun_recording
+    from slime_ros.logs import rerun_recording
     from solver.keyframes.mesh_files import load_mesh
     monkeypatch.setattr(rerun_recording, 'load_mesh', lambda path, faces: load_mesh(str(tmp_path / 'gone.stl'), faces))
     out = tmp_path / 'converted.rrd'

@@ -8,7 +8,7 @@ import pytest
 import yaml
 from mcap.reader import make_reader
 
-from slime_ros.recording import McapRecorder, message_definition, qos_profile, type_hash
+from slime_ros.logs.recording import McapRecorder, message_definition, qos_profile, type_hash
 
 
 def msg_text(package, name):
@@ -109,7 +109,7 @@ def test_qos_and_bag_metadata_are_what_rosbag2_jazzy_reads(tmp_path):
 
 
 def test_each_finished_chunk_is_on_disk_before_the_file_is_finished(tmp_path):
-    from slime_ros.mcap_log import recover
+    from slime_ros.logs.mcap_log import recover
     path = tmp_path / 'open.mcap'
     rec = McapRecorder(str(path), chunk_size=4096)
     for k in range(100):  # 100 x 1 KiB: about 25 chunks

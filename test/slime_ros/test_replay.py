@@ -16,7 +16,7 @@ from visualization_msgs.msg import Marker
 
 from rosgraph import Inbox, spin_until, unpadded
 from simhelpers import keyframed_ball, record_keyframed_run
-from slime_ros import mcap_log, replay
+from slime_ros.logs import mcap_log, replay
 from slime_ros.topics.outputs import LATCHED
 
 @pytest.fixture(scope='module')
@@ -32,7 +32,7 @@ def recorded(path, topic):
 
 def start_replay(path, *args):
     """Deep publisher queues, so that a test listener stalled by a busy machine still gets every message."""
-    return subprocess.Popen([sys.executable, '-m', 'slime_ros.replay', str(path), '--wait-for-subscribers', '20',
+    return subprocess.Popen([sys.executable, '-m', 'slime_ros.logs.replay', str(path), '--wait-for-subscribers', '20',
                              '--depth', '1000', *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
@@ -88,7 +88,7 @@ def test_replay_loops_until_interrupted(ros, log):
 
 
 def test_replay_makes_a_clock_for_a_log_without_one(ros, log, tmp_path):
-    from slime_ros.recording import McapRecorder
+    from slime_ros.logs.recording import McapRecorder
     bare = tmp_path / 'bare.mcap'
     energies = dict(recorded(log, '/slime_sim/kinetic_energy'))
     with McapRecorder(str(bare)) as rec:  # two messages at each time: one clock for each time
@@ -148,7 +148,7 @@ def test_a_recording_node_killed_with_sigkill_leaves_a_recoverable_log(ros, sim_
 
 def test_a_topic_recorded_without_its_depth_replays_with_the_nodes_own_or_the_players_default():
     from slime_ros.topics.outputs import STATUS, STREAM
-    from slime_ros.recording import qos_profile
+    from slime_ros.logs.recording import qos_profile
     recorded = qos_profile(transient_local=True)  # as rosbag2 records it: depth 0
     assert recorded['depth'] == 0
     assert replay.depth_of('/slime_sim/status', recorded) == STATUS.depth  # every verdict for a late joiner

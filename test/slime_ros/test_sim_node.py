@@ -120,7 +120,7 @@ def test_live_parameter_change_takes_effect_and_invalid_ones_are_refused(ros, si
 
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
 def test_sigint_and_sigterm_shut_down_cleanly_and_finish_the_recordings(ros, sim_node, tmp_path, sig):
-    from slime_ros.mcap_log import summarize
+    from slime_ros.logs.mcap_log import summarize
     clouds = Inbox(ros, PointCloud2, 'points')
     proc = sim_node(f'record_mcap:={tmp_path / "run.mcap"}', f'record_rrd:={tmp_path / "run.rrd"}')
     assert spin_until(ros, lambda: len(clouds.items) >= 10)
@@ -287,7 +287,7 @@ def test_a_fast_body_draws_a_cfl_warning_on_the_status_topic(ros, tmp_path):
 def test_a_failed_health_check_is_an_unstable_status_with_the_report_and_exit_1(tmp_path):
     """The status is read from the node's own log of what it published: a listener may not have
     been matched yet when a run blows up in its first steps."""
-    from slime_ros.mcap_log import decode, messages as logged
+    from slime_ros.logs.mcap_log import decode, messages as logged
     stiff = tmp_path / 'stiff.yaml'
     stiff.write_text(SMALL.replace('time: {dt: 0.002}', 'time: {dt: 0.004}').replace('sph: {}', 'sph: {sound_speed: 30.0}'))
     proc = subprocess.Popen([sys.executable, '-m', 'slime_ros.sim_node', '--ros-args', '-p', f'scene:={stiff}',

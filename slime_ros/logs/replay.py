@@ -21,8 +21,8 @@ import sys
 import time
 from collections import deque
 
-from slime_ros.mcap_log import (LogError, messages, offered_qos, print_summary, read_summary, recover, summarize,
-                                to_rerun)
+from slime_ros.logs.mcap_log import (LogError, messages, offered_qos, print_summary, read_summary, recover,
+                                     summarize, to_rerun)
 
 
 def parse_args(argv):
@@ -86,7 +86,7 @@ class Player:
     def __init__(self, node, path, args):
         from rosgraph_msgs.msg import Clock
 
-        from slime_ros.mcap_log import message_class
+        from slime_ros.logs.mcap_log import message_class
         from slime_ros.topics.messages import stamp
         self._clock_msg = lambda ns: Clock(clock=stamp(ns * 1e-9))
         summary = read_summary(path)

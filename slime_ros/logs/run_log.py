@@ -4,9 +4,9 @@ the node also publishes the bytes it hands over here."""
 from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
 from rclpy.serialization import serialize_message
 
-from slime_ros.mcap_settings import CHUNK_BYTES
+from slime_ros.logs.mcap_settings import CHUNK_BYTES
 from slime_ros.topics.outputs import TOPICS, resolve, type_name
-from slime_ros.recording import McapRecorder, qos_profile
+from slime_ros.logs.recording import McapRecorder, qos_profile
 from solver.frame import KeyframeReleased, KeyframeStarted
 
 
@@ -24,7 +24,7 @@ class RunLog:
         self.mcap = McapRecorder(mcap, compression, chunk_size) if mcap else None
         self.rerun = None
         if rrd:
-            from slime_ros.rerun_recording import RerunRecorder  # rerun is only needed when asked for
+            from slime_ros.logs.rerun_recording import RerunRecorder  # rerun is only needed when asked for
             self.rerun = RerunRecorder(rrd, speed_scale)
         self.radius = radius
         self.topics = topics or {key: resolve(name) for key, (name, _, _) in TOPICS.items()}
@@ -71,7 +71,7 @@ class RunLog:
         self.rerun.scalars(frame.step, frame.time, **values)
         for event in frame.events:
             if isinstance(event, KeyframeStarted):
-                from slime_ros.rerun_recording import posed_mesh
+                from slime_ros.logs.rerun_recording import posed_mesh
                 mesh = posed_mesh(event.outline, event.orientation, event.targets.mean(axis=0))
                 self.rerun.keyframe(frame.step, frame.time, event.targets, self.radius, mesh)
             elif isinstance(event, KeyframeReleased):

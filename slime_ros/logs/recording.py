@@ -10,7 +10,7 @@ metadata.yaml.
 The recorder takes already-serialized bytes, so a caller that publishes can
 write exactly the bytes it sent. Each finished chunk is flushed to the OS at
 once, so a SIGKILL loses at most the chunk being filled (chunk_size bytes of
-uncompressed messages; `slime_ros.mcap_log.recover` rescues the rest).
+uncompressed messages; `slime_ros.logs.mcap_log.recover` rescues the rest).
 Usable as a context manager; finish() is safe to call twice."""
 import json
 import os
@@ -20,7 +20,7 @@ import sys
 import yaml
 from mcap.writer import CompressionType, Writer
 
-from slime_ros.mcap_settings import CHUNK_BYTES, COMPRESSIONS, MIN_CHUNK_BYTES
+from slime_ros.logs.mcap_settings import CHUNK_BYTES, COMPRESSIONS, MIN_CHUNK_BYTES
 
 # rosbag2's (Jazzy, rosbag2_cpp LocalMessageDefinitionSource) reading of a .msg: the first word of each line
 # is a field type; these need no definition (rosbag2 lacks wstring and falls back to the .idl text for a type

@@ -15,7 +15,7 @@ from mcap.reader import make_reader
 from mcap.records import Channel, Message, Schema
 from mcap.stream_reader import StreamReader
 
-from slime_ros.recording import McapRecorder, qos_profile
+from slime_ros.logs.recording import McapRecorder, qos_profile
 from solver.frame import describe_reached
 
 
@@ -175,7 +175,7 @@ def drawn(path):
 def to_rerun(path, out, speed_scale=1.0):
     """Convert a log to a rerun .rrd: clouds, keyframes (their particles, and the mesh of their target marker
     when its file exists here), RMS and kinetic energy. Returns the number of clouds."""
-    from slime_ros.rerun_recording import RerunRecorder
+    from slime_ros.logs.rerun_recording import RerunRecorder
     rec = RerunRecorder(out, speed_scale)
     clouds, radius, targets = 0, None, None  # the n-th cloud is step n: both writers record every step from 1
     try:
@@ -205,7 +205,7 @@ def marker_mesh(marker):
     """(vertices, faces) of a target marker's mesh file, scaled and posed as the marker says; None if the
     file is not here (the keyframe particles still show its shape)."""
     from slime_ros.topics.messages import local_path
-    from slime_ros.rerun_recording import file_mesh, posed_mesh
+    from slime_ros.logs.rerun_recording import file_mesh, posed_mesh
     q, p = marker.pose.orientation, marker.pose.position
     try:
         mesh = file_mesh(local_path(marker.mesh_resource))
