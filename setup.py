@@ -36,7 +36,7 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'slime-sim = slime_ros.runner:main',
+            'slime-sim = slime_ros.offline.runner:main',
             'slime-batch = slime_ros.batch:main',
             'sim_node = slime_ros.sim_node:main',
             'send_keyframe = slime_ros.send_keyframe:main',

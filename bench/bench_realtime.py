@@ -91,7 +91,7 @@ def through_node(steps, ros, scene=DEFAULT):
 def through_solver(scene_path, steps, particles=None, tune_threads=True):
     """slime-sim's loop, timing each frame; `particles` resizes the ball."""
     from bench_step import resized
-    from slime_ros.runner import run
+    from slime_ros.offline.runner import run
     from solver.simulation import Simulation
     sim = resized(scene_path, particles) if particles else Simulation.from_file(scene_path)
     arrivals = []

@@ -33,7 +33,7 @@ def child(particles, steps, tuned):
     """Run in a fresh process: ms per substep over `steps` steps of slime-sim's loop, after three untimed ones
     (the first pairs the keyframe in the step)."""
     from bench_step import resized
-    from slime_ros.runner import run
+    from slime_ros.offline.runner import run
     sim = resized(os.path.join(ROOT, 'config/scenes/default.yaml'), particles)
     sim.warm_up()
     for _ in range(3):

@@ -15,7 +15,7 @@ import traceback
 
 import numpy as np
 
-from slime_ros import runner
+from slime_ros.offline import runner
 from solver.scene import scene_from_dict
 from solver.simulation import Simulation
 

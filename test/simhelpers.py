@@ -54,7 +54,7 @@ def record_keyframed_run(tmp, steps, *args):
     """Run keyframed_ball through slime-sim in `tmp` with extra arguments; returns tmp (out in tmp/o)."""
     import yaml
 
-    from slime_ros import runner
+    from slime_ros.offline import runner
     scene = tmp / 'scene.yaml'
     scene.write_text(yaml.safe_dump(keyframed_ball(steps)))
     assert runner.main([str(scene), '--out', str(tmp / 'o'), '--no-progress', *args]) == 0

@@ -28,7 +28,7 @@ def test_setup_installs_both_packages_the_index_marker_package_xml_and_all_of_co
     on_disk = {d.replace(os.sep, '.') for top in ('slime_ros', 'solver') for d, _, fs in os.walk(top)
                if '__init__.py' in fs}
     assert {'slime_ros', 'solver'} < on_disk <= set(kw['packages'])  # every subpackage of both, not only the tops
-    assert 'slime-sim = slime_ros.runner:main' in kw['entry_points']['console_scripts']
+    assert 'slime-sim = slime_ros.offline.runner:main' in kw['entry_points']['console_scripts']
     destinations = dict(kw['data_files'])
     assert destinations['share/ament_index/resource_index/packages'] == ['resource/slime_ros']
     assert destinations['share/slime_ros'] == ['package.xml']

@@ -42,7 +42,7 @@ def test_points_change_one_factor_at_a_time_and_never_repeat():
 def test_a_quick_study_reports_what_the_runner_measures_for_the_same_scene(tmp_path):
     """Each row's accuracy is the keyframe result of running its scene through slime-sim's runner, a path
     of its own (runs are deterministic), and the table on disk holds the rows returned."""
-    from slime_ros.runner import run
+    from slime_ros.offline.runner import run
     from solver.simulation import Simulation
     rows, front = study.main(['--quick', '--workers', '1', '--out', str(tmp_path)])
     with open(tmp_path / 'study.csv') as f:

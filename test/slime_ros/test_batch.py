@@ -11,7 +11,7 @@ import time
 import pytest
 import yaml
 
-from slime_ros import runner
+from slime_ros.offline import runner
 from slime_ros.batch_job import jitter_start, read, record_failure, run_job
 from slime_ros.batch_spec import Job, SpecError, apply, load_spec, parse_path
 from solver.scene import scene_from_dict

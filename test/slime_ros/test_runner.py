@@ -7,7 +7,7 @@ import sys
 import numpy as np
 import yaml
 
-from slime_ros import runner
+from slime_ros.offline import runner
 
 SMALL = {
     'name': 'small', 'spacing': 0.01, 'alpha': 0.5,

@@ -9,7 +9,7 @@ import pytest
 import yaml
 from simhelpers import UPSIDE_DOWN, demanding_scene
 
-from slime_ros import runner
+from slime_ros.offline import runner
 from solver.frame import KeyframeReached
 from solver.health import UnstableError
 from solver.keyframes.keyframe import Keyframe

@@ -1,0 +1,1 @@
+"""slime-sim: a scene run headless, without ROS, its results and logs left on disk."""
