@@ -20,11 +20,11 @@ sys.path.insert(0, ROOT)
 sys.path.insert(0, os.path.join(ROOT, 'bench'))
 import table  # noqa: E402
 
-from slime_ros.batch import client_for, run_batch  # noqa: E402  (imports no numba: see slime_ros/batch.py)
+from slime_ros.batch.cli import client_for, run_batch  # noqa: E402  (imports no numba: see slime_ros/batch/cli.py)
 
 
 def measure(spec, workers):
-    from slime_ros.batch_spec import load_spec
+    from slime_ros.batch.spec import load_spec
     jobs, options = load_spec(spec)
     out = tempfile.mkdtemp(prefix='bench-batch-')
     try:

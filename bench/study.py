@@ -184,7 +184,7 @@ def main(argv=None):
     reference = dict(DEFAULTS, **REFERENCE) if not args.quick else dict(DEFAULTS, spacing=0.012, substeps=2)
     jobs = [(f, s, radius) for f, s in points(QUICK if args.quick else SWEEP)] + [('reference', reference, radius)]
     if args.workers > 1 or args.scheduler:
-        from slime_ros.batch import client_for
+        from slime_ros.batch.cli import client_for
         client, cluster = client_for(args.scheduler, args.workers)
         try:
             results = client.gather(client.map(run, jobs, pure=False))

@@ -12,8 +12,8 @@ import pytest
 import yaml
 
 from slime_ros.offline import runner
-from slime_ros.batch_job import jitter_start, read, record_failure, run_job
-from slime_ros.batch_spec import Job, SpecError, apply, load_spec, parse_path
+from slime_ros.batch.job import jitter_start, read, record_failure, run_job
+from slime_ros.batch.spec import Job, SpecError, apply, load_spec, parse_path
 from solver.scene import scene_from_dict
 from solver.simulation import Simulation
 
@@ -82,7 +82,7 @@ def test_a_bad_spec_is_refused_before_anything_runs(tmp_path, data, message):
 
 def test_local_workers_get_one_numba_thread_and_this_process_keeps_its_environment():
     """Setting NUMBA_NUM_THREADS in the calling process broke every later numba compile in it (found by CI)."""
-    from slime_ros.batch import client_for
+    from slime_ros.batch.cli import client_for
     before = dict(os.environ)
     client, cluster = client_for(None, 2)
     try:

@@ -2,7 +2,7 @@
 
     slime-batch SPEC.yaml --out DIR [--scheduler ADDRESS] [--workers N]
 
-Every job of the spec (slime_ros/batch_spec.py) is checked first; then the
+Every job of the spec (slime_ros/batch/spec.py) is checked first; then the
 jobs not yet finished go to Dask: an embedded distributed.LocalCluster (N
 worker processes, default one per core, one thread and one numba thread
 each), or with --scheduler the cluster at ADDRESS (`dask scheduler` and
@@ -83,7 +83,7 @@ def run_batch(jobs, options, out, client, progress=True):
     """Submit the jobs not finished, wait for all; returns every job's record in the spec's order."""
     from distributed import as_completed
 
-    from slime_ros.batch_job import clean_temporaries, finished, read, record_failure, run_job
+    from slime_ros.batch.job import clean_temporaries, finished, read, record_failure, run_job
     os.makedirs(out, exist_ok=True)
     todo = [job for job in jobs if not finished(out, job.id)]
     futures = {client.submit(run_job, job, os.path.abspath(out), options, key=f'slime-{job.id}', pure=False): job
@@ -103,7 +103,7 @@ def run_batch(jobs, options, out, client, progress=True):
 
 
 def main(argv=None):
-    from slime_ros.batch_spec import SpecError, load_spec
+    from slime_ros.batch.spec import SpecError, load_spec
     args = parse_args(sys.argv[1:] if argv is None else argv)
     try:
         jobs, options = load_spec(args.spec)

@@ -100,7 +100,7 @@ def _place(out_dir, job, record, name, tmp):
 
 
 def run_job(job, out_dir, options):
-    """Run `job` (batch_spec.Job) unless it is finished; returns its summary or error record."""
+    """Run `job` (spec.Job) unless it is finished; returns its summary or error record."""
     if finished(out_dir, job.id):
         return read(out_dir, job.id)
     tmp = tempfile.mkdtemp(prefix=f'.{job.id}.', dir=out_dir)
