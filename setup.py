@@ -38,8 +38,8 @@ setup(
         'console_scripts': [
             'slime-sim = slime_ros.offline.runner:main',
             'slime-batch = slime_ros.batch.cli:main',
-            'sim_node = slime_ros.sim_node:main',
-            'send_keyframe = slime_ros.send_keyframe:main',
+            'sim_node = slime_ros.ros.sim_node:main',
+            'send_keyframe = slime_ros.ros.send_keyframe:main',
             'replay = slime_ros.logs.replay:main',
         ],
     },

@@ -53,7 +53,7 @@ def measure(scene_name, case, seconds, work):
     with open(scene, 'w') as f:
         f.write(text if text is not None else open(os.path.join(HERE, '..', 'config', 'scenes', 'default.yaml'))
                 .read().replace('../meshes/star.stl', os.path.join(HERE, '..', 'config', 'meshes', 'star.stl')))
-    node = subprocess.Popen([sys.executable, '-m', 'slime_ros.sim_node', '--ros-args', '-p', f'scene:={scene}',
+    node = subprocess.Popen([sys.executable, '-m', 'slime_ros.ros.sim_node', '--ros-args', '-p', f'scene:={scene}',
                              '-p', f'real_time_factor:={rtf}', '-p', 'max_mesh_seconds:=6.0', '-p', 'status_every:=10',
                              '-p', f'allowed_mesh_roots:={json.dumps([work, os.path.join(HERE, "..", "config", "meshes")])}'],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)

@@ -67,7 +67,7 @@ def through_node(steps, ros, scene=DEFAULT):
     with tempfile.TemporaryDirectory() as out:
         summary_path = os.path.join(out, 'summary.json')
         proc = subprocess.Popen(
-            [sys.executable, '-m', 'slime_ros.sim_node', '--ros-args', '-p', f'scene:={scene}',
+            [sys.executable, '-m', 'slime_ros.ros.sim_node', '--ros-args', '-p', f'scene:={scene}',
              '-p', f'max_steps:={steps}', '-p', 'real_time_factor:=0.0', '-p', f'summary_path:={summary_path}',
              '-p', f'record_mcap:={out}/run.mcap', '-p', f'record_rrd:={out}/run.rrd'],
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)

@@ -62,7 +62,7 @@ def soak(minutes, seed):
     scene = os.path.join(ROOT, 'config', 'scenes', 'default.yaml')
     dt = load_scene(scene).time.dt
     work = tempfile.mkdtemp()
-    node = subprocess.Popen([sys.executable, '-m', 'slime_ros.sim_node', '--ros-args', '-p', f'scene:={scene}',
+    node = subprocess.Popen([sys.executable, '-m', 'slime_ros.ros.sim_node', '--ros-args', '-p', f'scene:={scene}',
                              '-p', 'real_time_factor:=0.0', '-p', 'status_every:=10',
                              '-p', f'summary_path:={os.path.join(work, "summary.json")}'],
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)

@@ -43,7 +43,7 @@ def sim_node(tmp_path):
         """sim_node on the small scene (or the scene `text`); later params override earlier ones."""
         if text is not None:
             scene.write_text(text)
-        args = [sys.executable, '-m', 'slime_ros.sim_node', '--ros-args', '-p', f'scene:={scene}',
+        args = [sys.executable, '-m', 'slime_ros.ros.sim_node', '--ros-args', '-p', f'scene:={scene}',
                 '-p', f'real_time_factor:={rtf}', '-p', f'summary_path:={tmp_path / "summary.json"}',
                 '-p', 'status_every:=10']
         for p in params:

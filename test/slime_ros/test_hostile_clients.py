@@ -72,7 +72,7 @@ def start(tmp_path, *params, scene=SMALL, rtf=RTF, cwd=None, roots=None):
     path = tmp_path / 'scene.yaml'
     path.write_text(scene)
     roots = [str(tmp_path)] if roots is None else roots
-    args = [sys.executable, '-m', 'slime_ros.sim_node', '--ros-args', '-p', f'scene:={path}',
+    args = [sys.executable, '-m', 'slime_ros.ros.sim_node', '--ros-args', '-p', f'scene:={path}',
             '-p', f'real_time_factor:={rtf}', '-p', f'summary_path:={tmp_path / "summary.json"}',
             '-p', 'status_every:=10']
     if roots:
@@ -496,7 +496,7 @@ def test_a_second_sigint_while_shutting_down_is_ignored_and_the_log_is_finished(
                                            ('/root', True), ('/proc/self', True), ('/var', True),
                                            ('/usr/share', False), ('/tmp', False)])
 def test_system_directories_are_never_roots(root, refused):
-    from slime_ros.node import StartupError, _resolve_roots
+    from slime_ros.ros.node import StartupError, _resolve_roots
     if refused:
         with pytest.raises(StartupError, match='system directory'):
             _resolve_roots([root])

@@ -148,7 +148,7 @@ def test_max_steps_stops_the_node_with_exit_0(sim_node, tmp_path):
 def test_bad_scene_exits_2_with_the_reason(tmp_path):
     bad = tmp_path / 'bad.yaml'
     bad.write_text('spacng: 1\n')
-    out = subprocess.run([sys.executable, '-m', 'slime_ros.sim_node', '--ros-args', '-p', f'scene:={bad}'],
+    out = subprocess.run([sys.executable, '-m', 'slime_ros.ros.sim_node', '--ros-args', '-p', f'scene:={bad}'],
                          capture_output=True, text=True, timeout=60)
     assert out.returncode == 2 and 'spacng: unknown key' in out.stderr and 'Traceback' not in out.stderr
 
@@ -187,11 +187,11 @@ def test_shipped_params_file_loads_and_declares_every_parameter(tmp_path):
                    scene=os.path.abspath(shipped['scene']),
                    allowed_mesh_roots=[os.path.abspath(r) for r in shipped['allowed_mesh_roots']])
     params.write_text(yaml.safe_dump({'slime_sim': {'ros__parameters': shipped}}))
-    out = subprocess.run([sys.executable, '-m', 'slime_ros.sim_node', '--ros-args', '--params-file', str(params)],
+    out = subprocess.run([sys.executable, '-m', 'slime_ros.ros.sim_node', '--ros-args', '--params-file', str(params)],
                          capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert json.loads((tmp_path / 's.json').read_text())['steps'] == 3
-    from slime_ros.node import parameters
+    from slime_ros.ros.node import parameters
     assert {name for name, _, _ in parameters()} == set(shipped), 'config/sim_node.yaml must list every parameter'
 
 
@@ -201,7 +201,7 @@ def test_send_keyframe_client_reports_the_nodes_verdict(ros, sim_node):
     assert spin_until(ros, lambda: clouds.items)
 
     def send(*args):
-        return subprocess.run([sys.executable, '-m', 'slime_ros.send_keyframe', *args, '--timeout', '60'],
+        return subprocess.run([sys.executable, '-m', 'slime_ros.ros.send_keyframe', *args, '--timeout', '60'],
                               capture_output=True, text=True, timeout=120)
 
     # far ahead: the client's own start-up (seconds on a loaded machine) must not carry the node past it
@@ -274,7 +274,7 @@ def test_a_fast_body_draws_a_cfl_warning_on_the_status_topic(ros, tmp_path):
     fast = tmp_path / 'fast.yaml'
     fast.write_text(SMALL.replace('radius: 0.04}', 'radius: 0.04, velocity: [10, 0, 0]}'))
     status = Inbox(ros, String, '/slime_sim/status', LATCHED)
-    proc = subprocess.Popen([sys.executable, '-m', 'slime_ros.sim_node', '--ros-args', '-p', f'scene:={fast}',
+    proc = subprocess.Popen([sys.executable, '-m', 'slime_ros.ros.sim_node', '--ros-args', '-p', f'scene:={fast}',
                              '-p', 'real_time_factor:=0.2'], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     try:
         assert spin_until(ros, lambda: statuses(status, 'warning'))
@@ -290,7 +290,7 @@ def test_a_failed_health_check_is_an_unstable_status_with_the_report_and_exit_1(
     from slime_ros.logs.mcap_log import decode, messages as logged
     stiff = tmp_path / 'stiff.yaml'
     stiff.write_text(SMALL.replace('time: {dt: 0.002}', 'time: {dt: 0.004}').replace('sph: {}', 'sph: {sound_speed: 30.0}'))
-    proc = subprocess.Popen([sys.executable, '-m', 'slime_ros.sim_node', '--ros-args', '-p', f'scene:={stiff}',
+    proc = subprocess.Popen([sys.executable, '-m', 'slime_ros.ros.sim_node', '--ros-args', '-p', f'scene:={stiff}',
                              '-p', 'real_time_factor:=0.0', '-p', f'summary_path:={tmp_path / "s.json"}',
                              '-p', f'record_mcap:={tmp_path / "run.mcap"}'],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)

@@ -1,10 +1,10 @@
-"""sim_node's entry point: `ros2 run slime_ros sim_node`, `python -m slime_ros.sim_node`.
+"""sim_node's entry point: `ros2 run slime_ros sim_node`, `python -m slime_ros.ros.sim_node`.
 
 Kept free of heavy imports, so that SIGINT or SIGTERM at any moment (while
 rclpy, numba and the solver import, while the kernels warm up, while running,
 or again while shutting down) ends the node the same way: exit 0 with a
 summary, or "stopped before the first step", never a traceback. The node
-itself is slime_ros.node."""
+itself is slime_ros.ros.node."""
 import signal
 import sys
 
@@ -44,7 +44,7 @@ class Signals:
 def main(args=None):
     signals = Signals()
     try:
-        from slime_ros.node import run
+        from slime_ros.ros.node import run
         return run(args, signals)
     except Exception:  # Stop raised inside an extension module's import arrives as its ImportError
         if not signals.arrived:

@@ -70,7 +70,7 @@ SYSTEM_DIRS = ('/bin', '/boot', '/dev', '/etc', '/lib', '/proc', '/root', '/run'
 SEALED_DIRS = ('/boot', '/dev', '/etc', '/proc', '/sys')
 
 SHARE = os.path.join(sys.prefix, 'share', 'slime_ros')
-REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))  # REPO/slime_ros/ros/node.py
 
 
 def _package_share():
