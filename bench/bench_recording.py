@@ -31,8 +31,8 @@ RECORDERS = ('mcap_zstd', 'mcap_lz4', 'mcap_none', 'rerun')
 
 def record_all(sim, frames, kind, path):
     """Seconds spent recording `frames` with one recorder, and the file's size."""
-    from slime_ros.topics.outputs import StepOutputs
     from slime_ros.logs.run_log import RunLog, serialized
+    from slime_ros.topics.outputs import StepOutputs
     outputs = StepOutputs()
     messages = [serialized(outputs, f) for f in frames]
     radius = 0.5 * sim.model.spacing
@@ -53,8 +53,8 @@ def record_all(sim, frames, kind, path):
 
 def publish_cost(sim, frames):
     """Seconds to build and serialize every frame's messages (paid to publish, recorded or not)."""
-    from slime_ros.topics.outputs import StepOutputs
     from slime_ros.logs.run_log import serialized
+    from slime_ros.topics.outputs import StepOutputs
     outputs = StepOutputs()
     start = time.perf_counter()
     for f in frames:

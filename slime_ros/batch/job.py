@@ -56,9 +56,9 @@ def _execute(job, options, tmp):
     jitter_start(sim, job.seed, options['jitter'])
     log = record = None
     if options['mcap'] or options['rrd']:
-        from slime_ros.topics.outputs import StepOutputs
-        from slime_ros.logs.run_log import RunLog
         from slime_ros.logs.mcap_settings import CHUNK_BYTES, COMPRESSIONS
+        from slime_ros.logs.run_log import RunLog
+        from slime_ros.topics.outputs import StepOutputs
         log = RunLog(os.path.join(tmp, 'run.mcap') if options['mcap'] else None,
                      os.path.join(tmp, 'run.rrd') if options['rrd'] else None, COMPRESSIONS[0], CHUNK_BYTES,
                      radius=0.5 * sim.model.spacing)

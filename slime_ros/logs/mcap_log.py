@@ -204,8 +204,8 @@ def to_rerun(path, out, speed_scale=1.0):
 def marker_mesh(marker):
     """(vertices, faces) of a target marker's mesh file, scaled and posed as the marker says; None if the
     file is not here (the keyframe particles still show its shape)."""
-    from slime_ros.topics.messages import local_path
     from slime_ros.logs.rerun_recording import file_mesh, posed_mesh
+    from slime_ros.topics.messages import local_path
     q, p = marker.pose.orientation, marker.pose.position
     try:
         mesh = file_mesh(local_path(marker.mesh_resource))

@@ -5,8 +5,8 @@ from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
 from rclpy.serialization import serialize_message
 
 from slime_ros.logs.mcap_settings import CHUNK_BYTES
-from slime_ros.topics.outputs import TOPICS, resolve, type_name
 from slime_ros.logs.recording import McapRecorder, qos_profile
+from slime_ros.topics.outputs import TOPICS, resolve, type_name
 from solver.frame import KeyframeReleased, KeyframeStarted
 
 

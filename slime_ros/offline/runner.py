@@ -65,8 +65,8 @@ def run_log(args, sim):
     """The RunLog and a per-frame callback that records to it, or (None, None) without --mcap/--rrd."""
     if not (args.mcap or args.rrd):
         return None, None
-    from slime_ros.topics.outputs import StepOutputs
     from slime_ros.logs.run_log import RunLog
+    from slime_ros.topics.outputs import StepOutputs
     log = RunLog(args.mcap, args.rrd, args.mcap_compression, args.chunk_bytes, radius=0.5 * sim.model.spacing)
     outputs = StepOutputs()
     return log, lambda frame: log.frame(outputs, frame)

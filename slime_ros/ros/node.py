@@ -43,10 +43,10 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.serialization import serialize_message
 from visualization_msgs.msg import Marker
 
-from slime_ros.topics import messages
 from slime_ros.logs.mcap_settings import CHUNK_BYTES, COMPRESSIONS, MIN_CHUNK_BYTES
-from slime_ros.topics.outputs import LATCHED, NODE_NAME, TOPICS, StepOutputs, message_class, type_name
 from slime_ros.logs.run_log import RunLog
+from slime_ros.topics import messages
+from slime_ros.topics.outputs import LATCHED, NODE_NAME, TOPICS, StepOutputs, message_class, type_name
 from solver.frame import KeyframeReached, describe_reached
 from solver.health import UnstableError
 from solver.keyframes.keyframe import CONTROL, KeyframeError, check

@@ -11,9 +11,9 @@ import time
 import pytest
 import yaml
 
-from slime_ros.offline import runner
 from slime_ros.batch.job import jitter_start, read, record_failure, run_job
 from slime_ros.batch.spec import Job, SpecError, apply, load_spec, parse_path
+from slime_ros.offline import runner
 from solver.scene import scene_from_dict
 from solver.simulation import Simulation
 

@@ -147,8 +147,8 @@ def test_a_recording_node_killed_with_sigkill_leaves_a_recoverable_log(ros, sim_
 
 
 def test_a_topic_recorded_without_its_depth_replays_with_the_nodes_own_or_the_players_default():
-    from slime_ros.topics.outputs import STATUS, STREAM
     from slime_ros.logs.recording import qos_profile
+    from slime_ros.topics.outputs import STATUS, STREAM
     recorded = qos_profile(transient_local=True)  # as rosbag2 records it: depth 0
     assert recorded['depth'] == 0
     assert replay.depth_of('/slime_sim/status', recorded) == STATUS.depth  # every verdict for a late joiner
