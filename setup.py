@@ -20,7 +20,7 @@ def tree(src, dst_root):
 setup(
     name=package_name,
     version='0.1.0',
-    packages=find_packages(include=['slime_ros', 'solver', 'solver.*']),
+    packages=find_packages(include=['slime_ros', 'slime_ros.*', 'solver', 'solver.*']),
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
@@ -36,11 +36,11 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'slime-sim = slime_ros.runner:main',
-            'slime-batch = slime_ros.batch:main',
-            'sim_node = slime_ros.sim_node:main',
-            'send_keyframe = slime_ros.send_keyframe:main',
-            'replay = slime_ros.replay:main',
+            'slime-sim = slime_ros.offline.runner:main',
+            'slime-batch = slime_ros.batch.cli:main',
+            'sim_node = slime_ros.ros.sim_node:main',
+            'send_keyframe = slime_ros.ros.send_keyframe:main',
+            'replay = slime_ros.logs.replay:main',
         ],
     },
 )

@@ -54,15 +54,15 @@ def soak(minutes, seed):
     from std_msgs.msg import String
     from visualization_msgs.msg import Marker
 
-    from slime_ros import messages
-    from slime_ros.outputs import LATCHED
+    from slime_ros.topics import messages
+    from slime_ros.topics.outputs import LATCHED
     from solver.scene import load_scene
 
     meshes = os.path.join(ROOT, 'config', 'meshes')
     scene = os.path.join(ROOT, 'config', 'scenes', 'default.yaml')
     dt = load_scene(scene).time.dt
     work = tempfile.mkdtemp()
-    node = subprocess.Popen([sys.executable, '-m', 'slime_ros.sim_node', '--ros-args', '-p', f'scene:={scene}',
+    node = subprocess.Popen([sys.executable, '-m', 'slime_ros.ros.sim_node', '--ros-args', '-p', f'scene:={scene}',
                              '-p', 'real_time_factor:=0.0', '-p', 'status_every:=10',
                              '-p', f'summary_path:={os.path.join(work, "summary.json")}'],
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)

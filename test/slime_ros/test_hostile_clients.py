@@ -23,7 +23,7 @@ from std_msgs.msg import String
 from visualization_msgs.msg import Marker
 
 from rosgraph import SMALL, STAR, STAR_SCALE, Inbox, marker, spin_until, statuses
-from slime_ros.outputs import LATCHED
+from slime_ros.topics.outputs import LATCHED
 
 DT = 0.002
 RTF = 0.04  # one output step = 50 ms of wall time: gaps can be measured against it on a busy machine
@@ -73,7 +73,7 @@ def start(tmp_path, *params, scene=SMALL, rtf=RTF, cwd=None, roots=None):
     path = tmp_path / 'scene.yaml'
     path.write_text(scene)
     roots = [str(tmp_path)] if roots is None else roots
-    args = [sys.executable, '-m', 'slime_ros.sim_node', '--ros-args', '-p', f'scene:={path}',
+    args = [sys.executable, '-m', 'slime_ros.ros.sim_node', '--ros-args', '-p', f'scene:={path}',
             '-p', f'real_time_factor:={rtf}', '-p', f'summary_path:={tmp_path / "summary.json"}',
             '-p', 'status_every:=10']
     if roots:
@@ -479,7 +479,7 @@ def test_sigint_at_any_moment_of_start_up_exits_0_without_a_traceback(tmp_path, 
 
 
 def test_a_second_sigint_while_shutting_down_is_ignored_and_the_log_is_finished(ros, tmp_path, nodes):
-    from slime_ros.mcap_log import summarize
+    from slime_ros.logs.mcap_log import summarize
     status, clouds, pub = running_node(ros, tmp_path, nodes, f'record_mcap:={tmp_path / "run.mcap"}',
                                        f'record_rrd:={tmp_path / "run.rrd"}')
     proc = nodes[0]
@@ -499,7 +499,7 @@ def test_a_second_sigint_while_shutting_down_is_ignored_and_the_log_is_finished(
                                            ('/root', True), ('/proc/self', True), ('/var', True),
                                            ('/usr/share', False), ('/tmp', False)])
 def test_system_directories_are_never_roots(root, refused):
-    from slime_ros.node import StartupError, _resolve_roots
+    from slime_ros.ros.node import StartupError, _resolve_roots
     if refused:
         with pytest.raises(StartupError, match='system directory'):
             _resolve_roots([root])

@@ -15,7 +15,7 @@ from mcap.reader import make_reader
 from mcap.records import Channel, Message, Schema
 from mcap.stream_reader import StreamReader
 
-from slime_ros.recording import McapRecorder, qos_profile
+from slime_ros.logs.recording import McapRecorder, qos_profile
 from solver.frame import describe_reached
 
 
@@ -25,7 +25,7 @@ class LogError(ValueError):
 
 def message_class(type_name):
     """The rclpy message class of a logged `pkg/msg/Type`, or a LogError."""
-    from slime_ros.outputs import message_class as find
+    from slime_ros.topics.outputs import message_class as find
     try:
         return find(type_name)
     except ImportError as exc:
@@ -156,7 +156,7 @@ def drawn(path):
     """What a log shows, in order, for the tools that draw it: ('cloud', t, (xyz, speed)) of the slime,
     ('keyframe_points', t, (xyz, None)), ('target', t, Marker) of the keyframe target and
     ('rms' | 'kinetic_energy', t, value); t in seconds."""
-    from slime_ros.messages import cloud_to_array
+    from slime_ros.topics.messages import cloud_to_array
     for channel, schema, message in messages(path):
         t, kind, topic = message.log_time * 1e-9, schema.name, channel.topic
         if kind == 'sensor_msgs/msg/PointCloud2':
@@ -175,7 +175,7 @@ def drawn(path):
 def to_rerun(path, out, speed_scale=1.0):
     """Convert a log to a rerun .rrd: clouds, keyframes (their particles, and the mesh of their target marker
     when its file exists here), RMS and kinetic energy. Returns the number of clouds."""
-    from slime_ros.rerun_recording import RerunRecorder
+    from slime_ros.logs.rerun_recording import RerunRecorder
     rec = RerunRecorder(out, speed_scale)
     clouds, radius, targets = 0, None, None  # the n-th cloud is step n: both writers record every step from 1
     try:
@@ -204,8 +204,8 @@ def to_rerun(path, out, speed_scale=1.0):
 def marker_mesh(marker):
     """(vertices, faces) of a target marker's mesh file, scaled and posed as the marker says; None if the
     file is not here (the keyframe particles still show its shape)."""
-    from slime_ros.messages import local_path
-    from slime_ros.rerun_recording import file_mesh, posed_mesh
+    from slime_ros.logs.rerun_recording import file_mesh, posed_mesh
+    from slime_ros.topics.messages import local_path
     q, p = marker.pose.orientation, marker.pose.position
     try:
         mesh = file_mesh(local_path(marker.mesh_resource))

@@ -15,7 +15,7 @@ import traceback
 
 import numpy as np
 
-from slime_ros import runner
+from slime_ros.offline import runner
 from solver.scene import scene_from_dict
 from solver.simulation import Simulation
 
@@ -56,9 +56,9 @@ def _execute(job, options, tmp):
     jitter_start(sim, job.seed, options['jitter'])
     log = record = None
     if options['mcap'] or options['rrd']:
-        from slime_ros.outputs import StepOutputs
-        from slime_ros.run_log import RunLog
-        from slime_ros.mcap_settings import CHUNK_BYTES, COMPRESSIONS
+        from slime_ros.logs.mcap_settings import CHUNK_BYTES, COMPRESSIONS
+        from slime_ros.logs.run_log import RunLog
+        from slime_ros.topics.outputs import StepOutputs
         log = RunLog(os.path.join(tmp, 'run.mcap') if options['mcap'] else None,
                      os.path.join(tmp, 'run.rrd') if options['rrd'] else None, COMPRESSIONS[0], CHUNK_BYTES,
                      radius=0.5 * sim.model.spacing)
@@ -100,7 +100,7 @@ def _place(out_dir, job, record, name, tmp):
 
 
 def run_job(job, out_dir, options):
-    """Run `job` (batch_spec.Job) unless it is finished; returns its summary or error record."""
+    """Run `job` (spec.Job) unless it is finished; returns its summary or error record."""
     if finished(out_dir, job.id):
         return read(out_dir, job.id)
     tmp = tempfile.mkdtemp(prefix=f'.{job.id}.', dir=out_dir)
