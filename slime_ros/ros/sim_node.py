@@ -41,7 +41,21 @@ class Signals:
         self.install()  # over rclpy's handler: a second signal must not interrupt the finishing
 
 
+def usage():
+    """What `sim_node --help` prints: how to pass parameters, and each one with its default."""
+    from slime_ros.ros.node import parameters
+    lines = ['usage: sim_node [--ros-args [-p NAME:=VALUE]... [--params-file FILE]]', '',
+             'parameters (config/sim_node.yaml lists and comments them all):']
+    lines += [f'  {name} (default {default!r}): {descriptor.description}' for name, default, descriptor in parameters()]
+    return '\n'.join(lines)
+
+
 def main(args=None):
+    own = (sys.argv[1:] if args is None else list(args))
+    own = own[:own.index('--ros-args')] if '--ros-args' in own else own  # what follows is ROS's
+    if '-h' in own or '--help' in own:
+        print(usage())
+        return 0
     signals = Signals()
     try:
         from slime_ros.ros.node import run

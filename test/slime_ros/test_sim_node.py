@@ -178,6 +178,18 @@ def test_executable_is_where_ros2_run_looks_after_pip_install(tmp_path):
     assert out.returncode == 0 and '--to-rerun' in out.stdout, out.stderr
 
 
+def test_help_lists_every_parameter_and_starts_no_node():
+    out = subprocess.run([sys.executable, '-m', 'slime_ros.ros.sim_node', '--help'], capture_output=True, text=True,
+                         timeout=60)
+    assert out.returncode == 0 and out.stdout.startswith('usage: sim_node'), out.stderr
+    from slime_ros.ros.node import parameters
+    assert all(f'  {name} (default ' in out.stdout for name, _, _ in parameters())
+    assert 'steps of' not in out.stdout  # the summary a run prints: none ran
+    ros_args = subprocess.run([sys.executable, '-m', 'slime_ros.ros.sim_node', '--ros-args', '-p', 'max_steps:=1',
+                               '-p', 'real_time_factor:=0.0', '--help'], capture_output=True, text=True, timeout=120)
+    assert 'usage: sim_node' not in ros_args.stdout  # after --ros-args, arguments are ROS's
+
+
 def test_shipped_params_file_loads_and_declares_every_parameter(tmp_path):
     import yaml
 
