@@ -119,18 +119,22 @@ def _eval_member_weights(counts, mass, weights):
 
 
 @njit(cache=True, inline='always')
-def _spin(ixx, iyy, izz, ixy, ixz, iyz, l0, l1, l2):
-    """omega = I^-1 L for a symmetric inertia tensor, regularised so that a
-    single-particle or collinear cluster (singular I) gets a finite omega."""
+def _cofactors(ixx, iyy, izz, ixy, ixz, iyz):
+    """The cofactors 00, 01, 02, 11, 12, 22 and the determinant of a symmetric inertia tensor, regularised so
+    that a single-particle or collinear cluster (singular I) has a finite inverse (cofactor / det)."""
     reg = 1e-9 * (ixx + iyy + izz) + 1e-30
     a, b, c = ixx + reg, iyy + reg, izz + reg
     c00 = b * c - iyz * iyz
     c01 = ixz * iyz - ixy * c
     c02 = ixy * iyz - ixz * b
-    c11 = a * c - ixz * ixz
-    c12 = ixy * ixz - a * iyz
-    c22 = a * b - ixy * ixy
     det = a * c00 + ixy * c01 + ixz * c02
+    return c00, c01, c02, a * c - ixz * ixz, ixy * ixz - a * iyz, a * b - ixy * ixy, det
+
+
+@njit(cache=True, inline='always')
+def _spin(ixx, iyy, izz, ixy, ixz, iyz, l0, l1, l2):
+    """omega = I^-1 L for a symmetric inertia tensor (regularised: _cofactors)."""
+    c00, c01, c02, c11, c12, c22, det = _cofactors(ixx, iyy, izz, ixy, ixz, iyz)
     return ((c00 * l0 + c01 * l1 + c02 * l2) / det,
             (c01 * l0 + c11 * l1 + c12 * l2) / det,
             (c02 * l0 + c12 * l1 + c22 * l2) / det)
@@ -328,7 +332,7 @@ def _eval_goal_offsets(x, ref, table, counts, rot, c_ref, c_cur, gain, out):
 
 @njit(cache=True, parallel=True)
 def _eval_inverse_inertia(x, table, counts, weights, c_cur, out):
-    """Per cluster, its inertia tensor about the centre c_cur inverted (by _spin, regularised), as the six
+    """Per cluster, its inertia tensor about the centre c_cur inverted (_cofactors, regularised), as the six
     entries 00, 01, 02, 11, 12, 22: fixed over a substep's sweeps, so each sweep only sums momenta."""
     for j in prange(x.shape[0]):
         c0, c1, c2 = c_cur[j, 0], c_cur[j, 1], c_cur[j, 2]
@@ -351,17 +355,13 @@ def _eval_inverse_inertia(x, table, counts, weights, c_cur, out):
             q02 += wi * q0 * q2
             q12 += wi * q1 * q2
         trace = q00 + q11 + q22
-        ixx, iyy, izz = trace - q00, trace - q11, trace - q22
-        # the columns of _spin's regularised inverse: I^-1 applied to the unit vectors
-        e00, e01, e02 = _spin(ixx, iyy, izz, -q01, -q02, -q12, 1.0, 0.0, 0.0)
-        _, e11, e12 = _spin(ixx, iyy, izz, -q01, -q02, -q12, 0.0, 1.0, 0.0)
-        e22 = _spin(ixx, iyy, izz, -q01, -q02, -q12, 0.0, 0.0, 1.0)[2]
-        out[j, 0] = e00
-        out[j, 1] = e01
-        out[j, 2] = e02
-        out[j, 3] = e11
-        out[j, 4] = e12
-        out[j, 5] = e22
+        c00, c01, c02, c11, c12, c22, det = _cofactors(trace - q00, trace - q11, trace - q22, -q01, -q02, -q12)
+        out[j, 0] = c00 / det
+        out[j, 1] = c01 / det
+        out[j, 2] = c02 / det
+        out[j, 3] = c11 / det
+        out[j, 4] = c12 / det
+        out[j, 5] = c22 / det
 
 
 @njit(cache=True, parallel=True)
