@@ -20,6 +20,7 @@ class Frame:
     capped: int = 0                              # speeds capped by time.cfl in the last substep
     redone: int = 0                              # times the step was rolled back and taken again
     events: tuple = ()                           # KeyframeStarted, KeyframeReached, KeyframeReleased, Notice
+    reports: dict = field(default_factory=dict)  # effect name -> what it tells of the step (colliders: wrenches)
 
     @property
     def count(self):

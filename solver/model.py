@@ -23,6 +23,7 @@ class Model:
     body: np.ndarray            # (N,) int32, index of the body in the scene
     ids: np.ndarray             # (N,) int64, 0 .. N-1: the step-0 index of each particle
     source: str = '<scene>'
+    base_dir: str = '.'         # the scene file's directory: files an effect names are relative to it
 
     def __post_init__(self):
         for array in (self.mass, self.rest_positions, self.body, self.ids):
@@ -61,5 +62,6 @@ def build_model(scene):
         body=np.concatenate(which),
         ids=np.arange(n, dtype=np.int64),
         source=scene.source,
+        base_dir=scene.base_dir,
     )
     return model, np.ascontiguousarray(np.concatenate(vels), dtype=REAL)

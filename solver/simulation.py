@@ -2,7 +2,7 @@
 
     step:  [reorder by cell]  ->  n substeps of h = dt / n, each:
                neighbours  ->  dv = sum_e weight_e dv_e  ->  v += dv, x += h v
-               (symplectic Euler)  ->  walls
+               (symplectic Euler)  ->  walls (and colliders, alternating)
            ->  health check (stop, or redo the step with more substeps)  ->  Frame
 
 n is 1 unless the scene asks for `time.adaptive`, which picks n each step from
@@ -41,6 +41,7 @@ from .scene import load_scene
 from .schema import Params, check_section
 from .state import Kept, State
 
+SETTLE = 2  # passes in which several collision effects (walls, colliders) push the particles out of each other
 CFL_WARNING = 0.5  # a Notice when the CFL number rises over this (or over time.adaptive.cfl, if higher)
 
 
@@ -129,7 +130,8 @@ class Simulation:
                     self.state.declare(kept._replace(name=f'{name}.{kept.name}'))
                 self.effects[name] = effect
         self.velocity_effects = [(k, e) for k, e in self.effects.items() if e.stage == 'velocity']
-        self.collision_effects = [(k, e) for k, e in self.effects.items() if e.stage == 'collision']
+        self.collision_effects = sorted(((k, e) for k, e in self.effects.items() if e.stage == 'collision'),
+                                        key=lambda item: item[1].collision_order)
         self.seconds = dict.fromkeys(['neighbors', *self.effects, 'integrate'], 0.0)
         radii = [e.support for e in self.effects.values() if e.needs_neighbors]
         self.substep.grid = NeighborGrid(self.model.count, max(radii)) if radii else None
@@ -194,6 +196,11 @@ class Simulation:
 
     def effect_names(self):
         return list(self.effects)
+
+    @property
+    def colliders(self):
+        """The colliders effect (its commands, names and reports), or None when the scene has none."""
+        return self.effects.get('colliders')
 
     def control_settings(self, keys=None):
         """The keyframe control parameters in force (only `keys`, if given)."""
@@ -382,6 +389,10 @@ class Simulation:
             for name, effect in self.collision_effects:
                 effect.collide(state, sub)
                 lap(name)
+            for _ in range(SETTLE if len(self.collision_effects) > 1 else 0):
+                for name, effect in self.collision_effects:
+                    effect.settle(state, sub)
+                    lap(name)
             state.time = t_start + (k + 1) * h
         state.step += 1
         state.time = state.step * self.dt
@@ -454,9 +465,10 @@ class Simulation:
         for effect in self.effects.values():
             fields.update({k: ordered(a) for k, a in effect.fields().items()})
         metrics = dict(self.control.metrics) if self.control is not None else {}
+        reports = {name: r for name, r in ((name, e.report()) for name, e in self.effects.items()) if r is not None}
         return Frame(state.step, state.time, ordered(state.x), ordered(state.v), fields, metrics,
                      kinetic_energy(state.mass, state.v), self.substep.count, self._cfl, self._capped,
-                     self._redone, events)
+                     self._redone, events, reports)
 
     def warm_up(self, steps=2):
         """Compile every kernel this scene uses on a tiny copy of it; returns seconds."""

@@ -17,6 +17,7 @@ REGISTRY = {
     'sph': 'solver.effects.sph',
     'shape_matching': 'solver.effects.shape_matching',
     'boundary': 'solver.effects.boundary',
+    'colliders': 'solver.effects.colliders',
 }
 
 

@@ -11,6 +11,7 @@ class EffectBase:
     blend = None              # blend.VISCOUS or blend.ELASTIC: weighted by alpha in equation 1, else weight 1
     needs_neighbors = False   # reads substep.grid, the step's shared NeighborGrid (then defines `support`, m)
     steers_reference = False  # has steer_reference(target, s): the keyframe method `reference` moves its shape
+    collision_order = 0       # collision effects act in this order each substep (then in the scene's)
     relaxes = False           # time.integrator sweeps: relax(state, substep, dv, sweeps, limit) replaces add_velocity
 
     @staticmethod
@@ -32,6 +33,10 @@ class EffectBase:
     def prepare_sweeps(self, sweeps):
         """time.integrator sweeps, `sweeps` a substep: allocate what relax() needs, once, before the first step."""
 
+    def settle(self, state, substep):
+        """Collision effects, after every one has collided in a substep: put the particles out again (walls and
+        colliders alternate SETTLE times, so that a particle one pushes into another is pushed back)."""
+
     def limit_velocity(self, state, h, v):
         """Collision effects, time.integrator sweeps: change v (N x 3, float64, in place) so that no particle
         ends a substep of h behind a wall, as the contact would leave it (speculative contact)."""
@@ -42,6 +47,10 @@ class EffectBase:
 
     def bounds(self):
         """(lo, hi) corners of a box this effect keeps the particles in, or None."""
+        return None
+
+    def report(self):
+        """What the effect tells about the step just taken beyond per-particle fields (Frame.reports), or None."""
         return None
 
     def fields(self):

@@ -132,5 +132,7 @@ class Effect(EffectBase):
     def collide(self, state, substep):
         _solve_walls(state.x, state.v, self.points, self.normals, self.friction, self.restitution)
 
+    settle = collide
+
     def limit_velocity(self, state, h, v):
         _limit_walls(state.x, v, self.points, self.normals, h, self.friction, self.restitution)

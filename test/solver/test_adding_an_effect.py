@@ -58,7 +58,7 @@ def test_its_block_is_validated_like_any_other(drag):
 
 
 def test_unknown_effects_list_the_registered_ones(drag):
-    with pytest.raises(SceneError, match='valid effects: gravity, sph, shape_matching, boundary, drag'):
+    with pytest.raises(SceneError, match='valid effects: gravity, sph, shape_matching, boundary, colliders, drag'):
         scene(BOX, {'dreg': {}})
 
 

@@ -3,6 +3,7 @@ seconds and each asserting numbers ("finite" = no NaN or Inf at any step:
 Simulation.step() raises UnstableError at the first non-finite value, too
 fast a particle or one outside the domain, so every loop below also proves
 the health check passed at every step)."""
+import math
 import os
 
 import numpy as np
@@ -254,3 +255,74 @@ def test_12_the_same_scene_at_4x_and_8x_the_particles_stays_finite(factor):
     assert sim.model.count > factor * 100
     top = run(sim, 100)
     assert top < 2.0 and inside(sim.state.x)
+
+
+# -- 13: colliders that move hard (issue 28): finite, bounded, and no particle left inside -------
+def box_depth(x, report, halves):
+    """How far each particle is inside a box collider at its reported pose (plain numpy, scipy's rotation)."""
+    from scipy.spatial.transform import Rotation
+    w, a, b, c = report.orientation
+    local = Rotation.from_quat([a, b, c, w]).inv().apply(x - np.array(report.position))
+    q = np.abs(local) - np.asarray(halves)
+    return np.maximum(-(np.linalg.norm(np.maximum(q, 0.0), axis=1) + np.minimum(q.max(axis=1), 0.0)), 0.0)
+
+
+def sphere_depth(x, report, radius):
+    return np.maximum(radius - np.linalg.norm(x - np.array(report.position), axis=1), 0.0)
+
+
+STEP60 = {'dt': 1 / 60, 'integrator': 'sweeps', 'substeps': 2, 'adaptive': {'cfl': 1.0, 'force': None, 'sound': None}}
+BALL = [{'shape': 'sphere', 'center': [0, 0, 0.05], 'radius': 0.05}]
+TURNED = [0.7071068, 0.0, 0.7071068, 0.0]  # a plate standing across the x axis
+ROOM = {'box': {'min': [-0.3, -0.3, 0.0], 'max': [0.3, 0.3, 0.3]}, 'friction': 0.3}
+
+
+def collider_run(shapes, steps, depth):
+    """Step a ball with these colliders; the largest speed and the deepest particle left inside, each step."""
+    effects = {**SLIME, 'boundary': ROOM, 'colliders': {'shapes': shapes}}
+    sim = Simulation(scene(BALL, effects, alpha=0.2, dt=STEP60['dt'], time=STEP60))
+    top = worst = 0.0
+    for _ in range(steps):
+        frame = sim.step()
+        top = max(top, float(frame.fields['speed'].max()))
+        worst = max([worst] + [float(depth(frame.positions, r).max()) for r in frame.reports['colliders']])
+        assert inside(frame.positions, ROOM['box'])
+    return top, worst, frame
+
+
+def test_13_a_collider_teleported_into_the_body_pushes_it_out():
+    top, worst, frame = collider_run([{'name': 'rock', 'shape': 'sphere', 'radius': 0.03, 'path': [
+        {'time': 0.0, 'position': [0.0, 0.0, 0.5]}, {'time': 0.2, 'position': [0.0, 0.0, 0.5]},
+        {'time': 0.2167, 'position': [0.0, 0.0, 0.04]}]}], 40, lambda x, r: sphere_depth(x, r, 0.03))
+    assert worst < 0.1 * SPACING and top < 6.0 and frame.is_finite()
+
+
+def test_13_a_thin_plate_at_2_m_per_s_sweeps_the_body_without_a_particle_crossing_it():
+    halves = (0.1, 0.1, 0.002)  # 4 mm thick, 0.4 spacings
+    top, worst, frame = collider_run([{'name': 'blade', 'shape': 'box', 'size': [0.2, 0.2, 0.004], 'path': [
+        {'time': 0.0, 'position': [-0.1, 0.0, 0.1], 'orientation': TURNED},
+        {'time': 0.15, 'position': [0.2, 0.0, 0.1], 'orientation': TURNED}]}], 9,
+        lambda x, r: box_depth(x, r, halves))
+    assert worst < 0.1 * SPACING and top < 6.0
+    assert frame.positions[:, 0].min() > 0.2 - 0.002 - 1e-6  # where it stops, every particle is ahead of it
+
+
+def test_13_a_pinch_to_a_fifth_of_the_body_height_between_two_plates():
+    halves = (0.15, 0.15, 0.01)
+    plates = [{'name': name, 'shape': 'box', 'size': [0.3, 0.3, 0.02], 'path': [
+        {'time': 0.0, 'position': [0.0, 0.0, z0]}, {'time': 0.5, 'position': [0.0, 0.0, z1]}]}
+        for name, z0, z1 in (('top', 0.11, 0.06), ('bottom', -0.01, 0.04))]  # the gap: 10 cm to 2 cm
+    top, worst, frame = collider_run(plates, 45, lambda x, r: box_depth(x, r, halves))
+    assert worst < 0.1 * SPACING and top < 6.0
+    between = np.abs(frame.positions[:, 0]) < 0.15
+    assert (np.abs(frame.positions[between, 2] - 0.05) <= 0.01 + 1e-6).all()  # squeezed into the gap
+
+
+def test_13_a_paddle_spinning_at_20_rad_per_s_inside_the_body():
+    halves = (0.06, 0.005, 0.03)
+    path = [{'time': t, 'position': [0.0, 0.0, 0.05], 'orientation': [math.cos(10 * t), 0.0, 0.0, math.sin(10 * t)]}
+            for t in np.arange(0.0, 1.01, 0.05)]
+    top, worst, frame = collider_run([{'name': 'paddle', 'shape': 'box', 'size': [0.12, 0.01, 0.06],
+                                       'path': path}], 60, lambda x, r: box_depth(x, r, halves))
+    assert worst < 0.1 * SPACING and top < 6.0
+    assert abs(frame.reports['colliders'][0].angular[2] - 20.0) < 1e-6

@@ -1,0 +1,92 @@
+"""One contact pass against a plain-numpy reference of the same rule, and the wrench summed from it."""
+import numpy as np
+import pytest
+
+from solver.colliders import contact
+from solver.colliders.shapes import BOX, SPHERE
+from solver.rotation import rotation_matrix
+
+R = 0.05
+HALVES = np.array([0.05, 0.03, 0.02])
+
+
+def box_distance(p):
+    """Signed distance to the box and its outward normal, plain numpy (one point)."""
+    q = np.abs(p) - HALVES
+    if (q > 0).any():
+        out = np.maximum(q, 0.0)
+        return np.linalg.norm(out), np.sign(p) * out / np.linalg.norm(out)
+    k = int(np.argmax(q))
+    n = np.zeros(3)
+    n[k] = np.sign(p[k])
+    return q[k], n
+
+
+def sphere_distance(p):
+    return np.linalg.norm(p) - R, p / np.linalg.norm(p)
+
+
+def reference(x, v, mass, field, centre, rot, linear, angular, mu, stick, reach, catch, h):
+    """The contact rule written out per particle: put back on the surface, the relative normal velocity into it
+    removed, Coulomb friction on the tangential part, adhesion on a particle moving away within reach."""
+    x, v = x.astype(np.float64), v.astype(np.float64)
+    impulse = np.zeros_like(x)
+    for i in range(len(x)):
+        p = rot.T @ (x[i] - centre)
+        phi, m = field(p)
+        if phi >= reach + catch:
+            continue
+        if phi < -contact.TOLERANCE:
+            p = p - phi * m
+            x[i] = centre + rot @ p
+        n = rot @ m
+        u = linear + np.cross(angular, x[i] - centre)
+        w = v[i] - u
+        vn = w @ n
+        if phi < -contact.TOLERANCE and vn < 0:
+            t = w - vn * n
+            w = t * max(0.0, 1.0 - mu * (-vn) / np.linalg.norm(t))
+        elif stick > 0 and vn > 0 and phi - h * vn < reach:
+            pull = min(vn, stick / mass[i] * h)
+            w = w - pull * n
+            x[i] = x[i] - min(pull * h, max(phi, 0.0)) * n
+        else:
+            continue
+        impulse[i] = mass[i] * (u + w - v[i])
+        v[i] = u + w
+    return x, v, impulse
+
+
+@pytest.mark.parametrize('kind,field', [(SPHERE, sphere_distance), (BOX, box_distance)], ids=['sphere', 'box'])
+@pytest.mark.parametrize('mu,stick', [(0.0, 0.0), (0.6, 0.0), (0.4, 2e-4)])
+def test_one_pass_matches_the_reference(kind, field, mu, stick):
+    rng = np.random.default_rng(3)
+    n = 2000
+    centre = np.array([0.01, -0.02, 0.03])
+    rot = rotation_matrix([0.9, 0.2, -0.3, 0.1])
+    x = (centre + rng.uniform(-0.08, 0.08, size=(n, 3))).astype(np.float32)
+    v = rng.normal(0.0, 0.5, size=(n, 3)).astype(np.float32)
+    mass = rng.uniform(5e-4, 2e-3, n).astype(np.float32)
+    linear, angular = np.array([0.3, -0.1, 0.5]), np.array([2.0, -1.0, 4.0])
+    dims = np.array([R, 0, 0]) if kind == SPHERE else HALVES
+    reach, catch, h = (0.004, 0.006, 0.004) if stick else (0.0, 0.0, 0.004)
+    want_x, want_v, want_j = reference(x, v, mass, field, centre, rot, linear, angular, mu, stick, reach, catch, h)
+    impulse, depth = np.zeros((n, 3)), np.zeros(n)
+    contact.touch(x, v, mass, kind, dims, contact.EMPTY_GRID, np.zeros(3), 1.0, centre, rot, linear, angular,
+                  mu, stick, reach, catch, 1.0, h, impulse, depth)
+    assert np.allclose(x, want_x, atol=1e-6) and np.allclose(v, want_v, atol=1e-5)
+    assert np.allclose(impulse, want_j, atol=1e-8)
+    assert (impulse != 0).any(axis=1).sum() > 20  # the case touches particles (a box: about 50 of 2000)
+    total = np.zeros(8)
+    contact.add_wrench(x, impulse, depth, centre, total)
+    assert np.allclose(total[:3], want_j.sum(axis=0), atol=1e-9)
+    assert np.allclose(total[3:6], np.cross(x.astype(np.float64) - centre, want_j).sum(axis=0), atol=1e-9)
+    left = np.zeros(n)
+    contact.depths(x, kind, dims, contact.EMPTY_GRID, np.zeros(3), 1.0, centre, rot, 1.0, left)
+    assert left.max() < 1e-6  # every particle is out
+
+
+def test_advance_and_max_speed():
+    x, v = np.zeros((3, 3), np.float32), np.array([[1, 0, 0], [0, 3, 4], [0, 0, -2]], np.float32)
+    contact.advance(x, v, 0.5)
+    assert np.allclose(x, 0.5 * v) and contact.max_speed(v) == 5.0
