@@ -47,6 +47,12 @@ slime_sim:
     # Keyframe markers the subscription holds before the node takes them (a burst larger than this,
     # arriving faster than the node takes them, can be dropped by the middleware). Read-only.
     keyframe_queue_depth: 1000
+    # The geometry_msgs/PoseStamped topic each of the scene's colliders follows ({name}: its name in the
+    # scene), in frame_id; a pose is reached over the next step. Read-only.
+    collider_pose_topic: colliders/{name}/pose
+    # The geometry_msgs/TwistStamped topic each collider moves at, from the next step until its next pose or
+    # twist. Read-only.
+    collider_twist_topic: colliders/{name}/twist
     # Publish a status line (JSON on ~/status) every this many steps. Live.
     status_every: 50
     # Write a JSON summary (steps, keyframes accepted, rejected and reached) here at shutdown;

@@ -88,6 +88,15 @@ def rerun_verify(path, home):
     return out.returncode == 0 and '1 file verified without error' in text, text
 
 
+def rrd_rows(path):
+    """entity path -> list of (record batch) of a .rrd, read with rerun's own reader."""
+    from rerun.chunk import RrdReader
+    rows = {}
+    for chunk in RrdReader(str(path)).stream().collect().stream():
+        rows.setdefault(chunk.entity_path, []).append(chunk.to_record_batch())
+    return rows
+
+
 def demanding_scene(keyframes, steps=150):
     """The default scene (its material, 1/60 s steps, its integrator, box) with a small ball (about 900
     particles) and `keyframes`."""

@@ -6,6 +6,7 @@ leaves no summary: `recover` streams the file record by record (mcap's
 non-seeking reader), keeps every complete chunk and rewrites them as a clean,
 indexed file; the chunk being written when the process died is the loss."""
 import json
+import re
 import struct
 
 import numpy as np
@@ -17,6 +18,9 @@ from mcap.stream_reader import StreamReader
 
 from slime_ros.logs.recording import McapRecorder, qos_profile
 from solver.frame import describe_reached
+
+
+WRENCH = re.compile(r'/colliders/([^/]+)/wrench$')
 
 
 class LogError(ValueError):
@@ -154,8 +158,9 @@ def nearest_spacing(positions):
 
 def drawn(path):
     """What a log shows, in order, for the tools that draw it: ('cloud', t, (xyz, speed)) of the slime,
-    ('keyframe_points', t, (xyz, None)), ('target', t, Marker) of the keyframe target and
-    ('rms' | 'kinetic_energy', t, value); t in seconds."""
+    ('keyframe_points', t, (xyz, None)), ('target', t, Marker) of the keyframe target,
+    ('rms' | 'kinetic_energy', t, value), and a scene's colliders: ('colliders', t, MarkerArray) and
+    ('wrench', t, (name, force, torque)); t in seconds."""
     from slime_ros.topics.messages import cloud_to_array
     for channel, schema, message in messages(path):
         t, kind, topic = message.log_time * 1e-9, schema.name, channel.topic
@@ -170,13 +175,21 @@ def drawn(path):
             yield topic.rsplit('/', 1)[-1], t, decode(schema, message).data
         elif kind == 'visualization_msgs/msg/Marker' and topic.endswith('/keyframe_target'):
             yield 'target', t, decode(schema, message)
+        elif kind == 'visualization_msgs/msg/MarkerArray' and topic.endswith('/colliders'):
+            yield 'colliders', t, decode(schema, message)
+        elif kind == 'geometry_msgs/msg/WrenchStamped' and WRENCH.search(topic):
+            w = decode(schema, message).wrench
+            yield 'wrench', t, (WRENCH.search(topic).group(1), (w.force.x, w.force.y, w.force.z),
+                                (w.torque.x, w.torque.y, w.torque.z))
 
 
 def to_rerun(path, out, speed_scale=1.0):
     """Convert a log to a rerun .rrd: clouds, keyframes (their particles, and the mesh of their target marker
-    when its file exists here), RMS and kinetic energy. Returns the number of clouds."""
+    when its file exists here), RMS and kinetic energy, colliders and their wrenches. Returns the number of
+    clouds."""
     from slime_ros.logs.rerun_recording import RerunRecorder
-    rec = RerunRecorder(out, speed_scale)
+    names = sorted({m.group(1) for m in (WRENCH.search(c.topic) for c in read_summary(path).channels.values()) if m})
+    rec = RerunRecorder(out, speed_scale, colliders=names)
     clouds, radius, targets = 0, None, None  # the n-th cloud is step n: both writers record every step from 1
     try:
         for what, t, value in drawn(path):
@@ -189,6 +202,11 @@ def to_rerun(path, out, speed_scale=1.0):
                     continue
                 clouds += 1
                 rec.points(clouds, t, xyz, speed, radius)
+            elif what == 'colliders':
+                rec.colliders(clouds, t, markers=value)
+            elif what == 'wrench':
+                name, force, torque = value
+                rec.colliders(clouds, t, wrenches={name: (force, torque)})
             elif what == 'target':
                 if value.action == value.DELETE:
                     rec.keyframe_released(clouds, t)

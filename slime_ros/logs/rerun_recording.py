@@ -2,7 +2,9 @@
 
 Entities: `slime/points` (Points3D coloured by speed), `keyframe/points`
 and `keyframe/mesh` (Mesh3D) when a keyframe starts (cleared when it is
-released), `metrics/<name>` scalars (RMS to the keyframe, kinetic energy).
+released), `metrics/<name>` scalars (RMS to the keyframe, kinetic energy), and with colliders
+`colliders/<name>/<part>` (a part's shape, as ~/colliders draws it, logged once and moved by a Transform3D
+each step) and `wrench/<name>/force` and `/torque` (three series each: x, y, z).
 Timelines: `step` (sequence) and `sim_time` (duration, seconds). Colours use
 a fixed speed scale, so a colour means the same speed at every step. The
 file carries a blueprint (`layout`): the viewer opens on a 3D view of the
@@ -26,11 +28,13 @@ def speed_colors(speed, top):
     return ((1.0 - s) * STILL + s * FAST).astype(np.uint8)
 
 
-def layout():
-    """The viewer's layout: the 3D view (slime and keyframe) with the plots stacked beside it, and the time
-    panel open on the `step` timeline."""
-    scene = rrb.Spatial3DView(origin='/', contents=['/slime/**', '/keyframe/**'], name='slime')
-    plots = rrb.Vertical(*[rrb.TimeSeriesView(origin=f'/metrics/{name}', name=title) for name, title in PLOTS.items()])
+def layout(colliders=()):
+    """The viewer's layout: the 3D view (slime, keyframe, colliders) with the plots stacked beside it (each
+    collider's force), and the time panel open on the `step` timeline."""
+    scene = rrb.Spatial3DView(origin='/', contents=['/slime/**', '/keyframe/**', '/colliders/**'], name='slime')
+    views = [rrb.TimeSeriesView(origin=f'/metrics/{name}', name=title) for name, title in PLOTS.items()]
+    views += [rrb.TimeSeriesView(origin=f'/wrench/{name}/force', name=f'{name}: force on it, N') for name in colliders]
+    plots = rrb.Vertical(*views)
     return rrb.Blueprint(rrb.Horizontal(scene, plots, column_shares=[3, 2]),
                          rrb.TimePanel(timeline='step', state='expanded'), collapse_panels=True)
 
@@ -50,15 +54,37 @@ def posed_mesh(outline, orientation, centre, scale=1.0):
     return posed.astype(np.float32), faces
 
 
+def marker_shape(marker):
+    """The rerun archetype that draws one part of a collider (a visualization_msgs Marker of ~/colliders) in its
+    own frame, or None for a mesh whose file is not here."""
+    from visualization_msgs.msg import Marker
+    color, size = [160, 165, 180, 150], marker.scale
+    half = [0.5 * size.x, 0.5 * size.y, 0.5 * size.z]
+    if marker.type == Marker.SPHERE:
+        return rr.Ellipsoids3D(half_sizes=[half], colors=color, fill_mode='solid')
+    if marker.type == Marker.CUBE:
+        return rr.Boxes3D(half_sizes=[half], colors=color, fill_mode='solid')
+    if marker.type == Marker.CYLINDER:
+        return rr.Cylinders3D(lengths=[size.z], radii=[half[0]], colors=color, fill_mode='solid')
+    from slime_ros.topics.messages import local_path
+    try:
+        vertices, faces = file_mesh(local_path(marker.mesh_resource))
+    except (OSError, ValueError):
+        return None
+    return rr.Mesh3D(vertex_positions=size.x * vertices, triangle_indices=faces, albedo_factor=color)
+
+
 class RerunRecorder:
-    def __init__(self, path, speed_scale=1.0, app_id='slime_ros'):
+    def __init__(self, path, speed_scale=1.0, app_id='slime_ros', colliders=()):
+        """`colliders`: the names of the scene's colliders (a plot of each one's force)."""
         if speed_scale <= 0:
             raise ValueError(f'speed_scale must be positive, got {speed_scale}')
         self.path = path
         self.speed_scale = speed_scale
         os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
         self._rec = rr.RecordingStream(app_id)
-        self._rec.save(path, default_blueprint=layout())
+        self._rec.save(path, default_blueprint=layout(colliders))
+        self._drawn = set()  # collider parts whose shape is logged
         self.finished = False
 
     def _at(self, step, t):
@@ -74,6 +100,24 @@ class RerunRecorder:
         self._at(step, t)
         for name, value in values.items():
             self._rec.log(f'metrics/{name}', rr.Scalars(float(value)))
+
+    def colliders(self, step, t, markers=None, wrenches=None):
+        """The colliders after a step: each part of ~/colliders' MarkerArray at its pose (its shape logged once,
+        static), and {name: (force, torque)} plotted."""
+        self._at(step, t)
+        for m in markers.markers if markers is not None else ():
+            entity = f'colliders/{m.ns}/{m.id}'
+            if entity not in self._drawn:
+                self._drawn.add(entity)
+                shape = marker_shape(m)
+                if shape is not None:
+                    self._rec.log(entity, shape, static=True)
+            q, p = m.pose.orientation, m.pose.position
+            self._rec.log(entity, rr.Transform3D(translation=[p.x, p.y, p.z],
+                                                 quaternion=rr.Quaternion(xyzw=[q.x, q.y, q.z, q.w])))
+        for name, (force, torque) in (wrenches or {}).items():
+            self._rec.log(f'wrench/{name}/force', rr.Scalars(np.asarray(force, np.float64)))
+            self._rec.log(f'wrench/{name}/torque', rr.Scalars(np.asarray(torque, np.float64)))
 
     def keyframe(self, step, t, positions, radius, mesh=None):
         """The keyframe's particles, and its (vertices, faces) mesh if given (else an earlier one is cleared)."""

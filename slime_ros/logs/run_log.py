@@ -6,7 +6,7 @@ from rclpy.serialization import serialize_message
 
 from slime_ros.logs.mcap_settings import CHUNK_BYTES
 from slime_ros.logs.recording import McapRecorder, qos_profile
-from slime_ros.topics.outputs import TOPICS, resolve, type_name
+from slime_ros.topics.outputs import resolve, topic_table, type_name
 from solver.frame import KeyframeReleased, KeyframeStarted
 
 
@@ -17,17 +17,20 @@ def serialized(outputs, frame):
 
 class RunLog:
     """`radius`: the particles' drawn radius in rerun, m; `topics`: topic key -> the absolute name it is
-    recorded under (default: as a node named outputs.NODE_NAME without a namespace names them)."""
+    recorded under (default: as a node named outputs.NODE_NAME without a namespace names them); `colliders`:
+    the colliders effect's describe(), for their topics and their rerun entities."""
 
     def __init__(self, mcap=None, rrd=None, compression='zstd', chunk_size=CHUNK_BYTES, speed_scale=1.0,
-                 radius=0.005, topics=None):
+                 radius=0.005, topics=None, colliders=()):
         self.mcap = McapRecorder(mcap, compression, chunk_size) if mcap else None
         self.rerun = None
         if rrd:
             from slime_ros.logs.rerun_recording import RerunRecorder  # rerun is only needed when asked for
-            self.rerun = RerunRecorder(rrd, speed_scale)
+            self.rerun = RerunRecorder(rrd, speed_scale, colliders=[c['name'] for c in colliders])
+        self.shapes = colliders
         self.radius = radius
-        self.topics = topics or {key: resolve(name) for key, (name, _, _) in TOPICS.items()}
+        self.table = topic_table([c['name'] for c in colliders])
+        self.topics = topics or {key: resolve(name) for key, (name, _, _) in self.table.items()}
 
     def paths(self):
         return {'mcap': self.mcap.path if self.mcap else None, 'rrd': self.rerun.path if self.rerun else None}
@@ -41,7 +44,7 @@ class RunLog:
 
     def record(self, key, type_name, data, t):
         """Record the bytes of one of the run's own topics (a TOPICS key)."""
-        self.message(self.topics[key], type_name, data, t, TOPICS[key][2])
+        self.message(self.topics[key], type_name, data, t, self.table[key][2])
 
     def emit(self, key, msg, t, publish=None):
         """Serialize one message once, hand the bytes to `publish(key, data)` if given, and record them."""
@@ -69,6 +72,11 @@ class RunLog:
         if frame.metrics:
             values['rms'] = frame.metrics['rms']
         self.rerun.scalars(frame.step, frame.time, **values)
+        reports = frame.reports.get('colliders')
+        if reports:
+            from slime_ros.topics.collider_messages import markers
+            self.rerun.colliders(frame.step, frame.time, markers(self.shapes, reports, 'world', frame.time),
+                                 {r.name: (r.force, r.torque) for r in reports})
         for event in frame.events:
             if isinstance(event, KeyframeStarted):
                 from slime_ros.logs.rerun_recording import posed_mesh

@@ -4,7 +4,8 @@
               [--mcap PATH [--mcap-compression zstd|lz4|none] [--chunk-bytes B]] [--rrd PATH]
 
 Writes DIR/trajectory.npz (positions every K steps, float32, particles in
-step-0 order) and DIR/summary.json, prints a closing summary, and exits 1 if a
+step-0 order) and DIR/summary.json (with colliders: each one's peak force and
+deepest particle left inside), prints a closing summary, and exits 1 if a
 step failed the health check (non-finite values, a speed over guard.max_speed,
 particles outside the domain): the run stops there and the summary holds the
 report. A failure the keyframe control caused is not the scene's: the keyframe
@@ -12,7 +13,8 @@ is released, the step taken again and the run goes on (the summary's notices
 say so), unless --stop-on-keyframe-failure. Late and unreachable keyframes
 are printed as they are known. With --mcap the
 messages sim_node would publish (points, /clock, /slime_sim/rms,
-kinetic_energy, keyframe_points, status) go to an MCAP file as rosbag2 writes
+kinetic_energy, keyframe_points, status, and a scene's colliders' markers and
+wrenches) go to an MCAP file as rosbag2 writes
 them, serialized by rclpy without a running graph; --rrd writes a rerun file.
 Both need the packages of requirements/all.txt."""
 import argparse
@@ -67,8 +69,10 @@ def run_log(args, sim):
         return None, None
     from slime_ros.logs.run_log import RunLog
     from slime_ros.topics.outputs import StepOutputs
-    log = RunLog(args.mcap, args.rrd, args.mcap_compression, args.chunk_bytes, radius=0.5 * sim.model.spacing)
-    outputs = StepOutputs()
+    shapes = sim.colliders.describe() if sim.colliders is not None else ()
+    log = RunLog(args.mcap, args.rrd, args.mcap_compression, args.chunk_bytes, radius=0.5 * sim.model.spacing,
+                 colliders=shapes)
+    outputs = StepOutputs(colliders=shapes)
     return log, lambda frame: log.frame(outputs, frame)
 
 
@@ -81,6 +85,7 @@ def run(sim, steps, save_every, progress=True, on_frame=None, tune_threads=True,
     frame = sim.frame()
     saved_steps, saved = [0], [frame.positions]
     max_speed, unstable = 0.0, None
+    contacts = {}  # collider name -> {'peak_force': N, 'max_penetration': m}
     substeps, reached, notices, redone = [], [], [], 0
     tuner = Tuner(threads) if tune_threads else Tuner(threads, every=math.inf, trials=0)
     start = time.perf_counter()
@@ -101,6 +106,11 @@ def run(sim, steps, save_every, progress=True, on_frame=None, tune_threads=True,
             if progress:  # as it is known; without a progress bar, main prints them at the end
                 tqdm.write(f'  step {frame.step}: {describe_notice(notices[-1])}')
         max_speed = max(max_speed, float(frame.fields['speed'].max()))
+        for r in frame.reports.get('colliders', ()):
+            seen = contacts.setdefault(r.name, {'peak_force': 0.0, 'max_penetration': 0.0})
+            seen['peak_force'] = max(seen['peak_force'], float(np.linalg.norm(r.force)))
+            seen['max_penetration'] = max(seen['max_penetration'], r.penetration)
+            seen['final_force'] = list(r.force)
         if on_frame is not None:
             on_frame(frame)
         if frame.step % save_every == 0 or frame.step == steps:
@@ -120,6 +130,10 @@ def run(sim, steps, save_every, progress=True, on_frame=None, tune_threads=True,
         'capped_speeds_last_step': frame.capped,
         'ms_per_step_by_part': {k: 1e3 * v / max(done, 1) for k, v in sim.seconds.items()},
     }
+    if contacts:
+        summary['colliders'] = {name: {'peak_force_n': c['peak_force'], 'final_force_n': c.get('final_force'),
+                                       'max_penetration_spacings': c['max_penetration'] / sim.model.spacing}
+                                for name, c in contacts.items()}
     sampling = sim.keyframe_sampling()
     if sampling:
         summary['keyframes'] = {'reached': reached, 'character_kept': frame.metrics.get('character_kept', 1.0),
@@ -166,6 +180,9 @@ def main(argv=None):
           f"simulated s per wall s; max speed {summary['max_speed']:.3f} m/s")
     for hit in summary.get('keyframes', {}).get('reached', []):
         print(f'  {describe_reached(hit)}')
+    for name, c in summary.get('colliders', {}).items():
+        print(f"  collider {name!r}: peak force {c['peak_force_n']:.3g} N, deepest particle left inside "
+              f"{c['max_penetration_spacings']:.2g} spacings")
     for notice in summary['notices'] if args.no_progress else ():
         print(f"  step {notice['step']}: {describe_notice(notice)}")
     print(f'  trajectory: {trajectory}\n  summary:    {summary_path}')

@@ -14,7 +14,12 @@ file. Keyframes arrive as visualization_msgs/Marker (MESH_RESOURCE) on
 `keyframes` (reliable + transient_local, so ones sent before the node starts
 are kept); every accepted or rejected keyframe, the step rate, instability
 warnings, late and unreachable keyframes and a failed health check go to
-`~/status` as JSON strings. A failure the keyframe control caused releases
+`~/status` as JSON strings. A scene's colliders follow the
+geometry_msgs/PoseStamped (and TwistStamped) other nodes send on
+`colliders/<name>/pose` (`/twist`; `collider_pose_topic`), in the node's
+frame_id: a bad one is refused with a reason on `~/status` and the collider
+stays as it was; each step publishes `~/colliders` (MarkerArray) and
+`~/colliders/<name>/wrench` (WrenchStamped: what the slime puts on it). A failure the keyframe control caused releases
 that keyframe (a warning and keyframe_released say so) and the node goes on;
 only the physics of the scene itself failing stops it, with exit code 1. The
 node never dies of a bad message, nor of a demanding one: it logs the reason,
@@ -45,8 +50,8 @@ from visualization_msgs.msg import Marker
 
 from slime_ros.logs.mcap_settings import CHUNK_BYTES, COMPRESSIONS, MIN_CHUNK_BYTES
 from slime_ros.logs.run_log import RunLog
-from slime_ros.topics import messages
-from slime_ros.topics.outputs import LATCHED, NODE_NAME, TOPICS, StepOutputs, message_class, type_name
+from slime_ros.topics import collider_messages, messages
+from slime_ros.topics.outputs import LATCHED, NODE_NAME, STREAM, StepOutputs, message_class, topic_table, type_name
 from solver.frame import KeyframeReached, describe_reached
 from solver.health import UnstableError
 from solver.keyframes.keyframe import CONTROL, KeyframeError, check
@@ -146,6 +151,10 @@ def parameters():
                                 integer=True)),
         ('keyframe_queue_depth', 1000, d('markers the keyframe subscription holds before the node takes them',
                                          read_only=True, low=1, high=100000, integer=True)),
+        ('collider_pose_topic', 'colliders/{name}/pose',
+         d("PoseStamped topic each collider follows ({name}: the collider's name in the scene)", read_only=True)),
+        ('collider_twist_topic', 'colliders/{name}/twist',
+         d('TwistStamped topic each collider moves at until its next pose or twist', read_only=True)),
         ('status_every', 50, d('publish a status line every this many steps', low=1, high=10**6, integer=True)),
         ('summary_path', '', d("write a JSON summary here at shutdown ('' = none)", read_only=True)),
         ('record_mcap', '', d("record every published topic and every keyframe marker received to this MCAP "
@@ -204,18 +213,23 @@ class SimNode(Node):
         self.sim.control_pairing(self.worker.pair)
         self.tuner = Tuner()
         self.warm_up_seconds = self.sim.warm_up()
-        names = {key: name for key, (name, _, _) in TOPICS.items()}
+        shapes = self.sim.colliders.describe() if self.sim.colliders is not None else ()
+        table = topic_table([c['name'] for c in shapes])
+        names = {key: name for key, (name, _, _) in table.items()}
         names['points'] = self.get_parameter('topic').value
         self.pubs = {key: self.create_publisher(message_class(kind), names[key], qos)
-                     for key, (_, kind, qos) in TOPICS.items()}
+                     for key, (_, kind, qos) in table.items()}
         inbox = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=self.get_parameter('keyframe_queue_depth').value,
                            reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self.create_subscription(Marker, self.get_parameter('keyframe_topic').value, self._on_marker, inbox)
         self.log = RunLog(self.get_parameter('record_mcap').value, self.get_parameter('record_rrd').value,
                           compression, self.get_parameter('record_chunk_bytes').value,
                           radius=0.5 * self.sim.model.spacing,
-                          topics={key: pub.topic_name for key, pub in self.pubs.items()})
-        self.outputs = StepOutputs(self.get_parameter('frame_id').value)
+                          topics={key: pub.topic_name for key, pub in self.pubs.items()}, colliders=shapes)
+        self.outputs = StepOutputs(self.get_parameter('frame_id').value, colliders=shapes)
+        self.commands = {'accepted': 0, 'rejected': 0}  # collider poses and twists
+        self.commands_rejected = deque(maxlen=HISTORY)
+        self._subscribe_colliders(shapes)
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._schedule_timer()
         self.create_timer(0.02, self._collect_meshes, clock=self.steady)
@@ -319,6 +333,43 @@ class SimNode(Node):
         except Exception as exc:  # a bad message must never stop the simulation
             self.get_logger().error(f'keyframe {tag} failed unexpectedly: {exc!r}')
             self._reject(tag, f'keyframe {tag} could not be used: {exc!r}')
+
+    def _subscribe_colliders(self, shapes):
+        from geometry_msgs.msg import PoseStamped, TwistStamped
+        for kind, cls, parameter in (('pose', PoseStamped, 'collider_pose_topic'),
+                                     ('twist', TwistStamped, 'collider_twist_topic')):
+            pattern = self.get_parameter(parameter).value
+            if len(shapes) > 1 and '{name}' not in pattern:
+                raise StartupError(f'{parameter} {pattern!r} has no {{name}}: the scene\'s {len(shapes)} colliders '
+                                   'would all follow one topic; put {name} where the collider\'s name goes')
+            for shape in shapes:
+                topic = pattern.replace('{name}', shape['name'])
+                self.create_subscription(cls, topic, lambda msg, n=shape['name'], k=kind, t=self.resolve_topic_name(
+                    topic): self._on_command(n, k, t, msg), STREAM)
+
+    def _on_command(self, name, kind, topic, msg):
+        """A pose or twist for collider `name`: recorded, checked, and used from the next step, or refused with
+        a reason on ~/status (the collider stays as it was); never raises."""
+        try:
+            self.log.message(topic, type_name(msg), serialize_message(msg),
+                             self.outputs.time, STREAM)
+            frame_id = self.get_parameter('frame_id').value
+            if kind == 'pose':
+                self.sim.colliders.command_pose(name, *collider_messages.pose_command(msg, frame_id))
+            else:
+                self.sim.colliders.command_twist(name, *collider_messages.twist_command(msg, frame_id))
+            self.commands['accepted'] += 1
+        except ValueError as exc:  # ColliderError, CommandError: the message's own fault
+            self._refuse_command(name, kind, str(exc))
+        except Exception as exc:  # a bad message must never stop the simulation
+            self.get_logger().error(f'collider {name!r} {kind} failed unexpectedly: {exc!r}')
+            self._refuse_command(name, kind, f'could not be used: {exc!r}')
+
+    def _refuse_command(self, name, kind, reason):
+        self.commands['rejected'] += 1
+        self.commands_rejected.append(reason)
+        self.get_logger().warning(f'collider {kind} refused: {reason}', throttle_duration_sec=0.1)
+        self.status('collider_rejected', collider=name, kind=kind, reason=reason)
 
     def _load(self, kf):
         check(kf, self.outputs.time, self.sim.dt)
@@ -424,7 +475,8 @@ class SimNode(Node):
         self._tick_started = now
         self.status('running', steps_per_second=rate, real_time_factor=achieved, real_time_factor_asked=self.rtf,
                     behind_seconds=max(0.0, behind), max_speed=float(frame.fields['speed'].max()),
-                    weights=self.sim.weights(), keyframes_loading=len(self.loading), **frame.metrics)
+                    weights=self.sim.weights(), keyframes_loading=len(self.loading), **frame.metrics,
+                    **_collider_status(frame, self.sim.model.spacing, self.commands))
         if behind > BEHIND_STEPS * self.sim.dt:
             self.status('warning', reason=f'behind the clock: real_time_factor {self.rtf:g} asked, {achieved:.3f} '
                         f'made over the last {every} steps ({1000 / rate:.1f} ms a step against '
@@ -447,7 +499,8 @@ class SimNode(Node):
                 'keyframes_accepted_count': self.counts['accepted'], 'keyframes_rejected_count': self.counts['rejected'],
                 'keyframes_accepted': list(self.accepted), 'keyframes_rejected': list(self.rejected),
                 'keyframes_reached': self.reached,
-                'recording': self.log.paths(), 'unstable': self.unstable, 'steps_redone': self.steps_redone}
+                'recording': self.log.paths(), 'unstable': self.unstable, 'steps_redone': self.steps_redone,
+                'collider_commands': dict(self.commands), 'collider_commands_rejected': list(self.commands_rejected)}
 
     def close(self):
         """Finish the recordings and stop the mesh worker; safe to call twice."""
@@ -469,6 +522,16 @@ def _scene_value(name, value):
         allowed = ', '.join(field.choices) if field.kind == 'choice' else f'in {field.describe_range()}'
         sentinel = "''" if field.kind == 'choice' else '-1'
         raise ValueError(f"{name} must be {sentinel} (the scene's) or {allowed}, got {value!r}") from None
+
+
+def _collider_status(frame, spacing, commands):
+    """The running status's colliders: each one's pose, the force on it, the deepest particle left inside."""
+    reports = frame.reports.get('colliders')
+    if not reports:
+        return {}
+    return {'collider_commands': dict(commands),
+            'colliders': {r.name: {'position': list(r.position), 'force': list(r.force),
+                                   'penetration_spacings': r.penetration / spacing} for r in reports}}
 
 
 def _tag(marker):

@@ -10,7 +10,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64, String
 
-from slime_ros.topics import messages
+from slime_ros.topics import collider_messages, messages
 from solver.frame import KeyframeReleased, KeyframeStarted
 
 NODE_NAME = 'slime_sim'
@@ -30,6 +30,21 @@ TOPICS = {
     'keyframe_target': ('~/keyframe_target', 'visualization_msgs/msg/Marker', LATCHED),
     'status': ('~/status', 'std_msgs/msg/String', STATUS),
 }
+
+
+def wrench_key(name):
+    return f'wrench:{name}'
+
+
+def topic_table(colliders=()):
+    """TOPICS and, for a scene with colliders (their names), `~/colliders` (their markers) and each one's
+    `~/colliders/<name>/wrench`."""
+    if not colliders:
+        return dict(TOPICS)
+    table = {**TOPICS, 'colliders': ('~/colliders', 'visualization_msgs/msg/MarkerArray', STREAM)}
+    for name in colliders:
+        table[wrench_key(name)] = (f'~/colliders/{name}/wrench', 'geometry_msgs/msg/WrenchStamped', STREAM)
+    return table
 
 
 def resolve(name, node=NODE_NAME):
@@ -58,8 +73,9 @@ def message_class(name):
 class StepOutputs:
     """Builds each step's messages from its Frame; status lines carry the step and time of the last frame."""
 
-    def __init__(self, frame_id='world', publish_rate=0.0):
+    def __init__(self, frame_id='world', publish_rate=0.0, colliders=()):
         self.frame_id = frame_id
+        self.colliders = colliders  # the colliders effect's describe(): what their markers draw
         self.publish_rate = publish_rate  # clouds per simulated second; 0: every step
         self.step, self.time = 0, 0.0
         self._last_cloud = None  # the 1 / publish_rate interval of the last cloud
@@ -79,7 +95,8 @@ class StepOutputs:
         return String(data=json.dumps({'event': event, 'step': self.step, 'time': self.time, **fields}))
 
     def messages(self, frame, cloud=True):
-        """[(key, message)] for one frame: the cloud (if `cloud`), the clock, the energy, the RMS, and one
+        """[(key, message)] for one frame: the cloud (if `cloud`), the clock, the energy, the RMS, the colliders'
+        markers and wrenches, and one
         status line per event (after the keyframe's particles and target marker when one started, after the
         marker's DELETE when one was released)."""
         self.step, self.time = frame.step, frame.time
@@ -88,6 +105,10 @@ class StepOutputs:
                 ('kinetic_energy', Float64(data=frame.kinetic_energy))]
         if frame.metrics:
             out.append(('rms', Float64(data=frame.metrics['rms'])))
+        reports = frame.reports.get('colliders')
+        if reports:
+            out.append(('colliders', collider_messages.markers(self.colliders, reports, self.frame_id, frame.time)))
+            out += [(wrench_key(r.name), collider_messages.wrench(r, self.frame_id, frame.time)) for r in reports]
         for event in frame.events:
             if isinstance(event, KeyframeStarted):
                 out.append(('keyframe_points', messages.positions_to_cloud(event.targets, frame.fields['body'],

@@ -7,10 +7,11 @@ that move in several passes, so that it cannot jump over particles. With several
 repeated (`passes`), so a particle squeezed between two is pushed out of both. The momentum each pass gives
 the particles is summed per collider; the wrench on the collider over the step is minus that over dt, about
 the collider's origin. Within a step a collider goes from its pose at the step's start to its next pose at
-a constant velocity (colliders/motion.py): the next pose is the scene's path at the step's end, a commanded
-pose, or the last pose moved on by a commanded twist."""
+a constant velocity (colliders/motion.py): the next pose is the scene's path at the step's end, a step toward
+a commanded pose (at command_speed at most), or the last pose moved on by a commanded twist."""
 import math
 import os
+import re
 from dataclasses import dataclass
 
 import numpy as np
@@ -22,6 +23,7 @@ from ..rotation import rotation_matrix
 from ..schema import Field, SceneError, Section
 from ..state import Kept
 
+NAME = re.compile(r'[A-Za-z][A-Za-z0-9_]*')
 MAX_MOVES = 64  # most contact passes one collider's move takes in a substep
 
 POSE = Section('a pose at a time', {
@@ -57,6 +59,9 @@ PARAMS = Section('rigid colliders the slime cannot enter', {
     'max_jump': Field('float', 'a commanded pose further than this from the collider (m, in one step) is refused; '
                       'a path that goes further in a step puts the collider there (particles inside are pushed '
                       'out, not flung at the jump\'s speed)', 0.2, low=0.0, open_low=True),
+    'command_speed': Field('float', 'a commanded pose is approached at most this fast, m/s (over several steps if '
+                           'further than a step at this speed)', 2.0, low=0.0, open_low=True),
+    'command_turn_rate': Field('float', 'and turned to at most this fast, rad/s', 20.0, low=0.0, open_low=True),
     'mesh_cell': Field('float', "mesh colliders: the distance field's cell, in spacings", 0.5, low=0.05, high=4.0),
     'max_faces': Field('int', 'mesh colliders: largest mesh accepted, in triangles', 500000, low=1),
 })
@@ -173,6 +178,7 @@ class Effect(EffectBase):
         self.passes = params.passes if len(self.items) > 1 else 1
         self.reach = params.adhesion_range * model.spacing
         self.max_jump = params.max_jump
+        self.speed, self.turn_rate = params.command_speed, params.command_turn_rate
         count = len(self.items)
         self.pose = np.array([np.concatenate(c.start) for c in self.items])  # (C, 7): position, quaternion
         self.commands = [None] * count      # ('pose', p, q) or ('twist', linear, angular), kept until replaced
@@ -195,6 +201,9 @@ class Effect(EffectBase):
             raise SceneError(f'{source}: effects.colliders.shapes: names must be unique; {", ".join(twice)} is '
                              'used twice')
         for k, item in enumerate(params.shapes):
+            if not NAME.fullmatch(item.name):
+                raise SceneError(f'{source}: effects.colliders.shapes[{k}].name: {item.name!r}: topics are named '
+                                 'after it, so use letters, digits and underscores, starting with a letter')
             _check_shape(item, k, _mesh_base(source), source)
 
     def kept(self):
@@ -216,7 +225,8 @@ class Effect(EffectBase):
         return k
 
     def command_pose(self, name, position, orientation):
-        """Move collider `name` to this pose over the next step; ColliderError (nothing changed) if the pose is
+        """Move collider `name` to this pose from the next step on (in one step, or at command_speed and
+        command_turn_rate if it is further); ColliderError (nothing changed) if the pose is
         not finite, not a rotation, or further than max_jump from where the collider is."""
         k = self._commanded(name)
         p = np.asarray(position, dtype=np.float64)
@@ -254,9 +264,20 @@ class Effect(EffectBase):
         if command is None:
             return p.copy(), q.copy()
         if command[0] == 'pose':
-            self.commands[k] = None
-            return command[1], command[2]
+            return self._toward(k, p, q, command[1], command[2])
         return motion.advanced(p, q, command[1], command[2], self.dt)
+
+    def _toward(self, k, p, q, target, turned):
+        """A step toward a commanded pose at no more than command_speed and command_turn_rate; the command is
+        done once the pose is reached."""
+        distance = float(np.linalg.norm(target - p))
+        angle = float(np.linalg.norm(motion.rotation_vector(motion.multiply(turned, motion.conjugate(q)))))
+        share = min(1.0, self.speed * self.dt / distance if distance > 0.0 else 1.0,
+                    self.turn_rate * self.dt / angle if angle > 0.0 else 1.0)
+        if share == 1.0:
+            self.commands[k] = None
+            return target, turned
+        return p + share * (target - p), motion.slerp(q, turned, share)
 
     def _begin(self, state):
         """The step's motion of every collider: from its pose now to its next one at a constant velocity."""

@@ -9,7 +9,7 @@ from mcap.reader import make_reader
 from mcap.records import Chunk, Message
 from mcap.stream_reader import StreamReader, breakup_chunk
 
-from simhelpers import record_keyframed_run, rerun_verify
+from simhelpers import record_keyframed_run, rerun_verify, rrd_rows
 from slime_ros.logs import mcap_log
 
 @pytest.fixture(scope='module')
@@ -81,15 +81,6 @@ def test_unreadable_logs_are_clear_errors_that_point_at_recover(recorded, tmp_pa
     cut.write_bytes(recorded['mcap'].read_bytes()[:20000])
     with pytest.raises(mcap_log.LogError, match='--recover'):
         list(mcap_log.messages(str(cut)))
-
-
-def rrd_rows(path):
-    """entity path -> list of (record batch) of a .rrd, read with rerun's own reader."""
-    from rerun.chunk import RrdReader
-    rows = {}
-    for chunk in RrdReader(str(path)).stream().collect().stream():
-        rows.setdefault(chunk.entity_path, []).append(chunk.to_record_batch())
-    return rows
 
 
 def points_by_step(rows):

@@ -163,6 +163,7 @@ def test_a_step_taken_back_takes_the_colliders_back_too():
 # -- the scene's checks ---------------------------------------------------------------------------
 @pytest.mark.parametrize('shape,reason', [
     ({'name': 'a', 'shape': 'box'}, r'shapes\[0\]\.size: a box needs size'),
+    ({'name': 'left hand', 'shape': 'plane'}, 'topics are named after it'),
     ({'name': 'a', 'shape': 'box', 'size': [1, 1, 1], 'radius': 0.1}, 'a box does not take radius'),
     ({'name': 'a', 'shape': 'capsule', 'radius': 0.1}, 'a capsule needs radius, length'),
     ({'name': 'a', 'shape': 'cone'}, "'cone' is not one of: sphere, box, capsule, cylinder, plane, mesh"),
@@ -190,3 +191,15 @@ def test_a_scene_without_colliders_imports_none_of_them():
             "print(sim.colliders, sorted(m for m in sys.modules if 'collider' in m))\n")
     out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == 'None []'
+
+
+def test_a_commanded_pose_further_than_a_step_is_approached_at_command_speed():
+    sim = _commandable()
+    sim.colliders.command_pose('hand', [0.3, 0.0, 0.15], [0.0, 0.0, 0.0, 1.0])  # 0.15 m down, half a turn
+    track = [sim.step().reports['colliders'][1] for _ in range(12)]
+    speeds = [np.linalg.norm(r.linear) for r in track]
+    turns = [np.linalg.norm(r.angular) for r in track]
+    assert max(speeds) <= 2.0 + 1e-9 and max(turns) <= 20.0 + 1e-9  # the defaults
+    arrived = next(k for k, r in enumerate(track) if np.allclose(r.position, [0.3, 0.0, 0.15]))
+    assert arrived == math.ceil(math.pi / (20.0 * DT)) - 1  # the half turn takes longest: 10 steps
+    assert np.allclose(np.abs(track[-1].orientation), [0.0, 0.0, 0.0, 1.0]) and speeds[-1] == 0.0
