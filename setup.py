@@ -24,7 +24,7 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
-        ('lib/' + package_name, ['resource/sim_node', 'resource/send_keyframe', 'resource/replay']),  # pip puts no scripts there
+        ('lib/' + package_name, ['resource/sim_node', 'resource/send_keyframe', 'resource/send_pose', 'resource/replay']),  # pip puts no scripts there
         *tree('config', 'share/' + package_name),
         ('share/' + package_name + '/launch', ['launch/sim.launch.py']),
     ],
@@ -40,6 +40,7 @@ setup(
             'slime-batch = slime_ros.batch.cli:main',
             'sim_node = slime_ros.ros.sim_node:main',
             'send_keyframe = slime_ros.ros.send_keyframe:main',
+            'send_pose = slime_ros.ros.send_pose:main',
             'replay = slime_ros.logs.replay:main',
         ],
     },

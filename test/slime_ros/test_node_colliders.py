@@ -113,3 +113,25 @@ def test_the_log_holds_the_poses_received_and_the_markers_and_wrenches_published
             '/slime_sim/colliders/table/wrench'} <= topics
     assert sorted(round(d.pose.position.z, 6) for t, d in decoded if t == '/colliders/hand/pose') == [0.17, 0.18, 0.19]
     assert sum(1 for t, _ in decoded if t == '/slime_sim/colliders/hand/wrench') == 400
+
+
+def test_send_pose_moves_a_collider_and_reports_the_force_or_the_refusal(ros, sim_node):
+    import subprocess
+    import sys
+    markers = Inbox(ros, MarkerArray, '/slime_sim/colliders')
+    sim_node(text=SCENE)
+    assert spin_until(ros, lambda: markers.items)
+
+    def send(*args):
+        return subprocess.run([sys.executable, '-m', 'slime_ros.ros.send_pose', *args, '--timeout', '60'],
+                              capture_output=True, text=True, timeout=120)
+
+    down = send('hand', '0', '0', '0.05', '--seconds', '0.5')
+    assert down.returncode == 0 and 'hand at (0.0, 0.0, 0.05)' in down.stdout, down.stderr
+    pressed = float(down.stdout.split('N')[0].split()[-1])  # the mean force's z
+    assert pressed > 0.0  # the slime under it pushes it up
+    assert spin_until(ros, lambda: abs(hand_z(markers) - 0.05) < 1e-9)
+    far = send('hand', '0', '0', '0.07', '--frame', 'map', '--seconds', '0')
+    assert far.returncode == 1 and "frame 'map'" in far.stderr
+    missing = send('foot', '0', '0', '0', '--timeout', '2')
+    assert missing.returncode == 2 and "no collider 'foot'" in missing.stderr
