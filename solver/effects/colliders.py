@@ -153,8 +153,7 @@ class Collider:
             raise SceneError(f'effects.colliders: {self.name}: {exc}') from None
         self.mesh = (path, scale, vertices, faces)
         self.grid, self.origin, self.inv_cell = field.values, field.origin, 1.0 / field.cell
-        lo, hi = field.extent()
-        self.radius = float(np.linalg.norm(np.maximum(np.abs(lo), np.abs(hi))))  # the whole grid: the field's reach
+        self.radius = field.radius  # no point further from its origin than its furthest vertex is inside
         self.half_thickness = cell
 
     def describe(self):
@@ -183,6 +182,8 @@ class Effect(EffectBase):
         self.pose = np.array([np.concatenate(c.start) for c in self.items])  # (C, 7): position, quaternion
         self.commands = [None] * count      # ('pose', p, q) or ('twist', linear, angular), kept until replaced
         self.moving = np.zeros((count, 13))  # this step: start pose (7), linear and angular velocity (6)
+        self.rates = np.zeros((count, 2))    # this step: |linear|, |angular|
+        self.turned = np.zeros((count, 3, 3))  # this step: the rotation at its start
         self.total = np.zeros((count, 8))    # this step: impulse, moment, deepest, touched (contact.add_wrench)
         self.left = np.zeros(count)          # this step: deepest left inside after a substep
         self.inside = np.zeros(count)        # the last measure of the deepest particle inside
@@ -190,6 +191,11 @@ class Effect(EffectBase):
         n = model.count
         self.impulse = np.zeros((n, 3))
         self.depth = np.zeros(n)
+        self.every = np.arange(n)            # all particles, for the speed bound
+        self.near = np.zeros(n, np.int64)    # this substep: near[:count], the particles a contact can reach
+        self.count = 0
+        self.gathering = (np.zeros((count, 3)), np.zeros((count, 3)), np.array([c.radius for c in self.items]),
+                       np.zeros(count), np.array([c.kind == PLANE for c in self.items]))  # contact.gather's
 
     @staticmethod
     def check(params, source):
@@ -289,24 +295,48 @@ class Effect(EffectBase):
                 continue
             linear, angular = motion.velocities(self.pose[k, :3], self.pose[k, 3:], p1, q1, self.dt)
             self.moving[k] = np.concatenate([self.pose[k], linear, angular])
+        self.rates[:, 0] = np.linalg.norm(self.moving[:, 7:10], axis=1)
+        self.rates[:, 1] = np.linalg.norm(self.moving[:, 10:13], axis=1)
+        for k in range(len(self.items)):
+            self.turned[k] = rotation_matrix(self.moving[k, 3:7])
         self.total[:] = 0.0
         self.left[:] = 0.0
         self.inside[:] = 0.0
 
     def _pose_at(self, k, s):
-        """Pose of collider k a share s of the way through the step."""
+        """Pose of collider k a share s of the way through the step: (position, quaternion)."""
         m = self.moving[k]
         return m[:3] + s * self.dt * m[7:10], motion.multiply(motion.from_rotation_vector(s * self.dt * m[10:13]),
                                                                m[3:7])
 
+    def _placed(self, k, s):
+        """(position, rotation matrix) of collider k a share s of the way through the step; the matrix of the
+        step's start when it does not turn (most colliders: no rotation per substep)."""
+        m = self.moving[k]
+        centre = m[:3] + s * self.dt * m[7:10]
+        return centre, self.turned[k] if self.rates[k, 1] == 0.0 else rotation_matrix(self._pose_at(k, s)[1])
+
+    def _gather(self, state, substep, h):
+        """The particles this substep's contact can reach: within the distance a collider and a particle can close
+        in it (twice: the move is taken back and again in pieces) of each collider's bounding sphere or plane."""
+        centres, normals, radii, margins, planes = self.gathering
+        closing = 2.0 * h * contact.max_speed(state.v, self.every, self.every.shape[0])
+        for k, (c, m) in enumerate(zip(self.items, self.moving)):
+            centre, rot = self._placed(k, substep.index / substep.count)
+            centres[k], normals[k] = centre, rot[:, 2]
+            speed, spin = self.rates[k]
+            sweep = h * (speed + (spin * c.radius if c.kind != PLANE else 0.0))
+            margins[k] = math.inf if c.kind == PLANE and spin > 0.0 else 2.0 * sweep + closing + self.reach
+        self.count = contact.gather(state.x, centres, normals, radii, margins, planes, self.near)
+
     def _moves(self, state, h):
-        """Pieces a substep's move is taken in: in each, no collider and no particle moves further than half the
-        thinnest collider's half thickness or half a spacing, whichever is less, so none crosses another."""
-        particles, step = h * contact.max_speed(state.v), 0.5 * self.spacing
+        """Pieces a substep's move is taken in: in each, no collider and no particle near one moves further than
+        half the thinnest collider's half thickness or half a spacing, whichever is less, so none crosses
+        another."""
+        particles, step = h * contact.max_speed(state.v, self.near, self.count), 0.5 * self.spacing
         travel = particles
-        for c, m in zip(self.items, self.moving):
-            turn = np.linalg.norm(m[10:13]) * c.radius if c.kind != PLANE else 0.0
-            self.travel[c.name] = h * (np.linalg.norm(m[7:10]) + turn)
+        for c, (speed, spin) in zip(self.items, self.rates):
+            self.travel[c.name] = h * (speed + (spin * c.radius if c.kind != PLANE else 0.0))
             travel = max(travel, self.travel[c.name])
             step = min(step, 0.5 * c.half_thickness)
         moves = max(1, min(MAX_MOVES, math.ceil(travel / step)))
@@ -316,27 +346,29 @@ class Effect(EffectBase):
 
     def _touch(self, state, k, s, h):
         c, m = self.items[k], self.moving[k]
-        centre, q = self._pose_at(k, s)
-        contact.touch(state.x, state.v, state.mass, c.kind, c.dims, c.grid, c.origin, c.inv_cell, centre,
-                      rotation_matrix(q), m[7:10], m[10:13], c.friction, c.adhesion * self.spacing ** 2,
-                      self.reach if c.adhesion > 0.0 else 0.0, self.travel[c.name] if c.adhesion > 0.0 and h > 0.0
-                      else 0.0, c.radius, h, self.impulse, self.depth)
-        contact.add_wrench(state.x, self.impulse, self.depth, centre, self.total[k])
+        centre, rot = self._placed(k, s)
+        contact.touch(state.x, state.v, state.mass, self.near, self.count, c.kind, c.dims, c.grid, c.origin,
+                      c.inv_cell, centre, rot, m[7:10], m[10:13], c.friction,
+                      c.adhesion * self.spacing ** 2, self.reach if c.adhesion > 0.0 else 0.0,
+                      self.travel[c.name] if c.adhesion > 0.0 and h > 0.0 else 0.0, c.radius, h, self.impulse,
+                      self.depth)
+        contact.add_wrench(state.x, self.near, self.count, self.impulse, self.depth, centre, self.total[k])
 
     def collide(self, state, substep):
-        """The substep's move taken again in pieces (_moves), every collider in contact after each; then more
-        passes at the substep's end (several colliders)."""
+        """The substep's move taken again in pieces (_moves) by the particles near a collider, every collider in
+        contact after each; then more passes at the substep's end (several colliders)."""
         if substep.index == 0:
             self._begin(state)
         else:  # what the last substep left inside, after every pass
             np.maximum(self.left, self.inside, out=self.left)
         n, h = substep.count, substep.h
+        self._gather(state, substep, h)
         moves = self._moves(state, h)
         if moves > 1:
-            contact.advance(state.x, state.v, -h)
+            contact.advance(state.x, state.v, self.near, self.count, -h)
         for j in range(moves):
             if moves > 1:
-                contact.advance(state.x, state.v, h / moves)
+                contact.advance(state.x, state.v, self.near, self.count, h / moves)
             for k in range(len(self.items)):
                 self._touch(state, k, (substep.index + (j + 1) / moves) / n, h / moves)
         for _ in range(1, self.passes):
@@ -358,10 +390,9 @@ class Effect(EffectBase):
     def _measure(self, state, substep):
         """The deepest particle each collider has inside at the substep's end (the last call's is kept)."""
         for k, c in enumerate(self.items):
-            centre, q = self._pose_at(k, (substep.index + 1) / substep.count)
-            contact.depths(state.x, c.kind, c.dims, c.grid, c.origin, c.inv_cell, centre, rotation_matrix(q),
-                           c.radius, self.depth)
-            self.inside[k] = float(self.depth.max())
+            centre, rot = self._placed(k, (substep.index + 1) / substep.count)
+            self.inside[k] = contact.deepest(state.x, self.near, self.count, c.kind, c.dims, c.grid, c.origin,
+                                             c.inv_cell, centre, rot, c.radius)
 
     def report(self):
         """The step's ColliderReports: poses and velocities, and the wrench each took over the step."""
@@ -370,6 +401,6 @@ class Effect(EffectBase):
             m, total = self.moving[k], self.total[k]
             reports.append(ColliderReport(
                 c.name, tuple(self.pose[k, :3]), tuple(self.pose[k, 3:]), tuple(m[7:10]), tuple(m[10:13]),
-                tuple(-total[0:3] / self.dt), tuple(-total[3:6] / self.dt), int(total[7]), max(self.left[k], self.inside[k]),
-                float(total[6])))
+                tuple(-total[0:3] / self.dt), tuple(-total[3:6] / self.dt), int(total[7]),
+                max(self.left[k], self.inside[k]), float(total[6])))
         return tuple(reports)
