@@ -1,10 +1,10 @@
 # Two gripper fingers (boxes) close on a sticky slime ball from both sides,
 # squeeze it and lift it 10 cm off the floor: the whole ball comes up with
 # them. The fingers are turned 20 degrees, their tips nearer each other than
-# their tops (a V): upright fingers lose the ball, because the contact
-# friction only grips particles that press into a finger and adhesion only
-# pulls along the finger's normal, so nothing carries the weight once the
-# squeeze relaxes; in the V the faces carry it. Works under both integrators
+# their tops (a V): upright fingers hold it only by friction and adhesion
+# along their faces once the squeeze relaxes (the slime flows), which lifts
+# it whole under the explicit integrator but leaves 14% on the floor under
+# sweeps (measured); in the V the faces carry it. Works under both integrators
 # (scripts/collider_figures.py measures it, test/test_collider_scenes.py
 # keeps it).
 name: gripper lift

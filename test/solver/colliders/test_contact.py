@@ -28,7 +28,8 @@ def sphere_distance(p):
 
 def reference(x, v, mass, field, centre, rot, linear, angular, mu, stick, reach, catch, h):
     """The contact rule written out per particle: put back on the surface, the relative normal velocity into it
-    removed, Coulomb friction on the tangential part, adhesion on a particle moving away within reach."""
+    removed, Coulomb friction on the tangential part (by mu times the normal change, plus the adhesive pull's
+    worth for a particle held), adhesion on a particle moving away within reach."""
     x, v = x.astype(np.float64), v.astype(np.float64)
     impulse = np.zeros_like(x)
     for i in range(len(x)):
@@ -43,15 +44,22 @@ def reference(x, v, mass, field, centre, rot, linear, angular, mu, stick, reach,
         u = linear + np.cross(angular, x[i] - centre)
         w = v[i] - u
         vn = w @ n
-        if phi < -contact.TOLERANCE and vn < 0:
-            t = w - vn * n
-            w = t * max(0.0, 1.0 - mu * (-vn) / np.linalg.norm(t))
-        elif stick > 0 and vn > 0 and phi - h * vn < reach:
+        inside = phi < -contact.TOLERANCE
+        held = stick > 0 and (max(phi, 0.0) < reach or (vn > 0 and phi - h * vn < reach))
+        grip = 0.0
+        if inside and vn < 0:
+            grip = -vn
+            w = w - vn * n
+        elif held and vn > 0:
             pull = min(vn, stick / mass[i] * h)
             w = w - pull * n
             x[i] = x[i] - min(pull * h, max(phi, 0.0)) * n
-        else:
+        elif not held:
             continue
+        if held:
+            grip += stick / mass[i] * h
+        t = w - (w @ n) * n
+        w = (w @ n) * n + t * max(0.0, 1.0 - mu * grip / np.linalg.norm(t))
         impulse[i] = mass[i] * (u + w - v[i])
         v[i] = u + w
     return x, v, impulse
@@ -70,23 +78,51 @@ def test_one_pass_matches_the_reference(kind, field, mu, stick):
     linear, angular = np.array([0.3, -0.1, 0.5]), np.array([2.0, -1.0, 4.0])
     dims = np.array([R, 0, 0]) if kind == SPHERE else HALVES
     reach, catch, h = (0.004, 0.006, 0.004) if stick else (0.0, 0.0, 0.004)
+    x0 = x.copy()
     want_x, want_v, want_j = reference(x, v, mass, field, centre, rot, linear, angular, mu, stick, reach, catch, h)
-    impulse, depth = np.zeros((n, 3)), np.zeros(n)
-    contact.touch(x, v, mass, kind, dims, contact.EMPTY_GRID, np.zeros(3), 1.0, centre, rot, linear, angular,
-                  mu, stick, reach, catch, 1.0, h, impulse, depth)
+    impulse, depth, every = np.zeros((n, 3)), np.zeros(n), np.arange(n)
+    contact.touch(x, v, mass, every, n, kind, dims, contact.EMPTY_GRID, np.zeros(3), 1.0, centre, rot, linear,
+                  angular, mu, stick, reach, catch, 1.0, h, impulse, depth)
     assert np.allclose(x, want_x, atol=1e-6) and np.allclose(v, want_v, atol=1e-5)
     assert np.allclose(impulse, want_j, atol=1e-8)
     assert (impulse != 0).any(axis=1).sum() > 20  # the case touches particles (a box: about 50 of 2000)
     total = np.zeros(8)
-    contact.add_wrench(x, impulse, depth, centre, total)
+    contact.add_wrench(x, every, n, impulse, depth, centre, total)
     assert np.allclose(total[:3], want_j.sum(axis=0), atol=1e-9)
     assert np.allclose(total[3:6], np.cross(x.astype(np.float64) - centre, want_j).sum(axis=0), atol=1e-9)
-    left = np.zeros(n)
-    contact.depths(x, kind, dims, contact.EMPTY_GRID, np.zeros(3), 1.0, centre, rot, 1.0, left)
-    assert left.max() < 1e-6  # every particle is out
+    assert contact.deepest(x, every, n, kind, dims, contact.EMPTY_GRID, np.zeros(3), 1.0, centre, rot, 1.0) < 1e-6
+    assert contact.deepest(x0, every, n, kind, dims, contact.EMPTY_GRID, np.zeros(3), 1.0, centre, rot, 1.0) == \
+        pytest.approx(depth.max())  # before the pass: as deep as the pass found
+
+
+def test_only_the_gathered_particles_are_touched():
+    rng = np.random.default_rng(4)
+    x = rng.uniform(-0.2, 0.2, size=(500, 3)).astype(np.float32)
+    v = np.zeros_like(x)
+    v[:, 2] = -1.0
+    near = np.zeros(500, np.int64)
+    count = contact.gather(x, np.array([[0.0, 0.0, 0.0]]), np.zeros((1, 3)), np.array([R]), np.array([0.0]),
+                           np.array([False]), near)
+    want = np.nonzero(np.linalg.norm(x, axis=1) < R)[0]
+    assert list(near[:count]) == list(want)
+    far = np.setdiff1d(np.arange(500), want)
+    before = v.copy()
+    contact.touch(x, v, np.ones(500, np.float32), near, count, SPHERE, np.array([R, 0, 0]), contact.EMPTY_GRID,
+                  np.zeros(3), 1.0, np.zeros(3), np.eye(3), np.zeros(3), np.zeros(3), 0.0, 0.0, 0.0, 0.0, 1.0, 0.01,
+                  np.zeros((500, 3)), np.zeros(500))
+    assert (v[far] == before[far]).all() and (v[want] != before[want]).any()
+
+
+def test_gather_finds_what_lies_under_a_plane_and_within_its_margin():
+    x = np.array([[0, 0, -1.0], [5, 5, 0.004], [0, 0, 0.006]], np.float32)
+    near = np.zeros(3, np.int64)
+    up = np.array([[0.0, 0.0, 1.0]])
+    assert contact.gather(x, np.zeros((1, 3)), up, np.array([np.inf]), np.array([0.005]), np.array([True]), near) == 2
+    assert list(near[:2]) == [0, 1]
 
 
 def test_advance_and_max_speed():
     x, v = np.zeros((3, 3), np.float32), np.array([[1, 0, 0], [0, 3, 4], [0, 0, -2]], np.float32)
-    contact.advance(x, v, 0.5)
-    assert np.allclose(x, 0.5 * v) and contact.max_speed(v) == 5.0
+    contact.advance(x, v, np.array([0, 2]), 2, 0.5)
+    assert np.allclose(x, 0.5 * v * np.array([[1], [0], [1]]))
+    assert contact.max_speed(v, np.arange(3), 3) == 5.0 and contact.max_speed(v, np.array([0, 2]), 2) == 2.0
