@@ -48,7 +48,8 @@ slime_sim:
     # arriving faster than the node takes them, can be dropped by the middleware). Read-only.
     keyframe_queue_depth: 1000
     # The geometry_msgs/PoseStamped topic each of the scene's colliders follows ({name}: its name in the
-    # scene), in frame_id; a pose is reached over the next step. Read-only.
+    # scene), in frame_id; a pose is reached over the next step, or at effects.colliders.command_speed and
+    # command_turn_rate if it is further. Read-only.
     collider_pose_topic: colliders/{name}/pose
     # The geometry_msgs/TwistStamped topic each collider moves at, from the next step until its next pose or
     # twist. Read-only.

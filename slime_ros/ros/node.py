@@ -229,6 +229,7 @@ class SimNode(Node):
         self.outputs = StepOutputs(self.get_parameter('frame_id').value, colliders=shapes)
         self.commands = {'accepted': 0, 'rejected': 0}  # collider poses and twists
         self.commands_rejected = deque(maxlen=HISTORY)
+        self.refused_at = {}  # collider name -> the step of its last collider_rejected status
         self._subscribe_colliders(shapes)
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._schedule_timer()
@@ -366,10 +367,16 @@ class SimNode(Node):
             self._refuse_command(name, kind, f'could not be used: {exc!r}')
 
     def _refuse_command(self, name, kind, reason):
+        """Count and keep the reason; ~/status gets a collider's first refusal in each `status_every` steps (a
+        client streaming bad poses must not flood its history: the rest are in the running status's counts and
+        the summary's last reasons)."""
         self.commands['rejected'] += 1
         self.commands_rejected.append(reason)
         self.get_logger().warning(f'collider {kind} refused: {reason}', throttle_duration_sec=0.1)
-        self.status('collider_rejected', collider=name, kind=kind, reason=reason)
+        last = self.refused_at.get(name)
+        if last is None or self.outputs.step - last >= self.get_parameter('status_every').value:
+            self.refused_at[name] = self.outputs.step
+            self.status('collider_rejected', collider=name, kind=kind, reason=reason)
 
     def _load(self, kf):
         check(kf, self.outputs.time, self.sim.dt)

@@ -70,10 +70,12 @@ def touch(x, v, mass, near, count, kind, dims, grid, origin, inv_cell, centre, r
         vn = w0 * n0 + w1 * n1 + w2 * n2
         held = stick > 0.0 and (phi < reach or (vn > 0.0 and phi - h * vn < reach))
         grip = 0.0  # the normal velocity change that friction may take from the tangential one
-        if inside and vn < 0.0:
+        pushed = inside and vn < 0.0
+        if pushed:
             grip = -vn
             w0, w1, w2 = w0 - vn * n0, w1 - vn * n1, w2 - vn * n2
         elif held and vn > 0.0:
+            pushed = True
             pull = min(vn, stick / mass[i] * h)
             w0, w1, w2 = w0 - pull * n0, w1 - pull * n1, w2 - pull * n2
             back = min(pull * h, max(phi, 0.0))  # as if held over the move just taken, never into the surface
@@ -90,6 +92,8 @@ def touch(x, v, mass, near, count, kind, dims, grid, origin, inv_cell, centre, r
         scale = 0.0
         if vt > friction * grip:
             scale = 1.0 - friction * grip / vt
+        if not pushed and (scale == 1.0 or vt == 0.0):
+            continue  # the velocity is as it was: no impulse made of rounding, and not counted as pushed
         w0, w1, w2 = wn * n0 + scale * t0, wn * n1 + scale * t1, wn * n2 + scale * t2
         m = mass[i]
         impulse[i, 0] = m * (u0 + w0 - v[i, 0])
@@ -124,7 +128,7 @@ def add_wrench(x, near, count, impulse, depth, centre, total):
 
 
 @njit(cache=True)
-def deepest(x, near, count, kind, dims, grid, origin, inv_cell, centre, rot, radius):
+def depth_inside(x, near, count, kind, dims, grid, origin, inv_cell, centre, rot, radius):
     """How far the deepest of the particles near[:count] is inside the collider (0: none is)."""
     top = 0.0
     for j in range(count):

@@ -2,7 +2,7 @@
 friction, adhesion and the force the slime pushes back with.
 
 After each substep's move every collider takes a contact pass (colliders/contact.py) at its pose of that
-moment; a collider that moves further in a substep than half its thinnest extent (or half a spacing) takes
+moment; a collider that moves further in a substep than half its half thickness (or half a spacing) takes
 that move in several passes, so that it cannot jump over particles. With several colliders the passes are
 repeated (`passes`), so a particle squeezed between two is pushed out of both. The momentum each pass gives
 the particles is summed per collider; the wrench on the collider over the step is minus that over dt, about
@@ -24,6 +24,7 @@ from ..schema import Field, SceneError, Section
 from ..state import Kept
 
 NAME = re.compile(r'[A-Za-z][A-Za-z0-9_]*')
+IDENTITY = (1.0, 0.0, 0.0, 0.0)
 MAX_MOVES = 64  # most contact passes one collider's move takes in a substep
 
 POSE = Section('a pose at a time', {
@@ -41,9 +42,12 @@ SHAPE = Section('a rigid collider', {
                     low=0.0, open_low=True, nullable=True),
     'mesh': Field('str', 'mesh: a watertight mesh file, relative to the scene file (its distance field is built '
                   'once, at load)', None, nullable=True),
-    'scale': Field('float', 'mesh: uniform scale of the file', 1.0, low=0.0, open_low=True),
-    'position': Field('vec3', 'its origin at the start, m', (0.0, 0.0, 0.0)),
-    'orientation': Field('vec4', 'its rotation at the start, quaternion [w, x, y, z]', (1.0, 0.0, 0.0, 0.0)),
+    'scale': Field('float', 'mesh: uniform scale of the file (unset: 1)', None, low=0.0, open_low=True,
+                   nullable=True),
+    'position': Field('vec3', 'its origin at the start, m (unset: [0, 0, 0]; a collider with a path starts on it)',
+                      None, nullable=True),
+    'orientation': Field('vec4', 'its rotation at the start, quaternion [w, x, y, z] (unset: [1, 0, 0, 0])', None,
+                         nullable=True),
     'path': Field('list', 'timed poses it follows (position linearly, rotation by slerp; held before the first '
                   'and after the last); empty: it stays put or follows the poses it is sent', [], item=POSE),
     'friction': Field('float', 'Coulomb friction coefficient mu against the slime', 0.5, low=0.0, high=10.0),
@@ -61,7 +65,8 @@ PARAMS = Section('rigid colliders the slime cannot enter', {
                       'out, not flung at the jump\'s speed)', 0.2, low=0.0, open_low=True),
     'command_speed': Field('float', 'a commanded pose is approached at most this fast, m/s (over several steps if '
                            'further than a step at this speed)', 2.0, low=0.0, open_low=True),
-    'command_turn_rate': Field('float', 'and turned to at most this fast, rad/s', 20.0, low=0.0, open_low=True),
+    'command_turn_rate': Field('float', 'and turned to at most this fast; a commanded twist turning faster is '
+                               'refused, rad/s', 20.0, low=0.0, open_low=True),
     'mesh_cell': Field('float', "mesh colliders: the distance field's cell, in spacings", 0.5, low=0.05, high=4.0),
     'max_faces': Field('int', 'mesh colliders: largest mesh accepted, in triangles', 500000, low=1),
 })
@@ -100,11 +105,17 @@ def _check_shape(item, k, base, source):
         if key not in needed and item[key] is not None:
             raise SceneError(f'{where}.{key}: a {item.shape} does not take {key} (it takes '
                              f'{", ".join(needed) or "no dimensions"})')
+    if item.scale is not None and item.shape != 'mesh':
+        raise SceneError(f'{where}.scale: only a mesh takes a scale; give a {item.shape} its size by '
+                         f'{", ".join(needed) or "its pose alone"}')
+    if item.path and (item.position is not None or item.orientation is not None):
+        raise SceneError(f'{where}: a collider with a path starts at its first pose; drop position and '
+                         'orientation (or put them in the path at time 0)')
     if item.mesh is not None and not os.path.isfile(os.path.join(base, item.mesh)):
         raise SceneError(f'{where}.mesh: {item.mesh!r} does not exist (looked for {os.path.join(base, item.mesh)}; '
                          'paths are relative to the scene file)')
     try:
-        motion.unit_quaternion(item.orientation)
+        motion.unit_quaternion(item.orientation if item.orientation is not None else IDENTITY)
         for j, pose in enumerate(item.path):
             motion.unit_quaternion(pose.orientation, f'path[{j}].orientation')
     except ValueError as exc:
@@ -125,11 +136,13 @@ class Collider:
         self.grid, self.origin, self.inv_cell = contact.EMPTY_GRID, np.zeros(3), 1.0
         self.mesh = None
         if self.kind == MESH:
-            self._load_mesh(os.path.join(base, item.mesh), item.scale, spacing, params)
+            self._load_mesh(os.path.join(base, item.mesh), item.scale if item.scale is not None else 1.0, spacing,
+                            params)
         else:
             self.radius = bounding_radius(self.kind, self.dims)
             self.half_thickness = thinnest(self.kind, self.dims)
-        self.start = (np.asarray(item.position, np.float64), motion.unit_quaternion(item.orientation))
+        self.start = (np.asarray(item.position if item.position is not None else (0.0, 0.0, 0.0), np.float64),
+                      motion.unit_quaternion(item.orientation if item.orientation is not None else IDENTITY))
         self.path = None
         if item.path:
             self.path = (np.array([p.time for p in item.path]), np.array([p.position for p in item.path], np.float64),
@@ -151,7 +164,7 @@ class Collider:
             field = sdf.build(vertices, faces, cell, 2.0 * spacing + params.adhesion_range * spacing)
         except ValueError as exc:
             raise SceneError(f'effects.colliders: {self.name}: {exc}') from None
-        self.mesh = (path, scale, vertices, faces)
+        self.mesh = (path, scale)  # what describe() tells a viewer
         self.grid, self.origin, self.inv_cell = field.values, field.origin, 1.0 / field.cell
         self.radius = field.radius  # no point further from its origin than its furthest vertex is inside
         self.half_thickness = cell
@@ -251,7 +264,8 @@ class Effect(EffectBase):
 
     def command_twist(self, name, linear, angular):
         """Move collider `name` at this twist (world frame, m/s and rad/s) from the next step on, until another
-        pose or twist; ColliderError (nothing changed) if it is not finite or would jump over max_jump a step."""
+        pose or twist; ColliderError (nothing changed) if it is not finite, would jump over max_jump a step or turn
+        faster than command_turn_rate."""
         k = self._commanded(name)
         lin, ang = np.asarray(linear, dtype=np.float64), np.asarray(angular, dtype=np.float64)
         if lin.shape != (3,) or ang.shape != (3,) or not (np.isfinite(lin).all() and np.isfinite(ang).all()):
@@ -259,6 +273,10 @@ class Effect(EffectBase):
         if np.linalg.norm(lin) * self.dt > self.max_jump:
             raise ColliderError(f'collider {name!r}: {np.linalg.norm(lin):.3g} m/s moves it over max_jump = '
                                 f'{self.max_jump:g} m in one step of {self.dt:g} s')
+        if np.linalg.norm(ang) > self.turn_rate:
+            raise ColliderError(f'collider {name!r}: it would turn at {np.linalg.norm(ang):.3g} rad/s, over '
+                                f'command_turn_rate = {self.turn_rate:g} rad/s (or raise '
+                                'effects.colliders.command_turn_rate)')
         self.commands[k] = ('twist', lin, ang)
 
     # -- stepping ---------------------------------------------------------------------------------
@@ -274,15 +292,14 @@ class Effect(EffectBase):
         return motion.advanced(p, q, command[1], command[2], self.dt)
 
     def _toward(self, k, p, q, target, turned):
-        """A step toward a commanded pose at no more than command_speed and command_turn_rate; the command is
-        done once the pose is reached."""
+        """A step toward a commanded pose at no more than command_speed and command_turn_rate (once there, it
+        holds the pose)."""
         distance = float(np.linalg.norm(target - p))
         angle = float(np.linalg.norm(motion.rotation_vector(motion.multiply(turned, motion.conjugate(q)))))
         share = min(1.0, self.speed * self.dt / distance if distance > 0.0 else 1.0,
                     self.turn_rate * self.dt / angle if angle > 0.0 else 1.0)
-        if share == 1.0:
-            self.commands[k] = None
-            return target, turned
+        if share == 1.0:  # there: the command stays (a step taken again after a rollback must find it)
+            return target.copy(), turned.copy()
         return p + share * (target - p), motion.slerp(q, turned, share)
 
     def _begin(self, state):
@@ -290,7 +307,8 @@ class Effect(EffectBase):
         t_end = (state.step + 1) * self.dt
         for k in range(len(self.items)):
             p1, q1 = self._next_pose(k, t_end)
-            if np.linalg.norm(p1 - self.pose[k, :3]) > self.max_jump:  # a path's jump: put there, not swept
+            jump = np.linalg.norm(p1 - self.pose[k, :3])
+            if self.items[k].path is not None and jump > self.max_jump:  # a path's jump: put there, not swept
                 self.moving[k] = np.concatenate([p1, q1, np.zeros(6)])
                 continue
             linear, angular = motion.velocities(self.pose[k, :3], self.pose[k, 3:], p1, q1, self.dt)
@@ -321,7 +339,7 @@ class Effect(EffectBase):
         in it (twice: the move is taken back and again in pieces) of each collider's bounding sphere or plane."""
         centres, normals, radii, margins, planes = self.gathering
         closing = 2.0 * h * contact.max_speed(state.v, self.every, self.every.shape[0])
-        for k, (c, m) in enumerate(zip(self.items, self.moving)):
+        for k, c in enumerate(self.items):
             centre, rot = self._placed(k, substep.index / substep.count)
             centres[k], normals[k] = centre, rot[:, 2]
             speed, spin = self.rates[k]
@@ -391,7 +409,7 @@ class Effect(EffectBase):
         """The deepest particle each collider has inside at the substep's end (the last call's is kept)."""
         for k, c in enumerate(self.items):
             centre, rot = self._placed(k, (substep.index + 1) / substep.count)
-            self.inside[k] = contact.deepest(state.x, self.near, self.count, c.kind, c.dims, c.grid, c.origin,
+            self.inside[k] = contact.depth_inside(state.x, self.near, self.count, c.kind, c.dims, c.grid, c.origin,
                                              c.inv_cell, centre, rot, c.radius)
 
     def report(self):

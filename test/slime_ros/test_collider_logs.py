@@ -13,6 +13,7 @@ from simhelpers import rerun_verify, rrd_rows
 from slime_ros.logs import mcap_log
 from slime_ros.offline import runner
 
+LYING = [0.7071068, 0.7071068, 0.0, 0.0]  # the capsule's axis along y
 SCENE = {
     'name': 'pushed', 'spacing': 0.01, 'alpha': 0.2,
     'bodies': [{'shape': 'sphere', 'center': [0.0, 0.0, 0.04], 'radius': 0.04}],
@@ -21,9 +22,8 @@ SCENE = {
     'effects': {'gravity': {}, 'sph': {}, 'shape_matching': {'lag_time': 0.1},  # no walls: the ground holds it
                 'colliders': {'shapes': [
                     {'name': 'pusher', 'shape': 'capsule', 'radius': 0.02, 'length': 0.06,
-                     'orientation': [0.7071068, 0.7071068, 0.0, 0.0],
-                     'path': [{'time': 0.0, 'position': [-0.15, 0.0, 0.03]},
-                              {'time': 0.5, 'position': [0.15, 0.0, 0.03]}]},
+                     'path': [{'time': 0.0, 'position': [-0.15, 0.0, 0.03], 'orientation': LYING},
+                              {'time': 0.5, 'position': [0.15, 0.0, 0.03], 'orientation': LYING}]},
                     {'name': 'ground', 'shape': 'plane', 'friction': 0.4}]}},
 }
 STEPS = 30

@@ -56,14 +56,16 @@ def test_bad_poses_are_refused_with_reasons_and_move_nothing(ros, sim_node):
     twists = ros.create_publisher(TwistStamped, 'colliders/hand/twist', 10)
     proc = sim_node(text=SCENE)
     assert spin_until(ros, lambda: statuses(status, 'running') and markers.items)
-    bad = [pose(0.1, frame='base_link'), pose(math.nan), pose(0.1, q=(0.0, 0.0, 0.0, 0.0)), pose(0.2, x=5.0)]
-    for msg in bad:
-        poses.publish(msg)
     fast = TwistStamped()
     fast.header.frame_id = 'world'
     fast.twist.linear.x = 1000.0
-    twists.publish(fast)
-    assert spin_until(ros, lambda: len(statuses(status, 'collider_rejected')) == 5)
+    bad = [(poses, pose(0.1, frame='base_link')), (poses, pose(math.nan)), (poses, pose(0.1, q=(0.0, 0.0, 0.0, 0.0))),
+           (poses, pose(0.2, x=5.0)), (twists, fast)]
+    for k, (publisher, msg) in enumerate(bad):  # a status period apart: ~/status gets one refusal per collider in each
+        publisher.publish(msg)
+        assert spin_until(ros, lambda: len(statuses(status, 'collider_rejected')) == k + 1)
+        seen = len(statuses(status, 'running'))
+        assert spin_until(ros, lambda: len(statuses(status, 'running')) > seen + 1)
     reasons = [s['reason'] for s in statuses(status, 'collider_rejected')]
     for part in ("frame 'base_link', but the node works in 'world'", 'not three finite numbers',
                  'not a rotation', 'over max_jump', 'moves it over max_jump'):
@@ -73,6 +75,19 @@ def test_bad_poses_are_refused_with_reasons_and_move_nothing(ros, sim_node):
     assert spin_until(ros, lambda: statuses(status, 'running')[-1]['step'] > steps + 20)
     assert hand_z(markers) == HAND[2] and proc.poll() is None
     assert statuses(status, 'running')[-1]['collider_commands'] == {'accepted': 0, 'rejected': 5}
+
+
+def test_a_stream_of_bad_poses_is_counted_but_does_not_flood_the_status(ros, sim_node):
+    status = Inbox(ros, String, '/slime_sim/status', LATCHED)
+    poses = ros.create_publisher(PoseStamped, 'colliders/hand/pose', 100)
+    proc = sim_node('status_every:=100', text=SCENE)
+    assert spin_until(ros, lambda: statuses(status, 'running'))
+    for _ in range(40):
+        poses.publish(pose(math.nan))
+        spin_until(ros, lambda: False, 0.01)
+    assert spin_until(ros, lambda: statuses(status, 'running')[-1]['collider_commands']['rejected'] == 40)
+    told = len(statuses(status, 'collider_rejected'))
+    assert 1 <= told <= 20 and proc.poll() is None, told
 
 
 def test_a_twist_moves_the_hand_until_a_pose_stops_it(ros, sim_node):

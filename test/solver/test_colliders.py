@@ -135,6 +135,7 @@ def test_a_commanded_twist_moves_the_collider_until_replaced():
     ('command_pose', ('foot', [0.3, 0.0, 0.3], [1, 0, 0, 0]), "no collider 'foot'; the scene has plate, hand"),
     ('command_twist', ('hand', [0.0, 0.0, math.inf], [0, 0, 0]), 'not six finite numbers'),
     ('command_twist', ('hand', [20.0, 0.0, 0.0], [0, 0, 0]), 'moves it over max_jump'),
+    ('command_twist', ('hand', [0.0, 0.0, 0.0], [0, 30.0, 0]), 'turn at 30 rad/s, over command_turn_rate = 20'),
 ])
 def test_a_bad_command_is_refused_and_changes_nothing(call, args, reason):
     sim = _commandable()
@@ -145,7 +146,8 @@ def test_a_bad_command_is_refused_and_changes_nothing(call, args, reason):
 
 
 def test_a_collider_on_a_path_takes_no_commands():
-    sim = build('sweeps', [{**PLATE, 'path': [{'time': 0.0, 'position': [0, 0, -0.01]}]}])
+    plate = {k: v for k, v in PLATE.items() if k != 'position'}
+    sim = build('sweeps', [{**plate, 'path': [{'time': 0.0, 'position': [0, 0, -0.01]}]}])
     with pytest.raises(ColliderError, match='follows its path from the scene'):
         sim.colliders.command_pose('plate', [0, 0, 0], [1, 0, 0, 0])
 
@@ -160,6 +162,17 @@ def test_a_step_taken_back_takes_the_colliders_back_too():
     assert np.allclose(sim.step().reports['colliders'][1].position, [0.3, 0.0, 0.3 - 2 * 0.6 * DT])
 
 
+def test_a_pose_reached_in_a_step_taken_back_is_reached_again():
+    sim = _commandable()
+    sim.step()
+    sim.state.save()
+    sim.colliders.command_pose('hand', [0.3, 0.0, 0.28], [1.0, 0.0, 0.0, 0.0])
+    assert np.allclose(sim.step().reports['colliders'][1].position, [0.3, 0.0, 0.28])
+    sim._restore()
+    again = sim.step().reports['colliders'][1]
+    assert np.allclose(again.position, [0.3, 0.0, 0.28]) and np.allclose(again.linear, [0.0, 0.0, -0.02 / DT])
+
+
 # -- the scene's checks ---------------------------------------------------------------------------
 @pytest.mark.parametrize('shape,reason', [
     ({'name': 'a', 'shape': 'box'}, r'shapes\[0\]\.size: a box needs size'),
@@ -172,6 +185,9 @@ def test_a_step_taken_back_takes_the_colliders_back_too():
     ({'name': 'a', 'shape': 'plane', 'orientation': [0, 0, 0, 0]}, 'is not a rotation'),
     ({'name': 'a', 'shape': 'plane', 'path': [{'time': 1.0, 'position': [0, 0, 0]},
                                              {'time': 1.0, 'position': [0, 0, 1]}]}, 'must increase strictly'),
+    ({'name': 'a', 'shape': 'sphere', 'radius': 0.1, 'scale': 2.0}, 'only a mesh takes a scale'),
+    ({'name': 'a', 'shape': 'plane', 'position': [0, 0, 1], 'path': [{'time': 0.0, 'position': [0, 0, 0]}]},
+     'a collider with a path starts at its first pose; drop position and orientation'),
 ])
 def test_a_bad_collider_is_refused_naming_the_key(shape, reason):
     with pytest.raises(SceneError, match=reason):

@@ -47,6 +47,7 @@ def reference(x, v, mass, field, centre, rot, linear, angular, mu, stick, reach,
         inside = phi < -contact.TOLERANCE
         held = stick > 0 and (max(phi, 0.0) < reach or (vn > 0 and phi - h * vn < reach))
         grip = 0.0
+        changed = (inside and vn < 0) or (held and vn > 0)
         if inside and vn < 0:
             grip = -vn
             w = w - vn * n
@@ -59,6 +60,8 @@ def reference(x, v, mass, field, centre, rot, linear, angular, mu, stick, reach,
         if held:
             grip += stick / mass[i] * h
         t = w - (w @ n) * n
+        if not changed and mu * grip == 0.0:
+            continue  # leaving, unheld and without friction: the velocity stays as it was
         w = (w @ n) * n + t * max(0.0, 1.0 - mu * grip / np.linalg.norm(t))
         impulse[i] = mass[i] * (u + w - v[i])
         v[i] = u + w
@@ -90,8 +93,8 @@ def test_one_pass_matches_the_reference(kind, field, mu, stick):
     contact.add_wrench(x, every, n, impulse, depth, centre, total)
     assert np.allclose(total[:3], want_j.sum(axis=0), atol=1e-9)
     assert np.allclose(total[3:6], np.cross(x.astype(np.float64) - centre, want_j).sum(axis=0), atol=1e-9)
-    assert contact.deepest(x, every, n, kind, dims, contact.EMPTY_GRID, np.zeros(3), 1.0, centre, rot, 1.0) < 1e-6
-    assert contact.deepest(x0, every, n, kind, dims, contact.EMPTY_GRID, np.zeros(3), 1.0, centre, rot, 1.0) == \
+    assert contact.depth_inside(x, every, n, kind, dims, contact.EMPTY_GRID, np.zeros(3), 1.0, centre, rot, 1.0) < 1e-6
+    assert contact.depth_inside(x0, every, n, kind, dims, contact.EMPTY_GRID, np.zeros(3), 1.0, centre, rot, 1.0) == \
         pytest.approx(depth.max())  # before the pass: as deep as the pass found
 
 
@@ -126,3 +129,23 @@ def test_advance_and_max_speed():
     contact.advance(x, v, np.array([0, 2]), 2, 0.5)
     assert np.allclose(x, 0.5 * v * np.array([[1], [0], [1]]))
     assert contact.max_speed(v, np.arange(3), 3) == 5.0 and contact.max_speed(v, np.array([0, 2]), 2) == 2.0
+
+
+def test_a_particle_leaving_a_collider_keeps_its_velocity_to_the_bit():
+    """Put back on the surface while already moving out, with no pull to feel: its velocity is not rewritten
+    (a rewrite would add an impulse of rounding to the wrench) and the pass does not count it as pushed."""
+    rng = np.random.default_rng(5)
+    n = 400
+    x = rng.normal(size=(n, 3))
+    x = (x / np.linalg.norm(x, axis=1)[:, None] * rng.uniform(0.5 * R, 0.99 * R, (n, 1))).astype(np.float32)
+    v = (x / np.linalg.norm(x, axis=1)[:, None] * 0.7 + rng.normal(0.0, 0.2, (n, 3))).astype(np.float32)
+    v -= np.minimum(0.0, np.sum(v * x, axis=1) / np.sum(x * x, axis=1))[:, None] * x  # every one moves out
+    before, impulse, depth, every = v.copy(), np.zeros((n, 3)), np.zeros(n), np.arange(n)
+    contact.touch(x, v, np.ones(n, np.float32), every, n, SPHERE, np.array([R, 0, 0]), contact.EMPTY_GRID,
+                  np.zeros(3), 1.0, np.zeros(3), np.eye(3), np.zeros(3), np.zeros(3), 0.8, 0.0, 0.0, 0.0, 1.0, 0.01,
+                  impulse, depth)
+    assert (v == before).all() and (impulse == 0.0).all() and (depth > 0).all()
+    assert np.allclose(np.linalg.norm(x, axis=1), R, atol=1e-6)  # yet all were put back on the surface
+    total = np.zeros(8)
+    contact.add_wrench(x, every, n, impulse, depth, np.zeros(3), total)
+    assert total[7] == 0 and (total[:6] == 0.0).all()
