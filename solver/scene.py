@@ -7,8 +7,6 @@ choices."""
 import os
 from dataclasses import dataclass
 
-import yaml
-
 from . import blend
 from . import effects as effect_registry
 from .keyframes.keyframe import CONTROL, KEYFRAME, Keyframe, KeyframeError, check_method
@@ -16,7 +14,8 @@ from .keyframes.keyframe import RETIRED as CONTROL_RETIRED
 from .keyframes.keyframe import check as check_keyframe
 from .health import GUARD
 from .rates import retired_key
-from .schema import Field, Params, SceneError, Section, check_field, check_section
+from .schema import Field, Params, SceneError, Section, check_field, check_section, read_yaml
+from .surface.settings import CAMERA, SURFACE
 
 _COMMON_BODY = {
     'shape': Field('choice', 'how the body is filled with particles', choices=('box', 'sphere', 'mesh')),
@@ -82,6 +81,8 @@ TOP = Section('a scene', {
     'keyframes': Field('list', 'meshes the body should take the shape of, and when', [], item=KEYFRAME),
     'control': Section(CONTROL.doc, CONTROL.keys, optional=True),
     'guard': GUARD,
+    'surface': SURFACE,
+    'camera': CAMERA,
 })
 
 
@@ -101,6 +102,8 @@ class Scene:
     keyframes: list = ()  # of Keyframe, mesh paths resolved
     control: Params = None  # None: defaults, used once a keyframe is added
     guard: Params = None  # None: the health check's defaults
+    surface: Params = None  # None: no surface is reconstructed (unless a camera needs one)
+    camera: Params = None  # None: no depth camera
 
 
 def _check_body(data, source, where):
@@ -199,17 +202,12 @@ def scene_from_dict(data, source='<dict>', base_dir='.'):
         reorder_every=checked.reorder_every,
         bodies=[_check_body(b, source, f'bodies[{k}]') for k, b in enumerate(bodies)],
         time=checked.time, effects=checked_effects, source=source, base_dir=base_dir,
-        keyframes=keyframes, control=checked.control, guard=checked.guard,
+        keyframes=keyframes, control=checked.control, guard=checked.guard, surface=checked.surface,
+        camera=checked.camera,
     )
 
 
 def load_scene(path):
     """Read and validate a scene file."""
-    if not os.path.isfile(path):
-        raise SceneError(f'{path}: no such scene file; the shipped scenes are in config/scenes/')
-    with open(path, encoding='utf-8') as f:
-        try:
-            data = yaml.safe_load(f)
-        except yaml.YAMLError as exc:
-            raise SceneError(f'{path}: not valid YAML: {exc}') from exc
-    return scene_from_dict(data, source=path, base_dir=os.path.dirname(os.path.abspath(path)))
+    return scene_from_dict(read_yaml(path, 'scene file', 'config/scenes/'), source=path,
+                           base_dir=os.path.dirname(os.path.abspath(path)))

@@ -139,3 +139,18 @@ def check_section(data, section, source, where):
             continue
         out[name] = check_field(data[name], spec, source, path)
     return out
+
+
+def read_yaml(path, what, shipped):
+    """The YAML mapping in `path`, a `what` (e.g. 'scene file'); SceneError for a missing file (naming where
+    the `shipped` ones are) or one that is not YAML."""
+    import os
+
+    import yaml
+    if not os.path.isfile(path):
+        raise SceneError(f'{path}: no such {what}; the shipped ones are in {shipped}')
+    with open(path, encoding='utf-8') as f:
+        try:
+            return yaml.safe_load(f)
+        except yaml.YAMLError as exc:
+            raise SceneError(f'{path}: not valid YAML: {exc}') from None
