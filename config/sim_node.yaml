@@ -54,6 +54,17 @@ slime_sim:
     # The geometry_msgs/TwistStamped topic each collider moves at, from the next step until its next pose or
     # twist. Read-only.
     collider_twist_topic: colliders/{name}/twist
+    # Surfaces of the slime per simulated second on ~/surface (visualization_msgs/Marker TRIANGLE_LIST,
+    # recorded; rerun draws it): -1 takes the scene's surface.rate (0, off, for a scene without a surface
+    # block), 0 is off. Live; above 0 for a scene without a surface or camera block only from the start.
+    surface_rate: -1.0
+    # A camera file (config/cameras/*.yaml: pose, intrinsics, rate, noise) that gives the node a depth camera
+    # publishing ~/camera/depth, camera_info, pose (and points); '' takes the scene's camera block, if it has
+    # one. Read-only.
+    camera_file: ''
+    # The geometry_msgs/PoseStamped topic that moves the scene's depth camera (its optical frame, in
+    # frame_id); a bad pose is refused with a camera_rejected status. Read-only.
+    camera_pose_topic: camera/pose
     # Publish a status line (JSON on ~/status) every this many steps. Live.
     status_every: 50
     # Write a JSON summary (steps, keyframes accepted, rejected and reached) here at shutdown;

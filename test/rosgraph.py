@@ -5,6 +5,8 @@ import os
 import time
 
 import rclpy
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
 from visualization_msgs.msg import Marker
 
 from slime_ros.topics import messages
@@ -64,3 +66,16 @@ def unpadded(wire, reference):
     alignment the middleware appends to what rclpy's serializer produced."""
     extra = wire[len(reference):]
     return wire[:len(reference)] if len(extra) < 4 and not any(extra) else wire
+
+
+def set_parameter(ros, name, value):
+    """Set one of sim_node's parameters (a float or a string) over its service; the SetParametersResult."""
+    client = ros.create_client(SetParameters, '/slime_sim/set_parameters')
+    assert client.wait_for_service(timeout_sec=30)
+    kind = ParameterType.PARAMETER_STRING if isinstance(value, str) else ParameterType.PARAMETER_DOUBLE
+    pv = ParameterValue(type=kind, string_value=value) if isinstance(value, str) else \
+        ParameterValue(type=kind, double_value=value)
+    future = client.call_async(SetParameters.Request(parameters=[Parameter(name=name, value=pv)]))
+    assert spin_until(ros, future.done)
+    ros.destroy_client(client)
+    return future.result().results[0]

@@ -16,6 +16,7 @@ import traceback
 import numpy as np
 
 from slime_ros.offline import runner
+from slime_ros.offline.surface_files import SurfaceWriter
 from solver.scene import scene_from_dict
 from solver.simulation import Simulation
 
@@ -52,8 +53,11 @@ def jitter_start(sim, seed, spacings):
 
 
 def _execute(job, options, tmp):
-    sim = Simulation(scene_from_dict(job.data, source=job.source, base_dir=job.base_dir))
+    scene = scene_from_dict(job.data, source=job.source, base_dir=job.base_dir)
+    sim = Simulation(scene)
     jitter_start(sim, job.seed, options['jitter'])
+    surface = options.get('surface')
+    views = runner.views_for(scene, sim, surface, recorded=options['mcap'] or options['rrd'])
     log = record = None
     if options['mcap'] or options['rrd']:
         from slime_ros.logs.mcap_settings import CHUNK_BYTES, COMPRESSIONS
@@ -61,15 +65,20 @@ def _execute(job, options, tmp):
         from slime_ros.topics.outputs import StepOutputs
         log = RunLog(os.path.join(tmp, 'run.mcap') if options['mcap'] else None,
                      os.path.join(tmp, 'run.rrd') if options['rrd'] else None, COMPRESSIONS[0], CHUNK_BYTES,
-                     radius=0.5 * sim.model.spacing)
+                     radius=0.5 * sim.model.spacing, views=runner.views_shown(views))
         outputs = StepOutputs()
         record = lambda frame: log.frame(outputs, frame)  # noqa: E731
+    writer = SurfaceWriter(tmp, surface) if surface else None
     try:
-        summary, steps, saved = runner.run(sim, job.steps, max(1, job.steps // 10), progress=False, on_frame=record,
-                                           tune_threads=False, threads=1)  # one numba thread per job
+        summary, steps, saved = runner.run(sim, job.steps, max(1, job.steps // 10), progress=False,
+                                           on_frame=runner.both(record, writer), tune_threads=False, threads=1,
+                                           views=views)  # one numba thread per job
     finally:
         if log is not None:
             log.finish()
+    if writer is not None:
+        summary['surfaces'] = {k: os.path.basename(v) if k in ('npz', 'ply') else v
+                               for k, v in writer.finish().items()}  # relative: tmp is renamed into place
     np.savez_compressed(os.path.join(tmp, 'trajectory.npz'), steps=steps, positions=saved, dt=sim.dt)
     summary.update(job=job.id, settings=job.settings, seed=job.seed, status='unstable' if summary['unstable'] else 'ok')
     return summary

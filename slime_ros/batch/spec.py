@@ -9,7 +9,8 @@
       - {alpha: 0.5}
     seeds: [0, 1]                      # each setting once per seed: the start jittered (seed 0: no jitter)
     jitter: 0.05                       # spacings, the standard deviation of that jitter
-    record: {mcap: false, rrd: false}  # also write each job's MCAP / rerun file
+    record: {mcap: false, rrd: false}  # also write each job's MCAP / rerun file, and with surface: npz (or ply)
+                                       # its surfaces at the scene's surface.rate (slime-sim --surface)
 
 A key is a scene key by its dotted path (`a.b[0].c`); a value that names a
 mesh (a key ending in `mesh`) is relative to the spec file. A job's id is a
@@ -32,7 +33,7 @@ from solver.scene import SceneError, scene_from_dict
 SPEC_KEYS = {'base': 'the base scene file, relative to the spec', 'steps': 'steps per job',
              'grid': 'dotted scene keys -> lists of values, every combination', 'jobs': 'a list of settings',
              'seeds': 'seeds of the start jitter (0: none)', 'jitter': 'the jitter, spacings',
-             'record': '{mcap: bool, rrd: bool}'}
+             'record': '{mcap: bool, rrd: bool, surface: npz | ply}'}
 PATH = re.compile(r'([A-Za-z_]\w*)|\[(\d+)\]')
 KEY = re.compile(r'[A-Za-z_]\w*(\[\d+\])*(\.[A-Za-z_]\w*(\[\d+\])*)*')
 
@@ -133,8 +134,11 @@ def load_spec(path):
     if not isinstance(jitter, (int, float)) or not 0 <= jitter <= 1:
         raise SpecError(f'{path}: jitter: spacings in [0, 1], got {jitter!r}')
     record = spec.get('record') or {}
-    if not isinstance(record, dict) or set(record) - {'mcap', 'rrd'}:
-        raise SpecError(f'{path}: record: a mapping with mcap and/or rrd (true or false), got {record!r}')
+    if not isinstance(record, dict) or set(record) - {'mcap', 'rrd', 'surface'}:
+        raise SpecError(f'{path}: record: a mapping with mcap and/or rrd (true or false) and surface (npz or ply), '
+                        f'got {record!r}')
+    if record.get('surface') not in (None, False, 'npz', 'ply'):
+        raise SpecError(f"{path}: record.surface: npz or ply (or leave it out), got {record['surface']!r}")
     jobs = []
     for settings in _settings(spec, spec_dir):
         data = copy.deepcopy(base_data)
@@ -153,4 +157,5 @@ def load_spec(path):
         for seed in seeds:
             jobs.append(Job(_job_id(settings, seed), settings, seed, steps, data, os.path.dirname(base),
                             f'{os.path.basename(path)}: {json.dumps(settings)} seed {seed}'))
-    return jobs, {'mcap': bool(record.get('mcap')), 'rrd': bool(record.get('rrd')), 'jitter': float(jitter)}
+    return jobs, {'mcap': bool(record.get('mcap')), 'rrd': bool(record.get('rrd')), 'jitter': float(jitter),
+                  'surface': record.get('surface') or None}

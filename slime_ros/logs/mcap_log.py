@@ -160,10 +160,14 @@ def drawn(path):
     """What a log shows, in order, for the tools that draw it: ('cloud', t, (xyz, speed)) of the slime,
     ('keyframe_points', t, (xyz, None)), ('target', t, Marker) of the keyframe target,
     ('rms' | 'kinetic_energy', t, value), and a scene's colliders: ('colliders', t, MarkerArray) and
-    ('wrench', t, (name, force, torque)); t in seconds."""
+    ('wrench', t, (name, force, torque)); the surface ('surface', t, (vertices, faces, RGBA per vertex)) and the
+    depth camera's ('camera_pose' | 'camera_info' | 'camera_depth', t, message); t in seconds."""
     from slime_ros.topics.messages import cloud_to_array
+    from slime_ros.topics.surface_messages import decoded_mesh
     for channel, schema, message in messages(path):
         t, kind, topic = message.log_time * 1e-9, schema.name, channel.topic
+        if kind == 'sensor_msgs/msg/PointCloud2' and topic.endswith('/camera/points'):
+            continue  # what the depth image shows, in the camera's frame
         if kind == 'sensor_msgs/msg/PointCloud2':
             points = cloud_to_array(decode(schema, message))
             xyz = np.stack([points['x'], points['y'], points['z']], axis=1)
@@ -175,6 +179,10 @@ def drawn(path):
             yield topic.rsplit('/', 1)[-1], t, decode(schema, message).data
         elif kind == 'visualization_msgs/msg/Marker' and topic.endswith('/keyframe_target'):
             yield 'target', t, decode(schema, message)
+        elif kind == 'visualization_msgs/msg/Marker' and topic.endswith('/surface'):
+            yield 'surface', t, decoded_mesh(decode(schema, message))
+        elif kind in CAMERA and topic.endswith(f'/camera/{CAMERA[kind][0]}'):
+            yield CAMERA[kind][1], t, decode(schema, message)
         elif kind == 'visualization_msgs/msg/MarkerArray' and topic.endswith('/colliders'):
             yield 'colliders', t, decode(schema, message)
         elif kind == 'geometry_msgs/msg/WrenchStamped' and WRENCH.search(topic):
@@ -183,14 +191,22 @@ def drawn(path):
                                 (w.torque.x, w.torque.y, w.torque.z))
 
 
+CAMERA = {'geometry_msgs/msg/PoseStamped': ('pose', 'camera_pose'),  # type: (~/camera/<topic>, what drawn() calls it)
+          'sensor_msgs/msg/CameraInfo': ('camera_info', 'camera_info'), 'sensor_msgs/msg/Image': ('depth', 'camera_depth')}
+
+
 def to_rerun(path, out, speed_scale=1.0):
     """Convert a log to a rerun .rrd: clouds, keyframes (their particles, and the mesh of their target marker
-    when its file exists here), RMS and kinetic energy, colliders and their wrenches. Returns the number of
-    clouds."""
+    when its file exists here), RMS and kinetic energy, colliders and their wrenches, the surface and the depth
+    camera. Returns the number of clouds."""
     from slime_ros.logs.rerun_recording import RerunRecorder
     names = sorted({m.group(1) for m in (WRENCH.search(c.topic) for c in read_summary(path).channels.values()) if m})
-    rec = RerunRecorder(out, speed_scale, colliders=names)
+    topics = [c.topic for c in read_summary(path).channels.values()]
+    views = tuple(key for key, end in (('surface', '/surface'), ('camera_depth', '/camera/depth'))
+                  if any(t.endswith(end) for t in topics))
+    rec = RerunRecorder(out, speed_scale, colliders=names, views=views)
     clouds, radius, targets = 0, None, None  # the n-th cloud is step n: both writers record every step from 1
+    camera = {}  # the camera's last pose and camera_info: an image is drawn with them
     try:
         for what, t, value in drawn(path):
             if what in ('cloud', 'keyframe_points'):
@@ -207,6 +223,12 @@ def to_rerun(path, out, speed_scale=1.0):
             elif what == 'wrench':
                 name, force, torque = value
                 rec.colliders(clouds, t, wrenches={name: (force, torque)})
+            elif what == 'surface':
+                rec.surface_mesh(clouds, t, *value)
+            elif what in ('camera_pose', 'camera_info', 'camera_depth'):
+                camera[what] = value
+                if what == 'camera_depth' and len(camera) == 3:
+                    rec.camera(clouds, t, depth_image(camera))
             elif what == 'target':
                 if value.action == value.DELETE:
                     rec.keyframe_released(clouds, t)
@@ -217,6 +239,17 @@ def to_rerun(path, out, speed_scale=1.0):
     finally:
         rec.finish()
     return clouds
+
+
+def depth_image(camera):
+    """A solver.surface.views.DepthImage of a logged image, its camera's pose and its CameraInfo."""
+    from slime_ros.topics.camera_messages import image_to_array
+    from solver.surface.camera import Intrinsics
+    from solver.surface.views import DepthImage
+    pose, info, msg = camera['camera_pose'].pose, camera['camera_info'], camera['camera_depth']
+    p, q, k = pose.position, pose.orientation, info.k
+    return DepthImage(image_to_array(msg), np.array([p.x, p.y, p.z]), np.array([q.w, q.x, q.y, q.z]),
+                      Intrinsics(info.width, info.height, k[0], k[4], k[2], k[5]), msg.header.frame_id)
 
 
 def marker_mesh(marker):

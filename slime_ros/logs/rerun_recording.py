@@ -2,7 +2,9 @@
 
 Entities: `slime/points` (Points3D coloured by speed), `keyframe/points`
 and `keyframe/mesh` (Mesh3D) when a keyframe starts (cleared when it is
-released), `metrics/<name>` scalars (RMS to the keyframe, kinetic energy), and with colliders
+released), `metrics/<name>` scalars (RMS to the keyframe, kinetic energy), `slime/surface` (Mesh3D by
+speed) and `camera` (its pose and pinhole, `camera/depth` its DepthImage, metres) when the run has them, and
+with colliders
 `colliders/<name>/<part>` (a part's shape, as ~/colliders draws it, logged once and moved by a Transform3D
 each step) and `wrench/<name>/force` and `/torque` (three series each: x, y, z).
 Timelines: `step` (sequence) and `sim_time` (duration, seconds). Colours use
@@ -15,24 +17,23 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
+from slime_ros.topics.speed_colours import speed_colors
 from solver.keyframes.mesh_files import load_mesh
 from solver.rotation import rotation_matrix
 
-STILL, FAST = np.array([40, 90, 220], np.float32), np.array([230, 40, 30], np.float32)
 PLOTS = {'rms': 'RMS to the keyframe, m', 'kinetic_energy': 'kinetic energy, J'}
 
 
-def speed_colors(speed, top):
-    """RGB uint8 per particle, blue at rest to red at `top` m/s and above."""
-    s = np.clip(np.nan_to_num(np.asarray(speed, np.float32)) / top, 0.0, 1.0)[:, None]
-    return ((1.0 - s) * STILL + s * FAST).astype(np.uint8)
-
-
-def layout(colliders=()):
-    """The viewer's layout: the 3D view (slime, keyframe, colliders) with the plots stacked beside it (each
-    collider's force), and the time panel open on the `step` timeline."""
-    scene = rrb.Spatial3DView(origin='/', contents=['/slime/**', '/keyframe/**', '/colliders/**'], name='slime')
-    views = [rrb.TimeSeriesView(origin=f'/metrics/{name}', name=title) for name, title in PLOTS.items()]
+def layout(colliders=(), views=()):
+    """The viewer's layout: the 3D view (slime, keyframe, colliders, camera) with the plots stacked beside it
+    (each collider's force, the depth image), and the time panel open on the `step` timeline. With a surface
+    the 3D view shows it and hides the particles (one click on slime/points in the view's entities shows
+    them)."""
+    hidden = {'slime/points': rrb.EntityBehavior(visible=False)} if 'surface' in views else None
+    scene = rrb.Spatial3DView(origin='/', contents=['/slime/**', '/keyframe/**', '/colliders/**', '/camera/**'],
+                              name='slime', overrides=hidden)
+    views = ([rrb.Spatial2DView(origin='/camera', name='depth camera')] if 'camera_depth' in views else []) + \
+        [rrb.TimeSeriesView(origin=f'/metrics/{name}', name=title) for name, title in PLOTS.items()]
     views += [rrb.TimeSeriesView(origin=f'/wrench/{name}/force', name=f'{name}: force on it, N') for name in colliders]
     plots = rrb.Vertical(*views)
     return rrb.Blueprint(rrb.Horizontal(scene, plots, column_shares=[3, 2]),
@@ -75,15 +76,16 @@ def marker_shape(marker):
 
 
 class RerunRecorder:
-    def __init__(self, path, speed_scale=1.0, app_id='slime_ros', colliders=()):
-        """`colliders`: the names of the scene's colliders (a plot of each one's force)."""
+    def __init__(self, path, speed_scale=1.0, app_id='slime_ros', colliders=(), views=()):
+        """`colliders`: the names of the scene's colliders (a plot of each one's force); `views`: the run's
+        outputs.view_keys (the layout shows its surface and camera)."""
         if speed_scale <= 0:
             raise ValueError(f'speed_scale must be positive, got {speed_scale}')
         self.path = path
         self.speed_scale = speed_scale
         os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
         self._rec = rr.RecordingStream(app_id)
-        self._rec.save(path, default_blueprint=layout(colliders))
+        self._rec.save(path, default_blueprint=layout(colliders, views))
         self._drawn = set()  # collider parts whose shape is logged
         self.finished = False
 
@@ -118,6 +120,29 @@ class RerunRecorder:
         for name, (force, torque) in (wrenches or {}).items():
             self._rec.log(f'wrench/{name}/force', rr.Scalars(np.asarray(force, np.float64)))
             self._rec.log(f'wrench/{name}/torque', rr.Scalars(np.asarray(torque, np.float64)))
+
+    def surface(self, step, t, surface):
+        """The slime's surface (solver.surface.Surface), shaded, each vertex coloured by its speed."""
+        self.surface_mesh(step, t, surface.vertices, surface.faces, speed_colors(surface.speed, self.speed_scale))
+
+    def surface_mesh(self, step, t, vertices, faces, colours=None):
+        """A surface as (vertices, faces) and colours per vertex (RGB(A), uint8 or float in [0, 1]; None: plain)."""
+        self._at(step, t)
+        self._rec.log('slime/surface', rr.Mesh3D(vertex_positions=np.asarray(vertices, np.float32),
+                                                 triangle_indices=np.asarray(faces, np.uint32),
+                                                 vertex_colors=colours))
+
+    def camera(self, step, t, image):
+        """The depth camera (solver.surface.views.DepthImage): its pose and pinhole, and the depth image (which the
+        3D view also draws as points where the camera sees the slime)."""
+        self._at(step, t)
+        k, q = image.intrinsics, image.orientation
+        self._rec.log('camera', rr.Transform3D(translation=image.position,
+                                               quaternion=rr.Quaternion(xyzw=[q[1], q[2], q[3], q[0]])))
+        # rerun puts a pixel's centre at +0.5, ROS's CameraInfo at its integer coordinates
+        self._rec.log('camera', rr.Pinhole(focal_length=[k.fx, k.fy], principal_point=[k.cx + 0.5, k.cy + 0.5],
+                                           width=k.width, height=k.height, camera_xyz=rr.ViewCoordinates.RDF))
+        self._rec.log('camera/depth', rr.DepthImage(np.nan_to_num(image.depth, nan=0.0), meter=1.0))
 
     def keyframe(self, step, t, positions, radius, mesh=None):
         """The keyframe's particles, and its (vertices, faces) mesh if given (else an earlier one is cleared)."""

@@ -7,6 +7,7 @@ from rclpy.serialization import serialize_message
 from slime_ros.logs.mcap_settings import CHUNK_BYTES
 from slime_ros.logs.recording import McapRecorder, qos_profile
 from slime_ros.topics.outputs import resolve, topic_table, type_name
+from slime_ros.topics.surface_messages import Serialized
 from solver.frame import KeyframeReleased, KeyframeStarted
 
 
@@ -18,18 +19,19 @@ def serialized(outputs, frame):
 class RunLog:
     """`radius`: the particles' drawn radius in rerun, m; `topics`: topic key -> the absolute name it is
     recorded under (default: as a node named outputs.NODE_NAME without a namespace names them); `colliders`:
-    the colliders effect's describe(), for their topics and their rerun entities."""
+    the colliders effect's describe(), for their topics and their rerun entities; `views`: outputs.view_keys of
+    the run (its surface and camera topics, and the rerun layout that shows them)."""
 
     def __init__(self, mcap=None, rrd=None, compression='zstd', chunk_size=CHUNK_BYTES, speed_scale=1.0,
-                 radius=0.005, topics=None, colliders=()):
+                 radius=0.005, topics=None, colliders=(), views=()):
         self.mcap = McapRecorder(mcap, compression, chunk_size) if mcap else None
         self.rerun = None
         if rrd:
             from slime_ros.logs.rerun_recording import RerunRecorder  # rerun is only needed when asked for
-            self.rerun = RerunRecorder(rrd, speed_scale, colliders=[c['name'] for c in colliders])
+            self.rerun = RerunRecorder(rrd, speed_scale, colliders=[c['name'] for c in colliders], views=views)
         self.shapes = colliders
         self.radius = radius
-        self.table = topic_table([c['name'] for c in colliders])
+        self.table = topic_table([c['name'] for c in colliders], views)
         self.topics = topics or {key: resolve(name) for key, (name, _, _) in self.table.items()}
 
     def paths(self):
@@ -48,7 +50,7 @@ class RunLog:
 
     def emit(self, key, msg, t, publish=None):
         """Serialize one message once, hand the bytes to `publish(key, data)` if given, and record them."""
-        data = serialize_message(msg)
+        data = msg.data if isinstance(msg, Serialized) else serialize_message(msg)
         if publish is not None:
             publish(key, data)
         self.record(key, type_name(msg), data, t)
@@ -62,8 +64,8 @@ class RunLog:
         self.rerun_frame(frame, cloud)
 
     def rerun_frame(self, frame, cloud=True):
-        """The frame's rerun entities: the slime by speed (if `cloud`), the energy and RMS, a keyframe that
-        started or was released."""
+        """The frame's rerun entities: the slime by speed (if `cloud`), the energy and RMS, the colliders, the
+        surface and the camera's image when due, a keyframe that started or was released."""
         if self.rerun is None:
             return
         if cloud:
@@ -77,6 +79,10 @@ class RunLog:
             from slime_ros.topics.collider_messages import markers
             self.rerun.colliders(frame.step, frame.time, markers(self.shapes, reports, 'world', frame.time),
                                  {r.name: (r.force, r.torque) for r in reports})
+        if 'surface' in frame.reports:
+            self.rerun.surface(frame.step, frame.time, frame.reports['surface'])
+        if 'camera' in frame.reports:
+            self.rerun.camera(frame.step, frame.time, frame.reports['camera'])
         for event in frame.events:
             if isinstance(event, KeyframeStarted):
                 from slime_ros.logs.rerun_recording import posed_mesh

@@ -2,6 +2,7 @@
 
     slime-sim SCENE [--steps N] [--out DIR] [--summary-json PATH] [--save-every K]
               [--mcap PATH [--mcap-compression zstd|lz4|none] [--chunk-bytes B]] [--rrd PATH]
+              [--surface [npz|ply] [--surface-rate R]] [--camera FILE]
 
 Writes DIR/trajectory.npz (positions every K steps, float32, particles in
 step-0 order) and DIR/summary.json (with colliders: each one's peak force and
@@ -16,6 +17,8 @@ messages sim_node would publish (points, /clock, /slime_sim/rms,
 kinetic_energy, keyframe_points, status, and a scene's colliders' markers and
 wrenches) go to an MCAP file as rosbag2 writes
 them, serialized by rclpy without a running graph; --rrd writes a rerun file.
+With --surface the slime's surface is reconstructed at the scene's surface.rate
+and written (and recorded); a scene with a camera block records its images too.
 Both need the packages of requirements/all.txt."""
 import argparse
 import json
@@ -28,6 +31,7 @@ import numpy as np
 from tqdm import tqdm
 
 from slime_ros.logs.mcap_settings import CHUNK_BYTES, COMPRESSIONS, MIN_CHUNK_BYTES
+from slime_ros.offline.surface_files import SurfaceWriter
 from solver.frame import KeyframeReached, Notice, describe_notice, describe_reached
 from solver.health import UnstableError, describe
 from solver.scene import SceneError, load_scene
@@ -50,6 +54,14 @@ def parse_args(argv):
                    help=f'MCAP chunk size in uncompressed bytes; a crash loses at most one chunk (default '
                         f'{CHUNK_BYTES})')
     p.add_argument('--rrd', help='record the run to this rerun .rrd file')
+    p.add_argument('--surface', nargs='?', const='npz', choices=('npz', 'ply'),
+                   help="reconstruct the slime's surface at the scene's surface.rate (or --surface-rate) and write "
+                        'the meshes: npz (default) to OUT/surfaces.npz, ply one OUT/surfaces/step_NNNNNN.ply each; '
+                        '--mcap and --rrd record them too')
+    p.add_argument('--camera', help='a camera file (config/cameras/*.yaml) in place of the scene\'s camera block: its '
+                                    'depth images are recorded (needs --mcap or --rrd)')
+    p.add_argument('--surface-rate', type=float,
+                   help="surfaces per simulated second (default: the scene's surface.rate, else 10)")
     p.add_argument('--stop-on-keyframe-failure', action='store_true',
                    help='stop (exit 1) when a step fails its health check because of the keyframe control, '
                         'instead of releasing that keyframe and going on')
@@ -60,10 +72,35 @@ def parse_args(argv):
         p.error('--steps must be at least 1')
     if args.save_every < 1:
         p.error('--save-every must be at least 1')
+    if args.surface_rate is not None and not 0.0 < args.surface_rate <= 1000.0:
+        p.error('--surface-rate must be in (0, 1000] surfaces per simulated second')
+    if args.surface_rate is not None and not args.surface:
+        p.error('--surface-rate needs --surface')
+    if args.camera and not (args.mcap or args.rrd):
+        p.error('--camera needs --mcap or --rrd: its images are recorded')
     return args
 
 
-def run_log(args, sim):
+def views_for(scene, sim, surface=None, surface_rate=None, recorded=False, camera_file=None):
+    """The run's Views (surface, camera), or None: built when surfaces are written (`surface`: npz or ply), or
+    for a scene with a surface or camera block (or a camera file) when the run is recorded (what sim_node would
+    publish); none otherwise, so none is computed. A SceneError names a camera that cannot be used."""
+    shown = scene.surface is not None or scene.camera is not None or camera_file
+    if not (surface or (recorded and shown)):
+        return None
+    from solver.surface.settings import load_camera
+    from solver.surface.views import Views
+    rate = (surface_rate or (scene.surface.rate if scene.surface is not None else 10.0)) if surface else None
+    return Views(scene, sim.model, rate, load_camera(camera_file) if camera_file else None)
+
+
+def views_shown(views):
+    """outputs.view_keys of a run with these Views (None: none)."""
+    from slime_ros.topics.outputs import view_keys
+    return view_keys(views is not None and views.surface_rate > 0, views.camera if views is not None else None)
+
+
+def run_log(args, sim, views=None):
     """The RunLog and a per-frame callback that records to it, or (None, None) without --mcap/--rrd."""
     if not (args.mcap or args.rrd):
         return None, None
@@ -71,15 +108,15 @@ def run_log(args, sim):
     from slime_ros.topics.outputs import StepOutputs
     shapes = sim.colliders.describe() if sim.colliders is not None else ()
     log = RunLog(args.mcap, args.rrd, args.mcap_compression, args.chunk_bytes, radius=0.5 * sim.model.spacing,
-                 colliders=shapes)
+                 colliders=shapes, views=views_shown(views))
     outputs = StepOutputs(colliders=shapes)
     return log, lambda frame: log.frame(outputs, frame)
 
 
-def run(sim, steps, save_every, progress=True, on_frame=None, tune_threads=True, threads=None):
+def run(sim, steps, save_every, progress=True, on_frame=None, tune_threads=True, threads=None, views=None):
     """Step a simulation; return (summary dict, saved steps, saved positions). tune_threads: the Tuner picks
     the thread count of each step (else `threads` throughout); threads: the most it uses (default: numba's
-    all)."""
+    all); views: a solver.surface.views.Views that adds the surface and camera to the frames due."""
     scene = sim.scene
     warm = sim.warm_up()
     frame = sim.frame()
@@ -98,6 +135,8 @@ def run(sim, steps, save_every, progress=True, on_frame=None, tune_threads=True,
             unstable = exc.report
             break
         tuner.record(time.perf_counter() - began, frame.substeps)
+        if views is not None:
+            views.add(frame)
         substeps.append(frame.substeps)
         redone += frame.redone
         reached += [e.fields() for e in frame.events if isinstance(e, KeyframeReached)]
@@ -130,6 +169,8 @@ def run(sim, steps, save_every, progress=True, on_frame=None, tune_threads=True,
         'capped_speeds_last_step': frame.capped,
         'ms_per_step_by_part': {k: 1e3 * v / max(done, 1) for k, v in sim.seconds.items()},
     }
+    if views is not None:
+        summary['views'] = views.summary()
     if contacts:
         summary['colliders'] = {name: {'peak_force_n': c['peak_force'], 'final_force_n': c.get('final_force'),
                                        'max_penetration_spacings': c['max_penetration'] / sim.model.spacing}
@@ -139,6 +180,12 @@ def run(sim, steps, save_every, progress=True, on_frame=None, tune_threads=True,
         summary['keyframes'] = {'reached': reached, 'character_kept': frame.metrics.get('character_kept', 1.0),
                                 'sampling': sampling}
     return summary, np.array(saved_steps), np.stack(saved)
+
+
+def both(record, writer):
+    """One per-frame callback of the recorder and the surface writer (either may be None)."""
+    calls = [c for c in (record, writer) if c is not None]
+    return (lambda frame: [c(frame) for c in calls]) if calls else None
 
 
 def main(argv=None):
@@ -152,17 +199,25 @@ def main(argv=None):
     sim = Simulation(scene)
     sim.stop_on_keyframe_failure = args.stop_on_keyframe_failure
     try:
-        log, record = run_log(args, sim)
+        views = views_for(scene, sim, args.surface, args.surface_rate, args.mcap or args.rrd, args.camera)
+    except SceneError as exc:
+        print(f'slime-sim: {exc}', file=sys.stderr)
+        return 2
+    try:
+        log, record = run_log(args, sim, views)
     except ImportError as exc:
         print(f'slime-sim: --mcap and --rrd need the packages of requirements/all.txt (ROS 2 wheels, mcap, '
               f'rerun-sdk): {exc}', file=sys.stderr)
         return 2
+    writer = SurfaceWriter(args.out, args.surface) if args.surface else None
     try:
         summary, saved_steps, saved = run(sim, steps, args.save_every, progress=not args.no_progress,
-                                          on_frame=record)
+                                          on_frame=both(record, writer), views=views)
     finally:
         if log is not None:
             log.finish()
+    if writer is not None:
+        summary['surfaces'] = writer.finish()
     if log is not None:
         summary.update({k: v for k, v in log.paths().items() if v})
     os.makedirs(args.out, exist_ok=True)

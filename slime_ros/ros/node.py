@@ -51,7 +51,8 @@ from visualization_msgs.msg import Marker
 from slime_ros.logs.mcap_settings import CHUNK_BYTES, COMPRESSIONS, MIN_CHUNK_BYTES
 from slime_ros.logs.run_log import RunLog
 from slime_ros.topics import collider_messages, messages
-from slime_ros.topics.outputs import LATCHED, NODE_NAME, STREAM, StepOutputs, message_class, topic_table, type_name
+from slime_ros.topics.outputs import (LATCHED, NODE_NAME, STREAM, StepOutputs, message_class, topic_table, type_name,
+                                      view_keys)
 from solver.frame import KeyframeReached, describe_reached
 from solver.health import UnstableError
 from solver.keyframes.keyframe import CONTROL, KeyframeError, check
@@ -155,6 +156,14 @@ def parameters():
          d("PoseStamped topic each collider follows ({name}: the collider's name in the scene)", read_only=True)),
         ('collider_twist_topic', 'colliders/{name}/twist',
          d('TwistStamped topic each collider moves at until its next pose or twist', read_only=True)),
+        ('surface_rate', -1.0, d("surfaces of the slime per simulated second on ~/surface (Marker TRIANGLE_LIST), "
+                                 "recorded; -1: the scene's surface.rate (0 without a surface block); 0: off; "
+                                 "above 0 in a scene without surface or camera block only from the start",
+                                 low=-1.0, high=1000.0)),
+        ('camera_file', '', d("a camera file (config/cameras/*.yaml: pose, intrinsics, rate, noise) that gives the "
+                              "node a depth camera ('' = the scene's camera block, if it has one)", read_only=True)),
+        ('camera_pose_topic', 'camera/pose', d("PoseStamped topic that moves the scene's depth camera (its "
+                                               'optical frame, in frame_id)', read_only=True)),
         ('status_every', 50, d('publish a status line every this many steps', low=1, high=10**6, integer=True)),
         ('summary_path', '', d("write a JSON summary here at shutdown ('' = none)", read_only=True)),
         ('record_mcap', '', d("record every published topic and every keyframe marker received to this MCAP "
@@ -190,7 +199,10 @@ class SimNode(Node):
         for name, default, descriptor in parameters():
             self.declare_parameter(name, default, descriptor)
         try:
-            self.sim = Simulation(load_scene(self.get_parameter('scene').value))
+            scene = load_scene(self.get_parameter('scene').value)
+            self.sim = Simulation(scene)
+            self.views = self._views(scene, self.get_parameter('surface_rate').value,
+                                     self.get_parameter('camera_file').value)
         except SceneError as exc:
             raise StartupError(str(exc)) from None
         self._scene_control = self.sim.control_settings()
@@ -214,7 +226,8 @@ class SimNode(Node):
         self.tuner = Tuner()
         self.warm_up_seconds = self.sim.warm_up()
         shapes = self.sim.colliders.describe() if self.sim.colliders is not None else ()
-        table = topic_table([c['name'] for c in shapes])
+        views = view_keys(self.views is not None, self.views.camera if self.views is not None else None)
+        table = topic_table([c['name'] for c in shapes], views)
         names = {key: name for key, (name, _, _) in table.items()}
         names['points'] = self.get_parameter('topic').value
         self.pubs = {key: self.create_publisher(message_class(kind), names[key], qos)
@@ -225,19 +238,26 @@ class SimNode(Node):
         self.log = RunLog(self.get_parameter('record_mcap').value, self.get_parameter('record_rrd').value,
                           compression, self.get_parameter('record_chunk_bytes').value,
                           radius=0.5 * self.sim.model.spacing,
-                          topics={key: pub.topic_name for key, pub in self.pubs.items()}, colliders=shapes)
+                          topics={key: pub.topic_name for key, pub in self.pubs.items()}, colliders=shapes,
+                          views=views)
         self.outputs = StepOutputs(self.get_parameter('frame_id').value, colliders=shapes)
         self.commands = {'accepted': 0, 'rejected': 0}  # collider poses and twists
         self.commands_rejected = deque(maxlen=HISTORY)
         self.refused_at = {}  # collider name -> the step of its last collider_rejected status
         self._subscribe_colliders(shapes)
+        if self.views is not None and self.views.camera is not None:
+            from geometry_msgs.msg import PoseStamped
+            topic = self.get_parameter('camera_pose_topic').value
+            self.create_subscription(PoseStamped, topic, lambda msg, t=self.resolve_topic_name(topic):
+                                     self._on_camera_pose(t, msg), STREAM)
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._schedule_timer()
         self.create_timer(0.02, self._collect_meshes, clock=self.steady)
         self._tick_started = time.perf_counter()
         self.started = None  # wall time of the first step
         self.reached, self.steps_redone = [], 0  # from the frames' events
-        self.seconds = {'step': 0.0, 'output': 0.0}  # wall time in the solver, and publishing and recording
+        self.seconds = {'step': 0.0, 'views': 0.0, 'output': 0.0}  # wall time in the solver, the surface and camera,
+        # and publishing and recording
         self.rejected, self.accepted = deque(maxlen=HISTORY), deque(maxlen=HISTORY)
         self.counts = {'accepted': 0, 'rejected': 0}
         self.unstable = None  # the health report that stopped the node
@@ -245,6 +265,16 @@ class SimNode(Node):
                     effects=self.sim.effect_names(), allowed_mesh_roots=self.roots)
 
     # -- parameters -------------------------------------------------------------------------------
+    def _views(self, scene, rate, camera_file):
+        """The scene's surface and camera (solver.surface.views; the camera of camera_file if given), or None
+        when there is neither and no surface rate is asked: nothing of them is imported then."""
+        if not (scene.surface is not None or scene.camera is not None or rate > 0.0 or camera_file):
+            return None
+        from solver.surface.settings import load_camera
+        from solver.surface.views import Views
+        return Views(scene, self.sim.model, None if rate < 0.0 else rate,
+                     load_camera(camera_file) if camera_file else None)
+
     def _check(self, values):
         """The changes `values` ask for, all checked; ValueError with the reason if any is invalid.
 
@@ -269,6 +299,14 @@ class SimNode(Node):
             changes['real_time_factor'] = rtf
         if 'max_mesh_seconds' in values:
             changes['max_mesh_seconds'] = values['max_mesh_seconds']
+        if 'surface_rate' in values:
+            rate = values['surface_rate']
+            if self.views is None and rate > 0.0:
+                raise ValueError(f'surface_rate {rate:g}: the node started without a surface (its scene has no surface '
+                                 'or camera block and surface_rate was not above 0 at start); start it with '
+                                 'surface_rate > 0, or give the scene a surface block')
+            scene = self.sim.scene
+            changes['surface_rate'] = rate if rate >= 0.0 else (scene.surface.rate if scene.surface else 0.0)
         return changes
 
     def _apply(self, changes):
@@ -281,6 +319,8 @@ class SimNode(Node):
             self._schedule_timer(changes['real_time_factor'])
         if 'max_mesh_seconds' in changes and self.worker is not None:
             self.worker.seconds = changes['max_mesh_seconds']
+        if 'surface_rate' in changes and self.views is not None:
+            self.views.surface_rate = changes['surface_rate']
 
     def _on_set_parameters(self, params):
         try:
@@ -365,6 +405,18 @@ class SimNode(Node):
         except Exception as exc:  # a bad message must never stop the simulation
             self.get_logger().error(f'collider {name!r} {kind} failed unexpectedly: {exc!r}')
             self._refuse_command(name, kind, f'could not be used: {exc!r}')
+
+    def _on_camera_pose(self, topic, msg):
+        """A new pose for the depth camera: recorded, and used from the next image, or refused with a reason on
+        ~/status (camera_rejected; the camera stays where it was); never raises."""
+        try:
+            self.log.message(topic, type_name(msg), serialize_message(msg), self.outputs.time, STREAM)
+            self.views.camera.command_pose(*collider_messages.pose_command(msg, self.get_parameter('frame_id').value))
+        except ValueError as exc:  # CameraError, CommandError
+            self.status('camera_rejected', reason=str(exc))
+        except Exception as exc:  # a bad message must never stop the simulation
+            self.get_logger().error(f'camera pose failed unexpectedly: {exc!r}')
+            self.status('camera_rejected', reason=f'could not be used: {exc!r}')
 
     def _refuse_command(self, name, kind, reason):
         """Count and keep the reason; ~/status gets a collider's first refusal in each `status_every` steps (a
@@ -460,11 +512,15 @@ class SimNode(Node):
             self._stop(1)
         stepped = time.perf_counter()
         self.tuner.record(stepped - began, frame.substeps)
+        if self.views is not None:
+            self.views.add(frame)
+        viewed = time.perf_counter()
         self.outputs.frame_id = self.get_parameter('frame_id').value
         self.outputs.publish_rate = self.get_parameter('publish_rate').value
         self.log.frame(self.outputs, frame, self._publish)
         self.seconds['step'] += stepped - began
-        self.seconds['output'] += time.perf_counter() - stepped
+        self.seconds['views'] += viewed - stepped
+        self.seconds['output'] += time.perf_counter() - viewed
         self.reached += [e.fields() for e in frame.events if isinstance(e, KeyframeReached)]
         self.steps_redone += frame.redone
         every = self.get_parameter('status_every').value
@@ -502,7 +558,8 @@ class SimNode(Node):
                 'simulated_seconds_per_wall_second': simulated / wall if wall > 0 else None,
                 'particles': self.sim.model.count, 'warm_up_seconds': self.warm_up_seconds,
                 'steps_by_thread_count': {str(k): v for k, v in sorted(self.tuner.used.items())},
-                'step_seconds': self.seconds['step'], 'output_seconds': self.seconds['output'],
+                'step_seconds': self.seconds['step'], 'views_seconds': self.seconds['views'],
+                'output_seconds': self.seconds['output'], 'views': self.views.summary() if self.views else None,
                 'keyframes_accepted_count': self.counts['accepted'], 'keyframes_rejected_count': self.counts['rejected'],
                 'keyframes_accepted': list(self.accepted), 'keyframes_rejected': list(self.rejected),
                 'keyframes_reached': self.reached,

@@ -10,7 +10,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64, String
 
-from slime_ros.topics import collider_messages, messages
+from slime_ros.topics import camera_messages, collider_messages, messages, surface_messages
 from solver.frame import KeyframeReleased, KeyframeStarted
 
 NODE_NAME = 'slime_sim'
@@ -36,12 +36,31 @@ def wrench_key(name):
     return f'wrench:{name}'
 
 
-def topic_table(colliders=()):
+VIEWS = {  # what a run shows besides particles (solver.surface.views), when it shows it
+    'surface': ('~/surface', 'visualization_msgs/msg/Marker', STREAM),
+    'camera_depth': ('~/camera/depth', 'sensor_msgs/msg/Image', STREAM),
+    'camera_info': ('~/camera/camera_info', 'sensor_msgs/msg/CameraInfo', STREAM),
+    'camera_pose': ('~/camera/pose', 'geometry_msgs/msg/PoseStamped', STREAM),
+    'camera_points': ('~/camera/points', 'sensor_msgs/msg/PointCloud2', STREAM),
+}
+
+
+def view_keys(surface=False, camera=None):
+    """The VIEWS keys of a run: the surface's if it publishes one, the camera's (a scene's camera block) if it
+    has one, its points only if the camera publishes them."""
+    keys = ['surface'] if surface else []
+    if camera is not None:
+        keys += ['camera_depth', 'camera_info', 'camera_pose'] + (['camera_points'] if camera.points else [])
+    return tuple(keys)
+
+
+def topic_table(colliders=(), views=()):
     """TOPICS and, for a scene with colliders (their names), `~/colliders` (their markers) and each one's
-    `~/colliders/<name>/wrench`."""
+    `~/colliders/<name>/wrench`; the VIEWS named in `views`."""
+    table = {**TOPICS, **{key: VIEWS[key] for key in views}}
     if not colliders:
-        return dict(TOPICS)
-    table = {**TOPICS, 'colliders': ('~/colliders', 'visualization_msgs/msg/MarkerArray', STREAM)}
+        return table
+    table['colliders'] = ('~/colliders', 'visualization_msgs/msg/MarkerArray', STREAM)
     for name in colliders:
         table[wrench_key(name)] = (f'~/colliders/{name}/wrench', 'geometry_msgs/msg/WrenchStamped', STREAM)
     return table
@@ -55,7 +74,9 @@ def resolve(name, node=NODE_NAME):
 
 
 def type_name(msg):
-    """`pkg/msg/Type` of a message instance."""
+    """`pkg/msg/Type` of a message instance (or of a message already serialized)."""
+    if isinstance(msg, surface_messages.Serialized):
+        return msg.type_name
     kind = type(msg)
     return f"{kind.__module__.split('.')[0]}/msg/{kind.__name__}"
 
@@ -96,7 +117,7 @@ class StepOutputs:
 
     def messages(self, frame, cloud=True):
         """[(key, message)] for one frame: the cloud (if `cloud`), the clock, the energy, the RMS, the colliders'
-        markers and wrenches, and one
+        markers and wrenches, the surface and the camera's image when due, and one
         status line per event (after the keyframe's particles and target marker when one started, after the
         marker's DELETE when one was released)."""
         self.step, self.time = frame.step, frame.time
@@ -109,6 +130,15 @@ class StepOutputs:
         if reports:
             out.append(('colliders', collider_messages.markers(self.colliders, reports, self.frame_id, frame.time)))
             out += [(wrench_key(r.name), collider_messages.wrench(r, self.frame_id, frame.time)) for r in reports]
+        surface, image = frame.reports.get('surface'), frame.reports.get('camera')
+        if surface is not None:
+            out.append(('surface', surface_messages.surface_marker(surface, self.frame_id, frame.time)))
+        if image is not None:
+            out += [('camera_pose', camera_messages.camera_pose(image, self.frame_id, frame.time)),  # where, what
+                    ('camera_info', camera_messages.camera_info(image, frame.time)),  # lens, then the image
+                    ('camera_depth', camera_messages.depth_image(image, frame.time))]
+            if image.points is not None:
+                out.append(('camera_points', camera_messages.visible_points(image, frame.time)))
         for event in frame.events:
             if isinstance(event, KeyframeStarted):
                 out.append(('keyframe_points', messages.positions_to_cloud(event.targets, frame.fields['body'],

@@ -11,14 +11,12 @@ import time
 import numpy as np
 import pytest
 
-from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
-from rcl_interfaces.srv import SetParameters
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import Float64, String
 from visualization_msgs.msg import Marker
 
-from rosgraph import SMALL, STAR, STAR_SCALE, Inbox, marker, spin_until, statuses
+from rosgraph import SMALL, STAR, STAR_SCALE, Inbox, marker, set_parameter, spin_until, statuses
 from simhelpers import rerun_verify
 from slime_ros.topics import messages
 from slime_ros.topics.outputs import LATCHED
@@ -91,18 +89,6 @@ def test_bad_keyframes_are_rejected_with_reasons_while_clouds_keep_coming(ros, s
         assert any(words in r for r in reasons), (words, reasons)
     before = len(clouds.items)
     assert spin_until(ros, lambda: len(clouds.items) >= before + 20)  # still simulating
-
-
-def set_parameter(ros, name, value):
-    client = ros.create_client(SetParameters, '/slime_sim/set_parameters')
-    assert client.wait_for_service(timeout_sec=30)
-    kind = ParameterType.PARAMETER_STRING if isinstance(value, str) else ParameterType.PARAMETER_DOUBLE
-    pv = ParameterValue(type=kind, string_value=value) if isinstance(value, str) else \
-        ParameterValue(type=kind, double_value=value)
-    future = client.call_async(SetParameters.Request(parameters=[Parameter(name=name, value=pv)]))
-    assert spin_until(ros, future.done)
-    ros.destroy_client(client)
-    return future.result().results[0]
 
 
 def test_live_parameter_change_takes_effect_and_invalid_ones_are_refused(ros, sim_node):
