@@ -8,6 +8,10 @@ PIP_FLAGS := --disable-pip-version-check --quiet
 SCENE ?= config/scenes/default.yaml
 OUT ?= runs/default
 STEPS ?= 42
+# The slime as a surface on ~/surface, and the depth camera (config/cameras/front.yaml): at these rates
+# both together take under 15% of the node's time on the default (bench/bench_surface.py).
+SURFACE_RATE ?= 5
+CAMERA ?= config/cameras/front.yaml
 # The main job runs on its own ROS 2 domain, localhost only, so it never talks to other machines.
 RUN_ENV := ROS_DOMAIN_ID=$${ROS_DOMAIN_ID:-73} ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 
@@ -28,15 +32,18 @@ $(SOLVER_VENV)/.stamp: requirements/solver.txt requirements/test-solver.txt
 run: $(VENV)/.stamp
 	$(RUN_ENV) $(VENV)/bin/sim_node --ros-args -p scene:=$(SCENE) -p max_steps:=$(STEPS) \
 	  -p real_time_factor:=0.0 -p summary_path:=$(OUT)/summary.json -p record_mcap:=$(OUT)/run.mcap \
-	  -p record_rrd:=$(OUT)/run.rrd
+	  -p record_rrd:=$(OUT)/run.rrd -p surface_rate:=$(SURFACE_RATE) -p camera_file:=$(CAMERA)
 
 # The same scene without ROS: slime-sim writes a trajectory and a summary.
 run-offline: $(VENV)/.stamp
 	$(VENV)/bin/slime-sim $(SCENE) --out $(OUT)-offline
 
-# The README's animation (docs/slime.gif) from make run's log.
-animation: run
+# The README's animation (docs/slime.gif) from make run's log, its surface at 30 per simulated second (one
+# frame each), and a screenshot of its rerun file in the web viewer (docs/rerun.png; needs Debian's chromium).
+animation:
+	$(MAKE) run SURFACE_RATE=30
 	$(VENV)/bin/python scripts/animate.py $(OUT)/run.mcap docs/slime.gif
+	$(VENV)/bin/python scripts/screenshot_rrd.py $(OUT)/run.rrd docs/rerun.png
 
 # The whole suite, then the solver's tests again where no ROS wheel is installed.
 test: test-all test-solver-only
@@ -59,6 +66,8 @@ bench: $(VENV)/.stamp
 	$(VENV)/bin/python bench/soak_keyframes.py
 	$(VENV)/bin/python bench/convergence.py
 	$(VENV)/bin/python bench/bench_batch.py
+	$(VENV)/bin/python bench/bench_colliders.py
+	$(VENV)/bin/python bench/bench_surface.py
 	$(VENV)/bin/python bench/study.py
 
 clean:

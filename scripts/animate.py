@@ -1,11 +1,12 @@
-"""Animate a run: the slime coloured by speed and, while a keyframe is steered to, its target mesh, written
-with matplotlib's Pillow writer (a GIF: the README's animation comes from here).
+"""Animate a run: the slime coloured by speed (its surface, shaded, when the log has ~/surface; else its
+particles) and, while a keyframe is steered to, its target mesh, written with matplotlib's Pillow writer (a
+GIF: the README's animation comes from here).
 
     .venv/bin/python scripts/animate.py runs/default/run.mcap docs/slime.gif
     .venv/bin/python scripts/animate.py runs/default-offline/trajectory.npz out.gif [--fps 12] [--size 480x360]
 
-From an MCAP log (sim_node's or slime-sim's): every cloud on the slime's topic with its speed field, and the
-target marker's mesh (when its file is here). From a slime-sim trajectory.npz: the saved positions, speed
+From an MCAP log (sim_node's or slime-sim's): every surface on ~/surface (one frame each), or without any
+every cloud on the slime's topic with its speed field, and the target marker's mesh (when its file is here). From a slime-sim trajectory.npz: the saved positions, speed
 from the change between saved steps, no target. Exit 2 names a file that cannot be read."""
 import argparse
 import os
@@ -17,16 +18,19 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 
 def from_log(path):
-    """[(time, positions, speed)] of the slime's clouds and [(time, (vertices, faces) or None)] of the target
+    """[(time, positions, speed)] of the slime's clouds, or [(time, Surface-like (vertices, faces, RGBA per
+    vertex))] of its surfaces when the log has them, and [(time, (vertices, faces) or None)] of the target
     marker in a log (None: released, or its file is not here)."""
     from slime_ros.logs import mcap_log
-    frames, targets = [], []
+    clouds, surfaces, targets = [], [], []
     for what, t, value in mcap_log.drawn(path):
         if what == 'cloud':
-            frames.append((t, *value))
+            clouds.append((t, *value))
+        elif what == 'surface':
+            surfaces.append((t, value))
         elif what == 'target':
             targets.append((t, None if value.action == value.DELETE else mcap_log.marker_mesh(value)))
-    return frames, targets
+    return (surfaces or clouds), targets
 
 
 def from_trajectory(path):
@@ -50,16 +54,32 @@ def target_at(targets, t):
     return mesh
 
 
+LIGHT = np.array([-0.4, -0.6, 0.7]) / np.linalg.norm([-0.4, -0.6, 0.7])  # from the viewer's upper left
+
+
+def shaded(vertices, faces, colours):
+    """Face colours of a surface lit from LIGHT: each face's vertex colour, times ambient plus diffuse light."""
+    corners = vertices[faces]
+    normals = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+    normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-12)
+    light = 0.35 + 0.65 * np.clip(normals @ LIGHT, 0.0, 1.0)
+    rgb = colours[faces][:, :, :3].mean(axis=1) * light[:, None]
+    return np.hstack([np.clip(rgb, 0.0, 1.0), np.ones((len(faces), 1))])
+
+
 def animate(frames, targets, out, fps=12, size=(480, 360), speed_scale=None):
-    """Write the animation to `out`; returns (frames written, speed drawn red in m/s)."""
+    """Write the animation to `out` (frames: clouds (t, positions, speed) or surfaces (t, (vertices, faces,
+    colours))); returns (frames written, speed drawn red in m/s, or None for surfaces: coloured as logged)."""
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
     from matplotlib.animation import FuncAnimation, PillowWriter
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
-    every = np.concatenate([x for _, x, _ in frames])
-    top = speed_scale or float(np.percentile(np.concatenate([s for _, _, s in frames]), 99)) or 1.0
+    surfaces = len(frames[0]) == 2
+    every = np.concatenate([value[0] for _, value in frames] if surfaces else [x for _, x, _ in frames])
+    top = None if surfaces else \
+        speed_scale or float(np.percentile(np.concatenate([s for _, _, s in frames]), 99)) or 1.0
     dpi = 80
     fig = plt.figure(figsize=(size[0] / dpi, size[1] / dpi), dpi=dpi)
     ax = fig.add_subplot(projection='3d', computed_zorder=False)
@@ -71,16 +91,27 @@ def animate(frames, targets, out, fps=12, size=(480, 360), speed_scale=None):
     ax.view_init(elev=28, azim=-60)
     ax.set_axis_off()
     fig.subplots_adjust(0, 0, 1, 1)
-    t0, x0, s0 = frames[0]
-    dots = ax.scatter(*x0.T, c=s0, cmap='turbo', vmin=0.0, vmax=top, s=2, linewidths=0, depthshade=False)
     label = fig.text(0.03, 0.93, '', fontsize=10, family='monospace')
-    fig.text(0.03, 0.04, f'colour: speed, 0 to {top:.2f} m/s', fontsize=8, color='0.35')
-    shown = {'mesh': None, 'patch': None}
+    if surfaces:
+        fig.text(0.03, 0.04, 'surface, colour: speed, blue at rest to red at 1 m/s', fontsize=8, color='0.35')
+        dots = None
+    else:
+        t0, x0, s0 = frames[0]
+        dots = ax.scatter(*x0.T, c=s0, cmap='turbo', vmin=0.0, vmax=top, s=2, linewidths=0, depthshade=False)
+        fig.text(0.03, 0.04, f'colour: speed, 0 to {top:.2f} m/s', fontsize=8, color='0.35')
+    shown = {'mesh': None, 'patch': None, 'surface': None}
 
     def draw(k):
-        t, x, speed = frames[k]
-        dots._offsets3d = (x[:, 0], x[:, 1], x[:, 2])
-        dots.set_array(np.asarray(speed))
+        if surfaces:
+            t, (vertices, faces, colours) = frames[k]
+            if shown['surface'] is not None:
+                shown['surface'].remove()
+            shown['surface'] = ax.add_collection3d(Poly3DCollection(
+                vertices[faces], facecolors=shaded(vertices, faces, colours), edgecolor='none', zorder=1))
+        else:
+            t, x, speed = frames[k]
+            dots._offsets3d = (x[:, 0], x[:, 1], x[:, 2])
+            dots.set_array(np.asarray(speed))
         label.set_text(f't = {t:.3f} s')
         mesh = target_at(targets, t)
         if mesh is not shown['mesh']:
@@ -92,7 +123,7 @@ def animate(frames, targets, out, fps=12, size=(480, 360), speed_scale=None):
                 shown['patch'] = ax.add_collection3d(Poly3DCollection(
                     vertices[faces], facecolor=(0.47, 0.78, 0.47, 0.12), edgecolor=(0.3, 0.6, 0.3, 0.35),
                     linewidths=0.4, zorder=-1))
-        return dots, label
+        return label,
 
     movie = FuncAnimation(fig, draw, frames=len(frames), blit=False)
     movie.save(out, writer=PillowWriter(fps=fps))
@@ -130,7 +161,8 @@ def main(argv=None):
         print(f'animate: {args.source} holds no slime cloud to animate', file=sys.stderr)
         return 2
     count, top = animate(frames, targets, args.out, args.fps, size, args.speed_scale)
-    print(f'animate: {count} frames, speed 0 to {top:.2f} m/s, {os.path.getsize(args.out) / 1e6:.2f} MB: {args.out}')
+    drawn = 'surfaces' if top is None else f'clouds, speed 0 to {top:.2f} m/s'
+    print(f'animate: {count} frames ({drawn}), {os.path.getsize(args.out) / 1e6:.2f} MB: {args.out}')
     return 0
 
 

@@ -41,6 +41,28 @@ def test_a_log_becomes_a_gif_of_every_cloud_with_the_target_mesh(run, tmp_path):
     assert when == pytest.approx(0.002) and len(faces) > 10 and vertices[faces].shape[1:] == (3, 3)
 
 
+def test_a_log_with_surfaces_animates_each_surface_shaded(tmp_path):
+    record_keyframed_run(tmp_path, 24, '--mcap', str(tmp_path / 'run.mcap'), '--surface', '--surface-rate', '100')
+    frames, _ = animate_module().from_log(str(tmp_path / 'run.mcap'))
+    assert [round(t, 6) for t, _ in frames] == [0.002, 0.01, 0.02, 0.03, 0.04]  # the first step of each 0.01 s
+    out = tmp_path / 'surface.gif'
+    done = script(tmp_path / 'run.mcap', out, '--size', '160x120')
+    assert done.returncode == 0 and '5 frames (surfaces)' in done.stdout, done.stderr
+    with Image.open(out) as gif:
+        assert gif.n_frames == 5
+        shades = len(set(gif.convert('RGB').getdata()))
+    assert shades > 20  # lit, not flat
+
+
+def test_a_face_turned_to_the_light_is_drawn_brighter():
+    module = animate_module()
+    vertices = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, -1]], float)
+    faces = np.array([[0, 1, 2], [0, 2, 1]])  # the same triangle, facing +z and -z
+    colours = np.full((4, 4), 0.8)
+    up, down = module.shaded(vertices, faces, colours)[:, :3].sum(axis=1)
+    assert up > down and down == pytest.approx(3 * 0.8 * 0.35)  # away from the light: ambient only
+
+
 def test_a_trajectory_animates_with_speed_from_the_saved_steps(run, tmp_path):
     frames, targets = animate_module().from_trajectory(str(run / 'o' / 'trajectory.npz'))
     data = np.load(run / 'o' / 'trajectory.npz')
