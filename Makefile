@@ -10,7 +10,7 @@ OUT ?= runs/default
 STEPS ?= 42
 # The slime as a surface on ~/surface, and the depth camera (config/cameras/front.yaml): at these rates
 # both together take under 15% of the node's time on the default (bench/bench_surface.py).
-SURFACE_RATE ?= 5
+SURFACE_RATE ?= 5.0
 CAMERA ?= config/cameras/front.yaml
 # The main job runs on its own ROS 2 domain, localhost only, so it never talks to other machines.
 RUN_ENV := ROS_DOMAIN_ID=$${ROS_DOMAIN_ID:-73} ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
@@ -41,7 +41,7 @@ run-offline: $(VENV)/.stamp
 # The README's animation (docs/slime.gif) from make run's log, its surface at 30 per simulated second (one
 # frame each), and a screenshot of its rerun file in the web viewer (docs/rerun.png; needs Debian's chromium).
 animation:
-	$(MAKE) run SURFACE_RATE=30
+	$(MAKE) run SURFACE_RATE=30.0
 	$(VENV)/bin/python scripts/animate.py $(OUT)/run.mcap docs/slime.gif
 	$(VENV)/bin/python scripts/screenshot_rrd.py $(OUT)/run.rrd docs/rerun.png
 

@@ -16,7 +16,10 @@ import os
 import sys
 import time
 
+import math
+
 import numpy as np
+from numba import njit
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
@@ -28,26 +31,61 @@ MAKE_RUN_SURFACE_RATE = 5.0  # surfaces per simulated second in `make run` (the 
 
 
 def splatted_marching_cubes(x, spacing, cell, iso=0.5):
-    """Marching cubes (scikit-image) of the particles' SPH-normalised density on a grid of `cell`: each
-    particle spreads a cubic-spline kernel of support 2 spacings; the surface is where the density is `iso` of
-    the rest density. Padded so every piece is closed."""
-    from skimage.measure import marching_cubes
+    """Marching cubes (scikit-image) of the particles' density on a grid of `cell` (splatted by the numba
+    kernel `splat`); the surface is where the density is `iso` of the rest density. Padded so every piece is
+    closed."""
+    lo, shape, reach = splat_grid(x, spacing, cell)
+    grid = np.zeros(shape, np.float64)
+    splat(x, lo, cell, spacing, reach, grid)
+    return marched(grid, lo, cell, iso * grid.max())
+
+
+def splat_grid(x, spacing, cell):
+    """(lower corner, shape, reach in cells) of the grid that holds every particle's kernel (support 2
+    spacings) with a cell to spare on each side."""
     support = 2.0 * spacing
     lo = x.min(axis=0) - support - cell
-    shape = np.ceil((x.max(axis=0) + support + cell - lo) / cell).astype(int) + 1
+    shape = tuple(int(n) for n in np.ceil((x.max(axis=0) + support + cell - lo) / cell).astype(int) + 1)
+    return lo, shape, int(np.ceil(support / cell))
+
+
+@njit(cache=True)
+def splat(x, lo, cell, spacing, reach, grid):
+    """grid += each particle's cubic-spline kernel (support 2 spacings) at the nodes within `reach` cells of the
+    node nearest it. Serial: particles share nodes."""
+    h = spacing
+    for i in range(x.shape[0]):
+        home = [int(round((x[i, k] - lo[k]) / cell)) for k in range(3)]
+        for a in range(home[0] - reach, home[0] + reach + 1):
+            for b in range(home[1] - reach, home[1] + reach + 1):
+                for c in range(home[2] - reach, home[2] + reach + 1):
+                    d0, d1, d2 = lo[0] + a * cell - x[i, 0], lo[1] + b * cell - x[i, 1], lo[2] + c * cell - x[i, 2]
+                    q = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) / h
+                    if q < 1.0:
+                        grid[a, b, c] += 1.0 - 1.5 * q * q + 0.75 * q * q * q
+                    elif q < 2.0:
+                        grid[a, b, c] += 0.25 * (2.0 - q) ** 3
+
+
+def marched(grid, lo, cell, level):
+    from skimage.measure import marching_cubes
+    vertices, faces, _, _ = marching_cubes(grid, level, spacing=(cell,) * 3)
+    return vertices + lo, faces[:, ::-1].astype(np.uint32)  # outward normals
+
+
+def splat_density(x, spacing, cell):
+    """splat's grid in plain numpy (np.add.at, slow): its reference."""
+    lo, shape, reach = splat_grid(x, spacing, cell)
     grid = np.zeros(shape, np.float64)
-    reach = int(np.ceil(support / cell))
     offsets = np.stack(np.meshgrid(*[np.arange(-reach, reach + 1)] * 3, indexing='ij'), -1).reshape(-1, 3)
     home = np.rint((x - lo) / cell).astype(int)
-    h = 0.5 * support
+    h = spacing
     for off in offsets:
         node = home + off
         q = np.linalg.norm(lo + node * cell - x, axis=1) / h
         w = np.where(q < 1, 1 - 1.5 * q ** 2 + 0.75 * q ** 3, np.where(q < 2, 0.25 * (2 - q) ** 3, 0.0))
         np.add.at(grid, tuple(node.T), w)
-    rest = grid.max()  # an interior node's sum: the rest density, in kernel units
-    vertices, faces, _, _ = marching_cubes(grid, iso * rest, spacing=(cell,) * 3)
-    return vertices + lo, faces[:, ::-1].astype(np.uint32)  # outward normals
+    return grid
 
 
 def quality(vertices, faces, count, spacing, star=None):
@@ -81,7 +119,7 @@ def frames(scene):
     sim.warm_up()
     rest = sim.frame().positions.astype(np.float64)
     times, star = [], None
-    while sim.state.time < scene.keyframes[0].target_time - 1e-9:
+    while sim.state.time < scene.keyframes[0].target_time(scene.time.dt) - 1e-9:
         began = time.perf_counter()
         frame = sim.step()
         times.append(time.perf_counter() - began)
@@ -92,7 +130,7 @@ def frames(scene):
     d = scene.spacing
     torn = np.concatenate([sphere([0, 0, 0], 0.06, d), sphere([0.2, 0, 0], 0.045, d)])
     return ([('at rest', rest, None), ('star reached', frame.positions.astype(np.float64), star),
-             ('torn', torn, None)], sim, float(np.median(times)))
+             ('torn', torn, None)], sim, 1e3 * float(np.median(times)))
 
 
 def main(argv=None):
@@ -120,8 +158,16 @@ def main(argv=None):
                 began = time.perf_counter()
                 vertices, faces = reconstruct(x)
                 spent.append(time.perf_counter() - began)
-            rows.append({'frame': name, 'method': method, 'particles': len(x), 'ms': 1e3 * float(np.median(spent)),
-                         **quality(vertices, faces, len(x), d, star)})
+            row = {'frame': name, 'method': method, 'particles': len(x), 'ms': 1e3 * float(np.median(spent))}
+            if method.startswith('marching'):  # of which scikit-image's marching cubes alone
+                cell = float(method.split()[-1]) * d
+                lo, shape, reach = splat_grid(x, d, cell)
+                grid = np.zeros(shape)
+                splat(x, lo, cell, d, reach, grid)
+                began = time.perf_counter()
+                marched(grid, lo, cell, 0.5 * grid.max())
+                row['marching cubes alone ms'] = 1e3 * (time.perf_counter() - began)
+            rows.append({**row, **quality(vertices, faces, len(x), d, star)})
     camera = load_camera(CAMERA)
     views = Views(scene, sim.model, camera=camera)
     star_frame = cases[1][1]

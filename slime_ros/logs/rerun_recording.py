@@ -30,7 +30,8 @@ def layout(colliders=(), views=()):
     the 3D view shows it and hides the particles (one click on slime/points in the view's entities shows
     them)."""
     hidden = {'slime/points': rrb.EntityBehavior(visible=False)} if 'surface' in views else None
-    scene = rrb.Spatial3DView(origin='/', contents=['/slime/**', '/keyframe/**', '/colliders/**', '/camera/**'],
+    scene = rrb.Spatial3DView(origin='/', contents=['+ /slime/**', '+ /keyframe/**', '+ /colliders/**', '+ /camera/**',
+                                                    '- /camera/depth'],  # the frustum, not the depth's points
                               name='slime', overrides=hidden)
     views = ([rrb.Spatial2DView(origin='/camera', name='depth camera')] if 'camera_depth' in views else []) + \
         [rrb.TimeSeriesView(origin=f'/metrics/{name}', name=title) for name, title in PLOTS.items()]

@@ -31,3 +31,14 @@ def test_quality_counts_pieces_and_measures_against_the_mesh():
     assert q['pieces'] == 2 and q['closed'] and q['volume ratio'] == pytest.approx(2 * ball.volume / D ** 3)
     assert q['to star p95'] > 10  # the far ball is 0.15 m from it: 15 spacings
     assert q['star to it mean'] < 0.03  # every point of the ball is on the surface (to the samples' spacing)
+
+
+def test_the_splat_kernel_matches_its_numpy_reference(rng):
+    x = sphere([0.0, 0.0, 0.0], 0.04, D) + rng.normal(scale=0.2 * D, size=(1, 3))
+    x = x + rng.normal(scale=0.1 * D, size=x.shape)
+    for cell in (0.5 * D, 0.75 * D):
+        lo, shape, reach = bench_surface.splat_grid(x, D, cell)
+        grid = np.zeros(shape)
+        bench_surface.splat(x, lo, cell, D, reach, grid)
+        assert np.allclose(grid, bench_surface.splat_density(x, D, cell), rtol=1e-12, atol=1e-12)
+        assert grid.max() > 1.0  # an interior node sums many particles

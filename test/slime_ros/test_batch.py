@@ -58,7 +58,7 @@ def test_grid_times_seeds_with_stable_ids(tmp_path):
                                                                   'alpha': [0.2, 0.5]},
                               jobs=[{'alpha': 0.9}], seeds=[0, 1]))
     assert [j.id for j in again] == [j.id for j in jobs]  # same setting, same directory: resumable
-    assert options == {'mcap': False, 'rrd': False, 'jitter': 0.05}
+    assert options == {'mcap': False, 'rrd': False, 'jitter': 0.05, 'surface': None}
 
 
 @pytest.mark.parametrize('data, message', [
@@ -69,6 +69,7 @@ def test_grid_times_seeds_with_stable_ids(tmp_path):
     ({'grdi': {'alpha': [0.2]}}, r'unknown key\(s\) grdi; valid: base'),
     ({'seeds': []}, r'seeds: a non-empty list'),
     ({'base': 'nowhere.yaml'}, r"base: 'nowhere.yaml' does not exist"),
+    ({'record': {'surface': 'obj'}}, r'record.surface: npz or ply'),
 ])
 def test_a_bad_spec_is_refused_before_anything_runs(tmp_path, data, message):
     path = spec(tmp_path, **data)
@@ -133,6 +134,16 @@ def test_a_failed_job_is_recorded_atomically_and_retried(tmp_path):
     fixed = Job('broken', {'x': 1}, 0, 5, good.data, good.base_dir, 'test')
     assert run_job(fixed, str(tmp_path), options)['status'] == 'ok'  # a failure is run again
     assert sorted(os.listdir(tmp_path / 'broken')) == ['summary.json', 'trajectory.npz']
+
+
+def test_a_job_records_its_surfaces_for_a_data_set(tmp_path):
+    from slime_ros.offline.surface_files import read_surfaces
+    jobs, options = load_spec(spec(tmp_path, record={'surface': 'npz'}))
+    os.makedirs(tmp_path / 'out')
+    record = run_job(jobs[0], str(tmp_path / 'out'), options)
+    assert record['status'] == 'ok' and record['surfaces'] == {'npz': 'surfaces.npz', 'count': 1}
+    (step, _, vertices, faces), = read_surfaces(tmp_path / 'out' / jobs[0].id / 'surfaces.npz')
+    assert step == 1 and len(faces) > 100 and vertices.shape[1] == 3  # 8 steps of 2 ms at 10 per s: one
 
 
 def test_a_job_whose_task_was_lost_is_recorded_like_a_failure(tmp_path):

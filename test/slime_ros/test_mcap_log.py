@@ -136,7 +136,7 @@ def test_the_rerun_file_passes_rerun_rrd_verify_and_opens_on_its_layout(recorded
     views = dict(zip(parts['ViewBlueprint:space_origin'], parts['ViewBlueprint:class_identifier']))
     assert views == {'/': '3D', '/metrics/rms': 'TimeSeries', '/metrics/kinetic_energy': 'TimeSeries'}
     assert parts['TimePanelBlueprint:timeline'] == ['step']
-    assert {'/slime/**', '/keyframe/**'} <= set(parts['ViewContents:query'])
+    assert {'+ /slime/**', '+ /keyframe/**', '- /camera/depth'} <= set(parts['ViewContents:query'])
 
 
 def test_a_log_whose_mesh_file_is_gone_converts_with_the_keyframe_particles_only(recorded, tmp_path, monkeypatch):
