@@ -58,7 +58,10 @@ LIGHT = np.array([-0.4, -0.6, 0.7]) / np.linalg.norm([-0.4, -0.6, 0.7])  # from 
 
 
 def shaded(vertices, faces, colours):
-    """Face colours of a surface lit from LIGHT: each face's vertex colour, times ambient plus diffuse light."""
+    """Face colours of a surface lit from LIGHT: each face's vertex colour (a plain blue for a surface logged
+    without colours), times ambient plus diffuse light."""
+    if colours is None:
+        colours = np.tile([0.16, 0.35, 0.86, 1.0], (len(vertices), 1))
     corners = vertices[faces]
     normals = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
     normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-12)

@@ -10,9 +10,10 @@ PARAMS = yaml.safe_load(open('config/sim_node.yaml'))['slime_sim']['ros__paramet
 
 
 def node_topic(key):
-    """The absolute name of one of the node's topics (outputs.TOPICS key), as the shipped parameters name it."""
-    from slime_ros.topics.outputs import TOPICS, resolve
-    return '/' + PARAMS['topic'] if key == 'points' else resolve(TOPICS[key][0])
+    """The absolute name of one of the node's topics (an outputs.TOPICS or VIEWS key), as the shipped parameters name
+    it."""
+    from slime_ros.topics.outputs import TOPICS, VIEWS, resolve
+    return '/' + PARAMS['topic'] if key == 'points' else resolve({**TOPICS, **VIEWS}[key][0])
 
 
 def test_rviz_config_shows_the_published_topics_in_the_node_frame():
@@ -20,10 +21,12 @@ def test_rviz_config_shows_the_published_topics_in_the_node_frame():
     rviz = yaml.safe_load(open('config/slime.rviz'))
     manager = rviz['Visualization Manager']
     assert manager['Global Options']['Fixed Frame'] == PARAMS['frame_id']
-    displays = {d['Class']: d for d in manager['Displays'] if 'Topic' in d}
-    marker = displays['rviz_default_plugins/Marker']
-    assert marker['Topic']['Value'] == node_topic('keyframe_target') and marker['Namespaces'] == {TARGET[0]: True}
+    markers = {d['Topic']['Value']: d for d in manager['Displays'] if d['Class'] == 'rviz_default_plugins/Marker'}
+    assert set(markers) == {node_topic('keyframe_target'), node_topic('surface')}
+    marker = markers[node_topic('keyframe_target')]
+    assert marker['Namespaces'] == {TARGET[0]: True}
     assert marker['Topic']['Durability Policy'] == 'Transient Local'  # the target is latched: late joiners see it
+    assert markers[node_topic('surface')]['Namespaces'] == {'slime_surface': True}  # surface_messages' ns
     clouds = [d for d in manager['Displays'] if d['Class'].endswith('PointCloud2')]
     assert [d['Topic']['Value'] for d in clouds] == [node_topic('points'), node_topic('keyframe_points')]
     assert clouds[0]['Channel Name'] in dict(FIELDS)
@@ -41,8 +44,8 @@ def test_foxglove_layout_shows_the_nodes_topics_coloured_by_a_field_the_cloud_ha
     assert scene['followTf'] == PARAMS['frame_id']
     slime = scene['topics'][node_topic('points')]
     assert slime['visible'] and slime['colorMode'] == 'colormap' and slime['colorField'] == 'speed' in dict(FIELDS)
-    assert scene['topics'][node_topic('keyframe_target')]['visible']
-    assert set(scene['topics']) <= {node_topic(k) for k in ('points', 'keyframe_points', 'keyframe_target')}
+    assert scene['topics'][node_topic('keyframe_target')]['visible'] and scene['topics'][node_topic('surface')]['visible']
+    assert set(scene['topics']) <= {node_topic(k) for k in ('points', 'keyframe_points', 'keyframe_target', 'surface')}
     plotted = {path['value'] for name, config in panels.items() if name.startswith('Plot!') for path in config['paths']}
     assert plotted == {node_topic('rms') + '.data', node_topic('kinetic_energy') + '.data'}  # std_msgs/Float64
 

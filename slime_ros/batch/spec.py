@@ -149,6 +149,9 @@ def load_spec(path):
                 raise SpecError(f'{path}: {exc}') from None
         try:
             scene = scene_from_dict(data, source=f'{path} job {settings}', base_dir=os.path.dirname(base))
+            if scene.camera is not None:  # its pose and intrinsics too, not only its keys
+                from solver.surface.views import checked_camera
+                checked_camera(scene.camera, scene.source)
         except SceneError as exc:
             raise SpecError(str(exc)) from None
         steps = spec.get('steps', scene.time.steps)

@@ -17,6 +17,7 @@ from mcap.records import Channel, Message, Schema
 from mcap.stream_reader import StreamReader
 
 from slime_ros.logs.recording import McapRecorder, qos_profile
+from slime_ros.topics.outputs import NODE_NAME
 from solver.frame import describe_reached
 
 
@@ -179,9 +180,9 @@ def drawn(path):
             yield topic.rsplit('/', 1)[-1], t, decode(schema, message).data
         elif kind == 'visualization_msgs/msg/Marker' and topic.endswith('/keyframe_target'):
             yield 'target', t, decode(schema, message)
-        elif kind == 'visualization_msgs/msg/Marker' and topic.endswith('/surface'):
+        elif kind == 'visualization_msgs/msg/Marker' and topic.endswith(f'/{NODE_NAME}/surface'):
             yield 'surface', t, decoded_mesh(decode(schema, message))
-        elif kind in CAMERA and topic.endswith(f'/camera/{CAMERA[kind][0]}'):
+        elif kind in CAMERA and topic.endswith(f'/{NODE_NAME}/camera/{CAMERA[kind][0]}'):  # not a pose sent to it
             yield CAMERA[kind][1], t, decode(schema, message)
         elif kind == 'visualization_msgs/msg/MarkerArray' and topic.endswith('/colliders'):
             yield 'colliders', t, decode(schema, message)
@@ -203,7 +204,7 @@ def to_rerun(path, out, speed_scale=1.0):
     names = sorted({m.group(1) for m in (WRENCH.search(c.topic) for c in read_summary(path).channels.values()) if m})
     topics = [c.topic for c in read_summary(path).channels.values()]
     views = tuple(key for key, end in (('surface', '/surface'), ('camera_depth', '/camera/depth'))
-                  if any(t.endswith(end) for t in topics))
+                  if any(t.endswith(f'/{NODE_NAME}{end}') for t in topics))
     rec = RerunRecorder(out, speed_scale, colliders=names, views=views)
     clouds, radius, targets = 0, None, None  # the n-th cloud is step n: both writers record every step from 1
     camera = {}  # the camera's last pose and camera_info: an image is drawn with them

@@ -134,8 +134,8 @@ class RerunRecorder:
                                                  vertex_colors=colours))
 
     def camera(self, step, t, image):
-        """The depth camera (solver.surface.views.DepthImage): its pose and pinhole, and the depth image (which the
-        3D view also draws as points where the camera sees the slime)."""
+        """The depth camera (solver.surface.views.DepthImage): its pose and pinhole (the 3D view draws its frustum),
+        and the depth image (the 2D view; the layout keeps its points out of the 3D view)."""
         self._at(step, t)
         k, q = image.intrinsics, image.orientation
         self._rec.log('camera', rr.Transform3D(translation=image.position,

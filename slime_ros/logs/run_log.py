@@ -20,15 +20,17 @@ class RunLog:
     """`radius`: the particles' drawn radius in rerun, m; `topics`: topic key -> the absolute name it is
     recorded under (default: as a node named outputs.NODE_NAME without a namespace names them); `colliders`:
     the colliders effect's describe(), for their topics and their rerun entities; `views`: outputs.view_keys of
-    the run (its surface and camera topics, and the rerun layout that shows them)."""
+    the run (its surface and camera topics, and the rerun layout that shows them); `layout`: the view_keys the
+    rerun layout shows, where they differ (a node that may publish a surface later but does not at start)."""
 
     def __init__(self, mcap=None, rrd=None, compression='zstd', chunk_size=CHUNK_BYTES, speed_scale=1.0,
-                 radius=0.005, topics=None, colliders=(), views=()):
+                 radius=0.005, topics=None, colliders=(), views=(), layout=None):
         self.mcap = McapRecorder(mcap, compression, chunk_size) if mcap else None
         self.rerun = None
         if rrd:
             from slime_ros.logs.rerun_recording import RerunRecorder  # rerun is only needed when asked for
-            self.rerun = RerunRecorder(rrd, speed_scale, colliders=[c['name'] for c in colliders], views=views)
+            self.rerun = RerunRecorder(rrd, speed_scale, colliders=[c['name'] for c in colliders],
+                                       views=views if layout is None else layout)
         self.shapes = colliders
         self.radius = radius
         self.table = topic_table([c['name'] for c in colliders], views)

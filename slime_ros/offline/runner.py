@@ -91,7 +91,8 @@ def views_for(scene, sim, surface=None, surface_rate=None, recorded=False, camer
     from solver.surface.settings import load_camera
     from solver.surface.views import Views
     rate = (surface_rate or (scene.surface.rate if scene.surface is not None else 10.0)) if surface else None
-    return Views(scene, sim.model, rate, load_camera(camera_file) if camera_file else None)
+    return Views(scene, sim.model, rate, load_camera(camera_file) if camera_file else None, camera_file,
+                 with_camera=bool(recorded))  # images only where they are recorded
 
 
 def views_shown(views):

@@ -226,7 +226,8 @@ class SimNode(Node):
         self.tuner = Tuner()
         self.warm_up_seconds = self.sim.warm_up()
         shapes = self.sim.colliders.describe() if self.sim.colliders is not None else ()
-        views = view_keys(self.views is not None, self.views.camera if self.views is not None else None)
+        camera = self.views.camera if self.views is not None else None
+        views = view_keys(self.views is not None, camera)  # ~/surface whenever there are views: the rate is live
         table = topic_table([c['name'] for c in shapes], views)
         names = {key: name for key, (name, _, _) in table.items()}
         names['points'] = self.get_parameter('topic').value
@@ -239,11 +240,12 @@ class SimNode(Node):
                           compression, self.get_parameter('record_chunk_bytes').value,
                           radius=0.5 * self.sim.model.spacing,
                           topics={key: pub.topic_name for key, pub in self.pubs.items()}, colliders=shapes,
-                          views=views)
+                          views=views, layout=view_keys(self.views is not None and self.views.surface_rate > 0, camera))
         self.outputs = StepOutputs(self.get_parameter('frame_id').value, colliders=shapes)
         self.commands = {'accepted': 0, 'rejected': 0}  # collider poses and twists
         self.commands_rejected = deque(maxlen=HISTORY)
-        self.refused_at = {}  # collider name -> the step of its last collider_rejected status
+        self.refused_at = {}  # collider name (or 'camera') -> the step of its last *_rejected status
+        self.camera_poses = {'accepted': 0, 'rejected': 0}
         self._subscribe_colliders(shapes)
         if self.views is not None and self.views.camera is not None:
             from geometry_msgs.msg import PoseStamped
@@ -273,7 +275,7 @@ class SimNode(Node):
         from solver.surface.settings import load_camera
         from solver.surface.views import Views
         return Views(scene, self.sim.model, None if rate < 0.0 else rate,
-                     load_camera(camera_file) if camera_file else None)
+                     load_camera(camera_file) if camera_file else None, camera_file)
 
     def _check(self, values):
         """The changes `values` ask for, all checked; ValueError with the reason if any is invalid.
@@ -408,27 +410,32 @@ class SimNode(Node):
 
     def _on_camera_pose(self, topic, msg):
         """A new pose for the depth camera: recorded, and used from the next image, or refused with a reason on
-        ~/status (camera_rejected; the camera stays where it was); never raises."""
+        ~/status (camera_rejected, throttled as collider refusals are; the camera stays where it was); never
+        raises."""
         try:
             self.log.message(topic, type_name(msg), serialize_message(msg), self.outputs.time, STREAM)
             self.views.camera.command_pose(*collider_messages.pose_command(msg, self.get_parameter('frame_id').value))
+            self.camera_poses['accepted'] += 1
         except ValueError as exc:  # CameraError, CommandError
-            self.status('camera_rejected', reason=str(exc))
+            self._refuse('camera', str(exc), 'camera_rejected', self.camera_poses)
         except Exception as exc:  # a bad message must never stop the simulation
             self.get_logger().error(f'camera pose failed unexpectedly: {exc!r}')
-            self.status('camera_rejected', reason=f'could not be used: {exc!r}')
+            self._refuse('camera', f'could not be used: {exc!r}', 'camera_rejected', self.camera_poses)
 
     def _refuse_command(self, name, kind, reason):
-        """Count and keep the reason; ~/status gets a collider's first refusal in each `status_every` steps (a
-        client streaming bad poses must not flood its history: the rest are in the running status's counts and
-        the summary's last reasons)."""
-        self.commands['rejected'] += 1
+        self._refuse(name, reason, 'collider_rejected', self.commands, collider=name, kind=kind)
+
+    def _refuse(self, key, reason, event, counts, **fields):
+        """Count and keep the reason; ~/status gets the first refusal of each collider (or the camera) in each
+        `status_every` steps (a client streaming bad poses must not flood its history: the rest are in the
+        running status's counts and the summary's last reasons)."""
+        counts['rejected'] += 1
         self.commands_rejected.append(reason)
-        self.get_logger().warning(f'collider {kind} refused: {reason}', throttle_duration_sec=0.1)
-        last = self.refused_at.get(name)
+        self.get_logger().warning(f'{key}: refused: {reason}', throttle_duration_sec=0.1)
+        last = self.refused_at.get(key)
         if last is None or self.outputs.step - last >= self.get_parameter('status_every').value:
-            self.refused_at[name] = self.outputs.step
-            self.status('collider_rejected', collider=name, kind=kind, reason=reason)
+            self.refused_at[key] = self.outputs.step
+            self.status(event, reason=reason, **fields)
 
     def _load(self, kf):
         check(kf, self.outputs.time, self.sim.dt)
@@ -512,8 +519,7 @@ class SimNode(Node):
             self._stop(1)
         stepped = time.perf_counter()
         self.tuner.record(stepped - began, frame.substeps)
-        if self.views is not None:
-            self.views.add(frame)
+        self._add_views(frame)
         viewed = time.perf_counter()
         self.outputs.frame_id = self.get_parameter('frame_id').value
         self.outputs.publish_rate = self.get_parameter('publish_rate').value
@@ -530,6 +536,20 @@ class SimNode(Node):
         if limit and frame.step >= limit:
             self._stop()
 
+    def _add_views(self, frame):
+        """The surface and camera due on this frame; a failure of either (splashsurf's Rust panics are
+        BaseExceptions) is a warning and the frame goes out without them: the simulation goes on."""
+        if self.views is None:
+            return
+        try:
+            self.views.add(frame)
+        except (KeyboardInterrupt, SystemExit):
+            raise
+        except BaseException as exc:
+            frame.reports.pop('surface', None)
+            frame.reports.pop('camera', None)
+            self.status('warning', reason=f'the surface or camera failed at step {frame.step} and was skipped: {exc!r}')
+
     def _report_rate(self, every, frame):
         """The running status with the achieved real-time factor; a warning while the run lags its clock."""
         now = time.perf_counter()
@@ -539,7 +559,8 @@ class SimNode(Node):
         self.status('running', steps_per_second=rate, real_time_factor=achieved, real_time_factor_asked=self.rtf,
                     behind_seconds=max(0.0, behind), max_speed=float(frame.fields['speed'].max()),
                     weights=self.sim.weights(), keyframes_loading=len(self.loading), **frame.metrics,
-                    **_collider_status(frame, self.sim.model.spacing, self.commands))
+                    **_collider_status(frame, self.sim.model.spacing, self.commands),
+                    **({'camera_poses': dict(self.camera_poses)} if self.views is not None and self.views.camera else {}))
         if behind > BEHIND_STEPS * self.sim.dt:
             self.status('warning', reason=f'behind the clock: real_time_factor {self.rtf:g} asked, {achieved:.3f} '
                         f'made over the last {every} steps ({1000 / rate:.1f} ms a step against '

@@ -1,19 +1,20 @@
 """The slime's surface as a visualization_msgs/Marker TRIANGLE_LIST (RViz and Foxglove draw it), and back.
 
 A surface of 15k faces is 45k geometry_msgs/Point: built as rclpy objects that takes longer than the
-reconstruction itself, so the marker is written straight to CDR bytes with numpy (the same bytes rclpy
-would write: test_surface_messages checks them byte for byte) and published and recorded as such."""
+reconstruction itself, so the marker is written straight to CDR bytes with numpy (the layout rclpy writes:
+test_surface_messages deserializes them with rclpy into the marker rclpy builds field by field) and published
+and recorded as such."""
 import struct
 from dataclasses import dataclass
 
 import numpy as np
 
-from slime_ros.topics.speed_colours import speed_colors
+from slime_ros.topics.speed_colours import STILL, speed_colors
 
 MARKER = 'visualization_msgs/msg/Marker'
 TRIANGLE_LIST, ADD = 11, 0
 FAST_SPEED = 1.0  # m/s drawn full red, as rerun draws the particles (its speed_scale's default)
-PLAIN = (0.16, 0.35, 0.86, 1.0)  # the marker's colour, for a viewer that ignores `colors`: STILL
+PLAIN = (*(STILL / 255.0).tolist(), 1.0)  # the marker's colour, for a viewer that ignores `colors`
 
 
 @dataclass(frozen=True)

@@ -12,6 +12,9 @@ from dataclasses import dataclass
 import numpy as np
 
 
+MAX_CELL = 2.0  # spacings: the coarsest grid a face budget may push to (the colour field's support is 2)
+
+
 @dataclass(frozen=True)
 class Surface:
     """One reconstruction: vertices (V, 3) float32, faces (F, 3) uint32, each face's piece (F,) and each vertex's
@@ -35,18 +38,25 @@ class Reconstructor:
         import pysplashsurf  # only scenes that ask for a surface load it
         self._splashsurf = pysplashsurf
         self.params, self.spacing, self.density = params, spacing, density
-        self.cell = params.cell * spacing
+        self.base = self.cell = params.cell * spacing
+        self.coarsest = MAX_CELL * spacing
 
     def __call__(self, positions, velocities):
-        """The surface of these particles (N, 3) moving at velocities (N, 3); an empty Surface for none."""
+        """The surface of these particles (N, 3) moving at velocities (N, 3); an empty Surface for none. Over
+        the face budget it is made again on a coarser grid (faces go as 1 / cell^2), at most MAX_CELL spacings:
+        a surface that would need more is returned over the budget. The grid is kept for the next call and
+        refined again once a surface takes under a quarter of the budget."""
         x = np.ascontiguousarray(positions, dtype=np.float64)
         speed = np.linalg.norm(np.asarray(velocities, dtype=np.float64), axis=1)
-        for _ in range(4):  # a budget met by a coarser grid takes one more call; its cell is kept
+        budget = self.params.max_faces
+        while True:
             surface = self._once(x, speed)
-            budget = self.params.max_faces
-            if not budget or len(surface.faces) <= budget:
-                return surface
-            self.cell *= 1.05 * math.sqrt(len(surface.faces) / budget)
+            over = bool(budget) and len(surface.faces) > budget
+            if not over or self.cell >= self.coarsest:
+                break
+            self.cell = min(self.coarsest, self.cell * 1.05 * math.sqrt(len(surface.faces) / budget))
+        if budget and 4 * len(surface.faces) < budget and self.cell > self.base:
+            self.cell = max(self.base, 0.5 * self.cell)  # the next one: about 4x the faces, still under budget
         return surface
 
     def _once(self, x, speed):

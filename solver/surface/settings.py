@@ -29,16 +29,19 @@ CAMERA = Section('a simulated depth camera looking at the slime (its surface, re
                  'CameraInfo, optionally a PointCloud2 of what it sees, in its optical frame (+z forward, +x '
                  'right, +y down)', {
     'position': Field('vec3', 'where the camera is, m (world)'),
-    'look_at': Field('vec3', 'the point it looks at (world; image up is toward +z); or give orientation', None,
-                     nullable=True),
+    'look_at': Field('vec3', 'the point it looks at (world); or give orientation', None, nullable=True),
+    'up': Field('vec3', 'with look_at: the world direction that is up in the image (looking straight down, give '
+                'another, e.g. [0, 1, 0])', (0.0, 0.0, 1.0)),
     'orientation': Field('vec4', 'its rotation world <- optical frame, quaternion [w, x, y, z]; or give look_at',
                          None, nullable=True),
     'width': Field('int', 'image width, pixels', 320, low=1),
     'height': Field('int', 'image height, pixels', 240, low=1),
     'fx': Field('float', 'focal length along x, pixels', 277.0, low=0.0, open_low=True),
     'fy': Field('float', 'focal length along y, pixels', 277.0, low=0.0, open_low=True),
-    'cx': Field('float', 'principal point x, pixels (null: the image centre)', None, nullable=True),
-    'cy': Field('float', 'principal point y, pixels (null: the image centre)', None, nullable=True),
+    'cx': Field('float', 'principal point x, pixels (null: the image centre, (width - 1) / 2: pixel centres are '
+                'at whole coordinates, as in CameraInfo)', None, nullable=True),
+    'cy': Field('float', 'principal point y, pixels (null: the image centre, (height - 1) / 2)', None,
+                nullable=True),
     'near': Field('float', 'nearest depth seen, m', 0.05, low=0.0, open_low=True),
     'far': Field('float', 'furthest depth seen, m', 10.0, low=0.0, open_low=True),
     'rate': Field('float', 'images per simulated second', 10.0, low=0.0, open_low=True, high=1000.0),

@@ -38,23 +38,31 @@ class Due:
         return due
 
 
+def checked_camera(params, source):
+    """(intrinsics, position, orientation) of a camera block (settings.CAMERA); SceneError naming `source` (the
+    scene or camera file) and the problem. What a batch spec checks before any job runs."""
+    from . import camera
+    try:
+        intrinsics = camera.check_intrinsics(
+            params.width, params.height, params.fx, params.fy,
+            (params.width - 1) / 2 if params.cx is None else params.cx,
+            (params.height - 1) / 2 if params.cy is None else params.cy, params.near, params.far)
+        if (params.look_at is None) == (params.orientation is None):
+            raise camera.CameraError('give the camera either look_at (a point) or orientation (a quaternion)')
+        q = params.orientation if params.look_at is None else camera.look_at(params.position, params.look_at,
+                                                                              params.up)
+        return (intrinsics, *camera.check_pose(params.position, q))
+    except camera.CameraError as exc:
+        raise SceneError(f'{source}: camera: {exc}') from None
+
+
 class Camera:
-    """A scene's camera block, checked: its pose (movable by command_pose), intrinsics, noise and rate."""
+    """A camera block, checked: its pose (movable by command_pose), intrinsics, noise and rate."""
 
     def __init__(self, params, source):
         from . import camera
         self._camera = camera
-        try:
-            self.intrinsics = camera.check_intrinsics(
-                params.width, params.height, params.fx, params.fy,
-                params.width / 2 if params.cx is None else params.cx,
-                params.height / 2 if params.cy is None else params.cy, params.near, params.far)
-            if (params.look_at is None) == (params.orientation is None):
-                raise camera.CameraError('give the camera either look_at (a point) or orientation (a quaternion)')
-            q = params.orientation if params.look_at is None else camera.look_at(params.position, params.look_at)
-            self.position, self.orientation = camera.check_pose(params.position, q)
-        except camera.CameraError as exc:
-            raise SceneError(f'{source}: camera: {exc}') from None
+        self.intrinsics, self.position, self.orientation = checked_camera(params, source)
         self.noise = camera.Noise(**params.noise)
         self.rng = np.random.default_rng(params.noise.seed)
         self.points, self.frame_id = params.points, params.frame_id
@@ -78,8 +86,9 @@ class Views:
     """The scene's surface and camera for one model. `surface_rate`: reconstructions per simulated second
     published with the frames (0: only when the camera needs one); `seconds`: wall time spent, by part."""
 
-    def __init__(self, scene, model, surface_rate=None, camera=None):
-        """`camera`: a camera block (settings.CAMERA) in place of the scene's."""
+    def __init__(self, scene, model, surface_rate=None, camera=None, camera_source=None, with_camera=True):
+        """`camera`: a camera block (settings.CAMERA) in place of the scene's, read from `camera_source` (the file
+        its errors name); with_camera False: no camera at all (a run that records no images)."""
         from .reconstruct import Reconstructor
         settings = scene.surface if scene.surface is not None else check_section({}, SURFACE, scene.source,
                                                                                  'surface')
@@ -87,8 +96,9 @@ class Views:
         if surface_rate is None:  # the scene's own: its surface block's rate, or none (a camera's surface only)
             surface_rate = scene.surface.rate if scene.surface is not None else 0.0
         self.surface_due = Due(surface_rate)
-        camera = camera if camera is not None else scene.camera
-        self.camera = Camera(camera, scene.source) if camera is not None else None
+        source = camera_source if camera is not None else scene.source
+        camera = (camera if camera is not None else scene.camera) if with_camera else None
+        self.camera = Camera(camera, source) if camera is not None else None
         self.camera_due = Due(camera.rate if camera is not None else 0.0)
         self.seconds = {'surface': 0.0, 'camera': 0.0}
         self.made = {'surface': 0, 'camera': 0}

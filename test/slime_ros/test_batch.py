@@ -70,6 +70,7 @@ def test_grid_times_seeds_with_stable_ids(tmp_path):
     ({'seeds': []}, r'seeds: a non-empty list'),
     ({'base': 'nowhere.yaml'}, r"base: 'nowhere.yaml' does not exist"),
     ({'record': {'surface': 'obj'}}, r'record.surface: npz or ply'),
+    ({'jobs': [{'camera': {'position': [0, 0, 1], 'look_at': [0, 0, 1]}}]}, r'camera: target .* is the camera position'),
 ])
 def test_a_bad_spec_is_refused_before_anything_runs(tmp_path, data, message):
     path = spec(tmp_path, **data)

@@ -12,6 +12,7 @@ from std_msgs.msg import String
 from visualization_msgs.msg import Marker
 
 from rosgraph import Inbox, set_parameter, spin_until, statuses
+from simhelpers import rrd_rows
 from slime_ros.topics.camera_messages import image_to_array
 from slime_ros.topics.outputs import LATCHED
 from slime_ros.topics.surface_messages import decoded_mesh
@@ -32,9 +33,10 @@ def test_surfaces_and_depth_images_come_out_and_decode(ros, sim_node, tmp_path):
     info = Inbox(ros, CameraInfo, '/slime_sim/camera/camera_info')
     sim_node('surface_rate:=20.0', camera_file(tmp_path))
     assert spin_until(ros, lambda: len(surfaces.items) >= 3 and depth.items and info.items)
-    vertices, faces, _ = decoded_mesh(surfaces.items[-1])
+    vertices, faces, _ = decoded_mesh(surfaces.items[0])  # the first: the ball before it lands and spreads thin
     mesh = trimesh.Trimesh(vertices, faces, process=False)
-    assert mesh.is_watertight and 0.8 < mesh.volume / (257 * 1e-6) < 1.2  # the small ball: 257 particles
+    assert mesh.is_watertight and 0.85 < mesh.volume / (257 * 1e-6) < 1.15  # the small ball: 257 particles
+    assert all(trimesh.Trimesh(*decoded_mesh(m)[:2], process=False).is_watertight for m in surfaces.items)
     image = image_to_array(depth.items[-1])
     assert image.shape == (48, 64) and np.isfinite(image).sum() > 30
     assert 0.24 < np.nanmin(image) < 0.3  # its near side, 0.3 m away less its 4 cm radius
@@ -46,7 +48,7 @@ def test_a_camera_moved_by_another_node_sees_from_there_and_a_bad_pose_is_refuse
     where = Inbox(ros, PoseStamped, '/slime_sim/camera/pose')
     status = Inbox(ros, String, '/slime_sim/status', LATCHED)
     poses = ros.create_publisher(PoseStamped, 'camera/pose', 10)
-    sim_node(camera_file(tmp_path))
+    sim_node(camera_file(tmp_path), 'status_every:=100')
     assert spin_until(ros, lambda: depth.items)
     further = PoseStamped()
     further.header.frame_id = 'world'
@@ -63,8 +65,28 @@ def test_a_camera_moved_by_another_node_sees_from_there_and_a_bad_pose_is_refuse
     poses.publish(bad)
     assert spin_until(ros, lambda: statuses(status, 'camera_rejected'))
     assert 'position' in statuses(status, 'camera_rejected')[0]['reason']
+    elsewhere = PoseStamped()
+    elsewhere.header.frame_id = 'base_link'
+    elsewhere.pose.orientation.w = 1.0
+    for _ in range(20):  # a stream of them: counted, ~/status told once a status period
+        poses.publish(elsewhere)
+        spin_until(ros, lambda: False, 0.01)
+    assert spin_until(ros, lambda: statuses(status, 'running')[-1].get('camera_poses', {}).get('rejected') == 21)
+    assert len(statuses(status, 'camera_rejected')) < 21
+    assert any("frame 'base_link'" in s['reason'] for s in statuses(status, 'camera_rejected'))
     seen = len(where.items)
     assert spin_until(ros, lambda: len(where.items) > seen + 2) and where.items[-1].pose.position.y == -0.6
+
+
+def test_a_camera_only_node_records_a_rerun_layout_that_shows_the_particles(ros, sim_node, tmp_path):
+    from rerun.chunk import RrdReader
+    proc = sim_node(camera_file(tmp_path), f'record_rrd:={tmp_path / "run.rrd"}', 'max_steps:=30')
+    assert proc.wait(timeout=120) == 0
+    reader = RrdReader(str(tmp_path / 'run.rrd'))
+    (blueprint,) = reader.blueprints()
+    names = {n for c in reader.stream(store=blueprint).collect().stream() for n in c.to_record_batch().schema.names}
+    assert 'EntityBehavior:visible' not in names  # no surface drawn: the particles are not hidden
+    assert '/camera/depth' in rrd_rows(tmp_path / 'run.rrd')
 
 
 def test_surface_rate_is_live_and_a_node_started_without_one_refuses_it(ros, sim_node, tmp_path):

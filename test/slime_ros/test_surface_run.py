@@ -66,7 +66,7 @@ def test_the_log_has_the_surface_markers_and_the_depth_camera(run):
     image = np.frombuffer(bytes(depth[-1].data), '<f4').reshape(48, 64)
     assert depth[-1].encoding == '32FC1' and np.isnan(image).any() and np.isfinite(image).sum() > 50
     assert 0.25 < np.nanmin(image) < 0.35  # the ball's near side from 0.35 m, less its radius
-    assert info[-1].k[0] == 55.0 and info[-1].k[2] == 32.0 and info[-1].header.frame_id == 'slime_camera'
+    assert info[-1].k[0] == 55.0 and info[-1].k[2] == 31.5 and info[-1].header.frame_id == 'slime_camera'  # centred
     assert points[-1].width == np.isfinite(image).sum() and pose[-1].pose.position.y == pytest.approx(-0.35)
 
 
@@ -101,9 +101,31 @@ def test_the_log_converts_to_rerun_with_the_surface_and_the_camera(run, tmp_path
     assert sum(b.num_rows for b in meshes) == 6 and '/camera/depth' in rows
 
 
-def test_a_bad_camera_file_is_refused_naming_the_key(tmp_path, capsys):
+@pytest.mark.parametrize('keys,reason', [({'fx': 0.0}, 'camera.fx'), ({'look_at': CAMERA['position']}, 'target'),
+                                         ({'far': 0.01}, 'far')])
+def test_a_bad_camera_file_is_refused_naming_the_file_and_the_key(tmp_path, capsys, keys, reason):
     (tmp_path / 'watched.yaml').write_text(yaml.safe_dump(SCENE))
-    (tmp_path / 'camera.yaml').write_text(yaml.safe_dump({**CAMERA, 'fx': 0.0}))
+    (tmp_path / 'camera.yaml').write_text(yaml.safe_dump({**CAMERA, **keys}))
     code = runner.main([str(tmp_path / 'watched.yaml'), '--out', str(tmp_path / 'o'), '--no-progress', '--camera',
                         str(tmp_path / 'camera.yaml'), '--mcap', str(tmp_path / 'run.mcap')])
-    assert code == 2 and 'camera.fx' in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert code == 2 and reason in err and 'camera.yaml' in err, err
+
+
+def test_surfaces_as_ply_files_are_read_back_by_trimesh(tmp_path):
+    (tmp_path / 'watched.yaml').write_text(yaml.safe_dump({**SCENE, 'time': {'dt': 1 / 60, 'steps': 7}}))
+    assert runner.main([str(tmp_path / 'watched.yaml'), '--out', str(tmp_path / 'o'), '--no-progress',
+                        '--surface', 'ply', '--surface-rate', '10']) == 0
+    files = sorted((tmp_path / 'o' / 'surfaces').iterdir())
+    assert [f.name for f in files] == ['step_000001.ply', 'step_000006.ply']
+    mesh = trimesh.load(files[-1])
+    assert mesh.is_watertight and len(mesh.faces) > 100
+
+
+def test_a_scene_camera_renders_only_where_its_images_are_recorded(tmp_path):
+    (tmp_path / 'watched.yaml').write_text(yaml.safe_dump({**SCENE, 'camera': CAMERA, 'time': {'dt': 1 / 60,
+                                                                                              'steps': 6}}))
+    assert runner.main([str(tmp_path / 'watched.yaml'), '--out', str(tmp_path / 'o'), '--no-progress',
+                        '--surface']) == 0
+    import json
+    assert 'images' not in json.loads((tmp_path / 'o' / 'summary.json').read_text())['views']

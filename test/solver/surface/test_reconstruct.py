@@ -70,6 +70,17 @@ def test_a_face_budget_is_met_on_a_coarser_grid_and_the_mesh_stays_closed():
     s = r(x, np.zeros_like(x))
     assert len(s.faces) <= budget and s.cell > free.cell and as_mesh(s).is_watertight
     assert r.cell == s.cell  # kept: the next call starts on the grid that met the budget
+    small = sphere([0, 0, 0], 0.03, D)
+    for _ in range(3):  # a small body after it: the grid is refined back to the scene's, never past it
+        r(small, np.zeros_like(small))
+    assert r.cell == free.cell
+
+
+def test_a_budget_no_grid_can_meet_returns_the_coarsest_surface():
+    x = sphere([0, 0, 0], 0.07, D)
+    r = Reconstructor(check_section({'max_faces': 10}, PARAMS, '<test>', 'surface'), D, 1000.0)
+    s = r(x, np.zeros_like(x))
+    assert len(s.faces) > 10 and s.cell == pytest.approx(2.0 * D)  # MAX_CELL: over the budget, said by its size
 
 
 def test_vertices_carry_the_particles_speed():

@@ -17,8 +17,8 @@ CAMERA = {'position': [0.0, -0.4, 0.1], 'look_at': [0.0, 0.0, 0.05], 'width': 80
           'fy': 70.0, 'rate': 20.0}
 
 
-def run(steps, **top):
-    sc = scene(BALL, FALLING, dt=1 / 60, **top)
+def run(steps, effects=FALLING, **top):
+    sc = scene(BALL, effects, dt=1 / 60, **top)
     sim = Simulation(sc)
     views = Views(sc, sim.model)
     return views, [views.add(sim.step()) for _ in range(steps)]
@@ -78,6 +78,33 @@ def test_a_bad_camera_is_refused_naming_the_key(camera, reason):
     with pytest.raises(SceneError, match=reason):
         sc = scene(BALL, FALLING, dt=1 / 60, camera=camera)
         Views(sc, Simulation(sc).model)
+
+
+def test_the_default_principal_point_is_the_image_centre():
+    """An icosphere dead ahead (mirror-symmetric in x and z) fills a mask symmetric left-right and up-down:
+    cx, cy at (size - 1) / 2, the middle of pixel centres at whole coordinates."""
+    import trimesh
+    from solver.surface.reconstruct import Surface
+    from solver.surface.settings import CAMERA as BLOCK
+    from solver.schema import check_section
+    from solver.surface.views import Camera
+    ball = trimesh.creation.icosphere(subdivisions=3, radius=0.05)
+    v, f = np.asarray(ball.vertices), np.asarray(ball.faces)
+    surface = Surface(v, f, np.zeros(len(f), np.int64), np.zeros(len(v), np.float32), 0.01)
+    camera = Camera(check_section({**CAMERA, 'position': [0.0, -0.4, 0.0], 'look_at': [0.0, 0.0, 0.0]}, BLOCK,
+                                  '<test>', 'camera'), '<test>')
+    hit = np.isfinite(camera.image(surface).depth)
+    assert hit.sum() > 100 and (hit == hit[:, ::-1]).all() and (hit == hit[::-1, :]).all()
+
+
+def test_a_camera_looking_straight_down_takes_another_up():
+    down = {**CAMERA, 'position': [0.0, 0.0, 0.5], 'look_at': [0.0, 0.0, 0.0]}
+    with pytest.raises(SceneError, match='parallel'):
+        sc = scene(BALL, FALLING, dt=1 / 60, camera=down)
+        Views(sc, Simulation(sc).model)
+    views, frames = run(1, camera={**down, 'up': [0.0, 1.0, 0.0]})
+    depth = frames[0].reports['camera'].depth
+    assert 0.38 < np.nanmin(depth) < 0.41  # the ball's top, 11 cm up, from 0.5 m
 
 
 def test_a_scene_without_surface_or_camera_imports_none_of_them():
