@@ -244,7 +244,7 @@ class SimNode(Node):
         self.outputs = StepOutputs(self.get_parameter('frame_id').value, colliders=shapes)
         self.commands = {'accepted': 0, 'rejected': 0}  # collider poses and twists
         self.commands_rejected = deque(maxlen=HISTORY)
-        self.refused_at = {}  # collider name (or 'camera') -> the step of its last *_rejected status
+        self.refused_at = {}  # 'collider <name>' or 'camera' -> the step of its last *_rejected status
         self.camera_poses = {'accepted': 0, 'rejected': 0}
         self._subscribe_colliders(shapes)
         if self.views is not None and self.views.camera is not None:
@@ -423,7 +423,7 @@ class SimNode(Node):
             self._refuse('camera', f'could not be used: {exc!r}', 'camera_rejected', self.camera_poses)
 
     def _refuse_command(self, name, kind, reason):
-        self._refuse(name, reason, 'collider_rejected', self.commands, collider=name, kind=kind)
+        self._refuse(f'collider {name}', reason, 'collider_rejected', self.commands, collider=name, kind=kind)
 
     def _refuse(self, key, reason, event, counts, **fields):
         """Count and keep the reason; ~/status gets the first refusal of each collider (or the camera) in each

@@ -478,6 +478,25 @@ def test_sigint_at_any_moment_of_start_up_exits_0_without_a_traceback(tmp_path, 
     assert 'stopped before the first step' in out or ' steps of ' in out, out
 
 
+def test_a_stop_swallowed_by_a_finalizer_is_raised_again_where_it_stops_the_start_up():
+    """numba's JIT runs finalizers and C callbacks; a signal handled inside one cannot leave it (Python prints
+    "Exception ignored" and carries on): the Stop must come again outside, and nothing be printed."""
+    code = ('from slime_ros.ros.sim_node import Signals\n'
+            'signals = Signals()\n'
+            'class Finalized:\n'
+            '    def __del__(self):\n'
+            '        signals._handle(2, None)\n'
+            'try:\n'
+            '    Finalized()\n'
+            '    for _ in range(10 ** 8):\n'
+            '        pass\n'
+            "    print('went on starting')\n"
+            'except Signals.Stop:\n'
+            "    print('stopped')\n")
+    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, timeout=120)
+    assert out.stdout == 'stopped\n' and out.stderr == '', out.stderr
+
+
 def test_a_second_sigint_while_shutting_down_is_ignored_and_the_log_is_finished(ros, tmp_path, nodes):
     from slime_ros.logs.mcap_log import summarize
     status, clouds, pub = running_node(ros, tmp_path, nodes, f'record_mcap:={tmp_path / "run.mcap"}',
