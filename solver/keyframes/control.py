@@ -39,7 +39,7 @@ from ..metrics import chamfer
 from ..rates import share_of_time
 from ..rotation import extract_rotation, rotation_matrix
 from ..state import Kept
-from .arrival import ARRIVE_AT_REST, POSE_LEAD, Arrival, steer_shape
+from .arrival import ARRIVE_AT_REST, POSE_LEAD, Arrival, push_back, steer_shape
 from .bounds import Bounds, max_distance, shape_reach
 from .correspondence import correspond
 from .keyframe import KeyframeError, check_method
@@ -139,14 +139,28 @@ def _axis_angle(rot):
     return axis / norm * angle if norm > 1e-12 else np.zeros(3)
 
 
+def _coast(error, u, gap, share):
+    """The pose's velocity error without `share` of the braking of a body that moves toward its keyframe (along
+    `gap`) faster than the aim asks: the fall it is in gets it there; the window brakes it."""
+    distance = np.linalg.norm(gap)
+    if distance == 0.0:
+        return error
+    toward = gap / distance
+    along = float(error @ toward)
+    if along < 0.0 and float(u @ toward) > 0.0:
+        return error - share * along * toward
+    return error
+
+
 POSE_HORIZON = 0.02  # s: the pose is steered to arrive over at least this long, however close t_key is
 # s: an expected lateness within this (or one output step) is not announced: the estimate counts from rest, and a
 # body already on its way gets there sooner
 LATE_MARGIN = 0.02
 # a segment whose pose move (the centroid's way plus the turn at the body's rim) takes more than this share of
 # its time even at the control's bounds is steered at full gain from its start, not ramped in as s^2: a turn
-# left for the end would need more than the bounds allow (the 90-degree turn: 3.7 spacings at its time, ramped)
-HURRY_SHARE = 1.0 / 3.0
+# left for the end would need more than the bounds allow (the 90-degree turn: 3.7 spacings at its time, ramped).
+# s^k's gain sums to 1 / (k + 1) of the segment: an eased ramp (liveliness) falls back to s^2 when it would not do
+RAMP_POWER = 2.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -156,6 +170,7 @@ class Segment:
     t0: float         # when it began, s
     t_key: float      # the keyframe's target time, s
     method: str
+    first: bool       # no keyframe came before it: the body is as the scene left it (falling, flowing)
 
 
 @dataclass(frozen=True, eq=False)
@@ -177,8 +192,8 @@ class Controller:
 
     def __init__(self, params, model, state, dt, limits, steerable, guard_speed):
         self.guard_speed = guard_speed  # the health check's speed bound, m/s: the control stays well below it
-        self._use(params)
         self.model, self.state, self.dt = model, state, dt
+        self._use(params)
         self.steerable = steerable  # the effect whose reference the method `reference` moves, or None
         self.schedule = Schedule(model.count, model.spacing, dt, limits)
         self.pairing = None       # pairing(source, target, principal) -> job (done(), result()), or in the step
@@ -190,11 +205,12 @@ class Controller:
         self.pose = np.zeros((12, 3))   # scratch of _pose_error
         self.dv_physics = np.zeros_like(state.x)  # scratch: dv before the control changed it
         self.agreement = np.zeros(3)            # running sums of _change_agreement
+        self.push = np.zeros((2, 3))            # scratch of arrival.push_back
         self.current = None       # the Segment being steered
         self.finished = set()     # schedule entries whose segment is over
         self.late = None          # while the current keyframe cannot be reached on time: when it can, s
         self._reported = False
-        self._hurry = None
+        self._ramp_power = None
         self.key_tree = None
         self.metrics = {}
         for kept in (Kept('keyframes.targets', self.targets, 0, rolled_back=False),
@@ -221,13 +237,17 @@ class Controller:
         self._release('cleared')
 
     def restart(self, params):
-        """New control parameters; the next step starts the segment again with them."""
+        """New control parameters; the next step starts the segment again with them (a change of liveliness
+        alone goes on with the segment, at the new setting from the next substep)."""
+        changed = {k for k in params if params[k] != self.params[k]}
         self._use(params)
-        self.current = None
+        if changed - {'liveliness'}:
+            self.current = None
 
     def _use(self, params):
         self.params = params
-        self.arrival = Arrival(params) if params.arrival == 'on_time' else None  # None: equation 4 alone
+        on_time = params.arrival == 'on_time' and params.liveliness < 1.0
+        self.arrival = Arrival(params, self.model.spacing) if on_time else None  # None: equation 4 alone
         self.bounds = Bounds.of(params, self.guard_speed)
 
     def _release(self, reason):
@@ -261,10 +281,10 @@ class Controller:
         self.key_tree = cKDTree(world)
         kf = entry.keyframe
         t_key = kf.target_time(dt)
-        self.current = Segment(entry, max(t_prev, state.time), t_key, kf.method or self.params.method)
+        self.current = Segment(entry, max(t_prev, state.time), t_key, kf.method or self.params.method, t_prev == 0.0)
         self.late = None
         self._reported = False  # its KeyframeReached event
-        self._hurry = None      # whether its pose is steered at full gain from the start (HURRY_SHARE)
+        self._ramp_power = None  # its pose ramp s^k: k = 0 steers at full gain from the start (RAMP_POWER)
         origin = position + rotation_matrix(kf.orientation) @ np.asarray(entry.info['mesh_origin'])
         self.events.append(KeyframeStarted(kf.id, t_key, kf.mesh, kf.scale, tuple(float(c) for c in position),
                                            tuple(kf.orientation), state.in_step0_order(self.targets), entry.outline,
@@ -375,7 +395,13 @@ class Controller:
     def before_substep(self, substep):
         """Steer the reference to where equation 4 has it at the end of this substep."""
         if self.current is not None and self.current.method == 'reference':
-            self.steerable.steer_reference(self.targets, self._progress(substep.h))
+            ease = self._ease()
+            self.steerable.steer_reference(self.targets, self._progress(substep.h) ** ease)
+
+    def _ease(self):
+        """The exponent of equation 4's progress (the pose ramp's is twice it): the dial's on the first segment,
+        whose body the scene left free to fall and squash; 1 after a keyframe, from which the body moves on."""
+        return self.arrival.dial.ease if self.arrival is not None and self.current.first else 1.0
 
     def _progress(self, h):
         """s = (t - t0) / (t_key - t0) at the end of the substep being taken (length h), in [0, 1]."""
@@ -408,24 +434,34 @@ class Controller:
         if remaining <= 0.0 and self._steered_late():
             remaining = self.late - state.time  # past its time, late: aim at the soonest the bounds allow
         du, dw = np.zeros(3), np.zeros(3)
-        lead, aim = 1.0, max(remaining, POSE_HORIZON)
+        lead, aim, ease, ramp = 1.0, max(remaining, POSE_HORIZON), 1.0, 0.0
         if self.arrival is not None:
+            dial = self.arrival.dial
             soonest = max(POSE_HORIZON, ARRIVE_AT_REST * h)  # never past the keyframe within one substep
             ramp = self.arrival.ramp(self.current.t_key - state.time)
             if ramp > 0.0:  # before the window: nothing to steer
                 reach = shape_reach(state.x, self.targets, c, ct, self.rot)
-                k_pos, k_vel = self.arrival.shape_gains(h, remaining, max(remaining, soonest), ramp,
-                                                        reach / bounds.speed)
-                steer_shape(state.x, state.v, dv, self.targets, c, ct, self.rot, u, omega, k_pos, k_vel)
-            du -= ramp * self.pose[10]  # gravity's pull on the centre of mass
+                gains = self.arrival.shape_gains(h, remaining, self.arrival.shape_aim(remaining, h, soonest), ramp,
+                                                 reach / bounds.speed)
+                steer_shape(state.x, state.v, dv, self.targets, c, ct, self.rot, u, omega, *gains)
+                if gains[3] > 0.0:  # gated gains push and turn the body a little: take that off again
+                    du, dw = push_back(state.mass, state.x, c, inertia, self.dv_physics, dv, self.push)
+            du -= ramp * dial.strength * self.pose[10]  # gravity's pull on the centre of mass
             # the pose velocity follows its aim with the lag pose_time: aim to arrive at rest earlier
-            lead, aim = ARRIVE_AT_REST, max(remaining - POSE_LEAD * p.pose_time, soonest)
+            lead = dial.pose_lead
+            aim = max(remaining - (lead - 1.0) * POSE_LEAD * p.pose_time, soonest)
+            ease = self._ease()
         if p.steer_pose:
-            if self._hurry is None:  # decided once, at the segment's first substep
+            if self._ramp_power is None:  # decided once, at the segment's first substep
                 distance = float(np.linalg.norm(ct - c)) + float(np.linalg.norm(_axis_angle(self.rot))) * radius
-                self._hurry = bounds.travel_time(distance) > HURRY_SHARE * remaining
-            gain = share_of_time(h, p.pose_time) * (1.0 if self._hurry else self._progress(h) ** 2)
-            steer_u, steer_w = bounds.rigid_change(u, omega, gain * (lead * (ct - c) / aim - u),
+                needs = bounds.travel_time(distance)
+                fits = [k for k in (RAMP_POWER * ease, RAMP_POWER) if needs <= (1.0 / (k + 1.0)) * remaining]
+                self._ramp_power = fits[0] if fits else 0.0
+            gain = share_of_time(h, p.pose_time) * self._progress(h) ** self._ramp_power
+            error = lead * (ct - c) / aim - u
+            if ramp == 0.0 and self.arrival is not None and self.arrival.dial.lively > 0.0:
+                error = _coast(error, u, ct - c, self.arrival.dial.lively)
+            steer_u, steer_w = bounds.rigid_change(u, omega, gain * error,
                                                    gain * (lead * _axis_angle(self.rot) / aim - omega), radius, h)
             du += steer_u
             dw += steer_w

@@ -29,6 +29,11 @@ CONTROL = Section('keyframe control: how the body is steered toward its keyframe
     'arrival': Field('choice', 'reference: on_time steers the shape and pose in the last arrival_window so that '
                      'the body reaches the keyframe at its time, at rest, and holds it against gravity; paper: '
                      'equation 4 and the pose steering alone', 'on_time', choices=('on_time', 'paper')),
+    'liveliness': Field('float', 'on_time: one dial from arriving exactly and at rest (0) to equation 4 alone (1, as '
+                        'arrival: paper): toward 0.5 the reference and the pose are steered later (the fall and '
+                        'the impact left to the physics), the body arrives with its own motion and the hold rings '
+                        'longer; from 0.5 to 1 the on-time steering fades out (config/scenes/default.yaml: 0.5)', 0.0, low=0.0, high=1.0,
+                        tested=(0.0, 1.0)),
     'arrival_window': Field('float', 'on_time: the shape steering ramps in (as the square of the time spent in '
                             'it) over this long before each keyframe, s; longer follows more surely, shorter '
                             'leaves more of the motion free', 0.2, low=0.0, high=10.0, tested=(0.02, 1.0)),
