@@ -23,6 +23,9 @@ slime_sim:
     control_beta: -1.0
     # Direct speed k in m/s (equation 2), in (0, 100]; -1 = the scene's. Live.
     control_speed: -1.0
+    # Arrival liveliness in [0, 1] (0: exact and at rest; 1: equation 4 alone); -1 = the scene's. Live:
+    # from the next step, the segment under way goes on; the running status shows the one in force.
+    control_liveliness: -1.0
     # Simulated seconds per wall second (the step timer runs on the steady clock): 0 = as fast as
     # possible, else in [0.001, 100]. Live.
     real_time_factor: 1.0

@@ -64,7 +64,8 @@ from solver.threads import Tuner
 
 # parameters that are scene keys: -1 (or '' for the method) means the scene's value, else the key's range
 SCENE_KEYS = {'alpha': TOP.keys['alpha'], 'control_method': CONTROL.keys['method'],
-              'control_beta': CONTROL.keys['beta'], 'control_speed': CONTROL.keys['speed']}
+              'control_beta': CONTROL.keys['beta'], 'control_speed': CONTROL.keys['speed'],
+              'control_liveliness': CONTROL.keys['liveliness']}
 SCENE_VALUED = tuple(SCENE_KEYS)
 MIN_RTF = 1e-3             # slower than this, a step would wait longer than half an hour at dt = 2 s
 CATCH_UP = 4               # most steps one timer tick takes to catch up with the clock (markers wait no longer)
@@ -135,6 +136,8 @@ def parameters():
         ('control_method', '', _scene_key('control_method', 'keyframe method')),
         ('control_beta', -1.0, _scene_key('control_beta', 'blend beta, equation 3')),
         ('control_speed', -1.0, _scene_key('control_speed', 'direct speed k, m/s, equation 2')),
+        ('control_liveliness', -1.0, _scene_key('control_liveliness', 'arrival: 0 exact and at rest, 1 equation 4 '
+                                                'alone (the slime\'s own motion kept between)')),
         ('real_time_factor', 1.0, d(f'simulated seconds per wall second; 0 = as fast as possible, else at least '
                                     f'{MIN_RTF:g}', low=0.0, high=100.0)),
         ('max_steps', 0, d('stop after this many steps (0 = run until shut down)', low=0, high=10**9, integer=True)),
@@ -285,7 +288,7 @@ class SimNode(Node):
         if 'alpha' in values:
             changes['alpha'] = _scene_value('alpha', values['alpha'])
             self.sim.check_alpha(changes['alpha'])
-        for name in ('control_method', 'control_beta', 'control_speed'):
+        for name in ('control_method', 'control_beta', 'control_speed', 'control_liveliness'):
             if name in values:
                 key = name[len('control_'):]
                 value = _scene_value(name, values[name])
@@ -558,7 +561,8 @@ class SimNode(Node):
         self._tick_started = now
         self.status('running', steps_per_second=rate, real_time_factor=achieved, real_time_factor_asked=self.rtf,
                     behind_seconds=max(0.0, behind), max_speed=float(frame.fields['speed'].max()),
-                    weights=self.sim.weights(), keyframes_loading=len(self.loading), **frame.metrics,
+                    weights=self.sim.weights(), keyframes_loading=len(self.loading),
+                    liveliness=self.sim.control_settings(['liveliness'])['liveliness'], **frame.metrics,
                     **_collider_status(frame, self.sim.model.spacing, self.commands),
                     **({'camera_poses': dict(self.camera_poses)} if self.views is not None and self.views.camera else {}))
         if behind > BEHIND_STEPS * self.sim.dt:

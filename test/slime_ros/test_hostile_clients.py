@@ -175,13 +175,17 @@ def set_atomically(ros, **values):
     return future.result().result
 
 
-def latest_weights(ros, status):
+def latest_status(ros, status):
     # twice: the first wait may only drain statuses queued while the parameter call was pending (published
     # before the change); the second gets ones published after it
     for _ in range(2):
         count = len(statuses(status, 'running'))
         assert spin_until(ros, lambda: len(statuses(status, 'running')) >= count + 2)
-    return statuses(status, 'running')[-1]['weights']
+    return statuses(status, 'running')[-1]
+
+
+def latest_weights(ros, status):
+    return latest_status(ros, status)['weights']
 
 
 def weights_become(ros, status, sph):
@@ -202,11 +206,18 @@ def test_parameters_are_all_or_nothing_and_minus_one_restores_the_scene(ros, tmp
     assert weights_become(ros, status, 1.0)
     assert set_atomically(ros, alpha=-1.0).successful
     assert weights_become(ros, status, 0.2)  # the scene's again
+    assert latest_status(ros, status)['liveliness'] == 0.0  # the scene has no control block: the key's default
+    assert set_atomically(ros, control_liveliness=0.25).successful
+    assert spin_until(ros, lambda: statuses(status, 'running')[-1]['liveliness'] == 0.25, 30)
+    assert set_atomically(ros, control_liveliness=-1.0).successful
+    assert spin_until(ros, lambda: statuses(status, 'running')[-1]['liveliness'] == 0.0, 30)
     for name, value, words in [('alpha', -0.5, "alpha must be -1 (the scene's) or in [0, 1]"),
                                ('real_time_factor', 1e-9, 'real_time_factor must be 0'),
                                ('real_time_factor', 2e-13, 'real_time_factor must be 0'),
                                ('control_speed', -0.5, 'control_speed must be -1'),
-                               ('control_beta', -0.5, 'control_beta must be -1')]:
+                               ('control_beta', -0.5, 'control_beta must be -1'),
+                               ('control_liveliness', -0.5, "control_liveliness must be -1 (the scene's) or in [0, 1]"),
+                               ('control_liveliness', float('nan'), 'control_liveliness')]:
         result = set_atomically(ros, **{name: value})
         assert not result.successful and words in result.reason, (name, result.reason)
     before = len(clouds.times)
