@@ -1,7 +1,8 @@
 """The paper's experiment, one command: the default body toward keyframes of
 several shapes and motions, with no control, direct, blend (beta 0.1, 0.3,
-0.5, 0.7) and reference control (arriving on time, the default, and as the
-paper has it, equation 4 alone).
+0.5, 0.7) and reference control (arriving on time at the scene's
+control.liveliness, the default; exact, at liveliness 0; and as the paper has
+it, equation 4 alone).
 
     .venv/bin/python scripts/paper_experiment.py [--out docs/paper_experiment] [--quick]
 
@@ -37,7 +38,7 @@ from solver.schema import Params  # noqa: E402
 from solver.simulation import Simulation  # noqa: E402
 
 METHODS = [('none', {}), ('direct', {}), *[(f'blend {b}', {'beta': b}) for b in (0.1, 0.3, 0.5, 0.7)],
-           ('reference', {}), ('reference paper', {'arrival': 'paper'}), ('direct k 0.5', {'speed': 0.5}),
+           ('reference', {}), ('reference exact', {'liveliness': 0.0}), ('reference paper', {'arrival': 'paper'}), ('direct k 0.5', {'speed': 0.5}),
            ('blend 0.7 k 0.5', {'beta': 0.7, 'speed': 0.5})]
 SNAPSHOTS = (0.0, 0.125, 0.25, 0.375, 0.5)  # s
 HOLD = 1.0    # s the star variant runs on after its keyframe: what hold keeps
@@ -70,6 +71,13 @@ def variants(scene):
                                                replace(star, id='star', time=t + 0.3),
                                                kf('torus', 'torus.stl', t + 0.6, 0.059)]), t + 0.6 + AFTER)}
     return out
+
+
+def quick_scene(scene):
+    """The scene with a 6 cm ball and its first keyframe fitted to it: --quick, in seconds."""
+    body = scene.bodies[0]
+    return replace(scene, bodies=[Params(body, radius=0.06, center=(0.0, 0.0, 0.1))],
+                   keyframes=[replace(scene.keyframes[0], fit_volume=True, position=(0.0, 0.0, 0.02))])
 
 
 def run(scene, method, extra, seconds):
@@ -183,9 +191,7 @@ def main():
     args = p.parse_args()
     scene = load_scene(args.scene)
     if args.quick:
-        body = scene.bodies[0]
-        scene = replace(scene, bodies=[Params(body, radius=0.06, center=(0.0, 0.0, 0.1))],
-                        keyframes=[replace(scene.keyframes[0], fit_volume=True, position=(0.0, 0.0, 0.02))])
+        scene = quick_scene(scene)
     os.makedirs(args.out, exist_ok=True)
     todo = variants(scene)
     if args.quick:

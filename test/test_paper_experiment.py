@@ -27,14 +27,14 @@ def test_quick_experiment_writes_csv_and_figures(tmp_path):
     summary = list(csv.DictReader(open(tmp_path / 'summary.csv')))
     methods = [row['method'] for row in summary]
     assert methods == ['none', 'direct', 'blend 0.1', 'blend 0.3', 'blend 0.5', 'blend 0.7', 'reference',
-                       'reference paper', 'direct k 0.5', 'blend 0.7 k 0.5']
+                       'reference exact', 'reference paper', 'direct k 0.5', 'blend 0.7 k 0.5']
     rms = {row['method']: float(row['rms_spacings']) for row in summary}
     assert rms['reference'] < 0.25 * rms['none']  # the controls do follow the keyframe
-    assert rms['reference'] < rms['reference paper']  # arriving on time beats equation 4 alone
+    assert max(rms['reference'], rms['reference exact']) < rms['reference paper']  # on time beats equation 4 alone
     motion = {row['method']: float(row['motion_kept']) for row in summary}
     assert motion['none'] == 1.0 and all(0.0 <= m <= 1.0 for m in motion.values())
     rows = list(csv.DictReader(open(tmp_path / 'rms.csv')))
-    assert len(rows) == 10 * 48  # 0.5 s and the 0.3 s after at 1/60 s
+    assert len(rows) == 11 * 48  # 0.5 s and the 0.3 s after at 1/60 s
     for name in ('fig3_rms.png', 'fig4_snapshots.png'):
         assert (tmp_path / name).read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
 
@@ -53,7 +53,7 @@ JITTER = 1e-7  # m: a few float32 ulps of a position (3e-8 m at 0.25 m), the siz
 
 @pytest.mark.slow
 @pytest.mark.parametrize('name, seed', [(name, 0) for name in VARIANTS] + [('turn 90', 1), ('turn 90', 2)])
-def test_reference_arrives_within_a_spacing_at_every_keyframe_of_every_variant(name, seed):
+def test_reference_arrives_within_a_quarter_spacing_at_every_keyframe_of_every_variant(name, seed):
     """The default body (10k particles) under the default control: docs/keyframes.md's table, 'reference' rows; the
     case that sat at the edge of the health check once (the 90-degree turn) also from starts jittered by a
     rounding's size, each of which must arrive as surely."""
@@ -69,5 +69,19 @@ def test_reference_arrives_within_a_spacing_at_every_keyframe_of_every_variant(n
             if isinstance(event, KeyframeReached):
                 reached[event.keyframe] = event.rms_spacings
     assert set(reached) == set(steps.values())
-    assert max(reached.values()) < 1.0, reached
+    assert max(reached.values()) < 0.25, reached  # the issue's bound at the default liveliness (0.08-0.19 measured)
     assert not [e for e in events if e.kind in ('keyframe_late', 'keyframe_unreachable', 'warning')], events
+
+
+@pytest.mark.slow
+def test_the_default_dial_keeps_the_slimes_motion_on_the_star():
+    """The default scene's liveliness on its star (docs/keyframes.md's frontier): motion kept before the keyframe
+    at least 0.8 and jiggle after it at least 0.5 of the uncontrolled body's, as the issue asks, where the exact
+    arrival (liveliness 0) keeps less of both."""
+    module = experiment()
+    scene, seconds = VARIANTS['star']
+    free = module.run(scene, 'none', {}, seconds)
+    lively = module.measures(module.run(scene, 'reference', {}, seconds), free)
+    exact = module.measures(module.run(scene, 'reference', {'liveliness': 0.0}, seconds), free)
+    assert lively['motion_kept'] >= 0.8 and lively['jiggle'] >= 0.5, lively
+    assert exact['motion_kept'] < lively['motion_kept'] and exact['jiggle'] < lively['jiggle'], exact
