@@ -2,9 +2,11 @@
 # dropped on the floor, should lie there as a five-pointed star (the paper's
 # figure 4). Method (ii): the shape-matching reference moves toward the star,
 # and (control.arrival: on_time, the default) the body is steered in its last
-# 0.2 s to arrive on time, at rest, and held there. Stepped by the large-step
-# integrator (two substeps per 1/60 s); default_explicit.yaml is the same slime
-# on the explicit reference integrator, which every accuracy figure is measured against.
+# 0.175 s to arrive on time with its own motion (control.liveliness 0.5), and
+# held there. Stepped by the large-step integrator (two substeps per 1/60 s);
+# default_explicit.yaml is the same slime on the explicit reference
+# integrator, which every accuracy figure is measured against, arriving
+# exactly and at rest (liveliness 0, as the accuracy figures were taken).
 name: slime to star
 spacing: 0.01
 density: 1000.0
@@ -34,6 +36,9 @@ keyframes:
 control:
   method: reference
   after_last: hold
+  # 0: arrive exactly and at rest; 1: equation 4 alone. 0.5 keeps the fall, the squash and the wobble (motion
+  # kept 0.84 and jiggle 0.63 of the free body's on this star) and still arrives within 0.25 spacings
+  liveliness: 0.5
   # the control corrects once per substep and the physics pushes back within it: at 2 substeps it pulls
   # harder than the explicit reference's 0.0189824 and 0.01 s so that the body arrives and holds as that does
   pose_time: 0.017
