@@ -158,9 +158,10 @@ class Arrival:
         strength = self.dial.strength
         if remaining > 0.0:
             pull = share_of_time(h, self.shape_time) * ramp * strength
-            k_pos = pull * ARRIVE_AT_REST / max(aim, ARRIVE_AT_REST * reach_time)
+            soonest = max(h, reach_time)  # aimed in `aim` at a speed of a e / aim: never past the goal in a substep
+            k_pos = pull * ARRIVE_AT_REST / max(aim, ARRIVE_AT_REST * soonest)
             arrive = self.dial.arrive
-            return k_pos, pull, pull * arrive / max(aim, arrive * reach_time), self.near
+            return k_pos, pull, pull * arrive / max(aim, arrive * soonest), self.near
         omega = min(self.omega, 1.0 / h)  # a spring stiffer than the substep can follow would diverge
         if omega * reach_time > 1.0:  # released from reach, it would pass its goal faster than the bound
             omega = 1.0 / reach_time

@@ -243,6 +243,8 @@ class Controller:
         self._use(params)
         if changed - {'liveliness'}:
             self.current = None
+        elif changed:
+            self._ramp_power = None  # the pose ramp is chosen again, for the new easing and the time left
 
     def _use(self, params):
         self.params = params

@@ -116,8 +116,12 @@ def test_a_live_change_of_the_dial_goes_on_with_the_keyframe_under_way():
     frame = sim.step()
     assert sim.control.current is segment and np.array_equal(sim.control.targets, targets)
     assert not [e for e in frame.events if e.kind == 'keyframe_started']
+    assert sim.control._ramp_power is not None
     sim.set_control(liveliness=1.0)
     assert sim.control.arrival is None and sim.control.current is segment
+    assert sim.control._ramp_power is None  # chosen again at the next substep: equation 4's s^2 ramp at most
+    sim.step()
+    assert sim.control._ramp_power in (ctl.RAMP_POWER, 0.0)
     sim.set_control(speed=0.3)
     frame = sim.step()
     assert [e.kind for e in frame.events if e.kind == 'keyframe_started'] == ['keyframe_started']
