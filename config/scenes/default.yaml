@@ -37,7 +37,7 @@ control:
   method: reference
   after_last: hold
   # 0: arrive exactly and at rest; 1: equation 4 alone. 0.5 keeps the fall, the squash and the wobble (motion
-  # kept 0.84 and jiggle 0.63 of the free body's on this star) and still arrives within 0.25 spacings
+  # kept 0.84 and jiggle 0.62 of the free body's on this star) and still arrives within 0.25 spacings
   liveliness: 0.5
   # the control corrects once per substep and the physics pushes back within it: at 2 substeps it pulls
   # harder than the explicit reference's 0.0189824 and 0.01 s so that the body arrives and holds as that does
