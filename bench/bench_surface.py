@@ -134,11 +134,12 @@ def frames(scene):
 
 
 def main(argv=None):
+    from solver.due import Due
     from solver.scene import load_scene
     from solver.schema import check_section
     from solver.surface.reconstruct import Reconstructor
-    from solver.surface.settings import SURFACE, load_camera
-    from solver.surface.views import Due, Views
+    from solver.surface.settings import SURFACE
+    from solver.surface.views import Views
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument('--rounds', type=int, default=5)
     p.add_argument('--csv', default=os.path.join(ROOT, 'bench/results/surface.csv'))
@@ -168,8 +169,7 @@ def main(argv=None):
                 marched(grid, lo, cell, 0.5 * grid.max())
                 row['marching cubes alone ms'] = 1e3 * (time.perf_counter() - began)
             rows.append({**row, **quality(vertices, faces, len(x), d, star)})
-    camera = load_camera(CAMERA)
-    views = Views(scene, sim.model, camera=camera)
+    views = Views(scene, sim.model, camera_file=CAMERA)
     star_frame = cases[1][1]
     surface = views.reconstruct(star_frame, np.zeros_like(star_frame))
     views.camera.image(surface)
@@ -181,7 +181,7 @@ def main(argv=None):
     camera_ms = 1e3 * float(np.median(spent))
     surface_ms = next(r['ms'] for r in rows if r['frame'] == 'star reached' and r['method'] == 'splashsurf 0.75')
     steps, made, looks = round(6.0 / scene.time.dt), 0, 0  # over 6 simulated s, as the node's Views count them
-    surface_due, camera_due = Due(MAKE_RUN_SURFACE_RATE), Due(camera.rate)
+    surface_due, camera_due = Due(MAKE_RUN_SURFACE_RATE), Due(views.camera_due.rate)
     for k in range(1, steps + 1):
         publish, look = surface_due(k * scene.time.dt), camera_due(k * scene.time.dt)
         made, looks = made + (publish or look), looks + look  # one surface serves both on a step
@@ -189,7 +189,7 @@ def main(argv=None):
     k = image.intrinsics
     rows.append({'frame': 'star reached', 'method': f'depth camera {k.width}x{k.height}', 'particles': len(star_frame),
                  'ms': camera_ms, 'faces': len(surface.faces), 'hit pixels': int(np.isfinite(image.depth).sum())})
-    rows.append({'frame': 'node', 'method': f'surface {MAKE_RUN_SURFACE_RATE:g}/s + camera {camera.rate:g}/s',
+    rows.append({'frame': 'node', 'method': f'surface {MAKE_RUN_SURFACE_RATE:g}/s + camera {views.camera_due.rate:g}/s',
                  'particles': len(star_frame), 'ms': per_step, 'step ms': step_ms,
                  'share of node time %': 100.0 * per_step / (step_ms + per_step)})
     print(f'{os.cpu_count()} cores, NUMBA_NUM_THREADS={os.environ.get("NUMBA_NUM_THREADS", "all")}')

@@ -14,9 +14,10 @@ import os
 import sys
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path[:0] = [ROOT, os.path.join(ROOT, 'scripts')]
+sys.path[:0] = [ROOT, os.path.join(ROOT, 'scripts'), os.path.join(ROOT, 'bench')]
 
 import paper_experiment as experiment  # noqa: E402
+import table  # noqa: E402
 
 from solver.scene import load_scene  # noqa: E402
 
@@ -58,11 +59,7 @@ def write(out, rows):
 
 
 def plot(out, rows):
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(1, 2, figsize=(13, 5))
+    fig, axes = table.pyplot().subplots(1, 2, figsize=(13, 5))
     variants = list(dict.fromkeys(r['variant'] for r in rows))
     for ax, measure, label in ((axes[0], 'jiggle', "jiggle after the keyframe (the free body's = 1)"),
                                (axes[1], 'motion_kept', "motion kept before the keyframe (the free body's = 1)")):

@@ -88,11 +88,10 @@ def views_for(scene, sim, surface=None, surface_rate=None, recorded=False, camer
     shown = scene.surface is not None or scene.camera is not None or camera_file
     if not (surface or (recorded and shown)):
         return None
-    from solver.surface.settings import load_camera
+    from solver.surface.settings import scene_surface_rate
     from solver.surface.views import Views
-    rate = (surface_rate or (scene.surface.rate if scene.surface is not None else 10.0)) if surface else None
-    return Views(scene, sim.model, rate, load_camera(camera_file) if camera_file else None, camera_file,
-                 with_camera=bool(recorded))  # images only where they are recorded
+    rate = (surface_rate or scene_surface_rate(scene, 10.0)) if surface else None
+    return Views(scene, sim.model, rate, camera_file, with_camera=bool(recorded))  # images only where recorded
 
 
 def views_shown(views):

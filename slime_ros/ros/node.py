@@ -60,6 +60,7 @@ from solver.keyframes.worker import MeshWorker
 from solver.scene import TOP, SceneError, load_scene
 from solver.schema import check_field
 from solver.simulation import Simulation
+from solver.surface.settings import scene_surface_rate
 from solver.threads import Tuner
 
 # parameters that are scene keys: -1 (or '' for the method) means the scene's value, else the key's range
@@ -275,10 +276,8 @@ class SimNode(Node):
         when there is neither and no surface rate is asked: nothing of them is imported then."""
         if not (scene.surface is not None or scene.camera is not None or rate > 0.0 or camera_file):
             return None
-        from solver.surface.settings import load_camera
         from solver.surface.views import Views
-        return Views(scene, self.sim.model, None if rate < 0.0 else rate,
-                     load_camera(camera_file) if camera_file else None, camera_file)
+        return Views(scene, self.sim.model, None if rate < 0.0 else rate, camera_file or None)
 
     def _check(self, values):
         """The changes `values` ask for, all checked; ValueError with the reason if any is invalid.
@@ -310,8 +309,7 @@ class SimNode(Node):
                 raise ValueError(f'surface_rate {rate:g}: the node started without a surface (its scene has no surface '
                                  'or camera block and surface_rate was not above 0 at start); start it with '
                                  'surface_rate > 0, or give the scene a surface block')
-            scene = self.sim.scene
-            changes['surface_rate'] = rate if rate >= 0.0 else (scene.surface.rate if scene.surface else 0.0)
+            changes['surface_rate'] = rate if rate >= 0.0 else scene_surface_rate(self.sim.scene, 0.0)
         return changes
 
     def _apply(self, changes):

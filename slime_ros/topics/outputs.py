@@ -11,6 +11,7 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64, String
 
 from slime_ros.topics import camera_messages, collider_messages, messages, surface_messages
+from solver.due import Due
 from solver.frame import KeyframeReleased, KeyframeStarted
 
 NODE_NAME = 'slime_sim'
@@ -97,20 +98,21 @@ class StepOutputs:
     def __init__(self, frame_id='world', publish_rate=0.0, colliders=()):
         self.frame_id = frame_id
         self.colliders = colliders  # the colliders effect's describe(): what their markers draw
-        self.publish_rate = publish_rate  # clouds per simulated second; 0: every step
+        self._cloud = Due(publish_rate)  # clouds per simulated second; 0: every step
         self.step, self.time = 0, 0.0
-        self._last_cloud = None  # the 1 / publish_rate interval of the last cloud
+
+    @property
+    def publish_rate(self):
+        return self._cloud.rate
+
+    @publish_rate.setter
+    def publish_rate(self, rate):
+        self._cloud.rate = rate
 
     def cloud_due(self, frame):
         """Whether this frame's cloud goes out: every frame at publish_rate 0, else the first frame of each
         1 / publish_rate of simulated time (so the rate holds whatever dt is)."""
-        if self.publish_rate <= 0.0:
-            return True
-        slot = int(frame.time * self.publish_rate + 1e-9)
-        due = slot != self._last_cloud
-        if due:
-            self._last_cloud = slot
-        return due
+        return self.publish_rate <= 0.0 or self._cloud(frame.time)
 
     def status(self, event, **fields):
         return String(data=json.dumps({'event': event, 'step': self.step, 'time': self.time, **fields}))

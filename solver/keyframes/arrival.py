@@ -101,9 +101,9 @@ def net_change(mass, x, centre, before, after, out):
 
 def push_back(mass, x, centre, inertia, before, after, push):
     """(du, dw): the rigid velocity that takes back the push and turn of the change before -> after (net_change
-    into the scratch `push`), about `centre` with the body's `inertia` there."""
+    into the scratch `push`), about `centre` with the body's `inertia` there (regularised, as it is solved)."""
     net_change(mass, x, centre, before, after, push)
-    return -push[0] / mass.sum(), -np.linalg.solve(inertia + 1e-12 * np.trace(inertia) * np.eye(3), push[1])
+    return -push[0] / mass.sum(), -np.linalg.solve(inertia, push[1])
 
 
 LIVELY_EASE = 2.0      # the easing's exponent at liveliness 0.5 (1: equation 4's linear progress)
@@ -144,11 +144,10 @@ class Arrival:
             return 1.0
         return max(0.0, 1.0 - remaining / self.window) ** 2 if self.window > 0.0 else 0.0
 
-    def shape_aim(self, remaining, h, soonest):
-        """The time the shape is aimed to arrive in: at rest, never under `soonest` (the pose's floor); at
-        constant speed down to one substep, its last step landing on the goal."""
-        lively = self.dial.lively
-        return max(remaining, soonest if lively == 0.0 else max(self.dial.arrive * h, soonest * (1.0 - lively)))
+    def shape_aim(self, remaining, soonest):
+        """The time the shape is aimed to arrive in: never under `soonest` (the pose's floor) when arriving at
+        rest, down to the substep shape_gains floors it at when lively."""
+        return max(remaining, soonest * (1.0 - self.dial.lively))
 
     def shape_gains(self, h, remaining, aim, ramp, reach_time):
         """(k_pos, k_vel, k_near, near) of steer_shape: toward arriving in `aim` s (remaining > 0, `ramp` =

@@ -431,28 +431,30 @@ class Controller:
         _pose_error(state.x, state.v, dv, state.mass, self.targets, self.quat, self.rot, self.pose)
         c, ct, u, ang, inertia = self.pose[0], self.pose[1], self.pose[2], self.pose[3], self.pose[7:10]
         radius = self.pose[11, 0]
-        omega = np.linalg.solve(inertia + 1e-12 * np.trace(inertia) * np.eye(3), ang)
+        held = inertia + 1e-12 * np.trace(inertia) * np.eye(3)  # regularised: a body in a line still solves
+        omega = np.linalg.solve(held, ang)
         remaining = self.current.t_key - state.time
         if remaining <= 0.0 and self._steered_late():
             remaining = self.late - state.time  # past its time, late: aim at the soonest the bounds allow
         du, dw = np.zeros(3), np.zeros(3)
-        lead, aim, ease, ramp = 1.0, max(remaining, POSE_HORIZON), 1.0, 0.0
+        lead, aim, ease, coast = 1.0, max(remaining, POSE_HORIZON), 1.0, 0.0
         if self.arrival is not None:
             dial = self.arrival.dial
             soonest = max(POSE_HORIZON, ARRIVE_AT_REST * h)  # never past the keyframe within one substep
             ramp = self.arrival.ramp(self.current.t_key - state.time)
             if ramp > 0.0:  # before the window: nothing to steer
                 reach = shape_reach(state.x, self.targets, c, ct, self.rot)
-                gains = self.arrival.shape_gains(h, remaining, self.arrival.shape_aim(remaining, h, soonest), ramp,
+                gains = self.arrival.shape_gains(h, remaining, self.arrival.shape_aim(remaining, soonest), ramp,
                                                  reach / bounds.speed)
                 steer_shape(state.x, state.v, dv, self.targets, c, ct, self.rot, u, omega, *gains)
                 if gains[3] > 0.0:  # gated gains push and turn the body a little: take that off again
-                    du, dw = push_back(state.mass, state.x, c, inertia, self.dv_physics, dv, self.push)
+                    du, dw = push_back(state.mass, state.x, c, held, self.dv_physics, dv, self.push)
             du -= ramp * dial.strength * self.pose[10]  # gravity's pull on the centre of mass
             # the pose velocity follows its aim with the lag pose_time: aim to arrive at rest earlier
             lead = dial.pose_lead
             aim = max(remaining - (lead - 1.0) * POSE_LEAD * p.pose_time, soonest)
             ease = self._ease()
+            coast = dial.lively if ramp == 0.0 else 0.0  # before the window, lively: a fall is not braked
         if p.steer_pose:
             if self._ramp_power is None:  # decided once, at the segment's first substep
                 distance = float(np.linalg.norm(ct - c)) + float(np.linalg.norm(_axis_angle(self.rot))) * radius
@@ -461,8 +463,8 @@ class Controller:
                 self._ramp_power = fits[0] if fits else 0.0
             gain = share_of_time(h, p.pose_time) * self._progress(h) ** self._ramp_power
             error = lead * (ct - c) / aim - u
-            if ramp == 0.0 and self.arrival is not None and self.arrival.dial.lively > 0.0:
-                error = _coast(error, u, ct - c, self.arrival.dial.lively)
+            if coast > 0.0:
+                error = _coast(error, u, ct - c, coast)
             steer_u, steer_w = bounds.rigid_change(u, omega, gain * error,
                                                    gain * (lead * _axis_angle(self.rot) / aim - omega), radius, h)
             du += steer_u

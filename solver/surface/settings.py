@@ -51,6 +51,11 @@ CAMERA = Section('a simulated depth camera looking at the slime (its surface, re
 }, optional=True)
 
 
+def scene_surface_rate(scene, default):
+    """The scene's surface.rate, or `default` for a scene without a surface block."""
+    return scene.surface.rate if scene.surface is not None else default
+
+
 def load_camera(path):
     """A camera file: a YAML mapping of CAMERA's keys (config/cameras/); SceneError naming the file and key."""
     return check_section(read_yaml(path, 'camera file', 'config/cameras/'), CAMERA, path, 'camera')

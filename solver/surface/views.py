@@ -8,8 +8,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..due import Due
 from ..schema import SceneError, check_section
-from .settings import SURFACE
+from .settings import SURFACE, load_camera, scene_surface_rate
 
 
 @dataclass(frozen=True)
@@ -22,20 +23,6 @@ class DepthImage:
     intrinsics: object
     frame_id: str
     points: np.ndarray = None
-
-
-class Due:
-    """The first frame of each 1 / rate of simulated time (rate 0: never), whatever dt is."""
-
-    def __init__(self, rate):
-        self.rate, self._slot = rate, None
-
-    def __call__(self, t):
-        if self.rate <= 0.0:
-            return False
-        slot = int(t * self.rate + 1e-9)
-        due, self._slot = slot != self._slot, slot
-        return due
 
 
 def checked_camera(params, source):
@@ -86,19 +73,18 @@ class Views:
     """The scene's surface and camera for one model. `surface_rate`: reconstructions per simulated second
     published with the frames (0: only when the camera needs one); `seconds`: wall time spent, by part."""
 
-    def __init__(self, scene, model, surface_rate=None, camera=None, camera_source=None, with_camera=True):
-        """`camera`: a camera block (settings.CAMERA) in place of the scene's, read from `camera_source` (the file
-        its errors name); with_camera False: no camera at all (a run that records no images)."""
+    def __init__(self, scene, model, surface_rate=None, camera_file=None, with_camera=True):
+        """`camera_file`: a camera file (settings.load_camera) in place of the scene's camera block; with_camera
+        False: no camera at all (a run that records no images)."""
         from .reconstruct import Reconstructor
         settings = scene.surface if scene.surface is not None else check_section({}, SURFACE, scene.source,
                                                                                  'surface')
         self.reconstruct = Reconstructor(settings, model.spacing, scene.density)
-        if surface_rate is None:  # the scene's own: its surface block's rate, or none (a camera's surface only)
-            surface_rate = scene.surface.rate if scene.surface is not None else 0.0
+        if surface_rate is None:  # the scene's own, or none (a camera's surface only)
+            surface_rate = scene_surface_rate(scene, 0.0)
         self.surface_due = Due(surface_rate)
-        source = camera_source if camera is not None else scene.source
-        camera = (camera if camera is not None else scene.camera) if with_camera else None
-        self.camera = Camera(camera, source) if camera is not None else None
+        camera = (load_camera(camera_file) if camera_file else scene.camera) if with_camera else None
+        self.camera = Camera(camera, camera_file or scene.source) if camera is not None else None
         self.camera_due = Due(camera.rate if camera is not None else 0.0)
         self.seconds = {'surface': 0.0, 'camera': 0.0}
         self.made = {'surface': 0, 'camera': 0}
