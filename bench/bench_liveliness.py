@@ -2,9 +2,10 @@
 code before the dial (a git worktree of --old) against this tree at liveliness 0 and at the default scene's
 0.5, in turns in one run, each in its own process on one thread (quiet machine: nothing else timing).
 
-    .venv/bin/python bench/bench_liveliness.py [--old f270247] [--rounds 3]
+    .venv/bin/python bench/bench_liveliness.py [--old f270247] [--rounds 3] [--csv PATH]
 
-Prints ms per step (median over the rounds of each run's median step) and substeps per step, writes
+Prints ms per step (median over the rounds of each run's median step), substeps per step, ms per substep
+and the keyframe control's own ms per step (the solver's 'keyframes' lap), writes
 bench/results/liveliness.csv, and checks that liveliness 0's frames are the old code's, bit for bit (SHA-1 of
 the positions of every step)."""
 import argparse
@@ -35,6 +36,7 @@ if sys.argv[1] != 'old':
     scene = replace(scene, control=Params(scene.control, liveliness=float(sys.argv[1])))
 sim = Simulation(scene)
 sim.warm_up()
+control = sim.seconds['keyframes']
 digest, times, substeps = hashlib.sha1(), [], []
 for _ in range(scene.time.steps):
     start = time.perf_counter()
@@ -42,7 +44,8 @@ for _ in range(scene.time.steps):
     times.append(time.perf_counter() - start)
     substeps.append(frame.substeps)
     digest.update(sim.state.in_step0_order(sim.state.x).tobytes())
-print(json.dumps({'times': times[1:], 'substeps': substeps, 'sha1': digest.hexdigest()[:12]}))
+control = 1e3 * (sim.seconds['keyframes'] - control) / len(times)
+print(json.dumps({'times': times[1:], 'substeps': substeps, 'sha1': digest.hexdigest()[:12], 'control_ms': control}))
 '''
 
 
@@ -58,6 +61,8 @@ def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument('--old', default='f270247', help='the commit before the dial')
     p.add_argument('--rounds', type=int, default=3)
+    p.add_argument('--csv', default=os.path.join(HERE, 'results', 'liveliness.csv'),
+                   help='where the table goes (e.g. results/liveliness_busy.csv beside `yes > /dev/null`)')
     args = p.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
         old = os.path.join(tmp, 'old')
@@ -77,10 +82,12 @@ def main(argv=None):
     rows = []
     for name, results in runs.items():
         ms = statistics.median(statistics.median(r['times']) for r in results) * 1e3
-        rows.append({'run': name, 'ms per step': ms, 'ratio to old': ms / (base * 1e3),
-                     'substeps per step': statistics.mean(results[0]['substeps']),
+        substeps = statistics.mean(results[0]['substeps'])
+        rows.append({'run': name, 'ms per step': ms, 'ratio to old': ms / (base * 1e3), 'substeps per step': substeps,
+                     'ms per substep': ms / substeps,
+                     'control ms per step': statistics.median(r['control_ms'] for r in results),
                      'sha1 of frames': results[0]['sha1'], 'rounds': len(results)})
-    table.write(rows, os.path.join(HERE, 'results', 'liveliness.csv'))
+    table.write(rows, args.csv)
     same = rows[0]['sha1 of frames'] == rows[1]['sha1 of frames']
     print(f"liveliness 0's frames {'are' if same else 'are NOT'} the old code's, bit for bit")
     return 0 if same else 1
