@@ -2,6 +2,7 @@
 bad ones with a reason on ~/status (the collider stays where it was), publishes each collider's wrench and
 markers, and records all of it."""
 import math
+import signal
 
 import numpy as np
 from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
@@ -9,6 +10,7 @@ from std_msgs.msg import String
 from visualization_msgs.msg import MarkerArray
 
 from rosgraph import SMALL, Inbox, spin_until, statuses
+from slime_ros.logs import mcap_log
 from slime_ros.topics.outputs import LATCHED
 
 HAND = (0.0, 0.0, 0.2)  # where the hand starts: above the ball (radius 4 cm, resting on the floor)
@@ -31,22 +33,33 @@ def hand_z(markers):
     return next(m.pose.position.z for m in markers.items[-1].markers if m.ns == 'hand')
 
 
-def test_a_hand_pressed_down_on_the_slime_feels_it_push_back(ros, sim_node):
+def test_a_hand_pressed_down_on_the_slime_feels_it_push_back(ros, sim_node, tmp_path):
+    """The ball (alpha 0.2) slumps from 10 cm to 3 cm tall in its first simulated second, and when the poses
+    arrive depends on the machine: the hand goes down to 5 mm above the floor, into the slime however far it
+    has flowed. The push lasts about a tenth of a simulated second, and a listener on a busy machine can miss
+    it (a reliable publisher keeping 5 messages overwrites those not yet taken): the force is read from the
+    node's log, which holds every wrench published, and the live topic is checked to carry them."""
+    bag = tmp_path / 'pressed.mcap'
     wrench = Inbox(ros, WrenchStamped, '/slime_sim/colliders/hand/wrench')
     markers = Inbox(ros, MarkerArray, '/slime_sim/colliders')
     status = Inbox(ros, String, '/slime_sim/status', LATCHED)
     poses = ros.create_publisher(PoseStamped, 'colliders/hand/pose', 10)
-    sim_node(text=SCENE)
+    proc = sim_node(f'record_mcap:={bag}', text=SCENE)
     assert spin_until(ros, lambda: statuses(status, 'running') and markers.items)
     assert {m.ns for m in markers.items[-1].markers} == {'hand', 'table'}
-    for z in np.linspace(0.2, 0.06, 15):  # down onto the ball's top (8 cm), 1 cm a message
+    for z in np.linspace(0.2, 0.035, 12):  # 1.5 cm a message, down to 5 mm over the floor
         poses.publish(pose(float(z)))
         spin_until(ros, lambda: False, 0.05)
-    assert spin_until(ros, lambda: markers.items and abs(hand_z(markers) - 0.06) < 1e-9)
-    assert spin_until(ros, lambda: any(w.wrench.force.z > 0.05 for w in wrench.items))  # N: pushed up
-    pressed = max(wrench.items, key=lambda w: w.wrench.force.z)
-    assert pressed.header.frame_id == 'world' and abs(pressed.wrench.force.x) < pressed.wrench.force.z
+    assert spin_until(ros, lambda: markers.items and abs(hand_z(markers) - 0.035) < 1e-9)
+    seen = len(markers.items)
+    assert spin_until(ros, lambda: len(markers.items) > seen + 100)  # 0.2 simulated s: the push is over
+    assert wrench.items and {w.header.frame_id for w in wrench.items} == {'world'}
     assert not statuses(status, 'collider_rejected')
+    proc.send_signal(signal.SIGINT)
+    assert proc.wait(timeout=60) == 0, proc.stderr.read()
+    forces = [mcap_log.decode(s, m).wrench.force for c, s, m in mcap_log.messages(bag, ['/slime_sim/colliders/hand/wrench'])]
+    pressed = max(forces, key=lambda f: f.z)
+    assert pressed.z > 0.05 and abs(pressed.x) < pressed.z  # N: pushed up
 
 
 def test_bad_poses_are_refused_with_reasons_and_move_nothing(ros, sim_node):
@@ -141,11 +154,11 @@ def test_send_pose_moves_a_collider_and_reports_the_force_or_the_refusal(ros, si
         return subprocess.run([sys.executable, '-m', 'slime_ros.ros.send_pose', *args, '--timeout', '60'],
                               capture_output=True, text=True, timeout=120)
 
-    down = send('hand', '0', '0', '0.05', '--seconds', '0.5')
-    assert down.returncode == 0 and 'hand at (0.0, 0.0, 0.05)' in down.stdout, down.stderr
+    down = send('hand', '0', '0', '0.035', '--seconds', '0.5')  # 5 mm over the floor: into the slumped ball
+    assert down.returncode == 0 and 'hand at (0.0, 0.0, 0.035)' in down.stdout, down.stderr
     pressed = float(down.stdout.split('N')[0].split()[-1])  # the mean force's z
     assert pressed > 0.0  # the slime under it pushes it up
-    assert spin_until(ros, lambda: abs(hand_z(markers) - 0.05) < 1e-9)
+    assert spin_until(ros, lambda: abs(hand_z(markers) - 0.035) < 1e-9)
     far = send('hand', '0', '0', '0.07', '--frame', 'map', '--seconds', '0')
     assert far.returncode == 1 and "frame 'map'" in far.stderr
     missing = send('foot', '0', '0', '0', '--timeout', '2')
