@@ -471,12 +471,15 @@ class Simulation:
                      self._redone, events, reports)
 
     def warm_up(self, steps=2):
-        """Compile every kernel this scene uses on a tiny copy of it; returns seconds."""
+        """Compile every kernel this scene uses on a tiny copy of it; returns seconds. The copy's keyframes are
+        fitted to its volume: a mesh the size of the body is thousands of times the tiny one's, over
+        control.max_volume_ratio."""
         start = time.perf_counter()
         body = self.scene.bodies[0]
         tiny = Params(shape='box', center=body.center, velocity=body.velocity,
                       size=(3 * self.scene.spacing,) * 3)
-        sim = Simulation(replace(self.scene, bodies=[tiny]))
+        sim = Simulation(replace(self.scene, bodies=[tiny],
+                                 keyframes=[replace(kf, fit_volume=True) for kf in self.scene.keyframes]))
         for _ in range(steps):
             sim.step()
         return time.perf_counter() - start

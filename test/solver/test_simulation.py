@@ -150,6 +150,20 @@ def test_warm_up_compiles_on_a_tiny_copy_and_leaves_the_simulation_untouched():
     assert seconds > 0 and sim.state.step == 0 and np.array_equal(sim.state.x, x0)
 
 
+def test_warm_up_of_a_fine_scene_with_a_keyframe_fits_the_keyframe_to_its_tiny_copy():
+    """At 4 mm the default ball holds 150k particles: its star is 4000 times the tiny copy's 27, over
+    control.max_volume_ratio, and the warm-up refused the scene before the copy took it at its own volume."""
+    from dataclasses import replace
+
+    from solver.keyframes.keyframe import Keyframe
+    from solver.scene import load_scene
+    base = load_scene('config/scenes/default.yaml')
+    star = Keyframe(id='star', mesh='config/meshes/star.stl', time=0.5)  # 0.01 m^3: the ball's volume
+    ball = type(base.bodies[0])(base.bodies[0], radius=0.02)  # a small ball keeps the test quick
+    sim = Simulation(replace(base, spacing=0.004, bodies=[ball], keyframes=[star], control=None))
+    assert len(sim.control.schedule.ordered()) == 1 and sim.warm_up() > 0
+
+
 @BOTH
 def test_default_slime_squashes_springs_part_way_back_and_keeps_the_rest(integrator):
     """The product's claim, on the drop scene's material (the default slime) with a smaller ball (16 cm)."""
