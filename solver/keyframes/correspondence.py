@@ -37,6 +37,20 @@ def _sliced_flow(source, target, slices, rng):
     return y
 
 
+@njit(cache=True)
+def _claim(order, todo, idx, perm, free):
+    """Shortest candidate pairs first (`order`: the flat indices of the (todo x k) candidates, sorted by
+    distance), each moved point todo[r] takes its candidate idx[r, c] if both are still free. Serial: a claim
+    decides every later one. In Python this loop was 8 million iterations and 110 s at 1M particles."""
+    k = idx.shape[1]
+    for flat in order:
+        r, c = flat // k, flat % k
+        i, j = todo[r], idx[r, c]
+        if perm[i] < 0 and free[j]:
+            perm[i] = j
+            free[j] = False
+
+
 def _greedy_pairs(moved, target, k=8):
     """Nearest free target for each moved point, shortest pairs first."""
     n = len(moved)
@@ -49,12 +63,7 @@ def _greedy_pairs(moved, target, k=8):
         dist, idx = cKDTree(target[pool]).query(moved[todo], k=kk)
         dist, idx = dist.reshape(len(todo), kk), pool[idx.reshape(len(todo), kk)]
         order = np.argsort(dist, axis=None, kind='stable')
-        rows, cols = np.unravel_index(order, dist.shape)
-        for r, c in zip(rows, cols):
-            i, j = todo[r], idx[r, c]
-            if perm[i] < 0 and free[j]:
-                perm[i] = j
-                free[j] = False
+        _claim(order, todo, idx, perm, free)
         todo = np.nonzero(perm < 0)[0]
         k *= 2
     return perm

@@ -50,3 +50,23 @@ def test_principal_axes_option_pairs_a_turned_shape_particle_for_particle():
 def test_mismatched_sets_are_refused():
     with pytest.raises(ValueError, match='equal size'):
         correspond(np.zeros((5, 3)), np.zeros((6, 3)))
+
+
+def test_claiming_shortest_pairs_first_matches_the_plain_loop():
+    """_claim (njit) against the Python loop it replaced, on candidates with many ties and shared targets."""
+    from solver.keyframes.correspondence import _claim
+    rng = np.random.default_rng(7)
+    for _ in range(20):
+        n, k = int(rng.integers(5, 60)), int(rng.integers(1, 6))
+        todo = np.sort(rng.choice(n, size=int(rng.integers(1, n + 1)), replace=False))
+        idx = rng.integers(0, n, size=(len(todo), k))
+        dist = rng.integers(0, 5, size=(len(todo), k)).astype(np.float64)  # ties: the stable order decides
+        order = np.argsort(dist, axis=None, kind='stable')
+        perm, free = np.full(n, -1, dtype=np.int64), np.ones(n, dtype=bool)
+        want, want_free = perm.copy(), free.copy()
+        for r, c in zip(*np.unravel_index(order, dist.shape)):
+            i, j = todo[r], idx[r, c]
+            if want[i] < 0 and want_free[j]:
+                want[i], want_free[j] = j, False
+        _claim(order, todo, idx, perm, free)
+        assert np.array_equal(perm, want) and np.array_equal(free, want_free)
