@@ -7,31 +7,46 @@ import os
 
 import numpy as np
 
-from .lattice import grid_points, lattice_axes
+from .lattice import fill_slabs, lattice_axes
 from .schema import SceneError
 
 
-def lattice(lo, hi, spacing):
-    """Lattice points covering the box [lo, hi], centred in it."""
-    return grid_points(*lattice_axes(lo, hi, spacing))
-
-
-def box(center, size, spacing):
-    """A box of `size` (m): round(size / d) particles along each axis."""
+def box_axes(center, size, spacing):
+    """The lattice axes of a box of `size` (m): round(size / d) particles along each axis."""
     counts = np.maximum(np.rint(np.asarray(size) / spacing).astype(np.int64), 1)
     half = 0.5 * (counts - 1) * spacing
     c = np.asarray(center, dtype=np.float64)
-    return lattice(c - half, c + half, spacing)
+    return lattice_axes(c - half, c + half, spacing)
 
 
-def sphere(center, radius, spacing):
+def sphere_axes(center, radius, spacing):
+    """The lattice axes of the cube around a ball."""
+    c = np.asarray(center, dtype=np.float64)
+    return lattice_axes(c - radius, c + radius, spacing)
+
+
+def box(center, size, spacing, advance=None):
+    """A box of `size` (m), filled."""
+    return fill_slabs(*box_axes(center, size, spacing), advance=advance)
+
+
+def sphere(center, radius, spacing, advance=None):
     """The lattice points within `radius` of `center`."""
     c = np.asarray(center, dtype=np.float64)
-    pts = lattice(c - radius, c + radius, spacing)
-    return pts[np.linalg.norm(pts - c, axis=1) <= radius + 1e-9]
+    return fill_slabs(*sphere_axes(c, radius, spacing),
+                      lambda pts: np.linalg.norm(pts - c, axis=1) <= radius + 1e-9, advance)
 
 
-def mesh(path, center, scale, spacing, source='<scene>'):
+def rows(body, spacing):
+    """The x rows sample() reports to `advance` in all (None for a mesh: its fill's lattice is its own)."""
+    if body.shape == 'box':
+        return len(box_axes(body.center, body.size, spacing)[0])
+    if body.shape == 'sphere':
+        return len(sphere_axes(body.center, body.radius, spacing)[0])
+    return None
+
+
+def mesh(path, center, scale, spacing, source='<scene>', advance=None):
     """The lattice points inside a watertight mesh file, its bounding-box centre at `center`: read and filled
     as keyframe meshes are (keyframes.mesh_files, keyframes.mesh_fill), their errors said as scene errors."""
     from .keyframes.keyframe import KeyframeError  # only scenes with mesh bodies pay for trimesh
@@ -49,17 +64,17 @@ def mesh(path, center, scale, spacing, source='<scene>'):
                          'close its holes (e.g. trimesh.repair.fill_holes) or use a box or sphere body')
     tm.apply_scale(scale)
     lo, hi = tm.bounds
-    pts = fill(tm, spacing) + (np.asarray(center) - 0.5 * (lo + hi))  # cell-centred sites, off the faces
+    pts = fill(tm, spacing, advance) + (np.asarray(center) - 0.5 * (lo + hi))  # cell-centred sites, off the faces
     if len(pts) == 0:
         raise SceneError(f'{source}: body mesh {path!r} holds no lattice point at spacing {spacing}; '
                          'use a smaller spacing or a larger scale')
     return pts
 
 
-def sample(body, spacing, base_dir, source='<scene>'):
-    """Particle positions (float64, M x 3) for one validated body block."""
+def sample(body, spacing, base_dir, source='<scene>', advance=None):
+    """Particle positions (float64, M x 3) for one validated body block; advance(rows) after each slab."""
     if body.shape == 'box':
-        return box(body.center, body.size, spacing)
+        return box(body.center, body.size, spacing, advance)
     if body.shape == 'sphere':
-        return sphere(body.center, body.radius, spacing)
-    return mesh(os.path.join(base_dir, body.mesh), body.center, body.scale, spacing, source)
+        return sphere(body.center, body.radius, spacing, advance)
+    return mesh(os.path.join(base_dir, body.mesh), body.center, body.scale, spacing, source, advance)

@@ -10,6 +10,7 @@ import numpy as np
 
 from . import bodies
 from . import effects as effect_registry
+from .progress import QUIET
 
 REAL = np.float32
 
@@ -44,11 +45,12 @@ def particle_mass(scene):
     return scene.density * scene.spacing ** 3
 
 
-def build_model(scene):
-    """The Model of a scene, plus the initial velocities (N x 3 float32)."""
+def build_model(scene, progress=QUIET):
+    """The Model of a scene, plus the initial velocities (N x 3 float32); progress: told each body's slabs."""
     parts, vels, which = [], [], []
     for k, body in enumerate(scene.bodies):
-        pts = bodies.sample(body, scene.spacing, scene.base_dir, scene.source)
+        with progress.stage(f'sampling body {k} ({body.shape})', bodies.rows(body, scene.spacing)) as advance:
+            pts = bodies.sample(body, scene.spacing, scene.base_dir, scene.source, advance)
         parts.append(pts)
         vels.append(np.broadcast_to(np.asarray(body.velocity), pts.shape))
         which.append(np.full(len(pts), k, dtype=np.int32))

@@ -22,6 +22,15 @@ import numba
 import numpy as np
 from numba import njit, prange
 
+from .parts import NEIGHBOUR_MARGIN, Part, lattice_neighbours
+
+CAPACITY = 48  # the neighbour table's first width
+
+
+def table_bits(n):
+    """log2 of the hash table's slots: at least 4 per particle."""
+    return max(6, int(np.ceil(np.log2(4 * max(n, 1)))))
+
 
 @njit(cache=True, inline='always')
 def _slot(cx, cy, cz, g):
@@ -220,12 +229,12 @@ class NeighborGrid:
     and `order` lists the particles sorted by grid cell (used to reorder
     particle arrays for memory locality)."""
 
-    def __init__(self, n, radius, capacity=48):
+    def __init__(self, n, radius, capacity=CAPACITY):
         if radius <= 0.0:
             raise ValueError(f'neighbour radius must be positive, got {radius}')
         self.radius = float(radius)
         self.inv_cell = 1.0 / self.radius
-        self.table_bits = max(6, int(np.ceil(np.log2(4 * max(n, 1)))))  # slots: at least 4 per particle
+        self.table_bits = table_bits(n)
         self.cells = np.empty((n, 3), dtype=np.int64)
         self.keys = np.empty(n, dtype=np.int64)
         self.box = np.empty((2, 3), dtype=np.int64)
@@ -242,6 +251,19 @@ class NeighborGrid:
         self._buffers(64)
         self.table = np.empty((n, capacity + 1), dtype=np.int32)  # the last column is _query's scratch
         self.counts = np.empty(n, dtype=np.int32)
+
+    @staticmethod
+    def footprint(n, radius, name):
+        """Its bytes per particle (footprint.Part list) for n particles (None: many) and a radius in spacings:
+        the table as wide as a squeezed body's neighbours need (capacity doubled from CAPACITY, as query grows
+        it), the hash table's slots, the sort's arrays."""
+        width = CAPACITY
+        while width < NEIGHBOUR_MARGIN * lattice_neighbours(radius):
+            width *= 2
+        slots = 16 * (1 << table_bits(n)) / n if n else 16 * 4 * 2 ** 0.5  # between 4 and 8 per particle
+        return [Part(f'{name}: table ({width} wide), counts', 4 * (width + 1) + 4),
+                Part(f'{name}: cells, keys, slots, order, sorted positions and keys, runs',
+                     24 + 8 + 8 + 8 + 12 + 8 + 8 + slots)]
 
     def _buffers(self, size):
         """Per-thread candidate scratch (coordinates as rows, so each loop reads one stream)."""

@@ -32,16 +32,19 @@ from numba import njit, prange
 
 from . import blend
 from . import effects as effect_registry
+from .footprint import kernels_cached
 from .frame import Frame, Notice
 from .health import Guard, UnstableError, describe
 from .metrics import kinetic_energy
 from .model import build_model
 from .neighbors import NeighborGrid
+from .progress import QUIET
 from .scene import load_scene
 from .schema import Params, check_section
 from .state import Kept, State
 
 SETTLE = 2  # passes in which several collision effects (walls, colliders) push the particles out of each other
+FIRST_STEP = "the first step (neighbour tables, clusters, a keyframe's pairing)"
 CFL_WARNING = 0.5  # a Notice when the CFL number rises over this (or over time.adaptive.cfl, if higher)
 
 
@@ -112,9 +115,10 @@ class Simulation:
     wall time of each part of the step (neighbours, each effect by name,
     integration, keyframes) for benchmarks and summaries."""
 
-    def __init__(self, scene):
+    def __init__(self, scene, progress=QUIET):
         self.scene = scene
-        self.model, v0 = build_model(scene)
+        self.progress = progress  # told the set-up's long parts (progress.Quiet: nothing)
+        self.model, v0 = build_model(scene, progress)
         self.state = State(self.model, v0)
         self.dt = scene.time.dt
         self.substep = Substep(self.dt, self.dt)
@@ -180,7 +184,10 @@ class Simulation:
                                       self.keyframe_limits(), self._steerable(), self.guard.max_speed)
             self.control.pairing = self._pairing
             self.seconds.update(keyframes=0.0, keyframe_metrics=0.0)
-        return self.control.add(keyframe, sampled)
+        if sampled is not None:
+            return self.control.add(keyframe, sampled)
+        with self.progress.stage(f'keyframe {keyframe.id!r}: filling its mesh (lattice fills)') as advance:
+            return self.control.add(keyframe, None, advance)
 
     def check_alpha(self, alpha):
         """ValueError unless set_alpha(alpha) would work (None: back to the scene's blend)."""
@@ -274,7 +281,15 @@ class Simulation:
         the keyframe control caused is not the scene's: unless
         `stop_on_keyframe_failure`, the keyframe being steered is taken off
         the schedule (a warning and a KeyframeReleased event say so) and
-        the step is taken again without it."""
+        the step is taken again without it. The first step builds the
+        neighbour tables and clusters and pairs a keyframe due: told to the
+        progress as a stage."""
+        if self.state.step > 0:
+            return self._step()
+        with self.progress.stage(FIRST_STEP):
+            return self._step()
+
+    def _step(self):
         self._reorder_if_due()
         self.state.save()
         self._redone = 0
@@ -480,6 +495,9 @@ class Simulation:
                       size=(3 * self.scene.spacing,) * 3)
         sim = Simulation(replace(self.scene, bodies=[tiny],
                                  keyframes=[replace(kf, fit_volume=True) for kf in self.scene.keyframes]))
-        for _ in range(steps):
-            sim.step()
+        cached = 'loading' if kernels_cached() else 'compiling (a first run; cached after)'
+        with self.progress.stage(f'JIT warm-up: {cached} the kernels (steps of a tiny copy)', steps) as advance:
+            for _ in range(steps):
+                sim.step()
+                advance(1)
         return time.perf_counter() - start

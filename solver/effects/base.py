@@ -19,6 +19,17 @@ class EffectBase:
         """Checks that span several keys of the effect's block (SceneError); the schema checks each key."""
 
     @staticmethod
+    def footprint(params, spacing, dt, sweeps, keyframes):
+        """What the effect allocates per particle (footprint.Part list), for the estimate before a build:
+        its block, the spacing, the output step, time.sweeps (None: explicit) and whether keyframes steer."""
+        return []
+
+    @staticmethod
+    def support_of(params, spacing):
+        """With needs_neighbors: the support (m) the effect will ask of the shared NeighborGrid."""
+        raise NotImplementedError
+
+    @staticmethod
     def particle_mass(params, spacing, density):
         """The particle mass this effect needs for the rest density (kg), or None: no calibration."""
         return None

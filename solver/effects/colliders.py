@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .base import EffectBase
+from ..parts import Part
 from ..colliders import contact, motion
 from ..colliders.shapes import KINDS, MESH, NEEDS, PLANE, bounding_radius, dimensions, thinnest
 from ..rotation import rotation_matrix
@@ -182,6 +183,10 @@ class Collider:
 class Effect(EffectBase):
     stage = 'collision'
     collision_order = 1  # after the walls: a particle pinched against the floor ends outside the collider
+
+    @staticmethod
+    def footprint(params, spacing, dt, sweeps, keyframes):
+        return [Part('contact impulses, depths, candidate lists', 24 + 8 + 8 + 8)]
 
     def __init__(self, params, model, weight, dt):
         self.items = [Collider(item, model.base_dir, model.spacing, params) for item in params.shapes]

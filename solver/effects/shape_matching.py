@@ -47,6 +47,7 @@ from ..rotation import extract_rotation, extrapolate
 from ..schema import Field, Section
 from ..state import Kept
 from .base import EffectBase
+from ..parts import Part
 
 PARAMS = Section('shape matching, the elastic velocity v', {
     'response_time': Field('float', 'time constant of the return toward the goal positions, s: with the damping '
@@ -461,11 +462,16 @@ class History:
 
     def __init__(self, rest, lag_steps, max_samples=HISTORY_SAMPLES):
         self.lag = lag_steps
-        self.every = max(1, math.ceil(lag_steps / max_samples - 1e-9))
-        self.slots = math.ceil(lag_steps / self.every - 1e-9) + 2
+        self.every, self.slots = self.layout(lag_steps, max_samples)
         self.shapes = np.empty((self.slots, *rest.shape), dtype=np.float32)
         self.shapes[:] = rest
         self.mixed = None  # scratch of the interpolation, allocated when first needed
+
+    @staticmethod
+    def layout(lag_steps, max_samples=HISTORY_SAMPLES):
+        """(every, slots): a shape stored every `every` steps, in a ring of `slots`."""
+        every = max(1, math.ceil(lag_steps / max_samples - 1e-9))
+        return every, math.ceil(lag_steps / every - 1e-9) + 2
 
     def _slot(self, step):
         return (step // self.every) % self.slots
@@ -493,6 +499,20 @@ class Effect(EffectBase):
     blend = ELASTIC
     steers_reference = True
     relaxes = True
+
+    @staticmethod
+    def footprint(params, spacing, dt, sweeps, keyframes):
+        lagged = params.reference == 'lagged'
+        slots = History.layout(steps(params.lag_time, dt) if lagged else 0.0)[1]
+        parts = NeighborGrid.footprint(None, params.cluster_radius, 'clusters') + [
+            Part('weights', 8), Part('rotations (quaternions) and their warm start', 2 * 32, True, True),
+            Part('rotations, moments', 2 * 72), Part('centres, rigid velocities, spins', 4 * 24),
+            Part(f'history ({slots} shapes) and its interpolation', 12 * slots + 12, True)]
+        if keyframes:
+            parts.append(Part('steered reference', 12))
+        if sweeps is not None:
+            parts.append(Part('sweeps: trial velocities, goal velocity, inverse inertia', 3 * 24 + 48))
+        return parts
 
     def __init__(self, params, model, weight, dt):
         n = model.count

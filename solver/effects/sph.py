@@ -23,6 +23,7 @@ from numba import njit, prange
 from ..blend import VISCOUS
 from ..rates import rate_of_share, share_of_rate
 from .base import EffectBase
+from ..parts import Part
 from ..schema import Field, Section
 from ..sph_kernel import SIGMA, cubic, w
 
@@ -116,10 +117,18 @@ class Effect(EffectBase):
         """The mass that gives an interior lattice particle exactly the rest density under this kernel."""
         return density / lattice_kernel_sum(spacing, params.kernel_radius * spacing)
 
+    @staticmethod
+    def support_of(params, spacing):
+        return params.kernel_radius * spacing
+
+    @staticmethod
+    def footprint(params, spacing, dt, sweeps, keyframes):
+        return [Part('density, pressure, p / rho^2', 4 + 4 + 8)]
+
     def __init__(self, params, model, weight, dt):
         n = model.count
         self.weight = float(weight)
-        self.support = params.kernel_radius * model.spacing
+        self.support = self.support_of(params, model.spacing)
         self.rho0 = model.rest_density
         self.c2 = params.sound_speed ** 2
         self.viscosity_rate = params.viscosity_rate

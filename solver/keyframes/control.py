@@ -217,12 +217,12 @@ class Controller:
                      Kept('keyframes.pose_warm_start', self.quat, None), Kept('keyframes.agreement', self.agreement, None)):
             state.declare(kept)
 
-    def add(self, kf, sampled=None):
+    def add(self, kf, sampled=None, advance=None):
         try:
             check_method(kf.method or self.params.method, self.steerable is not None)
         except KeyframeError as exc:
             raise KeyframeError(f'keyframe {kf.id!r}: {exc}') from None
-        info = self.schedule.add(kf, self.state.time, sampled)
+        info = self.schedule.add(kf, self.state.time, sampled, advance)
         if self.current is not None and self.current.entry.keyframe.id == kf.id:
             self.current = None   # replaced: start its segment again from now
         return info

@@ -16,11 +16,10 @@ once whatever the mesh's extent, scale or face count."""
 import numpy as np
 from numba import njit, prange
 
-from ..lattice import grid_points, lattice_axes
+from ..lattice import fill_slabs, lattice_axes
 from ..neighbors import cell_key
 from .keyframe import KeyframeError
 
-SLAB = 1 << 18          # lattice points tested at once
 MIN_BOX_SHARE = 1e-3    # a mesh filling less of its bounding box costs too many tests per particle
 
 
@@ -63,16 +62,12 @@ def inside(mesh, points):
     return np.abs(w) > 0.5  # either orientation of the faces
 
 
-def fill(mesh, spacing):
-    """Cell-centred lattice points of the given spacing inside the mesh, tested slab by slab."""
+def fill(mesh, spacing, advance=None):
+    """Cell-centred lattice points of the given spacing inside the mesh, tested slab by slab (advance(rows)
+    after each, for progress)."""
     lo, hi = mesh.bounds
     xs, ys, zs = lattice_axes(lo + 0.5 * spacing, hi - 0.5 * spacing, spacing)
-    rows = max(1, SLAB // (len(ys) * len(zs)))
-    kept = []
-    for k in range(0, len(xs), rows):
-        pts = grid_points(xs[k:k + rows], ys, zs)
-        kept.append(pts[inside(mesh, pts)])
-    return np.concatenate(kept)
+    return fill_slabs(xs, ys, zs, lambda pts: inside(mesh, pts), advance)
 
 
 def mesh_volume(mesh, count):
@@ -106,8 +101,8 @@ def _trim_to(points, spacing, count):
     return np.delete(points, order[:surplus], axis=0)
 
 
-def sample_exact(mesh, count, volume=None):
-    """Exactly `count` points filling the mesh, the lattice spacing searched.
+def sample_exact(mesh, count, volume=None, advance=None):
+    """Exactly `count` points filling the mesh, the lattice spacing searched (advance(1) after each fill).
 
     Returns (points in the mesh's frame, spacing used). Raises KeyframeError
     if the mesh holds nothing or fills too little of its box to be sampled
@@ -120,16 +115,22 @@ def sample_exact(mesh, count, volume=None):
     if volume < MIN_BOX_SHARE * box:
         raise KeyframeError(f'mesh fills {volume / box:.2g} of its bounding box (under {MIN_BOX_SHARE:g}): it is '
                             'flat, hollow or thin, and cannot be filled at a cost bounded by the body')
+    def fill_once(spacing):
+        points = fill(mesh, spacing)
+        if advance is not None:
+            advance(1)
+        return points
+
     lo = hi = (volume / count) ** (1.0 / 3.0)
-    held = fill(mesh, lo)                # the fill at lo, kept so it is not computed again
+    held = fill_once(lo)                # the fill at lo, kept so it is not computed again
     while len(held) < count:             # a spacing whose fill is large enough
         lo *= 0.9
-        held = fill(mesh, lo)
-    while len(fill(mesh, hi)) >= count:  # and one whose fill is too small
+        held = fill_once(lo)
+    while len(fill_once(hi)) >= count:  # and one whose fill is too small
         hi *= 1.1
     for _ in range(14):                  # bisect: the largest spacing that still holds count
         mid = 0.5 * (lo + hi)
-        points = fill(mesh, mid)
+        points = fill_once(mid)
         if len(points) >= count:
             lo, held = mid, points
         else:

@@ -30,8 +30,9 @@ class Sampled:
     outline: tuple      # (vertices float32 about the particles' centroid, faces uint32): the mesh to draw
 
 
-def sample_keyframe(kf, count, spacing, limits):
-    """Load, scale, check and fill the keyframe's mesh; a KeyframeError says why it cannot be used."""
+def sample_keyframe(kf, count, spacing, limits, advance=None):
+    """Load, scale, check and fill the keyframe's mesh; a KeyframeError says why it cannot be used.
+    advance(1) after each lattice fill of the search (progress)."""
     mesh = load_mesh(kf.mesh, limits.max_faces, limits.max_bytes, limits.roots)
     mesh.apply_scale(kf.scale)
     scale = kf.scale
@@ -51,7 +52,7 @@ def sample_keyframe(kf, count, spacing, limits):
                             f'{limits.max_volume_ratio:g}] (control.min_volume_ratio, control.max_volume_ratio): '
                             + ('a flat, collinear or tiny mesh has no inside to fill; ' if ratio < 1 else '')
                             + 'change its scale or use fit_volume')
-    points, used = sample_exact(mesh, count, volume)
+    points, used = sample_exact(mesh, count, volume, advance)
     centre = points.mean(axis=0)
     points -= centre
     if not mesh.is_watertight:

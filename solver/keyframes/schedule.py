@@ -39,7 +39,7 @@ class ParticleCache:
         self._items = OrderedDict()
         self.hits = 0
 
-    def get(self, kf, count, spacing, limits):
+    def get(self, kf, count, spacing, limits, advance=None):
         try:
             stat = os.stat(kf.mesh)
         except FileNotFoundError:
@@ -50,7 +50,7 @@ class ParticleCache:
             self._items.move_to_end(key)
             self.hits += 1
             return self._items[key]
-        sampled = sample_keyframe(kf, count, spacing, limits)
+        sampled = sample_keyframe(kf, count, spacing, limits, advance)
         self._items[key] = sampled
         if len(self._items) > self.size:
             self._items.popitem(last=False)
@@ -66,15 +66,15 @@ class Schedule:
         self.cache = cache or ParticleCache()
         self._entries = {}  # id -> Entry
 
-    def add(self, kf, now, sampled=None):
+    def add(self, kf, now, sampled=None, advance=None):
         """Check, sample and insert (or replace) a keyframe; returns the sampling info.
 
         `sampled` (a Sampled made elsewhere, e.g. by the node's mesh worker)
-        skips the sampling."""
+        skips the sampling; advance: the sampling's progress (sample_keyframe)."""
         check(kf, now, self.dt)
         if sampled is None:
             try:
-                sampled = self.cache.get(kf, self.count, self.spacing, self.limits)
+                sampled = self.cache.get(kf, self.count, self.spacing, self.limits, advance)
             except OSError as exc:
                 raise KeyframeError(f'keyframe {kf.id!r}: cannot read {kf.mesh!r}: {exc}') from exc
             except KeyframeError as exc:

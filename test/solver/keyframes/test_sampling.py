@@ -6,7 +6,8 @@ import pytest
 import trimesh
 
 from solver.keyframes.keyframe import Keyframe, KeyframeError
-from solver.keyframes.mesh_fill import SLAB, fill
+from solver.keyframes.mesh_fill import fill
+from solver.lattice import SLAB
 from solver.keyframes.sampling import Limits, sample_keyframe
 
 UNLIMITED = Limits(min_volume_ratio=1e-12, max_volume_ratio=1e12)
