@@ -2,7 +2,14 @@
 
     slime-sim SCENE [--steps N] [--out DIR] [--summary-json PATH] [--save-every K]
               [--mcap PATH [--mcap-compression zstd|lz4|none] [--chunk-bytes B]] [--rrd PATH]
-              [--surface [npz|ply] [--surface-rate R]] [--camera FILE]
+              [--surface [npz|ply] [--surface-rate R]] [--camera FILE] [--dry-run] [--max-memory M]
+
+Before anything is built it says what the run will take (solver.footprint:
+particles, memory, ms per step) and refuses, exit 2, a run whose estimate is
+over the memory available (or --max-memory), naming the figures and a
+spacing that fits; --dry-run stops there. The long parts of the set-up
+(sampling bodies and keyframe meshes, the JIT warm-up) show a progress bar
+once they take over a second.
 
 Writes DIR/trajectory.npz (positions every K steps, float32, particles in
 step-0 order) and DIR/summary.json (with colliders: each one's peak force and
@@ -24,6 +31,7 @@ import argparse
 import json
 import math
 import os
+import resource
 import sys
 import time
 
@@ -31,9 +39,13 @@ import numpy as np
 from tqdm import tqdm
 
 from slime_ros.logs.mcap_settings import CHUNK_BYTES, COMPRESSIONS, MIN_CHUNK_BYTES
+from slime_ros.offline.progress_bars import Bars
 from slime_ros.offline.surface_files import SurfaceWriter
 from solver.frame import KeyframeReached, Notice, describe_notice, describe_reached
+from solver import footprint
+from solver.footprint import parse_bytes
 from solver.health import UnstableError, describe
+from solver.keyframes.keyframe import KeyframeError
 from solver.scene import SceneError, load_scene
 from solver.simulation import Simulation
 from solver.threads import Tuner
@@ -62,6 +74,11 @@ def parse_args(argv):
                                     'depth images are recorded (needs --mcap or --rrd)')
     p.add_argument('--surface-rate', type=float,
                    help="surfaces per simulated second (default: the scene's surface.rate, else 10)")
+    p.add_argument('--dry-run', action='store_true',
+                   help='print the estimate (particles, memory by part, ms per step) and whether it fits, then '
+                        'stop: exit 0 if the run would start, 2 if it would be refused')
+    p.add_argument('--max-memory', type=_memory,
+                   help='refuse a run whose estimate is over this (e.g. 8G, 500M; default: the memory available)')
     p.add_argument('--stop-on-keyframe-failure', action='store_true',
                    help='stop (exit 1) when a step fails its health check because of the keyframe control, '
                         'instead of releasing that keyframe and going on')
@@ -79,6 +96,33 @@ def parse_args(argv):
     if args.camera and not (args.mcap or args.rrd):
         p.error('--camera needs --mcap or --rrd: its images are recorded')
     return args
+
+
+def _memory(text):
+    try:
+        return parse_bytes(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def estimate(scene, steps, args):
+    """The run's footprint (its trajectory too), told on stderr, or with --dry-run as a table on stdout;
+    TooBig if it does not fit."""
+    fp = footprint.estimate(scene, frames_kept=steps // args.save_every + 2)
+    if args.dry_run:
+        print(f'{scene.name}: {fp.describe()}')
+        print(f'  {"B per particle":>14}  part')
+        for part in fp.parts:
+            print(f'  {part.bytes:14.1f}  {part.name}')
+        for name, size in fp.fixed.items():
+            print(f'  {footprint.human(size):>14}  {name}')
+        available = footprint.available_bytes()
+        print(f'  available: {footprint.human(available) if available else "unknown"}'
+              + (f', limit {footprint.human(args.max_memory)}' if args.max_memory else ''))
+    else:
+        print(f'slime-sim: {scene.name}: {fp.describe()}', file=sys.stderr)
+    footprint.check(fp, scene, args.max_memory)
+    return fp
 
 
 def views_for(scene, sim, surface=None, surface_rate=None, recorded=False, camera_file=None):
@@ -196,7 +240,23 @@ def main(argv=None):
         print(f'slime-sim: {exc}', file=sys.stderr)
         return 2
     steps = args.steps or scene.time.steps
-    sim = Simulation(scene)
+    try:
+        fp = estimate(scene, steps, args)
+    except footprint.TooBig as exc:
+        print(f'slime-sim: {exc}', file=sys.stderr)
+        return 2
+    if args.dry_run:
+        print('  fits: the run would start')
+        return 0
+    bars = Bars(not args.no_progress)
+    try:
+        sim = Simulation(scene, bars)
+    except SceneError as exc:
+        print(f'slime-sim: {exc}', file=sys.stderr)
+        return 2
+    except KeyframeError as exc:  # a scene keyframe that cannot be used with these bodies (its volume, its mesh)
+        print(f'slime-sim: {scene.source}: {exc}', file=sys.stderr)
+        return 2
     sim.stop_on_keyframe_failure = args.stop_on_keyframe_failure
     try:
         views = views_for(scene, sim, args.surface, args.surface_rate, args.mcap or args.rrd, args.camera)
@@ -216,6 +276,8 @@ def main(argv=None):
     finally:
         if log is not None:
             log.finish()
+    summary['estimate'] = fp.summary()
+    summary['peak_rss_bytes'] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024  # Linux: KiB
     if writer is not None:
         summary['surfaces'] = writer.finish()
     if log is not None:
