@@ -1,8 +1,11 @@
 """slime-batch: run a sweep or a data set of scenes on Dask, on this machine or a cluster.
 
-    slime-batch SPEC.yaml --out DIR [--scheduler ADDRESS] [--workers N]
+    slime-batch SPEC.yaml --out DIR [--scheduler ADDRESS] [--workers N] [--max-jobs N] [--max-memory M]
 
-Every job of the spec (slime_ros/batch/spec.py) is checked first; then the
+The spec's job count comes from its axes first: over --max-jobs it is
+refused at once. Every job of the spec (slime_ros/batch/spec.py) is then
+checked, with a progress bar, each one's memory estimate against
+--max-memory and (on a local cluster) the memory this machine has; then the
 jobs not yet finished go to Dask: an embedded distributed.LocalCluster (N
 worker processes, default one per core, one thread and one numba thread
 each), or with --scheduler the cluster at ADDRESS (`dask scheduler` and
@@ -21,6 +24,8 @@ import sys
 
 from tqdm import tqdm
 
+from slime_ros.batch import MAX_JOBS
+
 # Nothing here imports numba at module level: a local worker process re-imports the main module (this one, or a
 # script that imports it) when it spawns, before its environment (NUMBA_NUM_THREADS=1) is applied.
 
@@ -35,10 +40,25 @@ def parse_args(argv):
     p.add_argument('--scheduler', help='address of a running Dask scheduler (default: a local cluster)')
     p.add_argument('--workers', type=int, default=os.cpu_count(), help='local worker processes (default: cores)')
     p.add_argument('--no-progress', action='store_true', help='no progress bar')
+    p.add_argument('--max-jobs', type=int, default=MAX_JOBS,
+                   help=f'refuse a spec that makes more jobs than this, before building any (default {MAX_JOBS:,})')
+    p.add_argument('--max-memory', type=_memory,
+                   help="refuse a spec with a job whose estimated memory is over this (e.g. 8G; default: the "
+                        "memory this machine has available, for a local cluster; none for --scheduler's)")
     args = p.parse_args(argv)
     if args.workers < 1:
         p.error('--workers must be at least 1')
+    if args.max_jobs < 1:
+        p.error('--max-jobs must be at least 1')
     return args
+
+
+def _memory(text):
+    from solver.footprint import parse_bytes
+    try:
+        return parse_bytes(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def row(record):
@@ -105,8 +125,11 @@ def run_batch(jobs, options, out, client, progress=True):
 def main(argv=None):
     from slime_ros.batch.spec import SpecError, load_spec
     args = parse_args(sys.argv[1:] if argv is None else argv)
+    from slime_ros.offline.progress_bars import Bars
+    local = not args.scheduler
+    memory = (args.max_memory, local, 'raise --max-memory') if local or args.max_memory else None
     try:
-        jobs, options = load_spec(args.spec)
+        jobs, options = load_spec(args.spec, args.max_jobs, memory, Bars(not args.no_progress))
     except (SpecError, OSError) as exc:
         print(f'slime-batch: {exc}', file=sys.stderr)
         return 2

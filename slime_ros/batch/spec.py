@@ -15,19 +15,33 @@
 A key is a scene key by its dotted path (`a.b[0].c`); a value that names a
 mesh (a key ending in `mesh`) is relative to the spec file. A job's id is a
 hash of its settings, so the same setting always lands in the same
-directory (what makes a batch resumable). Every job's scene is built and
-validated here (unknown keys, values out of range, missing meshes), so a bad
-spec is refused before anything runs, naming the job and the problem."""
+directory (what makes a batch resumable).
+
+The spec is expanded lazily: the number of jobs comes from the axes' lengths
+first, and a spec over max_jobs (slime-batch --max-jobs, default MAX_JOBS)
+is refused at once with the count. Then each distinct value of each axis is
+checked once on the base scene (unknown keys, values out of range, missing
+meshes: a bad value is named in a fraction of a second, whatever the grid),
+and then every job's scene as a whole, with its memory estimate
+(solver.footprint) when a limit is given. No job starts before all are
+checked: a combination can fail a check that spans keys (an effect's
+checks across its block, alpha against the effects named, a keyframe's
+method, the memory of a spacing with a body's size) though each of its
+values passed alone, and a sweep refused half-way would leave half a table."""
 import copy
 import hashlib
 import itertools
 import json
+import math
 import os
 import re
 from dataclasses import dataclass
 
 import yaml
 
+from slime_ros.batch import MAX_JOBS
+from solver import footprint
+from solver.progress import QUIET
 from solver.scene import SceneError, scene_from_dict
 
 SPEC_KEYS = {'base': 'the base scene file, relative to the spec', 'steps': 'steps per job',
@@ -88,7 +102,15 @@ def _job_id(settings, seed):
     return hashlib.sha1(text.encode()).hexdigest()[:12]
 
 
-def _settings(spec, spec_dir):
+def _absolute_meshes(settings, spec_dir):
+    """Mesh values (a key ending in `mesh`) made absolute, relative to the spec file."""
+    return {key: os.path.normpath(os.path.join(spec_dir, value))
+            if key.split('.')[-1].split('[')[0] == 'mesh' and isinstance(value, str) else value
+            for key, value in settings.items()}
+
+
+def _axes(spec, spec_dir):
+    """The grid (dotted key -> values, meshes absolute) and the listed jobs, checked for form."""
     grid = spec.get('grid') or {}
     if not isinstance(grid, dict):
         raise SpecError('grid: must map dotted scene keys to lists of values')
@@ -98,19 +120,49 @@ def _settings(spec, spec_dir):
     listed = spec.get('jobs') or []
     if not isinstance(listed, list) or not all(isinstance(j, dict) for j in listed):
         raise SpecError('jobs: must be a list of mappings (dotted scene key -> value)')
-    combos = [dict(zip(grid, values)) for values in itertools.product(*grid.values())] if grid else []
-    out = combos + [dict(j) for j in listed]
-    if not out:
-        out = [{}]  # the base scene alone (e.g. only seeds vary)
-    for settings in out:
-        for key in settings:
-            if key.split('.')[-1].split('[')[0] == 'mesh' and isinstance(settings[key], str):
-                settings[key] = os.path.normpath(os.path.join(spec_dir, settings[key]))
-    return out
+    grid = {key: [_absolute_meshes({key: v}, spec_dir)[key] for v in values] for key, values in grid.items()}
+    return grid, [_absolute_meshes(dict(j), spec_dir) for j in listed]
 
 
-def load_spec(path):
-    """The spec's jobs (list of Job) and its record settings; SpecError for anything that would not run."""
+def count_jobs(grid, listed, seeds):
+    """(jobs, how): the number of jobs the axes make, without making them, and the arithmetic in words."""
+    combos = math.prod(len(values) for values in grid.values()) if grid else 0
+    settings = combos + len(listed) or 1
+    axes = ' x '.join(f'{len(v)}' for v in grid.values())
+    how = (f"grid {axes} = {combos:,}" if grid else 'no grid') + f' + {len(listed)} listed'
+    return settings * len(seeds), f'{how}, x {len(seeds)} seed{"s" if len(seeds) > 1 else ""}'
+
+
+def _combinations(grid, listed):
+    """Every setting, one at a time: the grid's product, then the listed jobs (or the base alone)."""
+    if grid:
+        for values in itertools.product(*grid.values()):
+            yield dict(zip(grid, values))
+    yield from listed
+    if not grid and not listed:
+        yield {}  # the base scene alone (e.g. only seeds vary)
+
+
+def _scene(path, base_data, base, settings):
+    """The base scene with `settings` applied, validated (its camera too): (data, Scene) or SpecError."""
+    data = copy.deepcopy(base_data)
+    for key, value in settings.items():
+        try:
+            apply(data, key, value)
+        except SpecError as exc:
+            raise SpecError(f'{path}: {exc}') from None
+    try:
+        scene = scene_from_dict(data, source=f'{path} job {settings}', base_dir=os.path.dirname(base))
+        if scene.camera is not None:  # its pose and intrinsics too, not only its keys
+            from solver.surface.views import checked_camera
+            checked_camera(scene.camera, scene.source)
+    except SceneError as exc:
+        raise SpecError(str(exc)) from None
+    return data, scene
+
+
+def _read(path):
+    """The spec mapping, its base scene's path and data, seeds, jitter and record block, all checked."""
     with open(path, encoding='utf-8') as f:
         spec = yaml.safe_load(f)
     if not isinstance(spec, dict):
@@ -139,26 +191,52 @@ def load_spec(path):
                         f'got {record!r}')
     if record.get('surface') not in (None, False, 'npz', 'ply'):
         raise SpecError(f"{path}: record.surface: npz or ply (or leave it out), got {record['surface']!r}")
+    return spec, spec_dir, base, base_data, seeds, jitter, record
+
+
+def load_spec(path, max_jobs=MAX_JOBS, memory=None, progress=QUIET):
+    """The spec's jobs (list of Job) and its record settings; SpecError for anything that would not run.
+
+    memory: None (no memory check), or (limit in bytes or None, whether this machine's available memory
+    bounds it too, the way out to name): each job's estimate is checked against it (footprint.check).
+    progress: solver.progress's kind, told the two checks."""
+    spec, spec_dir, base, base_data, seeds, jitter, record = _read(path)
+    grid, listed = _axes(spec, spec_dir)
+    total, how = count_jobs(grid, listed, seeds)
+    if total > max_jobs:
+        raise SpecError(f'{path}: the spec makes {total:,} jobs ({how}), over --max-jobs {max_jobs:,}; thin an '
+                        'axis, split the spec, or raise --max-jobs')
+    steps = spec.get('steps')
+    if steps is not None and (not isinstance(steps, int) or isinstance(steps, bool) or steps < 1):
+        raise SpecError(f'{path}: steps: a whole number >= 1, got {steps!r}')
+    values = [(key, value) for key, axis in grid.items() for value in _distinct(axis)]
+    with progress.stage("checking each axis' values on the base scene", len(values)) as advance:
+        for key, value in values:
+            _scene(path, base_data, base, {key: value})
+            advance(1)
     jobs = []
-    for settings in _settings(spec, spec_dir):
-        data = copy.deepcopy(base_data)
-        for key, value in settings.items():
-            try:
-                apply(data, key, value)
-            except SpecError as exc:
-                raise SpecError(f'{path}: {exc}') from None
-        try:
-            scene = scene_from_dict(data, source=f'{path} job {settings}', base_dir=os.path.dirname(base))
-            if scene.camera is not None:  # its pose and intrinsics too, not only its keys
-                from solver.surface.views import checked_camera
-                checked_camera(scene.camera, scene.source)
-        except SceneError as exc:
-            raise SpecError(str(exc)) from None
-        steps = spec.get('steps', scene.time.steps)
-        if not isinstance(steps, int) or steps < 1:
-            raise SpecError(f'{path}: steps: a whole number >= 1, got {steps!r}')
-        for seed in seeds:
-            jobs.append(Job(_job_id(settings, seed), settings, seed, steps, data, os.path.dirname(base),
-                            f'{os.path.basename(path)}: {json.dumps(settings)} seed {seed}'))
+    with progress.stage('checking every job', total // len(seeds)) as advance:
+        for settings in _combinations(grid, listed):
+            data, scene = _scene(path, base_data, base, settings)
+            job_steps = steps or scene.time.steps
+            if memory is not None:
+                limit, local, way_out = memory
+                fp = footprint.estimate(scene, frames_kept=job_steps // max(1, job_steps // 10) + 2)
+                try:
+                    footprint.check(fp, scene, limit, way_out, local)
+                except footprint.TooBig as exc:
+                    raise SpecError(str(exc)) from None
+            for seed in seeds:
+                jobs.append(Job(_job_id(settings, seed), settings, seed, job_steps, data, os.path.dirname(base),
+                                f'{os.path.basename(path)}: {json.dumps(settings)} seed {seed}'))
+            advance(1)
     return jobs, {'mcap': bool(record.get('mcap')), 'rrd': bool(record.get('rrd')), 'jitter': float(jitter),
                   'surface': record.get('surface') or None}
+
+
+def _distinct(values):
+    """The values of an axis, each once (equal as JSON)."""
+    seen = {}
+    for value in values:
+        seen.setdefault(json.dumps(value, sort_keys=True, default=str), value)
+    return list(seen.values())
