@@ -68,6 +68,10 @@ slime_sim:
     # The geometry_msgs/PoseStamped topic that moves the scene's depth camera (its optical frame, in
     # frame_id); a bad pose is refused with a camera_rejected status. Read-only.
     camera_pose_topic: camera/pose
+    # Refuse at start a scene whose estimated memory (solver/footprint.py: particles x bytes per
+    # particle + the process) is over this, e.g. 8G or 500M; '' = the memory the machine has
+    # available at start. The estimate is logged and in the started status. Read-only.
+    max_memory: ''
     # Publish a status line (JSON on ~/status) every this many steps. Live.
     status_every: 50
     # Write a JSON summary (steps, keyframes accepted, rejected and reached) here at shutdown;

@@ -51,8 +51,11 @@ from visualization_msgs.msg import Marker
 from slime_ros.logs.mcap_settings import CHUNK_BYTES, COMPRESSIONS, MIN_CHUNK_BYTES
 from slime_ros.logs.run_log import RunLog
 from slime_ros.topics import collider_messages, messages
-from slime_ros.topics.outputs import (LATCHED, NODE_NAME, STREAM, StepOutputs, message_class, topic_table, type_name,
-                                      view_keys)
+from slime_ros.topics.outputs import (LATCHED, NODE_NAME, STREAM, TOPICS, StepOutputs, message_class, topic_table,
+                                      type_name, view_keys)
+from slime_ros.ros.setup_status import StatusProgress
+from solver import footprint
+from solver.footprint import parse_bytes
 from solver.frame import KeyframeReached, describe_reached
 from solver.health import UnstableError
 from solver.keyframes.keyframe import CONTROL, KeyframeError, check
@@ -168,6 +171,8 @@ def parameters():
                               "node a depth camera ('' = the scene's camera block, if it has one)", read_only=True)),
         ('camera_pose_topic', 'camera/pose', d("PoseStamped topic that moves the scene's depth camera (its "
                                                'optical frame, in frame_id)', read_only=True)),
+        ('max_memory', '', d("refuse a scene whose estimated memory is over this (e.g. 8G, 500M; '' = the memory "
+                             'the machine has available at start)', read_only=True)),
         ('status_every', 50, d('publish a status line every this many steps', low=1, high=10**6, integer=True)),
         ('summary_path', '', d("write a JSON summary here at shutdown ('' = none)", read_only=True)),
         ('record_mcap', '', d("record every published topic and every keyframe marker received to this MCAP "
@@ -202,13 +207,18 @@ class SimNode(Node):
         super().__init__(NODE_NAME)
         for name, default, descriptor in parameters():
             self.declare_parameter(name, default, descriptor)
+        name, kind, qos = TOPICS['status']  # before the build: its long parts are told on it (setup_status)
+        self.status_publisher = self.create_publisher(message_class(kind), name, qos)
         try:
             scene = load_scene(self.get_parameter('scene').value)
-            self.sim = Simulation(scene)
+            self.footprint = self._estimate(scene)
+            self.sim = Simulation(scene, StatusProgress(self.status_publisher, self.get_logger()))
             self.views = self._views(scene, self.get_parameter('surface_rate').value,
                                      self.get_parameter('camera_file').value)
         except SceneError as exc:
             raise StartupError(str(exc)) from None
+        except KeyframeError as exc:  # a scene keyframe these bodies cannot take (its volume, its mesh)
+            raise StartupError(f'{scene.source}: {exc}') from None
         self._scene_control = self.sim.control_settings()
         self.timer = self.worker = self.log = None
         self.roots = _resolve_roots(self.get_parameter('allowed_mesh_roots').value)
@@ -235,8 +245,8 @@ class SimNode(Node):
         table = topic_table([c['name'] for c in shapes], views)
         names = {key: name for key, (name, _, _) in table.items()}
         names['points'] = self.get_parameter('topic').value
-        self.pubs = {key: self.create_publisher(message_class(kind), names[key], qos)
-                     for key, (_, kind, qos) in table.items()}
+        self.pubs = {key: self.status_publisher if key == 'status' else
+                     self.create_publisher(message_class(kind), names[key], qos) for key, (_, kind, qos) in table.items()}
         inbox = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=self.get_parameter('keyframe_queue_depth').value,
                            reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self.create_subscription(Marker, self.get_parameter('keyframe_topic').value, self._on_marker, inbox)
@@ -268,9 +278,21 @@ class SimNode(Node):
         self.counts = {'accepted': 0, 'rejected': 0}
         self.unstable = None  # the health report that stopped the node
         self.status('started', particles=self.sim.model.count, warm_up_seconds=self.warm_up_seconds,
-                    effects=self.sim.effect_names(), allowed_mesh_roots=self.roots)
+                    effects=self.sim.effect_names(), allowed_mesh_roots=self.roots, estimate=self.footprint.summary())
 
     # -- parameters -------------------------------------------------------------------------------
+    def _estimate(self, scene):
+        """The scene's footprint, logged; TooBig (a SceneError) over max_memory or the memory available."""
+        text = self.get_parameter('max_memory').value
+        try:
+            limit = parse_bytes(text) if text else None
+        except ValueError as exc:
+            raise StartupError(f'max_memory: {exc}') from None
+        fp = footprint.estimate(scene)
+        self.get_logger().info(f'{scene.name}: {fp.describe()}')
+        footprint.check(fp, scene, limit, way_out='raise the max_memory parameter')
+        return fp
+
     def _views(self, scene, rate, camera_file):
         """The scene's surface and camera (solver.surface.views; the camera of camera_file if given), or None
         when there is neither and no surface rate is asked: nothing of them is imported then."""
