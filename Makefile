@@ -69,6 +69,7 @@ bench: $(VENV)/.stamp
 	$(VENV)/bin/python bench/bench_colliders.py
 	$(VENV)/bin/python bench/bench_surface.py
 	$(VENV)/bin/python bench/study.py
+	$(VENV)/bin/python bench/bench_footprint.py --cold
 
 clean:
 	rm -rf $(VENV) $(SOLVER_VENV) runs build *.egg-info
