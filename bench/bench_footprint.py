@@ -22,18 +22,19 @@ sys.path[:0] = [HERE, ROOT]
 import table  # noqa: E402
 import yaml  # noqa: E402
 
-DEFAULT = os.path.join(ROOT, 'config', 'scenes', 'default.yaml')
+SCENES = os.path.join(ROOT, 'config', 'scenes')
 MB = 2 ** 20
 
 
-def scene_at(count, folder):
-    """The default scene at the spacing that holds about `count` particles (meshes made absolute)."""
-    with open(DEFAULT) as f:
+def scene_at(count, folder, name='default'):
+    """A shipped scene (a ball of 10,059 particles) at the spacing that holds about `count` particles (meshes
+    made absolute)."""
+    with open(os.path.join(SCENES, f'{name}.yaml')) as f:
         data = yaml.safe_load(f)
     data['spacing'] = round(data['spacing'] * (10059 / count) ** (1 / 3), 6)
     for kf in data.get('keyframes', []):
-        kf['mesh'] = os.path.join(ROOT, 'config', 'scenes', kf['mesh'])
-    path = os.path.join(folder, f'default_{count}.yaml')
+        kf['mesh'] = os.path.join(SCENES, kf['mesh'])
+    path = os.path.join(folder, f'{name}_{count}.yaml')
     with open(path, 'w') as f:
         yaml.safe_dump(data, f)
     return path
@@ -65,17 +66,20 @@ def main(argv=None):
     from solver import footprint
     rows, off = [], False
     with tempfile.TemporaryDirectory() as folder:
-        tiny = scene_at(100, folder)
-        kinds = [('cached', {})] + ([('compiling', {'NUMBA_CACHE_DIR': os.path.join(folder, 'cache')})]
+        kinds = [('loaded', {})] + ([('compiling', {'NUMBA_CACHE_DIR': os.path.join(folder, 'cache')})]
                                     if args.cold else [])
         for kind, env in kinds:
-            summary, peak = run(tiny, 1, folder, env)
-            process = summary['estimate']['fixed_bytes']['process']
-            constant = footprint.JIT_LOADED if kind == 'cached' else footprint.JIT_COMPILING
-            print(f'kernels {kind}: peak {peak / MB:.0f} MB - process at the estimate {process / MB:.0f} MB = '
-                  f'{(peak - process) / MB:.0f} MB (footprint: {constant / MB:.0f} MB)')
-            rows.append({'run': f'tiny, kernels {kind}', 'particles': summary['particles'],
-                         'kernels_mb': round((peak - process) / MB, 1), 'constant_mb': constant / MB})
+            for name in ('drop', 'default'):  # without keyframes, with one (trimesh and the pairing's kernels)
+                summary, peak = run(scene_at(100, folder, name), 1, folder, env)
+                fixed = summary['estimate']['fixed_bytes']
+                arrays = summary['estimate']['bytes'] - sum(fixed.values())
+                measured = peak - fixed['process'] - arrays
+                constant = sum(v for k, v in fixed.items() if k != 'process')
+                print(f'kernels {kind}, {name}: peak {peak / MB:.0f} MB - process at the estimate '
+                      f"{fixed['process'] / MB:.0f} MB - arrays {arrays / MB:.1f} MB = {measured / MB:.0f} MB "
+                      f'(footprint: {constant / MB:.0f} MB)')
+                rows.append({'run': f'{name}, 100, kernels {kind}', 'particles': summary['particles'],
+                             'kernels_mb': round(measured / MB, 1), 'footprint_mb': round(constant / MB, 1)})
         costs = None
         for count in args.counts:
             summary, peak = run(scene_at(count, folder), args.steps, folder)

@@ -21,10 +21,11 @@ from .schema import SceneError
 
 MB = 2 ** 20
 # numba's kernels once loaded (from its cache) or compiled (a first run: LLVM's working memory too), above the
-# interpreter and libraries: bench/bench_footprint.py --cold, the peak RSS of a 100-particle default scene less
-# the process at its estimate, this machine (2026-12-18: 119 MB loaded, 292 MB compiling)
-JIT_LOADED = 120 * MB
-JIT_COMPILING = 300 * MB
+# interpreter and libraries, and what a scene with keyframes (or meshes) adds: trimesh, embree and the pairing's
+# kernels. bench/bench_footprint.py --cold: the peak RSS of a 100-particle run less the process at its estimate
+# and its arrays, the drop scene (no keyframes) and the default (a keyframe), this machine (2026-12-18)
+JIT = {'loaded': 70 * MB, 'compiling': 195 * MB}
+MESH_LIBRARIES = {'loaded': 50 * MB, 'compiling': 95 * MB}
 # a step's cost per particle and substep (microseconds) by part: bench/bench_footprint.py, the per-part timing
 # table (Simulation.seconds) of the default scene at 100k particles, threads as the Tuner chose them, quiet
 # machine (2026-12-18); colliders: bench/bench_colliders.py, 2-4% of the 10k default's step
@@ -91,6 +92,13 @@ def keyframe_parts(count):
     sampled particles (float64, cached), and the peak of sampling one (the lattice fills of the search)."""
     return [Part('keyframe targets', 12, kept=True), Part('keyframe scratch', 12),
             Part('keyframe particles (sampled, cached)', 24 * count), Part('keyframe sampling (transient)', 200)]
+
+
+def uses_meshes(scene):
+    """Whether the scene loads trimesh: keyframes, mesh bodies, mesh colliders."""
+    shapes = scene.effects['colliders'].shapes if 'colliders' in scene.effects else ()
+    return bool(scene.keyframes) or any(b.shape == 'mesh' for b in scene.bodies) or any(
+        s.shape == 'mesh' for s in shapes)
 
 
 def process_bytes():
@@ -211,8 +219,10 @@ def estimate(scene, frames_kept=0, process=None):
     kept = [p for p in parts if p.kept]
     parts += [Part(f'{p.name} (saved for a redo)', p.bytes) for p in parts if p.rolled_back]
     parts.append(Part('reorder scratch', max(p.bytes for p in kept)))
-    fixed = {'process': process_bytes() if process is None else process,
-             'compiled kernels': JIT_LOADED if kernels_cached() else JIT_COMPILING}
+    kernels = 'loaded' if kernels_cached() else 'compiling'
+    fixed = {'process': process_bytes() if process is None else process, 'compiled kernels': JIT[kernels]}
+    if uses_meshes(scene):
+        fixed['mesh libraries and the pairing kernels'] = MESH_LIBRARIES[kernels]
     substeps = scene.time.substeps
     timed = ['integrate', *(['neighbors'] if radii else []), *built, *(['keyframes'] if scene.keyframes else [])]
     us = sum(STEP_US.get(k, 0.0) for k in timed)

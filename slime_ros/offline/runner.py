@@ -233,6 +233,16 @@ def both(record, writer):
 
 
 def main(argv=None):
+    """slime-sim; Ctrl-C (SIGINT) at any moment ends it with exit 130 and one line, whatever was recorded
+    finished (run's and the log's finally blocks)."""
+    try:
+        return _main(argv)
+    except KeyboardInterrupt:
+        print('slime-sim: interrupted', file=sys.stderr)
+        return 130
+
+
+def _main(argv):
     args = parse_args(sys.argv[1:] if argv is None else argv)
     try:
         scene = load_scene(args.scene)

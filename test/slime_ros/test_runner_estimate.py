@@ -69,3 +69,26 @@ def test_a_stage_is_drawn_once_it_has_taken_a_second_and_a_quick_one_is_not(caps
         time.sleep(1.2)
         advance(1)
     assert 'hidden' not in capsys.readouterr().err
+
+
+def test_ctrl_c_during_a_long_set_up_ends_with_one_line(tmp_path):
+    """SIGINT while a keyframe is filled for 125k particles: exit 130, no traceback."""
+    import signal
+    scene = tmp_path / 'long.yaml'
+    scene.write_text(f"""spacing: 0.004
+bodies: [{{shape: box, center: [0, 0, 0.1], size: [0.2, 0.2, 0.2]}}]
+time: {{dt: 0.002}}
+effects: {{gravity: {{}}}}
+keyframes: [{{id: star, mesh: {os.path.abspath('config/meshes/star.stl')}, time: 5.0, fit_volume: true}}]
+control: {{method: direct}}
+""")
+    proc = subprocess.Popen([os.path.join(BIN, 'slime-sim'), str(scene), '--out', str(tmp_path / 'o')],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    err = ''
+    while 'filling its mesh' not in err:  # the bar is drawn once the fill has taken a second
+        char = proc.stderr.read(1)
+        assert char, f'slime-sim ended before its fill was drawn: {err}'
+        err += char
+    proc.send_signal(signal.SIGINT)
+    _, rest = proc.communicate(timeout=60)
+    assert proc.returncode == 130 and 'slime-sim: interrupted' in rest and 'Traceback' not in err + rest
