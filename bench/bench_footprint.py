@@ -66,11 +66,10 @@ def main(argv=None):
     from solver import footprint
     rows, off = [], False
     with tempfile.TemporaryDirectory() as folder:
-        kinds = [('loaded', {})] + ([('compiling', {'NUMBA_CACHE_DIR': os.path.join(folder, 'cache')})]
-                                    if args.cold else [])
-        for kind, env in kinds:
+        for kind in ('loaded', 'compiling') if args.cold else ('loaded',):
             for name in ('drop', 'default'):  # without keyframes, with one (trimesh and the pairing's kernels)
-                summary, peak = run(scene_at(100, folder, name), 1, folder, env)
+                env = {'NUMBA_CACHE_DIR': os.path.join(folder, f'cache_{name}')} if kind == 'compiling' else {}
+                summary, peak = run(scene_at(100, folder, name), 1, folder, env)  # compiling: each its own cache
                 fixed = summary['estimate']['fixed_bytes']
                 arrays = summary['estimate']['bytes'] - sum(fixed.values())
                 measured = peak - fixed['process'] - arrays

@@ -94,6 +94,11 @@ def keyframe_parts(count):
             Part('keyframe particles (sampled, cached)', 24 * count), Part('keyframe sampling (transient)', 200)]
 
 
+def module_stem(module):
+    """The file stem of an effect's module (REGISTRY holds its import path or the module)."""
+    return (module if isinstance(module, str) else module.__name__).rsplit('.', 1)[-1]
+
+
 def uses_meshes(scene):
     """Whether the scene loads trimesh: keyframes, mesh bodies, mesh colliders."""
     shapes = scene.effects['colliders'].shapes if 'colliders' in scene.effects else ()
@@ -110,13 +115,12 @@ def process_bytes():
         return 100 * MB
 
 
-@functools.lru_cache(maxsize=1)
-def kernels_cached():
-    """Whether numba's cache holds compiled solver kernels (then they load; else a first run compiles)."""
-    where = os.environ.get('NUMBA_CACHE_DIR')
-    root = os.path.dirname(os.path.abspath(__file__))
-    pattern = os.path.join(where, '**', '*.nbi') if where else os.path.join(root, '**', '__pycache__', '*.nbi')
-    return bool(glob.glob(pattern, recursive=True))
+@functools.lru_cache(maxsize=64)
+def kernels_cached(stems=('simulation', 'neighbors')):
+    """Whether numba's cache holds compiled kernels of each of these solver modules (file stems: numba names
+    its index files <module>.<function>-<line>.pyXY.nbi): then they load, else this run compiles them."""
+    root = os.environ.get('NUMBA_CACHE_DIR') or os.path.dirname(os.path.abspath(__file__))
+    return all(glob.glob(os.path.join(root, '**', f'{stem}.*.nbi'), recursive=True) for stem in stems)
 
 
 def available_bytes():
@@ -219,9 +223,11 @@ def estimate(scene, frames_kept=0, process=None):
     kept = [p for p in parts if p.kept]
     parts += [Part(f'{p.name} (saved for a redo)', p.bytes) for p in parts if p.rolled_back]
     parts.append(Part('reorder scratch', max(p.bytes for p in kept)))
-    kernels = 'loaded' if kernels_cached() else 'compiling'
+    stems = ('simulation', 'neighbors', *(module_stem(effect_registry.REGISTRY[name]) for name in built))
+    kernels = 'loaded' if kernels_cached(stems) else 'compiling'
     fixed = {'process': process_bytes() if process is None else process, 'compiled kernels': JIT[kernels]}
     if uses_meshes(scene):
+        kernels = 'loaded' if kernels_cached(('correspondence', 'mesh_fill')) else 'compiling'
         fixed['mesh libraries and the pairing kernels'] = MESH_LIBRARIES[kernels]
     substeps = scene.time.substeps
     timed = ['integrate', *(['neighbors'] if radii else []), *built, *(['keyframes'] if scene.keyframes else [])]
