@@ -47,8 +47,11 @@ def test_a_scene_over_the_limit_is_refused_at_once_with_count_estimate_and_a_spa
 
 
 def test_a_run_keeps_its_estimate_beside_its_peak_memory(tmp_path):
-    out = slime_sim('config/scenes/drop.yaml', '--steps', '2', '--no-progress', '--out', str(tmp_path / 'o'))
-    assert out.returncode == 0, out.stderr
+    """The second of two runs: the first may compile a kernel the scene's modules' cache did not hold yet (a
+    compile costs LLVM up to 125 MB more, which footprint counts only when a module has no cache at all)."""
+    for _ in range(2):
+        out = slime_sim('config/scenes/drop.yaml', '--steps', '2', '--no-progress', '--out', str(tmp_path / 'o'))
+        assert out.returncode == 0, out.stderr
     assert 'slime-sim: ' in out.stderr and 'particles, about' in out.stderr
     summary = json.loads((tmp_path / 'o' / 'summary.json').read_text())
     estimate = summary['estimate']
