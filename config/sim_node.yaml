@@ -70,7 +70,7 @@ slime_sim:
     camera_pose_topic: camera/pose
     # Refuse at start a scene whose estimated memory (solver/footprint.py: particles x bytes per
     # particle + the process) is over this, e.g. 8G or 500M; '' = the memory the machine has
-    # available at start. The estimate is logged and in the started status. Read-only.
+    # available at start. The estimate is in the started status. Read-only.
     max_memory: ''
     # Publish a status line (JSON on ~/status) every this many steps. Live.
     status_every: 50

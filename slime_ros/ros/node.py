@@ -212,7 +212,7 @@ class SimNode(Node):
         try:
             scene = load_scene(self.get_parameter('scene').value)
             self.footprint = self._estimate(scene)
-            self.sim = Simulation(scene, StatusProgress(self.status_publisher, self.get_logger()))
+            self.sim = Simulation(scene, StatusProgress(self.status_publisher))
             self.views = self._views(scene, self.get_parameter('surface_rate').value,
                                      self.get_parameter('camera_file').value)
         except SceneError as exc:
@@ -282,14 +282,14 @@ class SimNode(Node):
 
     # -- parameters -------------------------------------------------------------------------------
     def _estimate(self, scene):
-        """The scene's footprint, logged; TooBig (a SceneError) over max_memory or the memory available."""
+        """The scene's footprint (told in the started status, not logged: a start-up refused for another value
+        stays one line); TooBig (a SceneError) over max_memory or the memory available."""
         text = self.get_parameter('max_memory').value
         try:
             limit = parse_bytes(text) if text else None
         except ValueError as exc:
             raise StartupError(f'max_memory: {exc}') from None
         fp = footprint.estimate(scene)
-        self.get_logger().info(f'{scene.name}: {fp.describe()}')
         footprint.check(fp, scene, limit, way_out='raise the max_memory parameter')
         return fp
 
@@ -601,7 +601,8 @@ class SimNode(Node):
         steps, simulated = self.outputs.step, self.outputs.time
         return {'steps': steps, 'simulated_seconds': simulated, 'wall_seconds': wall,
                 'simulated_seconds_per_wall_second': simulated / wall if wall > 0 else None,
-                'particles': self.sim.model.count, 'warm_up_seconds': self.warm_up_seconds,
+                'particles': self.sim.model.count, 'estimate': self.footprint.summary(),
+                'warm_up_seconds': self.warm_up_seconds,
                 'steps_by_thread_count': {str(k): v for k, v in sorted(self.tuner.used.items())},
                 'step_seconds': self.seconds['step'], 'views_seconds': self.seconds['views'],
                 'output_seconds': self.seconds['output'], 'views': self.views.summary() if self.views else None,

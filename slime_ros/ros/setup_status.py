@@ -1,6 +1,7 @@
 """solver.progress for the node: a set-up stage that has taken over a second is told as a `setting_up` line
-on ~/status (stage, done, total, seconds) and in the node's log, again every second while it runs. These
-lines come before the recording starts, so they are published only."""
+on ~/status (stage, done, total, seconds), again every second while it runs. Not logged: the console of a
+start-up refused for a bad value stays one line, however long the build before it took. These lines come
+before the recording starts, so they are published only."""
 import json
 import time
 from contextlib import contextmanager
@@ -13,19 +14,17 @@ DELAY = 1.0  # s before a stage is told, and between its lines
 
 
 class StatusProgress:
-    def __init__(self, publisher, logger):
-        self.publisher, self.logger = publisher, logger
+    def __init__(self, publisher):
+        self.publisher = publisher
 
     @contextmanager
     def stage(self, name, total=None):
         count, start = [0], time.monotonic()
 
         def tell():
-            seconds = time.monotonic() - start
-            self.publisher.publish(String(data=json.dumps({'event': 'setting_up', 'stage': name, 'done': count[0],
-                                                           'total': total, 'seconds': round(seconds, 1)})))
-            self.logger.info(f"setting up: {name}: {count[0]}{'' if total is None else f' of {total}'} "
-                             f'({seconds:.0f} s)')
+            self.publisher.publish(String(data=json.dumps({
+                'event': 'setting_up', 'stage': name, 'done': count[0], 'total': total,
+                'seconds': round(time.monotonic() - start, 1)})))
 
         def advance(k=1):
             count[0] += k

@@ -1,6 +1,8 @@
 """The node's estimate before it builds: in the started status (particles equal to those built), a scene over
 max_memory refused at once naming the figures (never allocated), and a set-up stage over a second told on
 ~/status while the node builds."""
+import json
+import signal
 import subprocess
 import sys
 import time
@@ -11,15 +13,18 @@ from rosgraph import Inbox, spin_until, statuses
 from slime_ros.topics.outputs import LATCHED
 
 
-def test_started_tells_the_estimate_and_its_particles_are_those_built(ros, sim_node):
+def test_started_tells_the_estimate_and_its_particles_are_those_built(ros, sim_node, tmp_path):
     status = Inbox(ros, String, '/slime_sim/status', LATCHED)
-    sim_node()
+    proc = sim_node()
     assert spin_until(ros, lambda: statuses(status, 'started'))
     started = statuses(status, 'started')[0]
     estimate = started['estimate']
     assert estimate['particles'] == started['particles'] and estimate['particles_exact']
     assert estimate['bytes'] > sum(estimate['fixed_bytes'].values()) > 0 and estimate['bytes_per_particle'] > 100
     assert estimate['ms_per_step'] > 0
+    proc.send_signal(signal.SIGINT)
+    assert proc.wait(timeout=60) == 0, proc.stderr.read()
+    assert json.loads((tmp_path / 'summary.json').read_text())['estimate'] == estimate  # and the summary keeps it
 
 
 def test_a_scene_over_max_memory_is_refused_at_once_with_the_figures(tmp_path):

@@ -1,5 +1,5 @@
-"""The node's set-up progress: a stage over a second is told as setting_up status lines (and log lines) every
-second while it runs, with its count and total; a quick stage tells nothing."""
+"""The node's set-up progress: a stage over a second is told as setting_up status lines every second while it
+runs, with its count and total; a quick stage tells nothing."""
 import json
 import time
 
@@ -14,20 +14,12 @@ class Publisher:
         self.sent.append(json.loads(msg.data))
 
 
-class Logger:
-    def __init__(self):
-        self.lines = []
-
-    def info(self, text):
-        self.lines.append(text)
-
-
 def test_a_long_stage_is_told_every_second_and_a_quick_one_not_at_all():
-    publisher, logger = Publisher(), Logger()
-    progress = StatusProgress(publisher, logger)
+    publisher = Publisher()
+    progress = StatusProgress(publisher)
     with progress.stage('quick', 4) as advance:
         advance(4)
-    assert not publisher.sent and not logger.lines
+    assert not publisher.sent
     with progress.stage('sampling body 0 (sphere)', 10) as advance:
         for _ in range(5):
             time.sleep(0.5)
@@ -36,4 +28,4 @@ def test_a_long_stage_is_told_every_second_and_a_quick_one_not_at_all():
     assert len(lines) >= 2 and {line['event'] for line in lines} == {'setting_up'}
     assert all(line['stage'] == 'sampling body 0 (sphere)' and line['total'] == 10 for line in lines)
     assert [line['done'] for line in lines] == sorted(line['done'] for line in lines) and lines[-1]['done'] > 0
-    assert lines[0]['seconds'] >= 1.0 and len(logger.lines) == len(lines) and 'of 10' in logger.lines[0]
+    assert lines[0]['seconds'] >= 1.0
