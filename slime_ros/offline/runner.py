@@ -125,6 +125,17 @@ def estimate(scene, steps, args):
     return fp
 
 
+def peak_rss():
+    """This process's peak resident memory (bytes): the kernel's VmHWM of its own address space. getrusage's
+    ru_maxrss would do but for one thing: it keeps the high-water mark of the process it was forked from, so
+    slime-sim started from a big process (a test runner of 740 MB) read 770 MB for a 200 MB run."""
+    try:
+        with open('/proc/self/status') as f:
+            return next(int(line.split()[1]) * 1024 for line in f if line.startswith('VmHWM:'))
+    except (OSError, StopIteration, ValueError):
+        return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024  # KiB on Linux
+
+
 def views_for(scene, sim, surface=None, surface_rate=None, recorded=False, camera_file=None):
     """The run's Views (surface, camera), or None: built when surfaces are written (`surface`: npz or ply), or
     for a scene with a surface or camera block (or a camera file) when the run is recorded (what sim_node would
@@ -287,7 +298,7 @@ def _main(argv):
         if log is not None:
             log.finish()
     summary['estimate'] = fp.summary()
-    summary['peak_rss_bytes'] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024  # Linux: KiB
+    summary['peak_rss_bytes'] = peak_rss()
     if writer is not None:
         summary['surfaces'] = writer.finish()
     if log is not None:

@@ -23,7 +23,7 @@ def stepped(time, integrator):
 def integrator(request, monkeypatch):
     build = Simulation.__init__
 
-    def under(self, scene):
-        build(self, replace(scene, time=stepped(scene.time, request.param)))
+    def under(self, scene, *args, **kwargs):
+        build(self, replace(scene, time=stepped(scene.time, request.param)), *args, **kwargs)
     monkeypatch.setattr(Simulation, '__init__', under)
     return request.param
