@@ -87,10 +87,15 @@ def test_a_bad_value_is_named_before_any_combination_is_built(tmp_path, monkeypa
 
 
 def test_a_combination_that_fails_a_check_spanning_keys_is_still_refused(tmp_path):
-    """Each value passes alone on the base; together they leave alpha with one of the two effects it blends."""
-    grid = {'effects.sph': [{}, None], 'alpha': [0.2, None]}
-    with pytest.raises(SpecError):
-        load_spec(spec(tmp_path, grid=grid))
+    """Each wall corner passes alone on the base box (-0.6..0.6, 0..1); together the second pair has its max
+    under its min in z (0.4 < 0.5), which only the boundary's check across its keys sees."""
+    grid = {'effects.boundary.box.min': [[-0.6, -0.6, 0.0], [0.0, 0.0, 0.5]],
+            'effects.boundary.box.max': [[0.6, 0.6, 1.0], [0.1, 0.1, 0.4]]}
+    progress = Recorder()
+    with pytest.raises(SpecError, match=r'effects.boundary.box: max .* must exceed min'):
+        load_spec(spec(tmp_path, grid=grid), progress=progress)
+    values, every = progress.stages
+    assert values['done'] == values['total'] == 4 and every['done'] == 3  # the fourth combination fails
 
 
 def test_a_job_over_the_memory_limit_is_refused_with_its_estimate(tmp_path):
