@@ -1,5 +1,6 @@
 """solver.progress for the node: a set-up stage that has taken over a second is told as a `setting_up` line
-on ~/status (stage, done, total, seconds), again every second while it runs. Not logged: the console of a
+on ~/status (step 0 and time 0 as every status line has a step and a time, stage, done, total, seconds),
+again every second while it runs. Not logged: the console of a
 start-up refused for a bad value stays one line, however long the build before it took. These lines come
 before the recording starts, so they are published only."""
 import json
@@ -22,8 +23,8 @@ class StatusProgress:
         count, start = [0], time.monotonic()
 
         def tell():
-            self.publisher.publish(String(data=json.dumps({
-                'event': 'setting_up', 'stage': name, 'done': count[0], 'total': total,
+            self.publisher.publish(String(data=json.dumps({  # step and time as every status line has them
+                'event': 'setting_up', 'step': 0, 'time': 0.0, 'stage': name, 'done': count[0], 'total': total,
                 'seconds': round(time.monotonic() - start, 1)})))
 
         def advance(k=1):

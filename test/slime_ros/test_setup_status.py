@@ -28,4 +28,4 @@ def test_a_long_stage_is_told_every_second_and_a_quick_one_not_at_all():
     assert len(lines) >= 2 and {line['event'] for line in lines} == {'setting_up'}
     assert all(line['stage'] == 'sampling body 0 (sphere)' and line['total'] == 10 for line in lines)
     assert [line['done'] for line in lines] == sorted(line['done'] for line in lines) and lines[-1]['done'] > 0
-    assert lines[0]['seconds'] >= 1.0
+    assert lines[0]['seconds'] >= 1.0 and all(line['step'] == 0 and line['time'] == 0.0 for line in lines)
