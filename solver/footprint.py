@@ -223,7 +223,8 @@ def estimate(scene, frames_kept=0, process=None):
     kept = [p for p in parts if p.kept]
     parts += [Part(f'{p.name} (saved for a redo)', p.bytes) for p in parts if p.rolled_back]
     parts.append(Part('reorder scratch', max(p.bytes for p in kept)))
-    stems = ('simulation', 'neighbors', *(module_stem(effect_registry.REGISTRY[name]) for name in built))
+    stems = ('simulation', 'neighbors', *(stem for name in built for stem in classes[name].kernel_modules
+                                           or (module_stem(effect_registry.REGISTRY[name]),)))
     kernels = 'loaded' if kernels_cached(stems) else 'compiling'
     fixed = {'process': process_bytes() if process is None else process, 'compiled kernels': JIT[kernels]}
     if uses_meshes(scene):

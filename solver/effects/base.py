@@ -13,6 +13,7 @@ class EffectBase:
     steers_reference = False  # has steer_reference(target, s): the keyframe method `reference` moves its shape
     collision_order = 0       # collision effects act in this order each substep (then in the scene's)
     relaxes = False           # time.integrator sweeps: relax(state, substep, dv, sweeps, limit) replaces add_velocity
+    kernel_modules = None     # stems of the modules holding its @njit kernels (None: its own), for footprint
 
     @staticmethod
     def check(params, source):

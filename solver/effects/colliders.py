@@ -182,6 +182,7 @@ class Collider:
 
 class Effect(EffectBase):
     stage = 'collision'
+    kernel_modules = ('contact', 'shapes')  # solver/colliders/ holds its kernels (sdf's only for a mesh)
     collision_order = 1  # after the walls: a particle pinched against the floor ends outside the collider
 
     @staticmethod

@@ -140,3 +140,17 @@ def test_memory_amounts_parse_and_bad_ones_say_the_form():
     for bad in ('lots', '-1G', '', 'G', 'nanG'):
         with pytest.raises(ValueError, match='memory'):
             footprint.parse_bytes(bad)
+
+
+def test_every_effect_names_modules_that_hold_kernels():
+    """kernels_cached looks for numba's index files of these modules: one without an @njit kernel never has
+    any, and every scene with that effect would be estimated as compiling (125 MB too many)."""
+    import glob
+    import os
+
+    from solver import effects as effect_registry
+    for name, module in effect_registry.REGISTRY.items():
+        cls = effect_registry.load(name).Effect
+        for stem in cls.kernel_modules or (footprint.module_stem(module),):
+            sources = glob.glob(os.path.join('solver', '**', f'{stem}.py'), recursive=True)
+            assert sources and any('@njit' in open(path).read() for path in sources), (name, stem)
