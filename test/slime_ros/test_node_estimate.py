@@ -22,7 +22,8 @@ def test_started_tells_the_estimate_and_its_particles_are_those_built(ros, sim_n
     assert estimate['particles'] == started['particles'] and estimate['particles_exact']
     assert estimate['bytes'] > sum(estimate['fixed_bytes'].values()) > 0 and estimate['bytes_per_particle'] > 100
     assert estimate['ms_per_step'] > 0
-    proc.send_signal(signal.SIGINT)
+    assert spin_until(ros, lambda: statuses(status, 'running'))  # spinning: a SIGINT before is "stopped before
+    proc.send_signal(signal.SIGINT)                               # the first step", with no summary
     assert proc.wait(timeout=60) == 0, proc.stderr.read()
     assert json.loads((tmp_path / 'summary.json').read_text())['estimate'] == estimate  # and the summary keeps it
 

@@ -46,7 +46,7 @@ def test_keyframe_from_another_node_makes_the_rms_fall(ros, sim_node):
     keyframe_points = Inbox(ros, PointCloud2, '/slime_sim/keyframe_points', LATCHED)
     sim_node()
     assert spin_until(ros, lambda: statuses(status, 'running'))
-    target = statuses(status, 'running')[-1]['step'] + 1500  # 6 s ahead, whatever discovery or a busy machine took
+    target = statuses(status, 'running')[-1]['step'] + 3000  # 12 s ahead, whatever discovery or a busy machine took
     pub = ros.create_publisher(Marker, 'keyframes', LATCHED)
     pub.publish(marker(step=target))
     assert spin_until(ros, lambda: statuses(status, 'keyframe_accepted') or statuses(status, 'keyframe_rejected'))
