@@ -54,11 +54,8 @@ def parse_args(argv):
 
 
 def _memory(text):
-    from solver.footprint import parse_bytes
-    try:
-        return parse_bytes(text)
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
+    from slime_ros.offline.runner import memory_argument  # here, not at the top: it imports numba
+    return memory_argument(text)
 
 
 def row(record):
@@ -127,7 +124,7 @@ def main(argv=None):
     args = parse_args(sys.argv[1:] if argv is None else argv)
     from slime_ros.offline.progress_bars import Bars
     local = not args.scheduler
-    memory = (args.max_memory, local, 'raise --max-memory') if local or args.max_memory else None
+    memory = (args.max_memory, local) if local or args.max_memory else None
     try:
         jobs, options = load_spec(args.spec, args.max_jobs, memory, Bars(not args.no_progress))
     except (SpecError, OSError) as exc:

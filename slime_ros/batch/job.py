@@ -15,6 +15,7 @@ import traceback
 
 import numpy as np
 
+from slime_ros.batch.spec import saved_every
 from slime_ros.offline import runner
 from slime_ros.offline.surface_files import SurfaceWriter
 from solver.scene import scene_from_dict
@@ -70,7 +71,7 @@ def _execute(job, options, tmp):
         record = lambda frame: log.frame(outputs, frame)  # noqa: E731
     writer = SurfaceWriter(tmp, surface) if surface else None
     try:
-        summary, steps, saved = runner.run(sim, job.steps, max(1, job.steps // 10), progress=False,
+        summary, steps, saved = runner.run(sim, job.steps, saved_every(job.steps), progress=False,
                                            on_frame=runner.both(record, writer), tune_threads=False, threads=1,
                                            views=views)  # one numba thread per job
     finally:

@@ -40,6 +40,7 @@ from dataclasses import dataclass
 import yaml
 
 from slime_ros.batch import MAX_JOBS
+from slime_ros.offline.runner import frames_kept
 from solver import footprint
 from solver.progress import QUIET
 from solver.scene import SceneError, scene_from_dict
@@ -102,11 +103,16 @@ def _job_id(settings, seed):
     return hashlib.sha1(text.encode()).hexdigest()[:12]
 
 
-def _absolute_meshes(settings, spec_dir):
-    """Mesh values (a key ending in `mesh`) made absolute, relative to the spec file."""
-    return {key: os.path.normpath(os.path.join(spec_dir, value))
-            if key.split('.')[-1].split('[')[0] == 'mesh' and isinstance(value, str) else value
-            for key, value in settings.items()}
+def saved_every(steps):
+    """A job keeps its positions every this many steps: ten frames a job (job.run_job)."""
+    return max(1, steps // 10)
+
+
+def _absolute(key, value, spec_dir):
+    """A mesh value (a key ending in `mesh`) made absolute, relative to the spec file; any other as it is."""
+    if key.split('.')[-1].split('[')[0] == 'mesh' and isinstance(value, str):
+        return os.path.normpath(os.path.join(spec_dir, value))
+    return value
 
 
 def _axes(spec, spec_dir):
@@ -120,8 +126,8 @@ def _axes(spec, spec_dir):
     listed = spec.get('jobs') or []
     if not isinstance(listed, list) or not all(isinstance(j, dict) for j in listed):
         raise SpecError('jobs: must be a list of mappings (dotted scene key -> value)')
-    grid = {key: [_absolute_meshes({key: v}, spec_dir)[key] for v in values] for key, values in grid.items()}
-    return grid, [_absolute_meshes(dict(j), spec_dir) for j in listed]
+    grid = {key: [_absolute(key, v, spec_dir) for v in values] for key, values in grid.items()}
+    return grid, [{key: _absolute(key, v, spec_dir) for key, v in j.items()} for j in listed]
 
 
 def count_jobs(grid, listed, seeds):
@@ -198,7 +204,7 @@ def load_spec(path, max_jobs=MAX_JOBS, memory=None, progress=QUIET):
     """The spec's jobs (list of Job) and its record settings; SpecError for anything that would not run.
 
     memory: None (no memory check), or (limit in bytes or None, whether this machine's available memory
-    bounds it too, the way out to name): each job's estimate is checked against it (footprint.check).
+    bounds it too): each job's estimate is checked against it (footprint.check).
     progress: solver.progress's kind, told the two checks."""
     spec, spec_dir, base, base_data, seeds, jitter, record = _read(path)
     grid, listed = _axes(spec, spec_dir)
@@ -220,10 +226,10 @@ def load_spec(path, max_jobs=MAX_JOBS, memory=None, progress=QUIET):
             data, scene = _scene(path, base_data, base, settings)
             job_steps = steps or scene.time.steps
             if memory is not None:
-                limit, local, way_out = memory
-                fp = footprint.estimate(scene, frames_kept=job_steps // max(1, job_steps // 10) + 2)
+                limit, local = memory
+                fp = footprint.estimate(scene, frames_kept=frames_kept(job_steps, saved_every(job_steps)))
                 try:
-                    footprint.check(fp, scene, limit, way_out, local)
+                    footprint.check(fp, scene, limit, 'raise --max-memory', local)
                 except footprint.TooBig as exc:
                     raise SpecError(str(exc)) from None
             for seed in seeds:

@@ -77,7 +77,7 @@ def parse_args(argv):
     p.add_argument('--dry-run', action='store_true',
                    help='print the estimate (particles, memory by part, ms per step) and whether it fits, then '
                         'stop: exit 0 if the run would start, 2 if it would be refused')
-    p.add_argument('--max-memory', type=_memory,
+    p.add_argument('--max-memory', type=memory_argument,
                    help='refuse a run whose estimate is over this (e.g. 8G, 500M; default: the memory available)')
     p.add_argument('--stop-on-keyframe-failure', action='store_true',
                    help='stop (exit 1) when a step fails its health check because of the keyframe control, '
@@ -98,7 +98,8 @@ def parse_args(argv):
     return args
 
 
-def _memory(text):
+def memory_argument(text):
+    """argparse's type for --max-memory (slime-sim, slime-batch): footprint.parse_bytes, its message kept."""
     try:
         return parse_bytes(text)
     except ValueError as exc:
@@ -108,7 +109,7 @@ def _memory(text):
 def estimate(scene, steps, args):
     """The run's footprint (its trajectory too), told on stderr, or with --dry-run as a table on stdout;
     TooBig if it does not fit."""
-    fp = footprint.estimate(scene, frames_kept=steps // args.save_every + 2)
+    fp = footprint.estimate(scene, frames_kept=frames_kept(steps, args.save_every))
     if args.dry_run:
         print(f'{scene.name}: {fp.describe()}')
         print(f'  {"B per particle":>14}  part')
@@ -166,6 +167,11 @@ def run_log(args, sim, views=None):
                  colliders=shapes, views=views_shown(views))
     outputs = StepOutputs(colliders=shapes)
     return log, lambda frame: log.frame(outputs, frame)
+
+
+def frames_kept(steps, save_every):
+    """How many positions run() keeps at most: step 0, every save_every-th, and the last."""
+    return steps // save_every + 2
 
 
 def run(sim, steps, save_every, progress=True, on_frame=None, tune_threads=True, threads=None, views=None):

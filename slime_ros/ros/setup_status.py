@@ -3,12 +3,10 @@ on ~/status (step 0 and time 0 as every status line has a step and a time, stage
 again every second while it runs. Not logged: the console of a
 start-up refused for a bad value stays one line, however long the build before it took. These lines come
 before the recording starts, so they are published only."""
-import json
 import time
 from contextlib import contextmanager
 
-from std_msgs.msg import String
-
+from slime_ros.topics.outputs import status_message
 from solver.progress import ticking
 
 DELAY = 1.0  # s before a stage is told, and between its lines
@@ -23,9 +21,8 @@ class StatusProgress:
         count, start = [0], time.monotonic()
 
         def tell():
-            self.publisher.publish(String(data=json.dumps({  # step and time as every status line has them
-                'event': 'setting_up', 'step': 0, 'time': 0.0, 'stage': name, 'done': count[0], 'total': total,
-                'seconds': round(time.monotonic() - start, 1)})))
+            self.publisher.publish(status_message('setting_up', 0, 0.0, stage=name, done=count[0], total=total,
+                                                  seconds=round(time.monotonic() - start, 1)))
 
         def advance(k=1):
             count[0] += k

@@ -33,6 +33,11 @@ TOPICS = {
 }
 
 
+def status_message(event, step, time, **fields):
+    """A ~/status line: its event, the step and simulated time it belongs to, and its fields, as JSON."""
+    return String(data=json.dumps({'event': event, 'step': step, 'time': time, **fields}))
+
+
 def wrench_key(name):
     return f'wrench:{name}'
 
@@ -115,7 +120,7 @@ class StepOutputs:
         return self.publish_rate <= 0.0 or self._cloud(frame.time)
 
     def status(self, event, **fields):
-        return String(data=json.dumps({'event': event, 'step': self.step, 'time': self.time, **fields}))
+        return status_message(event, self.step, self.time, **fields)
 
     def messages(self, frame, cloud=True):
         """[(key, message)] for one frame: the cloud (if `cloud`), the clock, the energy, the RMS, the colliders'

@@ -101,8 +101,8 @@ def test_a_combination_that_fails_a_check_spanning_keys_is_still_refused(tmp_pat
 def test_a_job_over_the_memory_limit_is_refused_with_its_estimate(tmp_path):
     grid = {'spacing': [0.01, 0.0012]}  # the second: 5.8 million particles, about 11 GiB: estimated only
     with pytest.raises(SpecError, match=r'5,8\d\d,\d\d\d particles at spacing 0.0012 m need about .* limit of 4.00 GiB'):
-        load_spec(spec(tmp_path, grid=grid), memory=(4 * 2 ** 30, False, 'raise --max-memory'))
-    jobs, _ = load_spec(spec(tmp_path, grid={'spacing': [0.01]}), memory=(4 * 2 ** 30, False, 'raise --max-memory'))
+        load_spec(spec(tmp_path, grid=grid), memory=(4 * 2 ** 30, False))
+    jobs, _ = load_spec(spec(tmp_path, grid={'spacing': [0.01]}), memory=(4 * 2 ** 30, False))
     assert len(jobs) == 1
     out = subprocess.run([os.path.join(BIN, 'slime-batch'), spec(tmp_path, grid=grid), '--out', str(tmp_path / 'o'),
                           '--max-memory', '4G', '--no-progress'], capture_output=True, text=True, timeout=120)

@@ -61,27 +61,26 @@ TRANSIENT = ('frames', 'keyframe sampling')  # not held between steps: the walk 
 
 @pytest.mark.parametrize('integrator', ['explicit', 'sweeps'])
 @pytest.mark.parametrize('mix', list(MIXES))
-def test_bytes_per_particle_are_those_a_stepped_simulation_holds(mix, integrator):
-    s = scene(MIXES[mix], integrator)
+def estimated_and_held(s):
+    """(estimate, bytes per particle it expects held between steps, bytes per particle held after 3 steps,
+    particles built)."""
     estimate = footprint.estimate(s)
     sim = Simulation(s)
     for _ in range(3):
         sim.step()
-    held = array_bytes(sim) / sim.model.count
     expected = sum(p.bytes for p in estimate.parts if not p.name.startswith(TRANSIENT))
-    assert estimate.particles == sim.model.count
+    return estimate, expected, array_bytes(sim) / sim.model.count, sim.model.count
+
+
+def test_bytes_per_particle_are_those_a_stepped_simulation_holds(mix, integrator):
+    estimate, expected, held, built = estimated_and_held(scene(MIXES[mix], integrator))
+    assert estimate.particles == built
     assert abs(expected - held) < 0.1 * held, (expected, held)
 
 
 def test_keyframe_arrays_are_counted_too():
-    s = scene(MIXES['both'], 'sweeps', [{'id': 'star', 'mesh': '../meshes/star.stl', 'time': 0.5,
-                                        'fit_volume': True}])
-    estimate = footprint.estimate(s)
-    sim = Simulation(s)
-    for _ in range(3):
-        sim.step()
-    held = array_bytes(sim) / sim.model.count
-    expected = sum(p.bytes for p in estimate.parts if not p.name.startswith(TRANSIENT))
+    _, expected, held, _ = estimated_and_held(scene(MIXES['both'], 'sweeps', [
+        {'id': 'star', 'mesh': '../meshes/star.stl', 'time': 0.5, 'fit_volume': True}]))
     assert abs(expected - held) < 0.1 * held, (expected, held)
 
 
