@@ -34,7 +34,8 @@ TOPICS = {
 
 
 def status_message(event, step, time, **fields):
-    """A ~/status line: its event, the step and simulated time it belongs to, and its fields, as JSON."""
+    """A ~/status line: its event, the step and simulated time it belongs to, and its fields, as JSON. An event
+    that happened at another step than the line's (a keyframe reached during the frame) names its own in `fields`."""
     return String(data=json.dumps({'event': event, 'step': step, 'time': time, **fields}))
 
 
@@ -120,7 +121,7 @@ class StepOutputs:
         return self.publish_rate <= 0.0 or self._cloud(frame.time)
 
     def status(self, event, **fields):
-        return status_message(event, self.step, self.time, **fields)
+        return status_message(event, **{'step': self.step, 'time': self.time, **fields})
 
     def messages(self, frame, cloud=True):
         """[(key, message)] for one frame: the cloud (if `cloud`), the clock, the energy, the RMS, the colliders'
