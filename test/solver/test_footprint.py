@@ -59,8 +59,6 @@ def array_bytes(obj, seen=None, depth=0):
 TRANSIENT = ('frames', 'keyframe sampling')  # not held between steps: the walk cannot see them
 
 
-@pytest.mark.parametrize('integrator', ['explicit', 'sweeps'])
-@pytest.mark.parametrize('mix', list(MIXES))
 def estimated_and_held(s):
     """(estimate, bytes per particle it expects held between steps, bytes per particle held after 3 steps,
     particles built)."""
@@ -72,6 +70,8 @@ def estimated_and_held(s):
     return estimate, expected, array_bytes(sim) / sim.model.count, sim.model.count
 
 
+@pytest.mark.parametrize('integrator', ['explicit', 'sweeps'])
+@pytest.mark.parametrize('mix', list(MIXES))
 def test_bytes_per_particle_are_those_a_stepped_simulation_holds(mix, integrator):
     estimate, expected, held, built = estimated_and_held(scene(MIXES[mix], integrator))
     assert estimate.particles == built
