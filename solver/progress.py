@@ -4,6 +4,8 @@ pass one that draws tqdm bars, the node one that publishes status lines, and the
 import threading
 from contextlib import contextmanager
 
+DELAY = 1.0  # s a stage runs before it is told (a bar drawn, a status line sent), then again every DELAY
+
 
 class Quiet:
     """Tells nothing. `stage(name, total)` is a context whose value, called with a count, advances it."""

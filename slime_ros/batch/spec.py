@@ -229,7 +229,7 @@ def load_spec(path, max_jobs=MAX_JOBS, memory=None, progress=QUIET):
                 limit, local = memory
                 fp = footprint.estimate(scene, frames_kept=frames_kept(job_steps, saved_every(job_steps)))
                 try:
-                    footprint.check(fp, scene, limit, 'raise --max-memory', local)
+                    footprint.check(fp, scene, limit, local=local)
                 except footprint.TooBig as exc:
                     raise SpecError(str(exc)) from None
             for seed in seeds:

@@ -5,9 +5,7 @@ from contextlib import contextmanager
 
 from tqdm import tqdm
 
-from solver.progress import ticking
-
-DELAY = 1.0  # s before a stage is drawn
+from solver.progress import DELAY, ticking
 
 
 class Bars:

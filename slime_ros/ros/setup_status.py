@@ -7,9 +7,7 @@ import time
 from contextlib import contextmanager
 
 from slime_ros.topics.outputs import status_message
-from solver.progress import ticking
-
-DELAY = 1.0  # s before a stage is told, and between its lines
+from solver.progress import DELAY, ticking
 
 
 class StatusProgress:
