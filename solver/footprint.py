@@ -78,7 +78,7 @@ def body_counts(scene):
 def core_parts(sweeps_trial):
     """The Model, the State, the step's velocity change and the health flags (simulation.py, state.py)."""
     parts = [Part('model (rest shape, mass, body, id)', 12 + 4 + 4 + 8),
-             Part('positions, velocities', 24, kept=True, rolled_back=True),
+             Part('positions', 12, kept=True, rolled_back=True), Part('velocities', 12, kept=True, rolled_back=True),
              Part('state ids, mass, body', 8 + 4 + 4, kept=True),
              Part('velocity change', 12), Part('health flags', 1),
              Part('frames (the last and the one being built: positions, velocities, speed, body)', 2 * 48)]

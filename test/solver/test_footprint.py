@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from solver import bodies, footprint
+from solver.neighbors import NeighborGrid
 from solver.scene import scene_from_dict
 from solver.simulation import Simulation
 
@@ -57,17 +58,29 @@ def array_bytes(obj, seen=None, depth=0):
 
 
 TRANSIENT = ('frames', 'keyframe sampling')  # not held between steps: the walk cannot see them
+TABLE = ': table ('  # a neighbour table's part: as wide as a squeezed body needs, which a body at rest may not be
+
+
+def held_tables(sim):
+    """Bytes per particle of the neighbour tables (and their counts) built: how wide each grew depends on
+    particles at exactly the radius (float rounding, so the processor), a width of 96 or 192 at 3 spacings."""
+    grids = [sim.substep.grid] + [getattr(e, 'clusters', None) for e in sim.effects.values()]
+    return sum(g.table.nbytes + g.counts.nbytes for g in grids if isinstance(g, NeighborGrid)) / sim.model.count
 
 
 def estimated_and_held(s):
     """(estimate, bytes per particle it expects held between steps, bytes per particle held after 3 steps,
-    particles built)."""
+    particles built). The neighbour tables are asserted to be covered by their parts, and counted at the width
+    estimated: whether one grew is float rounding, not what the estimate is to be tested against."""
     estimate = footprint.estimate(s)
     sim = Simulation(s)
     for _ in range(3):
         sim.step()
+    tables = held_tables(sim)
+    expected_tables = sum(p.bytes for p in estimate.parts if TABLE in p.name)
+    assert tables <= expected_tables + 1e-9, (tables, expected_tables)
     expected = sum(p.bytes for p in estimate.parts if not p.name.startswith(TRANSIENT))
-    return estimate, expected, array_bytes(sim) / sim.model.count, sim.model.count
+    return estimate, expected, array_bytes(sim) / sim.model.count - tables + expected_tables, sim.model.count
 
 
 @pytest.mark.parametrize('integrator', ['explicit', 'sweeps'])
