@@ -2,13 +2,19 @@
 done in a child process: sampling a mesh that another node sent (parsing an
 untrusted file) and pairing the body with a keyframe.
 
-One child runs one job at a time (pairings first, they gate a segment), on
-the CPU time the solver leaves idle (SCHED_IDLE), with one thread (no OpenMP
-threads of its own spinning beside the solver's) and an address-space limit
-of `memory_bytes` over what it holds after its imports; a job that outlives
-`seconds` of wall time is ended by killing the child, which is started again
-for the next job. Results come back as arrays (pickled over a socket); a
-job's failure is a KeyframeError carrying the reason."""
+One child runs one job at a time (pairings first, they gate a segment) as an
+ordinary process at nice NICE: beside the solver and any other busy process it
+gets about a third of a core (the solver keeps three quarters of its own), so
+it neither takes the solver's core nor starves on a loaded machine (SCHED_IDLE
+did: on a machine with one other busy process it never ran). It has one thread
+(no OpenMP threads of its own spinning beside the solver's), loads its kernels
+before its first job, and has an address-space limit of `memory_bytes` over
+what it holds then. A job is measured in the child's own CPU time: one that
+uses more than `seconds` of it is ended for its mesh's cost; one that waited
+WAIT_FACTOR times that in wall time without using it is ended for the
+machine's load, the figures in the reason. Ending a job kills the child, which
+is started again for the next job. Results come back as arrays (pickled over a
+socket); a job's failure is a KeyframeError carrying the reason."""
 import os
 import socket
 import subprocess
@@ -20,13 +26,27 @@ from multiprocessing.connection import Connection
 
 from .keyframe import KeyframeError
 
+NICE = 5          # CFS weight 335 against the solver's 1024: a third of a core beside it, never none
+WAIT_FACTOR = 10  # wall seconds a job may wait per CPU second of its limit before the load ends it
+TICK = os.sysconf('SC_CLK_TCK')
+
+
+def load_text():
+    """The machine's load in words, for a reason that blames it."""
+    return f'load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores'
+
 
 class Job:
     """A submitted piece of work; done() polls the worker without waiting."""
 
     def __init__(self, worker, kind, args):
         self.worker, self.kind, self.args = worker, kind, args
+        self.created = time.monotonic()
+        self.ended = None  # monotonic time it finished, failed or was cancelled
         self.started = None  # monotonic time it was handed to the child
+        self.cpu_start = None  # the child's CPU seconds when it took the job (None until it has)
+        self.cpu_seconds = 0.0  # the child's CPU time on it, so far or in all
+        self.wall_seconds = 0.0  # wall time since it was handed over, so far or in all
         self.thread, self.reply = None, None  # the exchange with the child; (ok, value), None if it died
         self._finished = False
         self._value, self._error = None, None
@@ -44,8 +64,15 @@ class Job:
             raise KeyframeError(self._error)
         return self._value
 
+    def figures(self):
+        """What the job cost and waited, in words: for reasons that must say whether the mesh or the machine
+        was slow."""
+        waited = (self.ended or time.monotonic()) - self.created
+        return f'{self.cpu_seconds:.1f} s of CPU in {waited:.1f} s of wall time since it was sent; {load_text()}'
+
     def _finish(self, value=None, error=None):
         self._finished, self._value, self._error = True, value, error
+        self.ended = time.monotonic()
         self.args = None
 
 
@@ -60,17 +87,34 @@ def _allocate_blas_buffers():
     np.linalg.svd(a[:8, :8])
 
 
+def load_kernels():
+    """Compile (a first run) or load the kernels of both kinds of job on a tiny box, closed (embree's inside
+    test) and open (winding numbers), before the first job and under no limit: a fresh clone's first
+    keyframe then costs what a later one costs."""
+    import trimesh
+
+    from .correspondence import correspond
+    from .mesh_fill import inside, sample_exact
+
+    box = trimesh.creation.box(extents=(0.05, 0.05, 0.05))
+    points = sample_exact(box, 64)[0]
+    inside(trimesh.Trimesh(box.vertices, box.faces[2:]), points)
+    correspond(points, points[::-1].copy())
+    correspond(points, points + 0.01, principal=True)
+
+
 def _serve(conn, memory_bytes):
-    """The child's loop: (kind, args) in, (True, value) or (False, reason) out."""
+    """The child's loop: (kind, args) in, 'started' then (True, value) or (False, reason) out."""
     import resource
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # a Ctrl-C in the terminal is the parent's to handle
-    os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))  # runs only on time the solver leaves idle
+    os.nice(NICE)
     from .correspondence import correspond
     from .sampling import sample_keyframe
 
     _allocate_blas_buffers()
+    load_kernels()
     with open('/proc/self/statm') as f:
         size = int(f.read().split()[0]) * resource.getpagesize()
     resource.setrlimit(resource.RLIMIT_AS, (size + memory_bytes, size + memory_bytes))
@@ -83,6 +127,7 @@ def _serve(conn, memory_bytes):
         if job is None:
             return
         kind, args = job
+        conn.send('started')
         try:
             reply = (True, work[kind](*args))
         except KeyframeError as exc:
@@ -98,9 +143,19 @@ def _serve(conn, memory_bytes):
             conn.send((False, f'the result needed more than {memory_bytes >> 20} MiB (max_mesh_memory_mb)'))
 
 
+def process_cpu_seconds(pid):
+    """User and system CPU seconds of process `pid` (all its threads), from /proc; None once it is gone."""
+    try:
+        with open(f'/proc/{pid}/stat') as f:
+            fields = f.read().rsplit(')', 1)[1].split()
+    except OSError:
+        return None
+    return (int(fields[11]) + int(fields[12])) / TICK  # utime and stime, fields 14 and 15 of stat(5)
+
+
 class MeshWorker:
     def __init__(self, seconds=30.0, memory_bytes=1 << 30):
-        self.seconds = seconds
+        self.seconds = seconds  # CPU seconds a job may use
         self.memory_bytes = memory_bytes
         self._queue = deque()
         self._running = None
@@ -108,7 +163,8 @@ class MeshWorker:
         self.restarts = 0
 
     def start(self):
-        """Start the child now (it takes a second or two to import), rather than at the first job.
+        """Start the child now (it takes a few seconds to import and load its kernels), rather than at the
+        first job.
 
         A fresh interpreter (never a fork of a process with DDS threads), which
         imports only this module, whatever the parent's main module is."""
@@ -147,37 +203,55 @@ class MeshWorker:
         return len(self._queue) + (self._running is not None)
 
     def poll(self):
-        """Collect a finished job, end one over its time, hand the next one over. Never waits: each
-        job's bytes go to the child and back on a thread of their own (the child, on idle CPU time,
-        may take a while to read a large request or to write a large result)."""
+        """Collect a finished job, end one over its CPU time (its mesh's cost) or its wait (the machine's
+        load), hand the next one over. Never waits: each job's bytes go to the child and back on a thread
+        of their own (the child, at a low priority, may take a while to read a large request or to write a
+        large result)."""
         job = self._running
         if job is not None:
+            self._measure(job)
             if not job.thread.is_alive():
                 self._running = None
                 if job.reply is None:
                     self._fail(job, f'the mesh worker died (exit code {self._proc.poll()}) while working on '
-                                    'it; the mesh is too large or malformed')
+                                    f'it ({job.figures()}); the mesh is too large or malformed')
                 elif not job._finished:  # not cancelled meanwhile
                     ok, value = job.reply
                     job._finish(*((value, None) if ok else (None, value)))
-            elif time.monotonic() - job.started > self.seconds:
-                self._fail(job, f'the mesh work took longer than max_mesh_seconds = {self.seconds:g} s and was '
-                                'stopped (an open mesh costs particles x faces to fill: close or decimate it)')
+            elif job.cpu_seconds > self.seconds:
+                self._fail(job, f'the mesh work took longer than max_mesh_seconds = {self.seconds:g} s of CPU time '
+                                f'and was stopped ({job.figures()}): the mesh itself costs too much (an open mesh '
+                                'costs particles x faces to fill: close or decimate it)')
+            elif job.wall_seconds > WAIT_FACTOR * self.seconds:
+                self._fail(job, f'the mesh work waited {job.wall_seconds:.1f} s for the CPU and was stopped '
+                                f'({job.figures()}; it may use max_mesh_seconds = {self.seconds:g} s of CPU within '
+                                f'{WAIT_FACTOR} times that of wall time): the machine is too busy, not the mesh '
+                                'too costly; send it again when the load is lower')
         if self._running is None and self._queue:
             job = self._queue.popleft()
             if self._proc is not None and self._proc.poll() is not None:
                 self._stop_child()  # it died while idle: start another
             self.start()
             job.started = time.monotonic()
-            job.thread = threading.Thread(target=self._exchange, args=(self._conn, job), daemon=True,
-                                          name='mesh-worker-io')
+            job.thread = threading.Thread(target=self._exchange, args=(self._conn, self._proc.pid, job),
+                                          daemon=True, name='mesh-worker-io')
             self._running = job
             job.thread.start()
 
+    def _measure(self, job):
+        """The running job's wall time since it was handed over and the child's CPU time since it took it."""
+        job.wall_seconds = time.monotonic() - job.started
+        if job.cpu_start is not None and self._proc is not None:
+            now = process_cpu_seconds(self._proc.pid)
+            if now is not None:
+                job.cpu_seconds = now - job.cpu_start
+
     @staticmethod
-    def _exchange(conn, job):
+    def _exchange(conn, pid, job):
         try:
             conn.send((job.kind, job.args))
+            conn.recv()  # 'started': the child has read the job and begins it
+            job.cpu_start = process_cpu_seconds(pid)
             job.reply = conn.recv()
         except (EOFError, OSError):  # killed (over its time) or died
             job.reply = None
