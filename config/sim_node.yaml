@@ -38,8 +38,9 @@ slime_sim:
     allowed_mesh_roots: [config/meshes]
     # Largest keyframe mesh accepted, in bytes, counting every file it references. Live.
     max_mesh_bytes: 50000000
-    # Wall time a keyframe mesh may take to load and sample in the mesh worker process, s; a slower
-    # one is stopped and rejected. Live.
+    # CPU time a keyframe mesh may take to load and sample (or pair) in the mesh worker process, s;
+    # a costlier one is stopped and rejected for its mesh. One that waited 10 times this in wall time
+    # for the CPU (a loaded machine) is rejected for the machine's load, the figures in the reason. Live.
     max_mesh_seconds: 30.0
     # Memory the mesh worker may take beyond its own (address space), MiB; a mesh that needs more is
     # rejected. Read-only.

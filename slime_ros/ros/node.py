@@ -59,7 +59,7 @@ from solver.footprint import parse_bytes
 from solver.frame import KeyframeReached, describe_reached
 from solver.health import UnstableError
 from solver.keyframes.keyframe import CONTROL, KeyframeError, check
-from solver.keyframes.worker import MeshWorker
+from solver.keyframes.worker import WAIT_FACTOR, MeshWorker
 from solver.scene import TOP, SceneError, load_scene
 from solver.schema import check_field
 from solver.simulation import Simulation
@@ -150,8 +150,9 @@ def parameters():
            'working directory at start; system directories are refused', read_only=True)),
         ('max_mesh_bytes', 50_000_000, d('largest keyframe mesh, bytes, counting every file it references',
                                          low=1, high=10**10, integer=True)),
-        ('max_mesh_seconds', 30.0, d('wall time a keyframe mesh may take to load and sample in the worker, s',
-                                     low=0.1, high=3600.0)),
+        ('max_mesh_seconds', 30.0, d('CPU time a keyframe mesh may take to load and sample (or pair) in the '
+                                     f'worker, s; a job that waited {WAIT_FACTOR} times that for the CPU is '
+                                     "refused for the machine's load", low=0.1, high=3600.0)),
         ('max_mesh_memory_mb', 1024, d('memory the mesh worker may take beyond its own, MiB', read_only=True,
                                        low=64, high=65536, integer=True)),
         ('max_keyframes', 32, d('keyframes ahead (scheduled and not yet reached) or loading at once; more are '
@@ -271,6 +272,7 @@ class SimNode(Node):
         self.create_timer(0.02, self._collect_meshes, clock=self.steady)
         self._tick_started = time.perf_counter()
         self.started = None  # wall time of the first step
+        self.first_cloud_seconds = None  # since the process started: imports, build, warm-up, the first step
         self.reached, self.steps_redone = [], 0  # from the frames' events
         self.seconds = {'step': 0.0, 'views': 0.0, 'output': 0.0}  # wall time in the solver, the surface and camera,
         # and publishing and recording
@@ -472,6 +474,7 @@ class SimNode(Node):
         limits = replace(self.sim.keyframe_limits(), max_bytes=self.get_parameter('max_mesh_bytes').value,
                          roots=tuple(self.roots))
         self.loading[kf.id] = (kf, self.worker.sample(kf, self.sim.model.count, self.sim.model.spacing, limits))
+        self.status('keyframe_loading', id=kf.id, target_time=kf.target_time(self.sim.dt))
 
     def _drop_loading(self, kf_id, reason):
         kf, job = self.loading.pop(kf_id)
@@ -482,6 +485,12 @@ class SimNode(Node):
         """Schedule the keyframes whose meshes the worker has sampled; reject the ones it could not."""
         self.worker.poll()
         for kf_id, (kf, job) in list(self.loading.items()):
+            due = kf.target_time(self.sim.dt)
+            if due <= self.outputs.time + 0.5 * self.sim.dt:  # done too late, or still at work: no use any more
+                self._drop_loading(kf_id, f'its target time {due:.6g} s passed while its mesh was in the worker '
+                                          f'({job.figures()}); send it with a later time, or when the machine is '
+                                          'less busy')
+                continue
             if not job.done():
                 continue
             del self.loading[kf_id]
@@ -547,6 +556,8 @@ class SimNode(Node):
         self.outputs.frame_id = self.get_parameter('frame_id').value
         self.outputs.publish_rate = self.get_parameter('publish_rate').value
         self.log.frame(self.outputs, frame, self._publish)
+        if self.first_cloud_seconds is None:
+            self.first_cloud_seconds = seconds_since_start()
         self.seconds['step'] += stepped - began
         self.seconds['views'] += viewed - stepped
         self.seconds['output'] += time.perf_counter() - viewed
@@ -602,7 +613,7 @@ class SimNode(Node):
         return {'steps': steps, 'simulated_seconds': simulated, 'wall_seconds': wall,
                 'simulated_seconds_per_wall_second': simulated / wall if wall > 0 else None,
                 'particles': self.sim.model.count, 'estimate': self.footprint.summary(),
-                'warm_up_seconds': self.warm_up_seconds,
+                'warm_up_seconds': self.warm_up_seconds, 'first_cloud_seconds': self.first_cloud_seconds,
                 'steps_by_thread_count': {str(k): v for k, v in sorted(self.tuner.used.items())},
                 'step_seconds': self.seconds['step'], 'views_seconds': self.seconds['views'],
                 'output_seconds': self.seconds['output'], 'views': self.views.summary() if self.views else None,
@@ -618,6 +629,13 @@ class SimNode(Node):
             self.log.finish()
         if self.worker is not None:
             self.worker.close()
+
+
+def seconds_since_start():
+    """Wall seconds since this process started (its start time in /proc, in clock ticks since boot)."""
+    with open('/proc/self/stat') as f:
+        ticks = int(f.read().rsplit(')', 1)[1].split()[19])  # field 22 of stat(5), starttime
+    return time.clock_gettime(time.CLOCK_BOOTTIME) - ticks / os.sysconf('SC_CLK_TCK')
 
 
 def _scene_value(name, value):
@@ -659,6 +677,8 @@ def report(summary, path):
         print(f"sim_node: {summary['steps']} steps of {summary['particles']} particles, "
               f"{summary['simulated_seconds']:.3f} s simulated"
               + (f', {rate:.3f} simulated s per wall s' if rate else ''), flush=True)
+        print(f"  first cloud {summary['first_cloud_seconds']:.1f} s after the process started "
+              f"(JIT warm-up {summary['warm_up_seconds']:.1f} s of it)", flush=True)
         busy = summary['step_seconds'] + summary['output_seconds']
         if busy > 0:
             print(f"  solver {summary['step_seconds']:.2f} s, publishing and recording {summary['output_seconds']:.2f} s "

@@ -6,7 +6,9 @@ machines have no `ros2 topic pub`) and wait for its verdict.
     ros2 run slime_ros send_keyframe --clear
 
 Exits 0 when the node accepts it, 1 with the node's reason when it refuses,
-2 when no node answers within --timeout seconds."""
+2 when no verdict comes within --timeout seconds (the message says what was
+missing: a node listening, or the verdict on a mesh the node is still
+loading)."""
 import argparse
 import json
 import os
@@ -37,7 +39,7 @@ def parse_args(argv):
     p.add_argument('--clear', action='store_true', help='remove every keyframe')
     p.add_argument('--topic', default='keyframes')
     p.add_argument('--node', default=NODE_NAME, help='name of the sim_node (for its status topic)')
-    p.add_argument('--timeout', type=float, default=30.0)
+    p.add_argument('--timeout', type=float, default=60.0, help='seconds to wait for the verdict')
     args = p.parse_args(argv)
     if not (args.delete or args.clear):
         if not args.mesh or (args.step is None and args.time is None):
@@ -70,12 +72,14 @@ def main(argv=None):
     args = parse_args(sys.argv[1:] if argv is None else argv)
     rclpy.init()
     node = rclpy.create_node('send_keyframe')
-    verdicts = []
+    verdicts, loading = [], []
     wanted = f'{args.ns}/{args.id}'
 
     def on_status(msg):
         event = json.loads(msg.data)
-        if event.get('id') == wanted or (args.clear and event['event'] == 'keyframe_clear'):
+        if event.get('id') == wanted and event['event'] == 'keyframe_loading':
+            loading.append(event)
+        elif event.get('id') == wanted or (args.clear and event['event'] == 'keyframe_clear'):
             verdicts.append(event)
 
     status_topic = f'/{args.node}/status'
@@ -88,16 +92,16 @@ def main(argv=None):
     settle = time.monotonic() + 0.5  # the status topic is latched: let its history arrive, then ignore it
     while time.monotonic() < settle:
         rclpy.spin_once(node, timeout_sec=0.05)
-    earlier = len(verdicts)
+    earlier, received = len(verdicts), len(loading)
+    listening = pub.get_subscription_count() > 0
     pub.publish(build_marker(args))
     while len(verdicts) == earlier and time.monotonic() < end:
         rclpy.spin_once(node, timeout_sec=0.1)
-    verdicts = verdicts[earlier:]
+    verdicts, loading = verdicts[earlier:], loading[received:]
     node.destroy_node()
     rclpy.try_shutdown()
     if not verdicts:
-        print(f'send_keyframe: no answer from /{args.node} within {args.timeout} s; is sim_node running '
-              '(same ROS_DOMAIN_ID)?', file=sys.stderr)
+        print(f'send_keyframe: {_missing(args, listening, loading)}', file=sys.stderr)
         return 2
     verdict = verdicts[-1]
     if verdict['event'] == 'keyframe_rejected':
@@ -105,6 +109,19 @@ def main(argv=None):
         return 1
     print(f"send_keyframe: {verdict['event']} {wanted}")
     return 0
+
+
+def _missing(args, listening, loading):
+    """What send_keyframe waited for in vain, and the way on."""
+    if not listening:
+        return (f'no node subscribed to {args.topic!r} within {args.timeout:g} s; is sim_node running (same '
+                'ROS_DOMAIN_ID)?')
+    if loading:
+        return (f'/{args.node} took {args.ns}/{args.id} and is still loading its mesh in its worker, with no '
+                f'verdict within {args.timeout:g} s; the verdict will come on /{args.node}/status (or give a '
+                'longer --timeout)')
+    return (f'{args.topic!r} has a subscriber, but /{args.node} said nothing of {args.ns}/{args.id} within '
+            f'{args.timeout:g} s; is the node named {args.node!r} (--node) and the one listening?')
 
 
 if __name__ == '__main__':

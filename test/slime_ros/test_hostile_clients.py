@@ -67,9 +67,9 @@ class Arrivals:
         return max(b - a for a, b in zip(t, t[1:])) if len(t) > 1 else math.inf
 
 
-def start(tmp_path, *params, scene=SMALL, rtf=RTF, cwd=None, roots=None):
+def start(tmp_path, *params, scene=SMALL, rtf=RTF, cwd=None, roots=None, env=None):
     """sim_node on `scene` (a -p given twice counts once, so each is given here once); roots None: the
-    test's directory, [] the node's default."""
+    test's directory, [] the node's default; env: its environment (None: this process's)."""
     path = tmp_path / 'scene.yaml'
     path.write_text(scene)
     roots = [str(tmp_path)] if roots is None else roots
@@ -82,7 +82,7 @@ def start(tmp_path, *params, scene=SMALL, rtf=RTF, cwd=None, roots=None):
         args += ['-p', p]
     out = open(tmp_path / f'node-{time.monotonic_ns()}.out', 'w+')  # files, not pipes: never full
     err = open(tmp_path / f'node-{time.monotonic_ns()}.err', 'w+')
-    proc = subprocess.Popen(args, stdout=out, stderr=err, text=True, cwd=cwd or os.getcwd())
+    proc = subprocess.Popen(args, stdout=out, stderr=err, text=True, cwd=cwd or os.getcwd(), env=env)
     proc.out, proc.err = out, err
     return proc
 
@@ -125,11 +125,13 @@ def wait_verdict(ros, status, kf_id, timeout=60):
     return verdict(status, kf_id)
 
 
-def running_node(ros, tmp_path, nodes, *params, **kw):
+def running_node(ros, tmp_path, nodes, *params, first=90, **kw):
+    """The node started and publishing (5 clouds within `first` s), its status inbox, clouds and a keyframe
+    publisher matched to it."""
     status = Inbox(ros, String, '/slime_sim/status', LATCHED)
     clouds = Arrivals(ros)
     nodes.append(start(tmp_path, *params, **kw))
-    assert spin_until(ros, lambda: len(clouds.times) >= 5, 90), output(nodes[-1])[1] if nodes[-1].poll() is not None else ''
+    assert spin_until(ros, lambda: len(clouds.times) >= 5, first), output(nodes[-1])[1] if nodes[-1].poll() is not None else ''
     pub = ros.create_publisher(Marker, 'keyframes', LATCHED)
     # matched before anything is sent: what a depth-100 writer publishes before that is its own loss
     assert spin_until(ros, lambda: pub.get_subscription_count() > 0, 30)
@@ -256,6 +258,40 @@ def test_a_slow_mesh_loads_in_the_worker_while_clouds_keep_coming_and_is_stopped
     (tmp_path / 'star.stl').write_bytes(open(STAR, 'rb').read())
     pub.publish(marker(path=str(tmp_path / 'star.stl'), step=future_step(status), mid=2))  # a new worker takes it
     assert wait_verdict(ros, status, 'test/2')['event'] == 'keyframe_accepted'
+
+
+@pytest.mark.parametrize('cache', ['warm', 'cold'])
+def test_a_keyframe_sent_while_every_core_is_busy_is_accepted_and_reached(ros, tmp_path, nodes, cache):
+    """A worker under SCHED_IDLE never ran beside other busy processes, and its wall-clock limit refused
+    every keyframe for the mesh's cost. Here as many busy processes as cores, and (cold) an empty kernel
+    cache for the node and its worker: accepted and reached all the same (the times are
+    bench/bench_keyframe_busy.py's)."""
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / 'numba')) if cache == 'cold' else None
+    busy = [subprocess.Popen([sys.executable, '-c', 'while True: pass']) for _ in range(os.cpu_count())]
+    try:
+        status, clouds, pub = running_node(ros, tmp_path, nodes, rtf='0.1', env=env, first=600)
+        (tmp_path / 'star.stl').write_bytes(open(STAR, 'rb').read())
+        target = max(json.loads(m.data)['step'] for m in status.items) + 1000  # 20 s ahead at 50 steps a second
+        pub.publish(marker(path=str(tmp_path / 'star.stl'), step=target, mid=3))
+        got = wait_verdict(ros, status, 'test/3', timeout=120)
+        assert got['event'] == 'keyframe_accepted', got
+        assert spin_until(ros, lambda: any(s['keyframe'] == 'test/3' for s in statuses(status, 'keyframe_reached')),
+                          180)
+        code, _, err = stop(nodes[-1])
+        assert code == 0 and 'Traceback' not in err, err
+    finally:
+        for p in busy:
+            p.kill()
+            p.wait()
+
+
+def test_send_keyframe_that_gives_up_on_a_loading_mesh_says_the_node_is_still_loading_it(ros, tmp_path, nodes):
+    open_sheet(tmp_path / 'sheet.stl', 120_000)
+    status, clouds, pub = running_node(ros, tmp_path, nodes, 'max_mesh_seconds:=60.0')
+    out = subprocess.run([sys.executable, '-m', 'slime_ros.ros.send_keyframe', str(tmp_path / 'sheet.stl'), '--step',
+                          str(future_step(status)), '--id', '4', '--timeout', '8'],
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 2 and 'is still loading its mesh' in out.stderr, out.stderr
 
 
 def test_latched_markers_that_are_slow_to_load_never_freeze_a_restarted_node(ros, tmp_path, nodes):

@@ -125,10 +125,16 @@ def test_sigint_and_sigterm_shut_down_cleanly_and_finish_the_recordings(ros, sim
     assert passed, printed
 
 
-def test_max_steps_stops_the_node_with_exit_0(sim_node, tmp_path):
+def test_max_steps_stops_the_node_with_exit_0_and_tells_its_time_to_the_first_cloud(sim_node, tmp_path):
+    began = time.monotonic()
     proc = sim_node('max_steps:=30', rtf='0.0')
     assert proc.wait(timeout=60) == 0, proc.stderr.read()
-    assert json.loads((tmp_path / 'summary.json').read_text())['steps'] == 30
+    lived = time.monotonic() - began
+    summary = json.loads((tmp_path / 'summary.json').read_text())
+    assert summary['steps'] == 30
+    # from the process's own start: the imports and the warm-up are in it, the run's 30 steps after it are not
+    assert summary['warm_up_seconds'] < summary['first_cloud_seconds'] < lived - summary['step_seconds'] / 2
+    assert f"first cloud {summary['first_cloud_seconds']:.1f} s after the process started" in proc.stdout.read()
 
 
 def test_bad_scene_exits_2_with_the_reason(tmp_path):
@@ -211,6 +217,12 @@ def test_send_keyframe_client_reports_the_nodes_verdict(ros, sim_node):
     assert gone.returncode == 0 and 'keyframe_delete' in gone.stdout, gone.stderr
     usage = send(STAR)
     assert usage.returncode == 2 and '--step or --time' in usage.stderr
+
+
+def test_send_keyframe_without_a_node_says_none_listened(tmp_path):
+    out = subprocess.run([sys.executable, '-m', 'slime_ros.ros.send_keyframe', STAR, '--step', '100', '--timeout', '2',
+                          '--topic', f'nobody_{os.getpid()}'], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 2 and 'no node subscribed to' in out.stderr and 'Traceback' not in out.stderr, out.stderr
 
 
 def test_best_effort_subscribers_get_the_cloud_too(ros, sim_node):
