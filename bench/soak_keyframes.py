@@ -3,10 +3,12 @@ sends a keyframe every 1.5 s of wall time for minutes (the package's meshes, wit
 0.5-1.0 s of simulated time ahead, turned about z at random, now and then a delete or a clear), as a user
 steering the slime live would. It reports whether the node is alive at the end, whether every marker got a
 verdict, the late and reached-late notices, the longest gap between two clouds (in median gaps), and the
-node's RSS each minute (flat: within 5% of the first minute's at the end). Prints a table and writes
-bench/results/soak.csv.
+node's RSS each minute (flat: within 5% of the first minute's at the end), and the rejections by cause: the
+machine's load (a mesh that waited for the CPU, or whose target time passed while it was in the worker) or
+anything else. With --busy N, N other busy processes run beside it (`while True: pass`). Prints a table and
+writes bench/results/soak.csv (soak_busy<N>.csv with --busy).
 
-    .venv/bin/python bench/soak_keyframes.py [--minutes 3] [--seed 1]
+    .venv/bin/python bench/soak_keyframes.py [--minutes 3] [--seed 1] [--busy 2]
 """
 import argparse
 import json
@@ -47,7 +49,7 @@ def marker_for(rng, mid, step, dt, centre, meshes):
     return m
 
 
-def soak(minutes, seed):
+def soak(minutes, seed, busy=0):
     import psutil
     import rclpy
     from sensor_msgs.msg import PointCloud2
@@ -62,6 +64,7 @@ def soak(minutes, seed):
     scene = os.path.join(ROOT, 'config', 'scenes', 'default.yaml')
     dt = load_scene(scene).time.dt
     work = tempfile.mkdtemp()
+    hogs = [subprocess.Popen([sys.executable, '-c', 'while True: pass']) for _ in range(busy)]
     node = subprocess.Popen([sys.executable, '-m', 'slime_ros.ros.sim_node', '--ros-args', '-p', f'scene:={scene}',
                              '-p', 'real_time_factor:=0.0', '-p', 'status_every:=10',
                              '-p', f'summary_path:={os.path.join(work, "summary.json")}'],
@@ -115,11 +118,15 @@ def soak(minutes, seed):
     except subprocess.TimeoutExpired:
         node.kill()
         code = None
+    for h in hogs:
+        h.kill()
+        h.wait()
     arrivals = np.array([t for t, _ in clouds if start <= t <= end])
     gaps = np.diff(arrivals)
     count = lambda kind: sum(s['event'] == kind for s in status)  # noqa: E731
     row = {'minutes': minutes, 'markers_sent': len(sent), 'markers_answered': len(verdicts(status) & set(sent)),
-           'accepted': count('keyframe_accepted'), 'rejected': count('keyframe_rejected'),
+           'busy_processes': busy, 'accepted': count('keyframe_accepted'), 'rejected': count('keyframe_rejected'),
+           'rejected_for_the_load': sum(s['event'] == 'keyframe_rejected' and for_the_load(s['reason']) for s in status),
            'keyframe_late': count('keyframe_late'), 'keyframe_reached_late': count('keyframe_reached_late'),
            'keyframe_unreachable': count('keyframe_unreachable'), 'keyframes_released_by_a_failure':
            sum(s['event'] == 'warning' and 'health check' in s.get('reason', '') for s in status),
@@ -133,6 +140,11 @@ def soak(minutes, seed):
     return row
 
 
+def for_the_load(reason):
+    """Whether a rejection's reason is the machine's load (the worker's and the node's words for it)."""
+    return 'the machine is too busy' in reason or 'passed while its mesh was in the worker' in reason
+
+
 def verdicts(status):
     return {s['id'] for s in status if s['event'] in ('keyframe_accepted', 'keyframe_rejected') and 'id' in s}
 
@@ -141,11 +153,12 @@ def main():
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument('--minutes', type=float, default=3.0)
     p.add_argument('--seed', type=int, default=1)
+    p.add_argument('--busy', type=int, default=0, help='other busy processes beside the node')
     args = p.parse_args()
-    row = soak(args.minutes, args.seed)
+    row = soak(args.minutes, args.seed, args.busy)
     for key, value in row.items():
         print(f'{key:36s} {value}')
-    write_csv([row], os.path.join(HERE, 'results', 'soak.csv'))
+    write_csv([row], os.path.join(HERE, 'results', f'soak_busy{args.busy}.csv' if args.busy else 'soak.csv'))
 
 
 if __name__ == '__main__':
