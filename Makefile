@@ -17,10 +17,13 @@ RUN_ENV := ROS_DOMAIN_ID=$${ROS_DOMAIN_ID:-73} ROS_AUTOMATIC_DISCOVERY_RANGE=LOC
 
 .PHONY: run run-offline animation test test-all test-solver-only bench clean
 
+# The set-up also compiles every kernel into numba's cache (scripts/compile_kernels.py, about a minute on a
+# fresh clone), so that no run, node or keyframe waits for the compiler.
 $(VENV)/.stamp: requirements/*.txt setup.py setup.cfg
 	test -x $(VENV)/bin/python || $(PYTHON) -m venv $(VENV)
 	$(VENV)/bin/pip install $(PIP_FLAGS) -r requirements/all.txt -c requirements/constraints.txt
 	$(VENV)/bin/pip install $(PIP_FLAGS) --no-deps --no-build-isolation -e .
+	$(VENV)/bin/python scripts/compile_kernels.py
 	touch $@
 
 $(SOLVER_VENV)/.stamp: requirements/solver.txt requirements/test-solver.txt

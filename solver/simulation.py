@@ -45,6 +45,7 @@ from .state import Kept, State
 
 SETTLE = 2  # passes in which several collision effects (walls, colliders) push the particles out of each other
 FIRST_STEP = "the first step (neighbour tables, clusters, a keyframe's pairing)"
+WARM_UP_STEPS = 600  # most steps of a warm-up's tiny copy (27 particles: about a millisecond each)
 CFL_WARNING = 0.5  # a Notice when the CFL number rises over this (or over time.adaptive.cfl, if higher)
 
 
@@ -486,18 +487,33 @@ class Simulation:
                      self._redone, events, reports)
 
     def warm_up(self, steps=2):
-        """Compile every kernel this scene uses on a tiny copy of it; returns seconds. The copy's keyframes are
-        fitted to its volume: a mesh the size of the body is thousands of times the tiny one's, over
-        control.max_volume_ratio."""
+        """Compile (or load from numba's cache) every kernel this scene uses, on a tiny copy of it; returns
+        seconds."""
         start = time.perf_counter()
-        body = self.scene.bodies[0]
-        tiny = Params(shape='box', center=body.center, velocity=body.velocity,
-                      size=(3 * self.scene.spacing,) * 3)
-        sim = Simulation(replace(self.scene, bodies=[tiny],
-                                 keyframes=[replace(kf, fit_volume=True) for kf in self.scene.keyframes]))
+        steps = tiny_copy_steps(self.scene, steps)
         cached = 'loading' if kernels_cached() else 'compiling (a first run; cached after)'
         with self.progress.stage(f'JIT warm-up: {cached} the kernels (steps of a tiny copy)', steps) as advance:
-            for _ in range(steps):
-                sim.step()
-                advance(1)
+            tiny_copy(self.scene, steps, advance)
         return time.perf_counter() - start
+
+
+def tiny_copy_steps(scene, steps=2):
+    """Steps a warm-up takes: `steps`, or past the scene's last keyframe (the control's arrival kernels run
+    only near a keyframe's time), at most WARM_UP_STEPS."""
+    due = [math.ceil(kf.target_time(scene.time.dt) / scene.time.dt) + 2 for kf in scene.keyframes]
+    return max(steps, min(WARM_UP_STEPS, max(due, default=0)))
+
+
+def tiny_copy(scene, steps=2, advance=None):
+    """A Simulation of the scene with its first body a box of 3 x 3 x 3 particles, stepped `steps` times (what
+    compiles the scene's kernels: the same types as the full scene's); advance(1) after each step. The copy's
+    keyframes are fitted to its volume: a mesh the size of the body is thousands of times the tiny one's, over
+    control.max_volume_ratio."""
+    body = scene.bodies[0]
+    tiny = Params(shape='box', center=body.center, velocity=body.velocity, size=(3 * scene.spacing,) * 3)
+    sim = Simulation(replace(scene, bodies=[tiny], keyframes=[replace(kf, fit_volume=True) for kf in scene.keyframes]))
+    for _ in range(steps):
+        sim.step()
+        if advance is not None:
+            advance(1)
+    return sim
