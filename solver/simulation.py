@@ -45,7 +45,7 @@ from .state import Kept, State
 
 SETTLE = 2  # passes in which several collision effects (walls, colliders) push the particles out of each other
 FIRST_STEP = "the first step (neighbour tables, clusters, a keyframe's pairing)"
-WARM_UP_STEPS = 600  # most steps of a warm-up's tiny copy (27 particles: about a millisecond each)
+WARM_UP_KEYFRAME_STEPS = 4  # steps between the keyframes of a warm-up's tiny copy (and before the first)
 CFL_WARNING = 0.5  # a Notice when the CFL number rises over this (or over time.adaptive.cfl, if higher)
 
 
@@ -498,20 +498,22 @@ class Simulation:
 
 
 def tiny_copy_steps(scene, steps=2):
-    """Steps a warm-up takes: `steps`, or past the scene's last keyframe (the control's arrival kernels run
-    only near a keyframe's time), at most WARM_UP_STEPS."""
-    due = [math.ceil(kf.target_time(scene.time.dt) / scene.time.dt) + 2 for kf in scene.keyframes]
-    return max(steps, min(WARM_UP_STEPS, max(due, default=0)))
+    """Steps a warm-up takes: `steps`, or past the tiny copy's last keyframe (the control's arrival kernels run
+    only near a keyframe's time)."""
+    return max(steps, WARM_UP_KEYFRAME_STEPS * (len(scene.keyframes) + 1))
 
 
 def tiny_copy(scene, steps=2, advance=None):
     """A Simulation of the scene with its first body a box of 3 x 3 x 3 particles, stepped `steps` times (what
     compiles the scene's kernels: the same types as the full scene's); advance(1) after each step. The copy's
-    keyframes are fitted to its volume: a mesh the size of the body is thousands of times the tiny one's, over
-    control.max_volume_ratio."""
+    keyframes are fitted to its volume (a mesh the size of the body is thousands of times the tiny one's, over
+    control.max_volume_ratio), in their order, WARM_UP_KEYFRAME_STEPS steps apart from the start."""
     body = scene.bodies[0]
     tiny = Params(shape='box', center=body.center, velocity=body.velocity, size=(3 * scene.spacing,) * 3)
-    sim = Simulation(replace(scene, bodies=[tiny], keyframes=[replace(kf, fit_volume=True) for kf in scene.keyframes]))
+    ordered = sorted(scene.keyframes, key=lambda kf: kf.target_time(scene.time.dt))
+    keyframes = [replace(kf, fit_volume=True, step=WARM_UP_KEYFRAME_STEPS * (k + 1), time=None)
+                 for k, kf in enumerate(ordered)]
+    sim = Simulation(replace(scene, bodies=[tiny], keyframes=keyframes))
     for _ in range(steps):
         sim.step()
         if advance is not None:
