@@ -63,7 +63,7 @@ def main(argv=None):
     p.add_argument('--cold', action='store_true', help='also measure the kernels compiled into an empty cache')
     p.add_argument('--csv', default=os.path.join(HERE, 'results', 'footprint.csv'))
     args = p.parse_args(argv)
-    from solver import footprint
+    from solver import effects, footprint
     rows, off = [], False
     with tempfile.TemporaryDirectory() as folder:
         for kind in ('loaded', 'compiling') if args.cold else ('loaded',):
@@ -96,7 +96,9 @@ def main(argv=None):
                 work = summary['particles'] * summary['substeps']['mean'] * summary['steps']
                 costs = (count, {part: round(ms * summary['steps'] * 1e3 / work, 4)
                                  for part, ms in summary['ms_per_step_by_part'].items()})
-    print(f'us per particle and substep at {costs[0]:,} particles (footprint.STEP_US: {footprint.STEP_US}):')
+    declared = {**footprint.STEP_US, **{name: cls.step_us for name, cls in effects.classes(effects.REGISTRY).items()}}
+    print(f'us per particle and substep at {costs[0]:,} particles (declared: footprint.STEP_US and each effect\'s '
+          f'step_us: {declared}):')
     print(f'  {costs[1]}')
     rows.append({'run': f'us per particle-substep, {costs[0]:,}', **{f'us_{k}': v for k, v in costs[1].items()}})
     table.write_csv(rows, args.csv)

@@ -26,11 +26,10 @@ MB = 2 ** 20
 # and its arrays, the drop scene (no keyframes) and the default (a keyframe), this machine (2026-12-18)
 JIT = {'loaded': 70 * MB, 'compiling': 195 * MB}
 MESH_LIBRARIES = {'loaded': 50 * MB, 'compiling': 95 * MB}
-# a step's cost per particle and substep (microseconds) by part: bench/bench_footprint.py, the per-part timing
-# table (Simulation.seconds) of the default scene at 100k particles, threads as the Tuner chose them, quiet
-# machine (2026-12-18); colliders: bench/bench_colliders.py, 2-4% of the 10k default's step
-STEP_US = {'neighbors': 0.49, 'sph': 0.40, 'shape_matching': 1.73, 'boundary': 0.007, 'gravity': 0.003,
-           'colliders': 0.08, 'integrate': 0.004, 'keyframes': 0.049}
+# a step's cost per particle and substep (microseconds) of the parts that are not effects (each effect declares
+# its own, EffectBase.step_us): bench/bench_footprint.py, the per-part timing table (Simulation.seconds) of the
+# default scene at 100k particles, threads as the Tuner chose them, quiet machine (2026-12-18)
+STEP_US = {'neighbors': 0.49, 'integrate': 0.004, 'keyframes': 0.049}
 
 
 class TooBig(SceneError):
@@ -231,8 +230,8 @@ def estimate(scene, frames_kept=0, process=None):
         kernels = 'loaded' if kernels_cached(('correspondence', 'mesh_fill')) else 'compiling'
         fixed['mesh libraries and the pairing kernels'] = MESH_LIBRARIES[kernels]
     substeps = scene.time.substeps
-    timed = ['integrate', *(['neighbors'] if radii else []), *built, *(['keyframes'] if scene.keyframes else [])]
-    us = sum(STEP_US.get(k, 0.0) for k in timed)
+    timed = ['integrate', *(['neighbors'] if radii else []), *(['keyframes'] if scene.keyframes else [])]
+    us = sum(STEP_US[k] for k in timed) + sum(classes[name].step_us for name in built)
     return Footprint(n, tuple(counts), exact, tuple(parts), fixed, n * substeps * us * 1e-3, substeps,
                      scene.time.adaptive is not None)
 

@@ -14,6 +14,7 @@ class EffectBase:
     collision_order = 0       # collision effects act in this order each substep (then in the scene's)
     relaxes = False           # time.integrator sweeps: relax(state, substep, dv, sweeps, limit) replaces add_velocity
     kernel_modules = None     # stems of the modules holding its @njit kernels (None: its own), for footprint
+    step_us = 0.0             # its step's cost per particle and substep, microseconds, for footprint's estimate
 
     @staticmethod
     def check(params, source):

@@ -114,6 +114,7 @@ def _limit_walls(x, v, points, normals, h, friction, restitution):
 
 class Effect(EffectBase):
     stage = 'collision'
+    step_us = 0.007  # bench/bench_footprint.py (footprint.py says how)
 
     def __init__(self, params, model, weight, dt):
         self.points, self.normals = wall_planes(params)

@@ -184,6 +184,7 @@ class Effect(EffectBase):
     stage = 'collision'
     kernel_modules = ('contact', 'shapes')  # solver/colliders/ holds its kernels (sdf's only for a mesh)
     collision_order = 1  # after the walls: a particle pinched against the floor ends outside the collider
+    step_us = 0.08  # bench/bench_colliders.py: 2-4% of the 10k default's step
 
     @staticmethod
     def footprint(params, spacing, dt, sweeps, keyframes):

@@ -19,6 +19,8 @@ def _add_acceleration(g, dt, dv):
 
 
 class Effect(EffectBase):
+    step_us = 0.003  # bench/bench_footprint.py (footprint.py says how)
+
     def __init__(self, params, model, weight, dt):
         self.g = np.asarray(params.g, dtype=np.float64) * weight
 

@@ -499,6 +499,7 @@ class Effect(EffectBase):
     blend = ELASTIC
     steers_reference = True
     relaxes = True
+    step_us = 1.73  # bench/bench_footprint.py (footprint.py says how)
 
     @staticmethod
     def footprint(params, spacing, dt, sweeps, keyframes):

@@ -111,6 +111,7 @@ def lattice_kernel_sum(spacing, support):
 class Effect(EffectBase):
     needs_neighbors = True
     blend = VISCOUS
+    step_us = 0.40  # bench/bench_footprint.py (footprint.py says how)
 
     @staticmethod
     def particle_mass(params, spacing, density):

@@ -67,3 +67,14 @@ def test_registering_a_module_without_its_parts_or_a_taken_name_is_refused(drag)
         effects.register('sph', sys.modules[__name__])
     with pytest.raises(ValueError, match='PARAMS and Effect'):
         effects.register('nothing', np)
+
+
+def test_its_declared_cost_is_what_the_estimate_counts(drag, monkeypatch):
+    """footprint.estimate adds each built effect's own step_us (per particle and substep), nothing by name."""
+    from solver import footprint
+    plain = footprint.estimate(scene(BOX, {'gravity': {}}, dt=0.002))
+    with_drag = footprint.estimate(scene(BOX, {'gravity': {}, 'drag': {}}, dt=0.002))
+    assert with_drag.ms_per_step == pytest.approx(plain.ms_per_step)  # it declares nothing: free
+    monkeypatch.setattr(Effect, 'step_us', 2.5)
+    costed = footprint.estimate(scene(BOX, {'gravity': {}, 'drag': {}}, dt=0.002))
+    assert costed.ms_per_step - plain.ms_per_step == pytest.approx(plain.particles * plain.substeps * 2.5e-3)
