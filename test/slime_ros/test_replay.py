@@ -139,11 +139,18 @@ def test_a_recording_node_killed_with_sigkill_leaves_a_recoverable_log(ros, sim_
     first = next((i for i, r in enumerate(kept) if unpadded(received[0], r) == r), None)
     assert first is not None, 'the first cloud received is not in the recovered log'
     kept = kept[first:]
-    # the bytes published, in order; the log may also hold a cloud or two the listener had not received yet
-    both = min(len(received), len(kept))
-    assert [unpadded(w, r) for w, r in zip(received[:both], kept[:both])] == kept[:both]
+    # the bytes published, in order: each cloud received is in the log, in the order received, but for the
+    # open chunk's at the end. The log may hold clouds the listener never got: behind a reliable writer of
+    # depth 5 at 500 clouds a second, a listener on a loaded machine can miss one; the log does not.
+    found, at = 0, 0
+    for wire in received:
+        while at < len(kept) and unpadded(wire, kept[at]) != kept[at]:
+            at += 1
+        if at == len(kept):
+            break
+        found, at = found + 1, at + 1
     open_chunk = math.ceil(chunk / len(kept[0])) + 1  # most steps a chunk can hold (their clouds alone fill it)
-    assert len(kept) >= len(received) - open_chunk, (len(kept), len(received), open_chunk)
+    assert found >= len(received) - open_chunk, (found, len(received), len(kept), open_chunk)
 
 
 def test_a_topic_recorded_without_its_depth_replays_with_the_nodes_own_or_the_players_default():

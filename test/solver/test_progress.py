@@ -40,7 +40,7 @@ def test_the_simulation_tells_its_set_up_stages_and_each_reaches_its_total():
     ball, box, star, warm = progress.stages[0], progress.stages[1], progress.stages[2], progress.stages[-2]
     assert ball['done'] == ball['total'] == 26 and box['done'] == box['total'] == 5  # x rows of each lattice
     assert star['total'] is None and star['done'] >= 15  # the spacing search: a fill per try
-    assert warm['done'] == warm['total'] == 2
+    assert warm['done'] == warm['total'] == 8  # a tiny copy's keyframe 4 steps in, and as many after it
 
 
 def test_quiet_tells_nothing_and_costs_nothing():
