@@ -3,10 +3,10 @@ done in a child process: sampling a mesh that another node sent (parsing an
 untrusted file) and pairing the body with a keyframe.
 
 One child runs one job at a time (pairings first, they gate a segment) as an
-ordinary process at nice NICE: beside the solver and any other busy process it
-gets about a third of a core (the solver keeps three quarters of its own), so
-it neither takes the solver's core nor starves on a loaded machine (SCHED_IDLE
-did: on a machine with one other busy process it never ran). It has one thread
+ordinary process at nice NICE: sharing a core with the solver it gets about a
+quarter of it (the solver keeps three quarters), and beside any number of other
+busy processes its share, so it neither takes the solver's core nor starves on a
+loaded machine (under SCHED_IDLE it never ran beside one other busy process). It has one thread
 (no OpenMP threads of its own spinning beside the solver's), loads its kernels
 before its first job, and has an address-space limit of `memory_bytes` over
 what it holds then. A job is measured in the child's own CPU time: one that
@@ -26,7 +26,7 @@ from multiprocessing.connection import Connection
 
 from .keyframe import KeyframeError
 
-NICE = 5          # CFS weight 335 against the solver's 1024: a third of a core beside it, never none
+NICE = 5          # CFS weight 335 against the solver's 1024: a quarter of a shared core, never none
 WAIT_FACTOR = 10  # wall seconds a job may wait per CPU second of its limit before the load ends it
 TICK = os.sysconf('SC_CLK_TCK')
 
@@ -89,8 +89,8 @@ def _allocate_blas_buffers():
 
 def load_kernels():
     """Compile (a first run) or load the kernels of both kinds of job on a tiny box, closed (embree's inside
-    test) and open (winding numbers), before the first job and under no limit: a fresh clone's first
-    keyframe then costs what a later one costs."""
+    test) and open (winding numbers): in the child before its first job and under no limit, and in the
+    set-up (scripts/compile_kernels.py), so that a fresh clone's first keyframe costs what a later one costs."""
     import trimesh
 
     from .correspondence import correspond
