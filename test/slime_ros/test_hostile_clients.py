@@ -329,6 +329,9 @@ def test_a_fifo_or_a_gltf_whose_buffer_is_a_fifo_is_refused_without_blocking(ros
         got = wait_verdict(ros, status, f'test/{mid}', timeout=30)
         assert got['event'] == 'keyframe_rejected' and 'not a regular file' in got['reason'], got
     assert time.monotonic() - sent < 20
+    # the verdicts can come within one cloud's period of sending (the worker has its kernels loaded): the clouds
+    # after them are the gaps to measure
+    assert spin_until(ros, lambda: len([t for t in clouds.times if t >= sent]) >= 3, 10)
     assert clouds.longest_gap(sent) <= GAP_BOUND
 
 
