@@ -18,7 +18,7 @@ sys.path.insert(0, ROOT)
 
 from solver.keyframes.worker import load_kernels  # noqa: E402
 from solver.scene import load_scene  # noqa: E402
-from solver.simulation import tiny_copy, tiny_copy_steps  # noqa: E402
+from solver.simulation import tiny_copy  # noqa: E402
 from solver.surface.views import Views  # noqa: E402
 
 CAMERA = os.path.join(ROOT, 'config', 'cameras', 'front.yaml')
@@ -29,8 +29,7 @@ def main(argv):
     began = time.perf_counter()
     for i, path in enumerate(scenes):
         t0 = time.perf_counter()
-        scene = load_scene(path)
-        sim = tiny_copy(scene, tiny_copy_steps(scene))
+        sim = tiny_copy(load_scene(path))
         if i == 0:  # the surface and camera kernels do not depend on the scene
             Views(sim.scene, sim.model, 1.0, CAMERA).add(sim.frame())
         print(f'compile_kernels: {os.path.relpath(path, ROOT)} {time.perf_counter() - t0:.1f} s', flush=True)

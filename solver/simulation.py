@@ -503,9 +503,10 @@ def tiny_copy_steps(scene, steps=2):
     return max(steps, WARM_UP_KEYFRAME_STEPS * (len(scene.keyframes) + 1))
 
 
-def tiny_copy(scene, steps=2, advance=None):
-    """A Simulation of the scene with its first body a box of 3 x 3 x 3 particles, stepped `steps` times (what
-    compiles the scene's kernels: the same types as the full scene's); advance(1) after each step. The copy's
+def tiny_copy(scene, steps=None, advance=None):
+    """A Simulation of the scene with its first body a box of 3 x 3 x 3 particles, stepped `steps` times
+    (None: tiny_copy_steps), what compiles the scene's kernels (the same types as the full scene's);
+    advance(1) after each step. The copy's
     keyframes are fitted to its volume (a mesh the size of the body is thousands of times the tiny one's, over
     control.max_volume_ratio), in their order, WARM_UP_KEYFRAME_STEPS steps apart from the start."""
     body = scene.bodies[0]
@@ -514,7 +515,7 @@ def tiny_copy(scene, steps=2, advance=None):
     keyframes = [replace(kf, fit_volume=True, step=WARM_UP_KEYFRAME_STEPS * (k + 1), time=None)
                  for k, kf in enumerate(ordered)]
     sim = Simulation(replace(scene, bodies=[tiny], keyframes=keyframes))
-    for _ in range(steps):
+    for _ in range(tiny_copy_steps(scene) if steps is None else steps):
         sim.step()
         if advance is not None:
             advance(1)
