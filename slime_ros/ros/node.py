@@ -74,6 +74,7 @@ SCENE_VALUED = tuple(SCENE_KEYS)
 MIN_RTF = 1e-3             # slower than this, a step would wait longer than half an hour at dt = 2 s
 CATCH_UP = 4               # most steps one timer tick takes to catch up with the clock (markers wait no longer)
 BEHIND_STEPS = 2           # a warning once the simulation lags the clock real_time_factor asks for by this many steps
+                           # at two statuses in a row (a start-up hiccup the catch-up takes back is no warning)
 HISTORY = 100              # accepted / rejected keyframe ids kept for the summary (the counts are kept whole)
 # never admitted as mesh roots, whatever the parameter says: these directories and their ancestors
 # (a package installed below /usr or a workspace below /root is fine), and anything inside the sealed ones
@@ -363,6 +364,7 @@ class SimNode(Node):
         if self.timer is not None:
             self.destroy_timer(self.timer)
         self._anchor = None  # (wall, simulated) time the schedule counts from, set by the next tick
+        self._was_behind = False  # at the last running status
         period = self.sim.dt / self.rtf if self.rtf > 0 else 0.0
         self.timer = self.create_timer(period, self._tick, clock=self.steady)
 
@@ -585,7 +587,8 @@ class SimNode(Node):
             self.status('warning', reason=f'the surface or camera failed at step {frame.step} and was skipped: {exc!r}')
 
     def _report_rate(self, every, frame):
-        """The running status with the achieved real-time factor; a warning while the run lags its clock."""
+        """The running status with the achieved real-time factor; a warning while the run lags its clock
+        at two statuses in a row: a lag the catch-up did not take back in a whole window."""
         now = time.perf_counter()
         rate = every / (now - self._tick_started)
         achieved, behind = rate * self.sim.dt, self.behind()
@@ -596,7 +599,8 @@ class SimNode(Node):
                     liveliness=self.sim.control_settings(['liveliness'])['liveliness'], **frame.metrics,
                     **_collider_status(frame, self.sim.model.spacing, self.commands),
                     **({'camera_poses': dict(self.camera_poses)} if self.views is not None and self.views.camera else {}))
-        if behind > BEHIND_STEPS * self.sim.dt:
+        was_behind, self._was_behind = self._was_behind, behind > BEHIND_STEPS * self.sim.dt
+        if was_behind and self._was_behind:
             self.status('warning', reason=f'behind the clock: real_time_factor {self.rtf:g} asked, {achieved:.3f} '
                         f'made over the last {every} steps ({1000 / rate:.1f} ms a step against '
                         f'{1000 * self.sim.dt / self.rtf:.1f} ms), {behind:.3f} simulated s behind; lower '
