@@ -17,12 +17,21 @@ RUN_ENV := ROS_DOMAIN_ID=$${ROS_DOMAIN_ID:-73} ROS_AUTOMATIC_DISCOVERY_RANGE=LOC
 
 .PHONY: run run-offline animation test test-all test-solver-only bench clean
 
-# The set-up also compiles every kernel into numba's cache (scripts/compile_kernels.py, about a minute on a
-# fresh clone), so that no run, node or keyframe waits for the compiler.
 $(VENV)/.stamp: requirements/*.txt setup.py setup.cfg
 	test -x $(VENV)/bin/python || $(PYTHON) -m venv $(VENV)
 	$(VENV)/bin/pip install $(PIP_FLAGS) -r requirements/all.txt -c requirements/constraints.txt
 	$(VENV)/bin/pip install $(PIP_FLAGS) --no-deps --no-build-isolation -e .
+	touch $@
+
+# The set-up also compiles every kernel into numba's cache (scripts/compile_kernels.py, about a minute on a
+# fresh clone), so that no run, node or keyframe waits for the compiler; again, from a cleared cache, after
+# any change to solver/ (numba checks a cached kernel against its own file only, not the files it calls).
+SOLVER_SOURCES := $(shell find solver -name '*.py')
+.kernels-cleared: $(SOLVER_SOURCES)
+	$(PYTHON) scripts/clear_kernels.py
+	touch $@
+
+$(VENV)/.kernels: $(VENV)/.stamp .kernels-cleared
 	$(VENV)/bin/python scripts/compile_kernels.py
 	touch $@
 
@@ -32,13 +41,13 @@ $(SOLVER_VENV)/.stamp: requirements/solver.txt requirements/test-solver.txt
 	touch $@
 
 # sim_node headless: the scene's keyframe schedule, STEPS steps as fast as possible, then a summary.
-run: $(VENV)/.stamp
+run: $(VENV)/.kernels
 	$(RUN_ENV) $(VENV)/bin/sim_node --ros-args -p scene:=$(SCENE) -p max_steps:=$(STEPS) \
 	  -p real_time_factor:=0.0 -p summary_path:=$(OUT)/summary.json -p record_mcap:=$(OUT)/run.mcap \
 	  -p record_rrd:=$(OUT)/run.rrd -p surface_rate:=$(SURFACE_RATE) -p camera_file:=$(CAMERA)
 
 # The same scene without ROS: slime-sim writes a trajectory and a summary.
-run-offline: $(VENV)/.stamp
+run-offline: $(VENV)/.kernels
 	$(VENV)/bin/slime-sim $(SCENE) --out $(OUT)-offline
 
 # The README's animation (docs/slime.gif) from make run's log, its surface at 30 per simulated second (one
@@ -51,14 +60,14 @@ animation:
 # The whole suite, then the solver's tests again where no ROS wheel is installed.
 test: test-all test-solver-only
 
-test-all: $(VENV)/.stamp
+test-all: $(VENV)/.kernels
 	$(VENV)/bin/python -m pytest
 
-test-solver-only: $(SOLVER_VENV)/.stamp
+test-solver-only: $(SOLVER_VENV)/.stamp .kernels-cleared
 	$(SOLVER_VENV)/bin/python -c "import importlib.util as u, sys; sys.exit('rclpy is installed in $(SOLVER_VENV)' if u.find_spec('rclpy') else 0)"
 	$(SOLVER_VENV)/bin/python -m pytest test/solver
 
-bench: $(VENV)/.stamp
+bench: $(VENV)/.kernels
 	$(VENV)/bin/python bench/bench_realtime.py
 	$(VENV)/bin/python bench/bench_threads.py
 	$(VENV)/bin/python bench/bench_step.py

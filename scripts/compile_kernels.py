@@ -1,4 +1,4 @@
-"""Compile every numba kernel the project runs into numba's cache, once, at set-up (`make .venv/.stamp`
+"""Compile every numba kernel the project runs into numba's cache, once, at set-up (`make .venv/.kernels`
 runs it): a tiny copy of each shipped scene stepped as the node's warm-up steps it (its effects',
 colliders' and keyframes' kernels), the surface and the depth camera on one of them, and the mesh
 worker's kernels (sampling and pairing). A fresh clone's first `make run`, first node and first keyframe then load kernels instead of
@@ -7,7 +7,9 @@ compiling them, and report the rate a second run reports.
     python scripts/compile_kernels.py [SCENE ...]      # default: config/scenes/*.yaml
 
 The kernels are cached where numba caches them (NUMBA_CACHE_DIR, else beside their sources), for the
-processor of this machine; a kernel whose source changes is compiled again by the first run that uses it."""
+processor of this machine. numba checks a cached kernel against its own file only, so a kernel calling a
+changed function of another file would load the old code: the Makefile clears the solver's cache
+(scripts/clear_kernels.py) and runs this script again whenever a file of solver/ changes."""
 import glob
 import os
 import sys
