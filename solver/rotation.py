@@ -9,11 +9,22 @@ rotation (det R = +1) and finite, even for a zero, rank-1 (collinear), rank-2
 rotations (`extrapolate`), a few iterations are enough in a running
 simulation. For a well-conditioned A with det A > 0 it converges to the
 rotation of the polar decomposition A = R S.
+
+The paper's axis-angle is the gradient of tr(R^T A) divided by its trace;
+here it is divided by the Hessian, (tr P) I - sym P with P = A R^T, wherever
+that is positive definite (everywhere near the answer unless A is collinear),
+and the paper's step is the fallback. The paper's step converges linearly
+(by a factor 1/3 an iteration for an isotropic stretch, slower for a flat or
+long cluster: 8.75 iterations a cluster on average in the default step at a
+tolerance of 1e-7), the Newton step quadratically (see test_rotation.py).
 """
 import math
 
 import numpy as np
 from numba import njit
+
+PD_MARGIN = 1e-6  # det H below this times (tr P)^3: H too close to singular for a Newton step
+MAX_TURN = 1.0    # radians: the longest step an iteration takes (far from the answer)
 
 
 @njit(cache=True, inline='always')
@@ -75,6 +86,41 @@ def extrapolate(q, last):
     _turn(q, dw, dx, dy, dz)
 
 
+@njit(cache=True, inline='always')
+def _newton_step(a, r, trace, gx, gy, gz):
+    """The axis-angle H^-1 g for the gradient g of tr(R^T A) at R, H = (tr P) I - sym P, P = A R^T; the
+    paper's g / |tr P| where H is not safely positive definite (A collinear, or far from the answer). Steps
+    longer than MAX_TURN radians are shortened to it."""
+    p00 = a[0, 0] * r[0, 0] + a[0, 1] * r[0, 1] + a[0, 2] * r[0, 2]
+    p11 = a[1, 0] * r[1, 0] + a[1, 1] * r[1, 1] + a[1, 2] * r[1, 2]
+    p22 = a[2, 0] * r[2, 0] + a[2, 1] * r[2, 1] + a[2, 2] * r[2, 2]
+    p01 = 0.5 * (a[0, 0] * r[1, 0] + a[0, 1] * r[1, 1] + a[0, 2] * r[1, 2]
+                 + a[1, 0] * r[0, 0] + a[1, 1] * r[0, 1] + a[1, 2] * r[0, 2])
+    p02 = 0.5 * (a[0, 0] * r[2, 0] + a[0, 1] * r[2, 1] + a[0, 2] * r[2, 2]
+                 + a[2, 0] * r[0, 0] + a[2, 1] * r[0, 1] + a[2, 2] * r[0, 2])
+    p12 = 0.5 * (a[1, 0] * r[2, 0] + a[1, 1] * r[2, 1] + a[1, 2] * r[2, 2]
+                 + a[2, 0] * r[1, 0] + a[2, 1] * r[1, 1] + a[2, 2] * r[1, 2])
+    h00, h11, h22 = trace - p00, trace - p11, trace - p22
+    c00 = h11 * h22 - p12 * p12  # cofactors of H (its off-diagonal entries are -p)
+    c11 = h00 * h22 - p02 * p02
+    c22 = h00 * h11 - p01 * p01
+    c01 = p01 * h22 + p02 * p12
+    c02 = p01 * p12 + p02 * h11
+    c12 = h00 * p12 + p01 * p02
+    det = h00 * c00 - p01 * c01 - p02 * c02
+    if h00 > 0.0 and c22 > 0.0 and det > PD_MARGIN * trace * trace * trace:  # Sylvester, with a margin
+        ox = (c00 * gx + c01 * gy + c02 * gz) / det
+        oy = (c01 * gx + c11 * gy + c12 * gz) / det
+        oz = (c02 * gx + c12 * gy + c22 * gz) / det
+    else:
+        inv = 1.0 / (abs(trace) + 1.0e-9)
+        ox, oy, oz = gx * inv, gy * inv, gz * inv
+    angle = math.sqrt(ox * ox + oy * oy + oz * oz)
+    if angle > MAX_TURN:
+        ox, oy, oz = ox * MAX_TURN / angle, oy * MAX_TURN / angle, oz * MAX_TURN / angle
+    return ox, oy, oz
+
+
 @njit(cache=True)
 def extract_rotation(a, q, r, max_iter, tol):
     """Improve unit quaternion q (in place) toward the rotation of a; write R into r.
@@ -96,10 +142,7 @@ def extract_rotation(a, q, r, max_iter, tol):
             oy += rz * ax - rx * az
             oz += rx * ay - ry * ax
             dot += rx * ax + ry * ay + rz * az
-        inv = 1.0 / (abs(dot) + 1.0e-9)
-        ox *= inv
-        oy *= inv
-        oz *= inv
+        ox, oy, oz = _newton_step(a, r, dot, ox, oy, oz)
         angle = math.sqrt(ox * ox + oy * oy + oz * oz)
         if angle < tol:
             return it
