@@ -132,22 +132,14 @@ def _cofactors(ixx, iyy, izz, ixy, ixz, iyz):
     return c00, c01, c02, a * c - ixz * ixz, ixy * ixz - a * iyz, a * b - ixy * ixy, det
 
 
-@njit(cache=True, inline='always')
-def _spin(ixx, iyy, izz, ixy, ixz, iyz, l0, l1, l2):
-    """omega = I^-1 L for a symmetric inertia tensor (regularised: _cofactors)."""
-    c00, c01, c02, c11, c12, c22, det = _cofactors(ixx, iyy, izz, ixy, ixz, iyz)
-    return ((c00 * l0 + c01 * l1 + c02 * l2) / det,
-            (c01 * l0 + c11 * l1 + c12 * l2) / det,
-            (c02 * l0 + c12 * l1 + c22 * l2) / det)
-
-
 @njit(cache=True, parallel=True)
 def _solve_clusters(x, v, ref, table, counts, weights, moment, quats, last_quats, rot, c_ref, c_cur, vel,
-                    spin, iterations):
+                    spin, inv_inertia, iterations):
     """Per cluster j: weighted centres of its reference and current members, the
     moment matrix A = sum w (x - c)(x_ref - c_ref)^T and its rotation (warm-started
-    by extrapolating the last two), and the cluster's rigid motion (mean
-    velocity, angular velocity I^-1 L).
+    by extrapolating the last two), the cluster's rigid motion (mean velocity,
+    angular velocity I^-1 L) and I^-1 itself (six entries 00, 01, 02, 11, 12, 22,
+    regularised by _cofactors), which the sweeps hold over a substep.
 
     One pass over the members: the sums are taken about the owner particle
     (small offsets, so subtracting the centre's share afterwards loses nothing
@@ -253,8 +245,13 @@ def _solve_clusters(x, v, ref, table, counts, weights, moment, quats, last_quats
         l2 -= wsum * (m0 * u1 - m1 * u0)
         extrapolate(quats[j], last_quats[j])
         extract_rotation(a, quats[j], rot[j], iterations, 1e-7)
-        s0, s1, s2 = _spin(trace - c00, trace - c11, trace - c22, -(q01 - wsum * m0 * m1),
-                           -(q02 - wsum * m0 * m2), -(q12 - wsum * m1 * m2), l0, l1, l2)
+        k00, k01, k02, k11, k12, k22, det = _cofactors(trace - c00, trace - c11, trace - c22, -(q01 - wsum * m0 * m1),
+                                                       -(q02 - wsum * m0 * m2), -(q12 - wsum * m1 * m2))
+        e = inv_inertia[j]
+        e[0], e[1], e[2], e[3], e[4], e[5] = k00 / det, k01 / det, k02 / det, k11 / det, k12 / det, k22 / det
+        s0 = e[0] * l0 + e[1] * l1 + e[2] * l2
+        s1 = e[1] * l0 + e[3] * l1 + e[4] * l2
+        s2 = e[2] * l0 + e[4] * l1 + e[5] * l2
         c_ref[j, 0] = r0 + n0
         c_ref[j, 1] = r1 + n1
         c_ref[j, 2] = r2 + n2
@@ -332,43 +329,9 @@ def _eval_goal_offsets(x, ref, table, counts, rot, c_ref, c_cur, gain, out):
 
 
 @njit(cache=True, parallel=True)
-def _eval_inverse_inertia(x, table, counts, weights, c_cur, out):
-    """Per cluster, its inertia tensor about the centre c_cur inverted (_cofactors, regularised), as the six
-    entries 00, 01, 02, 11, 12, 22: fixed over a substep's sweeps, so each sweep only sums momenta."""
-    for j in prange(x.shape[0]):
-        c0, c1, c2 = c_cur[j, 0], c_cur[j, 1], c_cur[j, 2]
-        q00 = 0.0
-        q11 = 0.0
-        q22 = 0.0
-        q01 = 0.0
-        q02 = 0.0
-        q12 = 0.0
-        for kk in range(counts[j]):
-            i = table[j, kk]
-            wi = weights[i]
-            q0 = x[i, 0] - c0
-            q1 = x[i, 1] - c1
-            q2 = x[i, 2] - c2
-            q00 += wi * q0 * q0
-            q11 += wi * q1 * q1
-            q22 += wi * q2 * q2
-            q01 += wi * q0 * q1
-            q02 += wi * q0 * q2
-            q12 += wi * q1 * q2
-        trace = q00 + q11 + q22
-        c00, c01, c02, c11, c12, c22, det = _cofactors(trace - q00, trace - q11, trace - q22, -q01, -q02, -q12)
-        out[j, 0] = c00 / det
-        out[j, 1] = c01 / det
-        out[j, 2] = c02 / det
-        out[j, 3] = c11 / det
-        out[j, 4] = c12 / det
-        out[j, 5] = c22 / det
-
-
-@njit(cache=True, parallel=True)
 def _eval_cluster_motion(x, v, table, counts, weights, c_cur, inv_inertia, vel, spin):
     """Per cluster, the rigid motion of velocities v: weighted mean velocity, and angular velocity I^-1 L about
-    the centre c_cur (momenta only; the inverse inertia comes from _eval_inverse_inertia)."""
+    the centre c_cur (momenta only; the inverse inertia is the solve's, _solve_clusters)."""
     for j in prange(x.shape[0]):
         c0, c1, c2 = c_cur[j, 0], c_cur[j, 1], c_cur[j, 2]
         wsum = 0.0
@@ -508,11 +471,12 @@ class Effect(EffectBase):
         parts = NeighborGrid.footprint(None, params.cluster_radius, 'clusters') + [
             Part('weights', 8), Part('rotations (quaternions) and their warm start', 2 * 32, True, True),
             Part('rotations, moments', 2 * 72), Part('centres, rigid velocities, spins', 4 * 24),
+            Part('inverse inertia', 48),
             Part(f'history ({slots} shapes) and its interpolation', 12 * slots + 12, True)]
         if keyframes:
             parts.append(Part('steered reference', 12))
         if sweeps is not None:
-            parts.append(Part('sweeps: trial velocities, goal velocity, inverse inertia', 3 * 24 + 48))
+            parts.append(Part('sweeps: trial velocities, goal velocity', 3 * 24))
         return parts
 
     def __init__(self, params, model, weight, dt):
@@ -537,6 +501,7 @@ class Effect(EffectBase):
         self.c_cur = np.empty((n, 3), dtype=np.float64)
         self.vel = np.empty((n, 3), dtype=np.float64)
         self.spin = np.empty((n, 3), dtype=np.float64)
+        self.inv_inertia = np.empty((n, 6), dtype=np.float64)
         self.history = History(model.rest_positions, steps(self.lag_time, dt) if self.lagged else 0.0)
         self._clusters_stale = True
         self.sweeps = None    # passes per substep, with time.integrator sweeps (prepare_sweeps)
@@ -608,7 +573,7 @@ class Effect(EffectBase):
     def _solve(self, state, ref):
         _solve_clusters(state.x, state.v, ref, self.clusters.table, self.clusters.counts, self.weights, self.moment,
                         self.quats, self.last_quats, self.rot, self.c_ref, self.c_cur, self.vel, self.spin,
-                        self.iterations)
+                        self.inv_inertia, self.iterations)
 
     def _goal_velocity(self, state, substep, ref, dv):
         # exact for a fixed target: the velocity relaxes toward it at the rate w / damping_time, so neither the
@@ -627,7 +592,6 @@ class Effect(EffectBase):
         self.trial = np.empty((n, 3), dtype=np.float64)  # the velocity being swept, and the next sweep's
         self.trial_next = np.empty((n, 3), dtype=np.float64)
         self.goal_velocity = np.empty((n, 3), dtype=np.float64)
-        self.inv_inertia = np.empty((n, 6), dtype=np.float64)
 
     def relax(self, state, substep, dv, sweeps, limit):
         """The sweeps integrator's velocity (time.integrator: sweeps). The damping toward the clusters' rigid
@@ -645,7 +609,6 @@ class Effect(EffectBase):
         h = substep.h
         _eval_goal_offsets(state.x, ref, table, counts, self.rot, self.c_ref, self.c_cur,
                            share_of_time(h, self.response_time) / h, self.goal_velocity)
-        _eval_inverse_inertia(state.x, table, counts, self.weights, self.c_cur, self.inv_inertia)
         share = share_of_time(self.weight * h / sweeps, self.damping_time)
         v, nxt = self.trial, self.trial_next
         v[:] = state.v
@@ -682,8 +645,6 @@ class Effect(EffectBase):
         v[:] = state.v
         return [('goal offsets', 1, 'substep', lambda: _eval_goal_offsets(
                     x, ref, c.table, c.counts, self.rot, self.c_ref, self.c_cur, 1.0, self.goal_velocity)),
-                ('inverse inertia', 1, 'substep', lambda: _eval_inverse_inertia(
-                    x, c.table, c.counts, self.weights, self.c_cur, self.inv_inertia)),
                 ('sweep: share', self.sweeps, 'substep', lambda: _add_share(v, dv, 0.0)),
                 ('sweep: cluster motion', self.sweeps, 'substep', lambda: _eval_cluster_motion(
                     x, v, c.table, c.counts, self.weights, self.c_cur, self.inv_inertia, self.vel, self.spin)),
