@@ -63,6 +63,10 @@ def _eval_density_pressure(x, table, counts, mass, support, rho0, c2, rho, p, p_
 
 @njit(cache=True, parallel=True)
 def _eval_forces(x, v, table, counts, mass, rho, p_term, support, dt, eps, weight, dv):
+    """Pressure and XSPH change of velocity. Branch-free over the row, the particle itself included: its
+    distance is 0 and the kernel's slope at 0 is 0, so it adds an exact zero (a distance floor of 1e-9 H
+    keeps the division finite; two distinct particles that close add next to nothing, as the slope vanishes
+    at 0). Branches here cost the pass 1.2x (one run, same state)."""
     inv_h = 1.0 / support
     norm = SIGMA * inv_h * inv_h * inv_h
     tiny = 1e-9 * support
@@ -79,25 +83,25 @@ def _eval_forces(x, v, table, counts, mass, rho, p_term, support, dt, eps, weigh
         vi0, vi1, vi2 = v[i, 0], v[i, 1], v[i, 2]
         for jj in range(counts[i]):
             j = table[i, jj]
-            if j == i:
-                continue
             d0 = xi0 - x[j, 0]
             d1 = xi1 - x[j, 1]
             d2 = xi2 - x[j, 2]
             r = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
             shape, slope = cubic(r * inv_h)
-            if r > tiny:
-                f = -mass[j] * (pi_term + p_term[j]) * norm * inv_h * slope / r
-                a0 += f * d0
-                a1 += f * d1
-                a2 += f * d2
-            s = 2.0 * mass[j] / (rho_i + rho[j]) * norm * shape
+            m = mass[j]
+            f = -m * (pi_term + p_term[j]) * slope / max(r, tiny)
+            a0 += f * d0
+            a1 += f * d1
+            a2 += f * d2
+            s = m / (rho_i + rho[j]) * shape
             s0 += s * (v[j, 0] - vi0)
             s1 += s * (v[j, 1] - vi1)
             s2 += s * (v[j, 2] - vi2)
-        dv[i, 0] += weight * (dt * a0 + eps * s0)
-        dv[i, 1] += weight * (dt * a1 + eps * s1)
-        dv[i, 2] += weight * (dt * a2 + eps * s2)
+        pressure = weight * dt * norm * inv_h  # the factors common to every pair, taken once
+        viscous = weight * eps * 2.0 * norm
+        dv[i, 0] += pressure * a0 + viscous * s0
+        dv[i, 1] += pressure * a1 + viscous * s1
+        dv[i, 2] += pressure * a2 + viscous * s2
 
 
 def lattice_kernel_sum(spacing, support):
