@@ -18,6 +18,8 @@ build fell from 9.1 ms (a per-particle query over a random hash, which missed
 the cache on most of its 27 look-ups) to 4.7 ms, with the same neighbours in
 the same order.
 """
+import math
+
 import numba
 import numpy as np
 from numba import njit, prange
@@ -178,22 +180,26 @@ def _cell_range(cx, cy, cz, g, bucket_start, sorted_keys):
 
 @njit(cache=True, parallel=True)
 def _query(radius, runs, run_start, order, cells, g, bucket_start, xs, sorted_keys,
-           buf_x, buf_i, table, counts):
+           buf_x, buf_i, buf_d, table, counts):
     """Fill each particle's row of `table`; return the largest count seen.
 
     One iteration per occupied cell, writing the rows of that cell's particles
-    only; buf_x/buf_i[thread] is that thread's candidate scratch. Every
-    candidate is written at the row's next free column and kept only if it is
-    a neighbour (branch-free). The last column is scratch, never a neighbour:
-    a row holding exactly the capacity keeps its last neighbour, and a row
-    that would overflow keeps counting but stops growing, so the caller can
-    grow the table and query again."""
+    only; buf_x/buf_i/buf_d[thread] is that thread's candidate scratch. For
+    each particle the squared distances to all candidates are taken first, in
+    a loop of its own (SIMD), then every candidate is written at the row's
+    next free column and kept only if it is a neighbour (branch-free): 1.5x
+    faster than both in one loop (10k particles, one thread, same state). The
+    last column is scratch, never a neighbour: a row holding exactly the
+    capacity keeps its last neighbour, and a row that would overflow keeps
+    counting but stops growing, so the caller can grow the table and query
+    again."""
     last = table.shape[1] - 1
     r2 = radius * radius
     for r in prange(runs):
         t = numba.get_thread_id()
         bx = buf_x[t]
         bi = buf_i[t]
+        bd = buf_d[t]
         s0, s1 = run_start[r], run_start[r + 1]
         i0 = order[s0]
         m = 0
@@ -211,13 +217,15 @@ def _query(radius, runs, run_start, order, cells, g, bucket_start, xs, sorted_ke
         for s in range(s0, s1):
             i = order[s]
             xi0, xi1, xi2 = xs[s, 0], xs[s, 1], xs[s, 2]
-            c = 0
             for q in range(m):
                 d0 = bx[0, q] - xi0
                 d1 = bx[1, q] - xi1
                 d2 = bx[2, q] - xi2
+                bd[q] = d0 * d0 + d1 * d1 + d2 * d2
+            c = 0
+            for q in range(m):
                 table[i, min(c, last)] = bi[q]
-                c += d0 * d0 + d1 * d1 + d2 * d2 < r2
+                c += bd[q] < r2
             counts[i] = c
     return counts.max()
 
@@ -256,20 +264,26 @@ class NeighborGrid:
     def footprint(n, radius, name):
         """Its bytes per particle (footprint.Part list) for n particles (None: many) and a radius in spacings:
         the table as wide as a squeezed body's neighbours need (capacity doubled from CAPACITY, as query grows
-        it), the hash table's slots, the sort's arrays."""
+        it), the hash table's slots, the sort's arrays, and the per-thread candidate scratch (a fixed size,
+        so per particle only when n is known): 27 cells of the longest run, doubled (sort), a run being up to
+        ceil(radius) + 1 sites a side when sites sit on cell faces and rounding puts them either way."""
         width = CAPACITY
         while width < NEIGHBOUR_MARGIN * lattice_neighbours(radius):
             width *= 2
         slots = 16 * (1 << table_bits(n)) / n if n else 16 * 4 * 2 ** 0.5  # between 4 and 8 per particle
+        candidates = 2 * 27 * (math.ceil(radius) + 1) ** 3
+        scratch = numba.config.NUMBA_NUM_THREADS * candidates * (12 + 4 + 4) / n if n else 0.0
         return [Part(f'{name}: table ({width} wide), counts', 4 * (width + 1) + 4),
                 Part(f'{name}: cells, keys, slots, order, sorted positions and keys, runs',
-                     24 + 8 + 8 + 8 + 12 + 8 + 8 + slots)]
+                     24 + 8 + 8 + 8 + 12 + 8 + 8 + slots),
+                Part(f'{name}: candidate scratch (positions, indices, distances per thread)', scratch)]
 
     def _buffers(self, size):
         """Per-thread candidate scratch (coordinates as rows, so each loop reads one stream)."""
         threads = numba.config.NUMBA_NUM_THREADS
         self.buf_x = np.empty((threads, 3, size), dtype=np.float32)
         self.buf_i = np.empty((threads, size), dtype=np.int32)
+        self.buf_d = np.empty((threads, size), dtype=np.float32)
 
     def build(self, x):
         """Find the neighbours of every particle of x (N x 3, C-contiguous)."""
@@ -306,7 +320,7 @@ class NeighborGrid:
 
     def _query(self):
         return _query(self.radius, self.runs, self.run_start, self.order, self.cells, self.geometry,
-                      self.bucket_start, self.sorted_x, self.sorted_keys, self.buf_x, self.buf_i,
+                      self.bucket_start, self.sorted_x, self.sorted_keys, self.buf_x, self.buf_i, self.buf_d,
                       self.table, self.counts)
 
     def neighbors_of(self, i):
