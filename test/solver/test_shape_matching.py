@@ -175,3 +175,26 @@ def test_relax_matches_its_sweeps_done_with_numpy(rng):
     want = numpy_limit(x, want, points, normals, h, 0.3, 0.0)
     assert np.abs(dv - (want - v)).max() < 1e-4 * np.abs(want - v).max()
     assert (want[:, 2] < -(x[:, 2] - floor) / h + 1e-6).any()  # some particles are stopped on the wall
+
+
+def test_the_solve_inverts_each_clusters_inertia_as_numpy_sums_it(rng):
+    """The solve's inverse inertia (which the sweeps hold over a substep) times the inertia tensor numpy sums
+    about the cluster's current centre is the identity, for a turned, stretched and jittered body."""
+    sim = Simulation(scene(BLOB, {'shape_matching': {'reference': 'rest'}}))
+    ref = sim.model.rest_positions
+    x = np.ascontiguousarray((ref @ rotation([3, 1, 2], 0.7).T) * [1.2, 0.8, 1.0]
+                             + rng.normal(scale=0.001, size=ref.shape), dtype=np.float32)
+    sim.state.x[:] = x
+    sim.state.v[:] = rng.normal(size=ref.shape).astype(np.float32)
+    effect = sim.effects['shape_matching']
+    effect.add_velocity(sim.state, sim.substep, np.zeros_like(x))
+    table, counts, w = effect.clusters.table, effect.clusters.counts, effect.weights
+    worst = 0.0
+    for j in range(len(x)):
+        idx = table[j, :counts[j]]
+        q = x[idx].astype(np.float64) - (w[idx, None] * x[idx]).sum(0) / w[idx].sum()
+        inertia = (w[idx] * (q ** 2).sum(1)).sum() * np.eye(3) - (w[idx, None] * q).T @ q
+        e = effect.inv_inertia[j]
+        inverse = np.array([[e[0], e[1], e[2]], [e[1], e[3], e[4]], [e[2], e[4], e[5]]])
+        worst = max(worst, np.abs(inverse @ inertia - np.eye(3)).max())
+    assert worst < 1e-4, worst
