@@ -104,6 +104,7 @@ def main(argv=None):
     p.add_argument('--one', help=argparse.SUPPRESS)  # child process: measure this scene once
     args = p.parse_args(argv)
     if args.one:
+        sys.path.insert(0, os.getcwd())  # the tree under test (child's cwd), before the root bench_step put first
         print(json.dumps(measure(args.one, args.steps)))
         return 0
     rows = []
