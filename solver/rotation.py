@@ -87,6 +87,17 @@ def extrapolate(q, last):
 
 
 @njit(cache=True, inline='always')
+def sym_cofactors(a, b, c, xy, xz, yz):
+    """The cofactors 00, 01, 02, 11, 12, 22 and the determinant of the symmetric matrix with diagonal a, b, c
+    and off-diagonal entries xy, xz, yz (its inverse is cofactor / det)."""
+    c00 = b * c - yz * yz
+    c01 = xz * yz - xy * c
+    c02 = xy * yz - xz * b
+    det = a * c00 + xy * c01 + xz * c02
+    return c00, c01, c02, a * c - xz * xz, xy * xz - a * yz, a * b - xy * xy, det
+
+
+@njit(cache=True, inline='always')
 def _newton_step(a, r, trace, gx, gy, gz):
     """The axis-angle H^-1 g for the gradient g of tr(R^T A) at R, H = (tr P) I - sym P, P = A R^T; the
     paper's g / |tr P| where H is not safely positive definite (A collinear, or far from the answer). Steps
@@ -100,14 +111,8 @@ def _newton_step(a, r, trace, gx, gy, gz):
                  + a[2, 0] * r[0, 0] + a[2, 1] * r[0, 1] + a[2, 2] * r[0, 2])
     p12 = 0.5 * (a[1, 0] * r[2, 0] + a[1, 1] * r[2, 1] + a[1, 2] * r[2, 2]
                  + a[2, 0] * r[1, 0] + a[2, 1] * r[1, 1] + a[2, 2] * r[1, 2])
-    h00, h11, h22 = trace - p00, trace - p11, trace - p22
-    c00 = h11 * h22 - p12 * p12  # cofactors of H (its off-diagonal entries are -p)
-    c11 = h00 * h22 - p02 * p02
-    c22 = h00 * h11 - p01 * p01
-    c01 = p01 * h22 + p02 * p12
-    c02 = p01 * p12 + p02 * h11
-    c12 = h00 * p12 + p01 * p02
-    det = h00 * c00 - p01 * c01 - p02 * c02
+    h00 = trace - p00
+    c00, c01, c02, c11, c12, c22, det = sym_cofactors(h00, trace - p11, trace - p22, -p01, -p02, -p12)
     if h00 > 0.0 and c22 > 0.0 and det > PD_MARGIN * trace * trace * trace:  # Sylvester, with a margin
         ox = (c00 * gx + c01 * gy + c02 * gz) / det
         oy = (c01 * gx + c11 * gy + c12 * gz) / det

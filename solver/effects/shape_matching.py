@@ -43,7 +43,7 @@ from numba import njit, prange
 from ..blend import ELASTIC
 from ..neighbors import NeighborGrid
 from ..rates import share_of_time, steps, time_of_share
-from ..rotation import extract_rotation, extrapolate
+from ..rotation import extract_rotation, extrapolate, sym_cofactors
 from ..schema import Field, Section
 from ..state import Kept
 from .base import EffectBase
@@ -124,12 +124,7 @@ def _cofactors(ixx, iyy, izz, ixy, ixz, iyz):
     """The cofactors 00, 01, 02, 11, 12, 22 and the determinant of a symmetric inertia tensor, regularised so
     that a single-particle or collinear cluster (singular I) has a finite inverse (cofactor / det)."""
     reg = 1e-9 * (ixx + iyy + izz) + 1e-30
-    a, b, c = ixx + reg, iyy + reg, izz + reg
-    c00 = b * c - iyz * iyz
-    c01 = ixz * iyz - ixy * c
-    c02 = ixy * iyz - ixz * b
-    det = a * c00 + ixy * c01 + ixz * c02
-    return c00, c01, c02, a * c - ixz * ixz, ixy * ixz - a * iyz, a * b - ixy * ixy, det
+    return sym_cofactors(ixx + reg, iyy + reg, izz + reg, ixy, ixz, iyz)
 
 
 @njit(cache=True, parallel=True)
