@@ -3,7 +3,8 @@ a proper finite rotation for degenerate input."""
 import numpy as np
 import pytest
 
-from solver.rotation import extract_rotation, extrapolate, quat_to_matrix
+from solver.rotation import _turn, extract_rotation, extrapolate, quat_to_matrix
+from solver.surface.camera import _quaternion
 
 
 def polar_rotation(a):
@@ -62,34 +63,6 @@ def test_warm_start_converges_in_few_iterations(rng):
     assert np.abs(r - rot).max() < 1e-9
 
 
-def turned(q, axis, angle):
-    """q turned by `angle` about `axis` (unit)."""
-    c, s = np.cos(angle / 2), np.sin(angle / 2)
-    d = np.array([c, *(s * axis)])
-    w1, x1, y1, z1 = d
-    w2, x2, y2, z2 = q
-    return np.array([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2, w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-                     w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2])
-
-
-def quat_of(rot):
-    """A unit quaternion of a proper rotation matrix (Shepperd's largest-component branch)."""
-    q = np.empty(4)
-    quat = np.array([1 + rot[0, 0] + rot[1, 1] + rot[2, 2], 1 + rot[0, 0] - rot[1, 1] - rot[2, 2],
-                     1 - rot[0, 0] + rot[1, 1] - rot[2, 2], 1 - rot[0, 0] - rot[1, 1] + rot[2, 2]])
-    k = int(np.argmax(quat))
-    s = 0.5 / np.sqrt(quat[k])
-    if k == 0:
-        q[:] = [0.25 / s, (rot[2, 1] - rot[1, 2]) * s, (rot[0, 2] - rot[2, 0]) * s, (rot[1, 0] - rot[0, 1]) * s]
-    elif k == 1:
-        q[:] = [(rot[2, 1] - rot[1, 2]) * s, 0.25 / s, (rot[0, 1] + rot[1, 0]) * s, (rot[0, 2] + rot[2, 0]) * s]
-    elif k == 2:
-        q[:] = [(rot[0, 2] - rot[2, 0]) * s, (rot[0, 1] + rot[1, 0]) * s, 0.25 / s, (rot[1, 2] + rot[2, 1]) * s]
-    else:
-        q[:] = [(rot[1, 0] - rot[0, 1]) * s, (rot[0, 2] + rot[2, 0]) * s, (rot[1, 2] + rot[2, 1]) * s, 0.25 / s]
-    return q / np.linalg.norm(q)
-
-
 @pytest.mark.parametrize('stretch', [(1.0, 1.0, 1.0), (3.0, 1.0, 0.05), (10.0, 0.1, 0.1), (1.0, 1.0, 0.0)],
                          ids=['isotropic', 'flat', 'long', 'planar'])
 def test_a_warm_start_converges_quadratically_for_every_stretch(rng, stretch):
@@ -101,7 +74,8 @@ def test_a_warm_start_converges_quadratically_for_every_stretch(rng, stretch):
         basis = random_rotation(rng)
         a = rot @ basis @ np.diag(stretch) @ basis.T
         axis = rng.normal(size=3)
-        q = turned(quat_of(rot), axis / np.linalg.norm(axis), 0.1)
+        q = _quaternion(rot)
+        _turn(q, np.cos(0.05), *(np.sin(0.05) * axis / np.linalg.norm(axis)))  # 0.1 rad off
         r = np.empty((3, 3))
         used = extract_rotation(a, q, r, 50, 1e-10)
         assert used <= 4
