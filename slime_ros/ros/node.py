@@ -58,8 +58,8 @@ from solver import footprint
 from solver.footprint import parse_bytes
 from solver.frame import KeyframeReached, describe_reached
 from solver.health import UnstableError
-from solver.keyframes.keyframe import CONTROL, KeyframeError, check
-from solver.keyframes.worker import WAIT_FACTOR, MeshWorker
+from solver.keyframes.keyframe import CONTROL, KeyframeError, check, passed
+from solver.keyframes.worker import TICK, WAIT_FACTOR, MeshWorker, stat_fields
 from solver.scene import TOP, SceneError, load_scene
 from solver.schema import check_field
 from solver.simulation import Simulation
@@ -487,9 +487,8 @@ class SimNode(Node):
         """Schedule the keyframes whose meshes the worker has sampled; reject the ones it could not."""
         self.worker.poll()
         for kf_id, (kf, job) in list(self.loading.items()):
-            due = kf.target_time(self.sim.dt)
-            if due <= self.outputs.time + 0.5 * self.sim.dt:  # done too late, or still at work: no use any more
-                self._drop_loading(kf_id, f'its target time {due:.6g} s passed while its mesh was in the worker '
+            if passed(kf, self.outputs.time, self.sim.dt):  # done too late, or still at work: no use any more
+                self._drop_loading(kf_id, f'its target time {kf.target_time(self.sim.dt):.6g} s passed while its mesh was in the worker '
                                           f'({job.figures()}); send it with a later time, or when the machine is '
                                           'less busy')
                 continue
@@ -637,9 +636,8 @@ class SimNode(Node):
 
 def seconds_since_start():
     """Wall seconds since this process started (its start time in /proc, in clock ticks since boot)."""
-    with open('/proc/self/stat') as f:
-        ticks = int(f.read().rsplit(')', 1)[1].split()[19])  # field 22 of stat(5), starttime
-    return time.clock_gettime(time.CLOCK_BOOTTIME) - ticks / os.sysconf('SC_CLK_TCK')
+    ticks = int(stat_fields()[19])  # field 22 of stat(5), starttime
+    return time.clock_gettime(time.CLOCK_BOOTTIME) - ticks / TICK
 
 
 def _scene_value(name, value):

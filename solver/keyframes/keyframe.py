@@ -123,6 +123,12 @@ def check_method(method, steerable):
                             'add it, or use method direct or blend')
 
 
+def passed(kf, now, dt):
+    """Whether the keyframe's target time is no longer ahead of simulation time `now` (half a step's margin:
+    a keyframe due within it could take no step toward its shape)."""
+    return kf.target_time(dt) <= now + 0.5 * dt
+
+
 def check(kf, now, dt):
     """Raise KeyframeError if the keyframe cannot be scheduled at simulation time `now`."""
     if (kf.step is None) == (kf.time is None):
@@ -132,7 +138,7 @@ def check(kf, now, dt):
     t = kf.target_time(dt)
     if not math.isfinite(t):
         raise KeyframeError(f'keyframe {kf.id!r}: target time {t!r} is not finite')
-    if t <= now + 0.5 * dt:
+    if passed(kf, now, dt):
         raise KeyframeError(f'keyframe {kf.id!r}: target time {t:.6g} s is not after the current time '
                             f'{now:.6g} s; give a later step or time')
     numbers = list(kf.orientation) + [kf.scale] + list(kf.position or ())

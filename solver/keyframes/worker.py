@@ -143,11 +143,17 @@ def _serve(conn, memory_bytes):
             conn.send((False, f'the result needed more than {memory_bytes >> 20} MiB (max_mesh_memory_mb)'))
 
 
+def stat_fields(pid='self'):
+    """The fields of /proc/<pid>/stat after the command name (field 3 of stat(5) is the first); OSError once
+    the process is gone."""
+    with open(f'/proc/{pid}/stat') as f:
+        return f.read().rsplit(')', 1)[1].split()
+
+
 def process_cpu_seconds(pid):
     """User and system CPU seconds of process `pid` (all its threads), from /proc; None once it is gone."""
     try:
-        with open(f'/proc/{pid}/stat') as f:
-            fields = f.read().rsplit(')', 1)[1].split()
+        fields = stat_fields(pid)
     except OSError:
         return None
     return (int(fields[11]) + int(fields[12])) / TICK  # utime and stime, fields 14 and 15 of stat(5)
