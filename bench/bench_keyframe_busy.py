@@ -24,12 +24,14 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 sys.path.insert(0, ROOT)
 
+from busy import busy_processes  # noqa: E402
 from table import write_csv  # noqa: E402
 
 TORUS = os.path.join(ROOT, 'config', 'meshes', 'torus.stl')
 
 
 def measure(busy, cold, ahead=3.0, settle=120):
+    """One case's row; `busy` is how many busy processes the caller runs beside it (busy_processes)."""
     import rclpy
     from std_msgs.msg import String
     from visualization_msgs.msg import Marker
@@ -39,7 +41,6 @@ def measure(busy, cold, ahead=3.0, settle=120):
 
     cache = tempfile.mkdtemp(prefix='numba-') if cold else None
     env = dict(os.environ, **({'NUMBA_CACHE_DIR': cache} if cold else {}))
-    hogs = [subprocess.Popen([sys.executable, '-c', 'while True: pass']) for _ in range(busy)]
     started = time.monotonic()
     node = subprocess.Popen([os.path.join(os.path.dirname(sys.executable), 'sim_node'), '--ros-args',
                              '--params-file', os.path.join(ROOT, 'config', 'sim_node.yaml'), '-p', 'status_every:=5'],
@@ -91,9 +92,6 @@ def measure(busy, cold, ahead=3.0, settle=120):
         node.send_signal(signal.SIGINT)
         node.wait(timeout=60)
         listener.destroy_node()
-        for h in hogs:
-            h.kill()
-            h.wait()
 
 
 def main():
@@ -103,7 +101,11 @@ def main():
     args = p.parse_args()
     import rclpy
     rclpy.init()
-    rows = [measure(b, cold) for cold in ((False, True) if args.cold else (False,)) for b in args.busy]
+    rows = []
+    for cold in (False, True) if args.cold else (False,):
+        for b in args.busy:
+            with busy_processes(b):
+                rows.append(measure(b, cold))
     rclpy.shutdown()
     print(f"{'busy':>4s} {'cache':5s} {'first status s':>14s} {'to loading s':>12s} {'to verdict s':>12s} "
           f"{'verdict':18s} {'steps/s before':>14s} {'loading':>8s} {'ratio':>6s}")

@@ -17,13 +17,13 @@ checked steps as `step`, their median; the gap between the sum and the step is w
 Prints a table (passes per output step) and writes bench/results/roofline.csv."""
 import argparse
 import os
-import subprocess
 
 import numpy as np
 from numba import njit, prange
 
 import table
 from bench_step import ROOT, median_ms, resized
+from busy import busy_processes
 from profile_step import kernels
 
 
@@ -49,10 +49,9 @@ def unit_ms(sim, repeats):
     """The unit pass's median ms, and the table's pairs, on the grid built from the current state."""
     grid = sim.substep.grid
     grid.build(sim.state.x)
-    support = max(e.support for e in sim.effects.values() if e.needs_neighbors)
     x = sim.state.x.astype(np.float32)
     out = np.empty(len(x), dtype=np.float32)
-    call = lambda: unit_pass(x, grid.table, grid.counts, np.float32(1.0 / support), out)  # noqa: E731
+    call = lambda: unit_pass(x, grid.table, grid.counts, np.float32(1.0 / grid.radius), out)  # noqa: E731
     call()
     return median_ms(call, repeats), int(grid.counts.sum())
 
@@ -98,12 +97,8 @@ def main(argv=None):
             sim.step()
         rows += measure(sim, args.repeats, 'quiet')
         if not args.quiet_only:
-            busy = subprocess.Popen(['yes'], stdout=subprocess.DEVNULL)
-            try:
+            with busy_processes(1, ('yes',)):
                 rows += measure(sim, args.repeats, 'busy')
-            finally:
-                busy.kill()
-                busy.wait()
     runs = list(dict.fromkeys((r['particles'], r['load']) for r in rows))
     names = list(dict.fromkeys(r['kernel'] for r in rows))
     cell = {(r['particles'], r['load'], r['kernel']): r for r in rows}

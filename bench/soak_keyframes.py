@@ -28,6 +28,7 @@ sys.path.insert(0, ROOT)
 
 import numpy as np  # noqa: E402
 
+from busy import busy_processes  # noqa: E402
 from table import write_csv  # noqa: E402
 
 MESHES = ('star.stl', 'torus.stl', 'capsule.stl', 'letter_e.stl')
@@ -50,6 +51,7 @@ def marker_for(rng, mid, step, dt, centre, meshes):
 
 
 def soak(minutes, seed, busy=0):
+    """One soak's row; `busy` is how many busy processes the caller runs beside it (busy_processes)."""
     import psutil
     import rclpy
     from sensor_msgs.msg import PointCloud2
@@ -64,7 +66,6 @@ def soak(minutes, seed, busy=0):
     scene = os.path.join(ROOT, 'config', 'scenes', 'default.yaml')
     dt = load_scene(scene).time.dt
     work = tempfile.mkdtemp()
-    hogs = [subprocess.Popen([sys.executable, '-c', 'while True: pass']) for _ in range(busy)]
     node = subprocess.Popen([sys.executable, '-m', 'slime_ros.ros.sim_node', '--ros-args', '-p', f'scene:={scene}',
                              '-p', 'real_time_factor:=0.0', '-p', 'status_every:=10',
                              '-p', f'summary_path:={os.path.join(work, "summary.json")}'],
@@ -118,9 +119,6 @@ def soak(minutes, seed, busy=0):
     except subprocess.TimeoutExpired:
         node.kill()
         code = None
-    for h in hogs:
-        h.kill()
-        h.wait()
     arrivals = np.array([t for t, _ in clouds if start <= t <= end])
     gaps = np.diff(arrivals)
     count = lambda kind: sum(s['event'] == kind for s in status)  # noqa: E731
@@ -155,7 +153,8 @@ def main():
     p.add_argument('--seed', type=int, default=1)
     p.add_argument('--busy', type=int, default=0, help='other busy processes beside the node')
     args = p.parse_args()
-    row = soak(args.minutes, args.seed, args.busy)
+    with busy_processes(args.busy):
+        row = soak(args.minutes, args.seed, args.busy)
     for key, value in row.items():
         print(f'{key:36s} {value}')
     write_csv([row], os.path.join(HERE, 'results', f'soak_busy{args.busy}.csv' if args.busy else 'soak.csv'))
