@@ -64,10 +64,11 @@ def test_a_job_over_its_cpu_time_is_stopped_for_its_mesh_and_the_next_one_runs(t
 
 
 def test_a_job_that_gets_no_cpu_is_stopped_for_the_machine_not_for_its_mesh(rng):
-    w = MeshWorker(seconds=0.3).start()
+    w = MeshWorker(seconds=30.0).start()  # the start-up's limit: a loaded machine can take 3 s to load kernels
     try:
         warm = w.pair(rng.normal(size=(50, 3)), rng.normal(size=(50, 3)))
         wait(warm).result()  # the child is up and has its kernels: what follows measures only the wait
+        w.seconds = 0.3
         os.kill(w._proc.pid, signal.SIGSTOP)  # as a child that a loaded machine never schedules
         job = w.pair(rng.normal(size=(50, 3)), rng.normal(size=(50, 3)))
         with pytest.raises(KeyframeError, match='waited .* for the CPU') as caught:
@@ -75,6 +76,7 @@ def test_a_job_that_gets_no_cpu_is_stopped_for_the_machine_not_for_its_mesh(rng)
         reason = str(caught.value)
         assert 'the machine is too busy, not the mesh' in reason and 'load average' in reason, reason
         assert job.cpu_seconds < 0.3 and job.wall_seconds > 10 * 0.3 and w.restarts == 1
+        w.seconds = 30.0  # the restarted child loads its kernels again
         again = w.pair(rng.normal(size=(50, 3)), rng.normal(size=(50, 3)))
         assert wait(again).result().shape == (50,)
     finally:
