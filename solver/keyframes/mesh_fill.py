@@ -21,6 +21,9 @@ from ..neighbors import cell_key
 from .keyframe import KeyframeError
 
 MIN_BOX_SHARE = 1e-3    # a mesh filling less of its bounding box costs too many tests per particle
+SURPLUS = 0.005         # share of count a fill may hold over it (the surface-most trimmed) to end the search
+NARROW = SURPLUS / 2    # a bracket this narrow (relative) ends it: the count jumps over the band there
+MAX_FILLS = 40          # fills the spacing search may take (3-5 on the package's meshes)
 
 
 @njit(cache=True, parallel=True)
@@ -107,7 +110,13 @@ def sample_exact(mesh, count, volume=None, advance=None):
     Returns (points in the mesh's frame, spacing used). Raises KeyframeError
     if the mesh holds nothing or fills too little of its box to be sampled
     at a cost bounded by `count`. `volume`: mesh_volume(mesh, count), if the
-    caller has it already (for an open mesh it costs a probe fill)."""
+    caller has it already (for an open mesh it costs a probe fill).
+
+    A fill's count goes as spacing^-3, so each next spacing is the one that
+    law gives through the last fill, aimed inside [count, count + SURPLUS
+    count] until two fills bracket it, then bisection: 1-8 fills where a
+    plain bisection to the largest spacing took 17, each fill a full inside
+    test of the lattice (most of a keyframe's CPU time in the worker)."""
     volume = mesh_volume(mesh, count) if volume is None else volume
     box = float(np.prod(mesh.extents))
     if not volume > 0.0:
@@ -115,24 +124,26 @@ def sample_exact(mesh, count, volume=None, advance=None):
     if volume < MIN_BOX_SHARE * box:
         raise KeyframeError(f'mesh fills {volume / box:.2g} of its bounding box (under {MIN_BOX_SHARE:g}): it is '
                             'flat, hollow or thin, and cannot be filled at a cost bounded by the body')
-    def fill_once(spacing):
+    enough = count + int(SURPLUS * count)
+    aim = 0.5 * (count + enough)
+    held = None  # (spacing, points): the largest spacing tried whose fill holds count
+    small = np.inf  # the smallest spacing tried whose fill holds fewer
+    spacing = (volume / count) ** (1.0 / 3.0)
+    for _ in range(MAX_FILLS):
         points = fill(mesh, spacing)
         if advance is not None:
             advance(1)
-        return points
-
-    lo = hi = (volume / count) ** (1.0 / 3.0)
-    held = fill_once(lo)                # the fill at lo, kept so it is not computed again
-    while len(held) < count:             # a spacing whose fill is large enough
-        lo *= 0.9
-        held = fill_once(lo)
-    while len(fill_once(hi)) >= count:  # and one whose fill is too small
-        hi *= 1.1
-    for _ in range(14):                  # bisect: the largest spacing that still holds count
-        mid = 0.5 * (lo + hi)
-        points = fill_once(mid)
-        if len(points) >= count:
-            lo, held = mid, points
+        if len(points) >= count and (held is None or spacing > held[0]):
+            held = (spacing, points)
+        elif len(points) < count:
+            small = min(small, spacing)
+        if held is not None and (len(held[1]) <= enough or small - held[0] <= NARROW * held[0]):
+            break  # few enough to trim, or a count that jumps over the band (a layer enters at once)
+        if held is not None and small < np.inf:
+            spacing = 0.5 * (held[0] + small)  # bracketed: counts come in layers there, the law overshoots them
         else:
-            hi = mid
-    return _trim_to(held, lo, count), lo
+            spacing *= np.clip((len(points) / aim) ** (1.0 / 3.0), 0.5, 1.1)
+    else:
+        if held is None:
+            raise KeyframeError(f'no lattice spacing held {count} points in {MAX_FILLS} fills of the mesh')
+    return _trim_to(held[1], held[0], count), held[0]

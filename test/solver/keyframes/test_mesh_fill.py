@@ -6,7 +6,7 @@ from scipy.spatial import cKDTree
 
 from solver.keyframes.keyframe import KeyframeError
 from solver.keyframes.mesh_files import load_mesh
-from solver.keyframes.mesh_fill import inside, sample_exact, winding_numbers
+from solver.keyframes.mesh_fill import NARROW, SURPLUS, fill, inside, sample_exact, winding_numbers
 
 MESHES = ['config/meshes/star.stl', 'config/meshes/torus.stl', 'config/meshes/capsule.stl']
 
@@ -46,6 +46,22 @@ def test_sampling_yields_exactly_n_points_all_inside_the_mesh(path, count):
     # and evenly spread: the fill's volume matches the mesh's (a coarse lattice
     # under-fills the star's thin points: 12% at 1,000 particles, 5% at 4,321)
     assert count * spacing ** 3 == pytest.approx(mesh.volume, rel=0.15 if count < 2000 else 0.08)
+
+
+@pytest.mark.parametrize('path', MESHES + ['config/meshes/letter_e.stl'])
+@pytest.mark.parametrize('count', [1000, 10059])
+def test_the_spacing_search_takes_few_fills_and_ends_near_the_largest_spacing_that_holds_count(path, count):
+    """Each fill is a full inside test of its lattice (the old bisection took 17): the search stops once a
+    fill holds count with at most SURPLUS over it to trim, or where the count jumps over that band (a
+    lattice layer entering at once) within NARROW of the spacing."""
+    mesh = load_mesh(path)
+    mesh.apply_scale((count * 1e-6 / mesh.volume) ** (1 / 3))  # the default's 1 cm spacing
+    fills = []
+    pts, spacing = sample_exact(mesh, count, advance=fills.append)
+    assert len(fills) <= 10 and len(pts) == count
+    held = len(fill(mesh, spacing))
+    assert held >= count
+    assert held <= count + SURPLUS * count or len(fill(mesh, spacing * (1 + 2 * NARROW))) < count
 
 
 def test_open_mesh_is_filled_by_winding_numbers_without_leaking():
