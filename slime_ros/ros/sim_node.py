@@ -93,6 +93,8 @@ def main(args=None):
         return 0
     signals = Signals()
     try:
+        from slime_ros.ros import allocator
+        allocator.cap_arenas()  # before rclpy's and numba's threads start
         from slime_ros.ros.node import run
         return run(args, signals)
     except Exception:  # Stop raised inside an extension module's import arrives as its ImportError
