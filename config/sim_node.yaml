@@ -42,6 +42,11 @@ slime_sim:
     # a costlier one is stopped and rejected for its mesh. One that waited 10 times this in wall time
     # for the CPU (a loaded machine) is rejected for the machine's load, the figures in the reason. Live.
     max_mesh_seconds: 30.0
+    # The step waits for a keyframe whose mesh (or pairing) is still in the worker once under half the time
+    # it was sent ahead is left, at most max_mesh_seconds of wall time: simulated time stands still, the
+    # worker gets the solver's cores, and on a loaded machine the run slows rather than refuses the
+    # keyframe (a waiting_for_mesh status says so). false: its time passes and it is refused. Live.
+    wait_for_meshes: true
     # Memory the mesh worker may take beyond its own (address space), MiB; a mesh that needs more is
     # rejected. Read-only.
     max_mesh_memory_mb: 1024

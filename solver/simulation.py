@@ -246,6 +246,11 @@ class Simulation:
         """The ids of the scheduled keyframes the body has yet to be steered to (their segment not over)."""
         return set() if self.control is None else self.control.ahead()
 
+    def pairing_in_worker(self):
+        """(keyframe, simulation time asked, job) of the pairing the next segment waits for, or None."""
+        p = None if self.control is None else self.control.pending
+        return None if p is None else (p.entry.keyframe, p.asked, p.job)
+
     def keyframe_sampling(self):
         """Keyframe id -> the facts of its sampling (mesh volume, volume ratio, ...), for summaries."""
         return {} if self.control is None else {e.keyframe.id: e.info for e in self.control.schedule.ordered()}

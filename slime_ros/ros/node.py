@@ -35,6 +35,7 @@ import json
 import os
 import sys
 import time
+import weakref
 from collections import deque
 from dataclasses import replace
 
@@ -53,11 +54,13 @@ from slime_ros.logs.run_log import RunLog
 from slime_ros.topics import collider_messages, messages
 from slime_ros.topics.outputs import (LATCHED, NODE_NAME, STREAM, TOPICS, StepOutputs, message_class, topic_table,
                                       type_name, view_keys)
+from slime_ros.ros import allocator
 from slime_ros.ros.setup_status import StatusProgress
 from solver import footprint
 from solver.footprint import parse_bytes
 from solver.frame import KeyframeReached, describe_reached
 from solver.health import UnstableError
+from solver.keyframes import deadline
 from solver.keyframes.keyframe import CONTROL, KeyframeError, check, passed
 from solver.keyframes.worker import TICK, WAIT_FACTOR, MeshWorker, stat_fields
 from solver.scene import TOP, SceneError, load_scene
@@ -72,6 +75,7 @@ SCENE_KEYS = {'alpha': TOP.keys['alpha'], 'control_method': CONTROL.keys['method
               'control_liveliness': CONTROL.keys['liveliness']}
 SCENE_VALUED = tuple(SCENE_KEYS)
 MIN_RTF = 1e-3             # slower than this, a step would wait longer than half an hour at dt = 2 s
+WAIT_SLICE = 0.05          # s the executor blocks at a time while the step waits for the mesh worker
 CATCH_UP = 4               # most steps one timer tick takes to catch up with the clock (markers wait no longer)
 BEHIND_STEPS = 2           # a warning once the simulation lags the clock real_time_factor asks for by this many steps
                            # at two statuses in a row (a start-up hiccup the catch-up takes back is no warning)
@@ -154,6 +158,10 @@ def parameters():
         ('max_mesh_seconds', 30.0, d('CPU time a keyframe mesh may take to load and sample (or pair) in the '
                                      f'worker, s; a job that waited {WAIT_FACTOR} times that for the CPU is '
                                      "refused for the machine's load", low=0.1, high=3600.0)),
+        ('wait_for_meshes', True, d('the step waits for a keyframe whose mesh or pairing is still in the worker '
+                                    'as its target time comes near (under half the time it was sent ahead '
+                                    'left), at most max_mesh_seconds of wall time: on a loaded machine the run '
+                                    'slows rather than refuses the keyframe; false: it is refused')),
         ('max_mesh_memory_mb', 1024, d('memory the mesh worker may take beyond its own, MiB', read_only=True,
                                        low=64, high=65536, integer=True)),
         ('max_keyframes', 32, d('keyframes ahead (scheduled and not yet reached) or loading at once; more are '
@@ -235,7 +243,9 @@ class SimNode(Node):
             raise StartupError(f'{exc} (at start-up)') from None
         self._apply(changes)
         self.add_on_set_parameters_callback(self._on_set_parameters)
-        self.loading = {}  # keyframe id -> (Keyframe, worker job) while its mesh is sampled
+        self.loading = {}  # keyframe id -> (Keyframe, worker job, simulation time sent) while its mesh is sampled
+        self._wait = None  # (keyframe id, worker job, wall time) while the step waits for that job
+        self._waited_enough = weakref.WeakSet()  # jobs the step waited max_mesh_seconds for, and waits no more
         self.worker = MeshWorker(self.get_parameter('max_mesh_seconds').value,
                                  self.get_parameter('max_mesh_memory_mb').value << 20).start()
         self.sim.control_pairing(self.worker.pair)
@@ -271,12 +281,14 @@ class SimNode(Node):
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._schedule_timer()
         self.create_timer(0.02, self._collect_meshes, clock=self.steady)
+        self.create_timer(allocator.TRIM_EVERY, allocator.trim, clock=self.steady)
         self._tick_started = time.perf_counter()
         self.started = None  # wall time of the first step
         self.first_cloud_seconds = None  # since the process started: imports, build, warm-up, the first step
         self.reached, self.steps_redone = [], 0  # from the frames' events
-        self.seconds = {'step': 0.0, 'views': 0.0, 'output': 0.0}  # wall time in the solver, the surface and camera,
-        # and publishing and recording
+        self.seconds = {'step': 0.0, 'views': 0.0, 'output': 0.0, 'mesh_waits': 0.0}  # wall time in the solver, the
+        # surface and camera, publishing and recording, and waiting for the mesh worker
+        self.mesh_waits = 0
         self.rejected, self.accepted = deque(maxlen=HISTORY), deque(maxlen=HISTORY)
         self.counts = {'accepted': 0, 'rejected': 0}
         self.unstable = None  # the health report that stopped the node
@@ -475,18 +487,19 @@ class SimNode(Node):
                                 f'max_keyframes = {limit}); wait for verdicts, delete some or raise max_keyframes')
         limits = replace(self.sim.keyframe_limits(), max_bytes=self.get_parameter('max_mesh_bytes').value,
                          roots=tuple(self.roots))
-        self.loading[kf.id] = (kf, self.worker.sample(kf, self.sim.model.count, self.sim.model.spacing, limits))
+        job = self.worker.sample(kf, self.sim.model.count, self.sim.model.spacing, limits)
+        self.loading[kf.id] = (kf, job, self.outputs.time)
         self.status('keyframe_loading', id=kf.id, target_time=kf.target_time(self.sim.dt))
 
     def _drop_loading(self, kf_id, reason):
-        kf, job = self.loading.pop(kf_id)
+        kf, job, _ = self.loading.pop(kf_id)
         self.worker.cancel(job)
         self._reject(kf_id, f'keyframe {kf_id!r}: {reason}')
 
     def _collect_meshes(self):
         """Schedule the keyframes whose meshes the worker has sampled; reject the ones it could not."""
         self.worker.poll()
-        for kf_id, (kf, job) in list(self.loading.items()):
+        for kf_id, (kf, job, _) in list(self.loading.items()):
             if passed(kf, self.outputs.time, self.sim.dt):  # done too late, or still at work: no use any more
                 self._drop_loading(kf_id, f'its target time {kf.target_time(self.sim.dt):.6g} s passed while its mesh was in the worker '
                                           f'({job.figures()}); send it with a later time, or when the machine is '
@@ -530,12 +543,47 @@ class SimNode(Node):
         would otherwise be lost for good)."""
         if self.started is None:
             self.started = time.perf_counter()
+        if self._waiting_for_meshes():
+            return
         if self._anchor is None:
             self._anchor = (time.perf_counter(), self.outputs.time)
         for _ in range(CATCH_UP):
             self._step()
             if self.behind() < self.sim.dt:
                 break
+
+    def _waiting_for_meshes(self):
+        """Whether the step waits for the mesh worker (solver.keyframes.deadline): the nearest keyframe whose
+        mesh or pairing is in it as its target time comes near, for at most max_mesh_seconds of wall time.
+        Blocks up to WAIT_SLICE for the job, so that a waiting run spins no core; the clock real_time_factor
+        asks for starts again after a wait (simulated time stood still)."""
+        jobs = [(kf, asked, job) for kf, job, asked in self.loading.values()]
+        jobs += [self.sim.pairing_in_worker()] if self.sim.pairing_in_worker() is not None else []
+        now, dt = self.outputs.time, self.sim.dt
+        due = sorted(((kf.target_time(dt), kf.id, job) for kf, asked, job in jobs
+                      if self.get_parameter('wait_for_meshes').value and job not in self._waited_enough
+                      and not job.done() and deadline.due(kf.target_time(dt), asked, now, dt)), key=lambda d: d[0])
+        wall = time.perf_counter()
+        if self._wait is not None and (not due or due[0][2] is not self._wait[1]):
+            self.seconds['mesh_waits'] += wall - self._wait[2]
+            self._wait, self._anchor = None, None
+        if not due:
+            return False
+        target, kf_id, job = due[0]
+        bound = self.get_parameter('max_mesh_seconds').value
+        if self._wait is None:
+            self._wait = (kf_id, job, wall)
+            self.mesh_waits += 1
+            self.status('waiting_for_mesh', id=kf_id, target_time=target,
+                        reason=f'the step waits for keyframe {kf_id!r}: its mesh work is in the worker '
+                               f'({job.figures()}) and its target time {target:.6g} s is near (now {now:.6g} s)')
+        elif wall - self._wait[2] > bound:
+            self._waited_enough.add(job)
+            self.status('warning', reason=f'the step waited {wall - self._wait[2]:.1f} s (max_mesh_seconds) for '
+                        f'keyframe {kf_id!r} and goes on ({job.figures()})')
+            return self._waiting_for_meshes()
+        self.worker.wait(WAIT_SLICE)
+        return True
 
     def _step(self):
         # while the mesh worker holds a core, one solver thread: two OpenMP threads beside a busy
@@ -619,6 +667,7 @@ class SimNode(Node):
                 'warm_up_seconds': self.warm_up_seconds, 'first_cloud_seconds': self.first_cloud_seconds,
                 'steps_by_thread_count': {str(k): v for k, v in sorted(self.tuner.used.items())},
                 'step_seconds': self.seconds['step'], 'views_seconds': self.seconds['views'],
+                'mesh_waits': self.mesh_waits, 'mesh_wait_seconds': self.seconds['mesh_waits'],
                 'output_seconds': self.seconds['output'], 'views': self.views.summary() if self.views else None,
                 'keyframes_accepted_count': self.counts['accepted'], 'keyframes_rejected_count': self.counts['rejected'],
                 'keyframes_accepted': list(self.accepted), 'keyframes_rejected': list(self.rejected),

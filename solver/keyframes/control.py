@@ -182,6 +182,7 @@ class PendingPairing:
     ids: np.ndarray   # that order (state.ids then)
     world: np.ndarray  # the keyframe's particles, posed
     position: np.ndarray
+    asked: float      # the simulation time it was asked for, s
 
 
 class Controller:
@@ -273,7 +274,7 @@ class Controller:
         position = self.schedule.position(entry, centre)
         if self.pairing is not None and state.step > 0:
             job = self.pairing(state.x.copy(), world, self.params.principal_axes)
-            self.pending = PendingPairing(entry, t_prev, job, state.ids.copy(), world, position)
+            self.pending = PendingPairing(entry, t_prev, job, state.ids.copy(), world, position, state.time)
             return
         self._start(entry, t_prev, world, position, correspond(state.x, world, principal=self.params.principal_axes))
 

@@ -3,10 +3,14 @@ done in a child process: sampling a mesh that another node sent (parsing an
 untrusted file) and pairing the body with a keyframe.
 
 One child runs one job at a time (pairings first, they gate a segment) as an
-ordinary process at nice NICE: sharing a core with the solver it gets about a
-quarter of it (the solver keeps three quarters), and beside any number of other
-busy processes its share, so it neither takes the solver's core nor starves on a
-loaded machine (under SCHED_IDLE it never ran beside one other busy process). It has one thread
+ordinary process at nice NICE: sharing a core with the solver it gets about
+two fifths of it (the solver keeps the rest), and beside other busy processes
+of normal priority two fifths of the core it shares with one, so it neither
+takes the solver's core nor starves on a loaded machine (under SCHED_IDLE it
+never ran beside one other busy process; at nice 5, a quarter of a core, it
+fell behind a keyframe every 1.5 s beside two). When a job's keyframe comes
+near its target time the step waits for it (deadline.py), and the cores the
+solver leaves go to it. It has one thread
 (no OpenMP threads of its own spinning beside the solver's), loads its kernels
 before its first job, and has an address-space limit of `memory_bytes` over
 what it holds then. A job is measured in the child's own CPU time: one that
@@ -26,7 +30,7 @@ from multiprocessing.connection import Connection
 
 from .keyframe import KeyframeError
 
-NICE = 5          # CFS weight 335 against the solver's 1024: a quarter of a shared core, never none
+NICE = 2          # CFS weight 655 against the solver's 1024: two fifths of a shared core, never none
 WAIT_FACTOR = 10  # wall seconds a job may wait per CPU second of its limit before the load ends it
 TICK = os.sysconf('SC_CLK_TCK')
 
@@ -207,6 +211,13 @@ class MeshWorker:
 
     def pending(self):
         return len(self._queue) + (self._running is not None)
+
+    def wait(self, timeout):
+        """Block up to `timeout` s for the running job to come back (for a step that waits for it), then poll."""
+        job = self._running
+        if job is not None and job.thread is not None:
+            job.thread.join(timeout)
+        self.poll()
 
     def poll(self):
         """Collect a finished job, end one over its CPU time (its mesh's cost) or its wait (the machine's

@@ -260,6 +260,29 @@ def test_a_slow_mesh_loads_in_the_worker_while_clouds_keep_coming_and_is_stopped
     assert wait_verdict(ros, status, 'test/2')['event'] == 'keyframe_accepted'
 
 
+@pytest.mark.parametrize('wait', [True, False])
+def test_the_step_waits_for_a_mesh_still_in_the_worker_as_its_target_time_comes_near(ros, tmp_path, nodes, wait):
+    """A keyframe due 20-30 steps ahead (1-1.5 s of wall time here) whose open mesh takes seconds of CPU in the
+    worker: the step waits for it (simulated time stands still) and it is accepted before its time; with
+    wait_for_meshes false its time passes in the worker and it is refused, saying so."""
+    open_sheet(tmp_path / 'sheet.stl', 50_000)
+    status, clouds, pub = running_node(ros, tmp_path, nodes, f'wait_for_meshes:={str(wait).lower()}')
+    target = max(json.loads(m.data)['step'] for m in status.items) + 30  # the node is at most 10 steps on
+    pub.publish(marker(path=str(tmp_path / 'sheet.stl'), step=target, scale=1.0, mid=5))
+    got = wait_verdict(ros, status, 'test/5', timeout=120)
+    code, _, err = stop(nodes[-1])
+    summary = json.loads((tmp_path / 'summary.json').read_text())
+    assert code == 0 and 'Traceback' not in err, err
+    waits = [s for s in statuses(status, 'waiting_for_mesh') if s['id'] == 'test/5']
+    if wait:
+        assert got['event'] == 'keyframe_accepted' and got['step'] < target, got
+        assert waits and waits[0]['step'] < target and 'its target time' in waits[0]['reason'], waits
+        assert summary['mesh_waits'] >= 1 and summary['mesh_wait_seconds'] > 0.2, summary
+    else:
+        assert got['event'] == 'keyframe_rejected' and 'passed while its mesh was in the worker' in got['reason'], got
+        assert not waits and summary['mesh_waits'] == 0
+
+
 @pytest.mark.parametrize('cache', ['warm', 'cold'])
 def test_a_keyframe_sent_while_every_core_is_busy_is_accepted_and_reached(ros, tmp_path, nodes, cache):
     """A worker under SCHED_IDLE never ran beside other busy processes, and its wall-clock limit refused
