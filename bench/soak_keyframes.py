@@ -4,8 +4,9 @@ sends a keyframe every 1.5 s of wall time for minutes (the package's meshes, wit
 steering the slime live would. It reports whether the node is alive at the end, whether every marker got a
 verdict, the late and reached-late notices, the longest gap between two clouds (in median gaps), and the
 node's RSS each minute (flat: within 5% of the first minute's at the end), and the rejections by cause: the
-machine's load (a mesh that waited for the CPU, or whose target time passed while it was in the worker) or
-anything else. With --busy N, N other busy processes run beside it (`while True: pass`). Prints a table and
+machine's load (a mesh that waited for the CPU, or whose target time passed while it was in the worker, or
+max_keyframes reached while the worker fell behind) or anything else, and how often and how long the step
+waited for the worker. With --busy N, N other busy processes run beside it (`while True: pass`). Prints a table and
 writes bench/results/soak.csv (soak_busy<N>.csv with --busy).
 
     .venv/bin/python bench/soak_keyframes.py [--minutes 3] [--seed 1] [--busy 2]
@@ -119,6 +120,7 @@ def soak(minutes, seed, busy=0):
     except subprocess.TimeoutExpired:
         node.kill()
         code = None
+    summary = json.loads(open(os.path.join(work, 'summary.json')).read()) if code == 0 else {}
     arrivals = np.array([t for t, _ in clouds if start <= t <= end])
     gaps = np.diff(arrivals)
     count = lambda kind: sum(s['event'] == kind for s in status)  # noqa: E731
@@ -129,6 +131,8 @@ def soak(minutes, seed, busy=0):
            'keyframe_unreachable': count('keyframe_unreachable'), 'keyframes_released_by_a_failure':
            sum(s['event'] == 'warning' and 'health check' in s.get('reason', '') for s in status),
            'unstable': count('unstable'), 'alive_at_the_end': alive, 'exit_code': code,
+           'mesh_waits': summary.get('mesh_waits'), 'mesh_wait_seconds': summary.get('mesh_wait_seconds'),
+           'simulated_seconds': summary.get('simulated_seconds'),
            'clouds': int(arrivals.size), 'median_gap_ms': 1e3 * float(np.median(gaps)),
            'longest_gap_in_median_gaps': float(gaps.max() / np.median(gaps)),
            'rss_mb_first_minute': rss[1] if len(rss) > 1 else rss[0], 'rss_mb_last': rss[-1],
@@ -139,8 +143,10 @@ def soak(minutes, seed, busy=0):
 
 
 def for_the_load(reason):
-    """Whether a rejection's reason is the machine's load (the worker's and the node's words for it)."""
-    return 'the machine is too busy' in reason or 'passed while its mesh was in the worker' in reason
+    """Whether a rejection's reason is the machine's load (the worker's and the node's words for it, and a
+    queue of keyframes that grew to max_keyframes while the worker fell behind)."""
+    return any(words in reason for words in ('the machine is too busy', 'passed while its mesh was in the worker',
+                                             'too many pending keyframes'))
 
 
 def verdicts(status):
