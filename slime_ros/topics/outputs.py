@@ -18,6 +18,9 @@ NODE_NAME = 'slime_sim'
 STREAM = QoSProfile(depth=5, reliability=ReliabilityPolicy.RELIABLE)
 LATCHED = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)  # late joiners get the history
+# the keyframe in force only: a late joiner draws the last cloud, and a history of 100 would hold 100 x 16 bytes
+# a particle (16 MB at 10k particles, 160 MB at 100k) in the node for as long as it runs
+LATEST = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 # the status history is deeper: a burst of keyframe verdicts must not overwrite unacknowledged ones
 STATUS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -27,7 +30,7 @@ TOPICS = {
     'clock': ('/clock', 'rosgraph_msgs/msg/Clock', STREAM),
     'rms': ('~/rms', 'std_msgs/msg/Float64', STREAM),
     'kinetic_energy': ('~/kinetic_energy', 'std_msgs/msg/Float64', STREAM),
-    'keyframe_points': ('~/keyframe_points', 'sensor_msgs/msg/PointCloud2', LATCHED),
+    'keyframe_points': ('~/keyframe_points', 'sensor_msgs/msg/PointCloud2', LATEST),
     'keyframe_target': ('~/keyframe_target', 'visualization_msgs/msg/Marker', LATCHED),
     'status': ('~/status', 'std_msgs/msg/String', STATUS),
 }
