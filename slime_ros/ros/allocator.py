@@ -1,17 +1,17 @@
 """glibc's allocator, set for a node that runs for hours. By default glibc
 gives threads up to 8 x cores arenas (DDS, the executor, numba's and the
-mesh worker's I/O threads each take one) and keeps what they free: under a
-churn of keyframes the node's resident memory grew by a fifth in five
-minutes and settled 11% up after a quarter of an hour, with nothing leaked.
-Two arenas, and the free pages handed back to the system every TRIM_EVERY
-seconds, keep it flat (bench/soak_keyframes.py). Elsewhere (musl, macOS)
-both are no-ops."""
+mesh worker's I/O threads each take one) and keeps what they free: in
+five-minute keyframe churns the node's resident memory grew 19% with the
+default arenas and 7% with two. Two arenas, and the free pages handed back
+to the system every TRIM_EVERY seconds. (What still grows under churn is
+the solver's neighbour table, widened when particles pile up: docs/sim_node.md.)
+Elsewhere (musl, macOS) both are no-ops."""
 import ctypes
 import ctypes.util
 
 M_ARENA_MAX = -8  # mallopt's parameter number (malloc.h)
 ARENAS = 2
-TRIM_EVERY = 10.0  # s of wall time between two trims (one costs about a millisecond)
+TRIM_EVERY = 10.0  # s of wall time between two trims
 
 
 def _libc():

@@ -79,7 +79,7 @@ WAIT_SLICE = 0.05          # s the executor blocks at a time while the step wait
 CATCH_UP = 4               # most steps one timer tick takes to catch up with the clock (markers wait no longer)
 BEHIND_STEPS = 2           # a warning once the simulation lags the clock real_time_factor asks for by this many steps
                            # at two statuses in a row (a start-up hiccup the catch-up takes back is no warning)
-HISTORY = 100              # accepted / rejected keyframe ids kept for the summary (the counts are kept whole)
+HISTORY = 100              # accepted / rejected / reached keyframes kept for the summary (the counts are kept whole)
 # never admitted as mesh roots, whatever the parameter says: these directories and their ancestors
 # (a package installed below /usr or a workspace below /root is fine), and anything inside the sealed ones
 SYSTEM_DIRS = ('/bin', '/boot', '/dev', '/etc', '/lib', '/proc', '/root', '/run', '/sbin', '/sys', '/usr', '/var')
@@ -285,7 +285,8 @@ class SimNode(Node):
         self._tick_started = time.perf_counter()
         self.started = None  # wall time of the first step
         self.first_cloud_seconds = None  # since the process started: imports, build, warm-up, the first step
-        self.reached, self.steps_redone = [], 0  # from the frames' events
+        self.reached, self.steps_redone = deque(maxlen=HISTORY), 0  # from the frames' events (the last ones)
+        self.reached_count = 0
         self.seconds = {'step': 0.0, 'views': 0.0, 'output': 0.0, 'mesh_waits': 0.0}  # wall time in the solver, the
         # surface and camera, publishing and recording, and waiting for the mesh worker
         self.mesh_waits = 0
@@ -557,8 +558,8 @@ class SimNode(Node):
         mesh or pairing is in it as its target time comes near, for at most max_mesh_seconds of wall time.
         Blocks up to WAIT_SLICE for the job, so that a waiting run spins no core; the clock real_time_factor
         asks for starts again after a wait (simulated time stood still)."""
-        jobs = [(kf, asked, job) for kf, job, asked in self.loading.values()]
-        jobs += [self.sim.pairing_in_worker()] if self.sim.pairing_in_worker() is not None else []
+        pairing = self.sim.pairing_in_worker()
+        jobs = [(kf, asked, job) for kf, job, asked in self.loading.values()] + ([pairing] if pairing else [])
         now, dt = self.outputs.time, self.sim.dt
         due = sorted(((kf.target_time(dt), kf.id, job) for kf, asked, job in jobs
                       if self.get_parameter('wait_for_meshes').value and job not in self._waited_enough
@@ -610,7 +611,9 @@ class SimNode(Node):
         self.seconds['step'] += stepped - began
         self.seconds['views'] += viewed - stepped
         self.seconds['output'] += time.perf_counter() - viewed
-        self.reached += [e.fields() for e in frame.events if isinstance(e, KeyframeReached)]
+        reached = [e.fields() for e in frame.events if isinstance(e, KeyframeReached)]
+        self.reached.extend(reached)
+        self.reached_count += len(reached)
         self.steps_redone += frame.redone
         every = self.get_parameter('status_every').value
         if frame.step % every == 0:
@@ -671,7 +674,7 @@ class SimNode(Node):
                 'output_seconds': self.seconds['output'], 'views': self.views.summary() if self.views else None,
                 'keyframes_accepted_count': self.counts['accepted'], 'keyframes_rejected_count': self.counts['rejected'],
                 'keyframes_accepted': list(self.accepted), 'keyframes_rejected': list(self.rejected),
-                'keyframes_reached': self.reached,
+                'keyframes_reached': list(self.reached), 'keyframes_reached_count': self.reached_count,
                 'recording': self.log.paths(), 'unstable': self.unstable, 'steps_redone': self.steps_redone,
                 'collider_commands': dict(self.commands), 'collider_commands_rejected': list(self.commands_rejected)}
 
