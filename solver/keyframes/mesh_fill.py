@@ -23,7 +23,7 @@ from .keyframe import KeyframeError
 MIN_BOX_SHARE = 1e-3    # a mesh filling less of its bounding box costs too many tests per particle
 SURPLUS = 0.005         # share of count a fill may hold over it (the surface-most trimmed) to end the search
 NARROW = SURPLUS / 2    # a bracket this narrow (relative) ends it: the count jumps over the band there
-MAX_FILLS = 40          # fills the spacing search may take (3-5 on the package's meshes)
+MAX_FILLS = 40          # fills the spacing search may take (1-8 on the package's meshes)
 
 
 @njit(cache=True, parallel=True)
