@@ -184,6 +184,8 @@ class Simulation:
             self.control = Controller(self.control_settings(), self.model, self.state, self.dt,
                                       self.keyframe_limits(), self._steerable(), self.guard.max_speed)
             self.control.pairing = self._pairing
+            walls = self.effects.get('boundary')
+            self.control.walls = None if walls is None else (walls.points, walls.normals)
             self.seconds.update(keyframes=0.0, keyframe_metrics=0.0)
         if sampled is not None:
             return self.control.add(keyframe, sampled)

@@ -55,6 +55,12 @@ def wall_planes(params, source='<scene>'):
     return np.array(points, dtype=np.float64), np.array(normals, dtype=np.float64)
 
 
+def depth_behind(points, walls):
+    """How far each point lies behind the walls ((points, unit normals) of wall_planes), m; 0 in front."""
+    origins, normals = walls
+    return np.maximum(0.0, -np.einsum('ijk,jk->ij', points[:, None, :] - origins[None], normals)).max(axis=1)
+
+
 @njit(cache=True, parallel=True)
 def _solve_walls(x, v, points, normals, friction, restitution):
     for i in prange(x.shape[0]):

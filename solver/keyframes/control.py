@@ -34,6 +34,7 @@ import numpy as np
 from numba import njit, prange
 from scipy.spatial import cKDTree
 
+from ..effects.boundary import depth_behind
 from ..frame import KeyframeReached, KeyframeReleased, KeyframeStarted, Notice
 from ..metrics import chamfer
 from ..rates import share_of_time
@@ -199,6 +200,7 @@ class Controller:
         self.schedule = Schedule(model.count, model.spacing, dt, limits)
         self.pairing = None       # pairing(source, target, principal) -> job (done(), result()), or in the step
         self.pending = None       # PendingPairing while a pairing runs elsewhere
+        self.walls = None         # (points, unit normals) of the scene's walls, or None
         self.events = []
         self.targets = np.zeros_like(state.x)
         self.quat = np.array([1.0, 0.0, 0.0, 0.0])
@@ -289,9 +291,24 @@ class Controller:
         self._reported = False  # its KeyframeReached event
         self._ramp_power = None  # its pose ramp s^k: k = 0 steers at full gain from the start (RAMP_POWER)
         origin = position + rotation_matrix(kf.orientation) @ np.asarray(entry.info['mesh_origin'])
+        self._check_walls(kf, t_key, world)
         self.events.append(KeyframeStarted(kf.id, t_key, kf.mesh, kf.scale, tuple(float(c) for c in position),
                                            tuple(kf.orientation), state.in_step0_order(self.targets), entry.outline,
                                            entry.info, tuple(float(c) for c in origin)))
+
+    def _check_walls(self, kf, t_key, world):
+        """Warn of a keyframe posed partly behind the scene's walls: the control presses those particles
+        against the wall, where they pile up (a particle with 6-12 times its neighbours at rest), rather than
+        shape the body."""
+        if self.walls is None:
+            return
+        depth = depth_behind(world, self.walls)
+        behind = depth > 0.5 * self.model.spacing
+        if behind.any():
+            self.events.append(Notice('warning', f'keyframe {kf.id!r}: {behind.mean():.0%} of its particles lie '
+                                      f'behind a wall, up to {depth.max():.3g} m; the body is pressed against the '
+                                      'wall there rather than shaped: pose the keyframe inside the walls (its '
+                                      'position is its particles\' centroid)', kf.id, t_key))
 
     def _finish_pairing(self):
         """Start the pending segment if its pairing is back."""

@@ -1,4 +1,6 @@
 """Walls against a numpy reference, and a fast body thrown at a wall stays in."""
+from types import SimpleNamespace
+
 import numpy as np
 from simhelpers import numpy_limit, simulate
 
@@ -64,3 +66,12 @@ def test_speculative_walls_stop_a_particle_on_the_wall_within_the_substep():
     free = np.array([[0.5, 0.0, -0.2]])
     boundary._limit_walls(x, free, points, normals, 0.01, 0.1, 0.0)
     assert free.tolist() == [[0.5, 0.0, -0.2]]  # 2 mm in 10 ms does not reach it: untouched
+
+
+def test_depth_behind_matches_a_loop_over_points_and_planes(rng):
+    points = rng.uniform(-1.5, 1.5, size=(200, 3))
+    walls = boundary.wall_planes(SimpleNamespace(box=SimpleNamespace(min=[-1.0, -1.0, 0.0], max=[1.0, 1.0, 1.0]),
+                                                 planes=[SimpleNamespace(point=[0, 0, 0.5], normal=[1, 1, 0])]))
+    want = [max([0.0] + [-(p - o) @ n for o, n in zip(*walls)]) for p in points]
+    assert np.allclose(boundary.depth_behind(points, walls), want)
+    assert (boundary.depth_behind(np.array([[0.5, 0.5, 0.75]]), walls) == 0.0).all()  # inside every wall

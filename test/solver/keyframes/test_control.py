@@ -1,5 +1,7 @@
 """Keyframe control: the three methods against their equations, the paper's
 claim on the default keyframe scene, and a schedule changed mid-run."""
+import re
+
 import numpy as np
 import pytest
 from simhelpers import FLOOR, reached, run_steps, scene
@@ -67,6 +69,20 @@ def test_pose_error_and_change_agreement_match_numpy(rng):
     sums = np.zeros(3)
     ctl._change_agreement(m, dv, v, sums)
     assert np.allclose(sums, [(m[:, None] * v * dv).sum(), (m[:, None] * v ** 2).sum(), (m[:, None] * dv ** 2).sum()])
+
+
+@pytest.mark.parametrize('height, warned', [(0.0, True), (0.3, False)])
+def test_a_keyframe_posed_partly_behind_a_wall_is_warned_of_when_its_segment_starts(height, warned):
+    """Centred on the floor, half the star is below it: the control would press that half into the floor."""
+    sim = slime()
+    sim.add_keyframe(star(50, position=(0.0, 0.0, height)))
+    events = sim.step().events
+    walls = [e for e in events if e.kind == 'warning' and 'behind a wall' in e.reason]
+    assert [e.kind for e in events if e.kind == 'keyframe_started'] == ['keyframe_started']
+    assert bool(walls) == warned, [e.reason for e in events]
+    if warned:
+        share = int(re.search(r'(\d+)% of its particles', walls[0].reason).group(1))
+        assert 20 < share < 80  # about half of it
 
 
 def test_direct_never_overshoots_reaches_the_target_and_stays():
