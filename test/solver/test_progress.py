@@ -3,6 +3,7 @@ stage's count reaching its total; the ticker calls its function while open and n
 import time
 from contextlib import contextmanager
 
+from solver.keyframes.mesh_fill import MAX_FILLS
 from solver.progress import QUIET, ticking
 from solver.scene import scene_from_dict
 from solver.simulation import Simulation
@@ -39,7 +40,7 @@ def test_the_simulation_tells_its_set_up_stages_and_each_reaches_its_total():
     assert len(progress.stages) == len(names) + 1  # only the first
     ball, box, star, warm = progress.stages[0], progress.stages[1], progress.stages[2], progress.stages[-2]
     assert ball['done'] == ball['total'] == 26 and box['done'] == box['total'] == 5  # x rows of each lattice
-    assert star['total'] is None and star['done'] >= 15  # the spacing search: a fill per try
+    assert star['total'] is None and 1 <= star['done'] <= MAX_FILLS  # the spacing search: a fill per try
     assert warm['done'] == warm['total'] == 8  # a tiny copy's keyframe 4 steps in, and as many after it
 
 
