@@ -61,6 +61,19 @@ def depth_behind(points, walls):
     return np.maximum(0.0, -np.einsum('ijk,jk->ij', points[:, None, :] - origins[None], normals)).max(axis=1)
 
 
+def shift_inside(points, walls, passes=16):
+    """The translation that brings every point in front of the walls, moving each wall's deepest point onto
+    it (one pass for a box; planes at angles need a few), or None when the points do not fit between them."""
+    origins, normals = walls
+    shift = np.zeros(3)
+    for _ in range(passes):
+        need = np.maximum(0.0, -np.einsum('ijk,jk->ij', (points + shift)[:, None, :] - origins[None], normals)).max(axis=0)
+        if need.max() <= 1e-9 * max(1.0, np.abs(points).max()):
+            return shift
+        shift += need @ normals
+    return None
+
+
 @njit(cache=True, parallel=True)
 def _solve_walls(x, v, points, normals, friction, restitution):
     for i in prange(x.shape[0]):

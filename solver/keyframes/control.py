@@ -34,7 +34,7 @@ import numpy as np
 from numba import njit, prange
 from scipy.spatial import cKDTree
 
-from ..effects.boundary import depth_behind
+from ..effects.boundary import depth_behind, shift_inside
 from ..frame import KeyframeReached, KeyframeReleased, KeyframeStarted, Notice
 from ..metrics import chamfer
 from ..rates import share_of_time
@@ -273,7 +273,9 @@ class Controller:
         state, mass = self.state, self.state.mass
         centre = (mass[:, None] * state.x).sum(axis=0) / mass.sum()
         world = self.schedule.world_particles(entry, centre)
-        position = self.schedule.position(entry, centre)
+        shift = self._inside_walls(entry.keyframe, world)
+        world += shift
+        position = self.schedule.position(entry, centre) + shift
         if self.pairing is not None and state.step > 0:
             job = self.pairing(state.x.copy(), world, self.params.principal_axes)
             self.pending = PendingPairing(entry, t_prev, job, state.ids.copy(), world, position, state.time)
@@ -291,24 +293,32 @@ class Controller:
         self._reported = False  # its KeyframeReached event
         self._ramp_power = None  # its pose ramp s^k: k = 0 steers at full gain from the start (RAMP_POWER)
         origin = position + rotation_matrix(kf.orientation) @ np.asarray(entry.info['mesh_origin'])
-        self._check_walls(kf, t_key, world)
         self.events.append(KeyframeStarted(kf.id, t_key, kf.mesh, kf.scale, tuple(float(c) for c in position),
                                            tuple(kf.orientation), state.in_step0_order(self.targets), entry.outline,
                                            entry.info, tuple(float(c) for c in origin)))
 
-    def _check_walls(self, kf, t_key, world):
-        """Warn of a keyframe posed partly behind the scene's walls: the control presses those particles
-        against the wall, where they pile up (a particle with 6-12 times its neighbours at rest), rather than
-        shape the body."""
+    def _inside_walls(self, kf, world):
+        """The shift that lifts a keyframe posed partly behind the scene's walls to rest inside them, with a
+        warning: steered there, those particles were pressed into the wall and piled up (6-12 times their
+        neighbours at rest, which widened the neighbour tables for the rest of the run) rather than shaped.
+        Half a spacing behind is a pose on the wall and stays; a shape too large for the walls stays too."""
         if self.walls is None:
-            return
+            return np.zeros(3)
         depth = depth_behind(world, self.walls)
         behind = depth > 0.5 * self.model.spacing
-        if behind.any():
-            self.events.append(Notice('warning', f'keyframe {kf.id!r}: {behind.mean():.0%} of its particles lie '
-                                      f'behind a wall, up to {depth.max():.3g} m; the body is pressed against the '
-                                      'wall there rather than shaped: pose the keyframe inside the walls (its '
-                                      'position is its particles\' centroid)', kf.id, t_key))
+        if not behind.any():
+            return np.zeros(3)
+        where = f'keyframe {kf.id!r}: {behind.mean():.0%} of its particles lie behind a wall, up to {depth.max():.3g} m'
+        shift = shift_inside(world, self.walls)
+        if shift is None:
+            self.events.append(Notice('warning', f'{where}, and it does not fit between the walls: the body is '
+                                      'pressed against them there rather than shaped; scale the keyframe down',
+                                      kf.id, kf.target_time(self.dt)))
+            return np.zeros(3)
+        self.events.append(Notice('warning', f'{where}; moved by ({", ".join(f"{c:.3g}" for c in shift)}) m to rest '
+                                  'inside the walls (its position is its particles\' centroid: pose it there to '
+                                  'silence this)', kf.id, kf.target_time(self.dt)))
+        return shift
 
     def _finish_pairing(self):
         """Start the pending segment if its pairing is back."""

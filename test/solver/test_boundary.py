@@ -75,3 +75,17 @@ def test_depth_behind_matches_a_loop_over_points_and_planes(rng):
     want = [max([0.0] + [-(p - o) @ n for o, n in zip(*walls)]) for p in points]
     assert np.allclose(boundary.depth_behind(points, walls), want)
     assert (boundary.depth_behind(np.array([[0.5, 0.5, 0.75]]), walls) == 0.0).all()  # inside every wall
+
+
+def test_shift_inside_moves_each_walls_deepest_point_onto_it(rng):
+    box = boundary.wall_planes(SimpleNamespace(box=SimpleNamespace(min=[-1.0, -1.0, 0.0], max=[1.0, 1.0, 1.0]),
+                                               planes=[]))
+    points = rng.uniform(-0.3, 0.3, size=(200, 3)) + [0.9, -0.2, 0.1]  # through the +x wall and the floor
+    want = np.array([min(0.0, 1.0 - points[:, 0].max()), 0.0, max(0.0, -points[:, 2].min())])
+    assert np.allclose(boundary.shift_inside(points, box), want)
+    assert np.array_equal(boundary.shift_inside(points - [0.9, -0.2, 0.1] + [0.0, 0.0, 0.5], box), np.zeros(3))
+    slanted = boundary.wall_planes(SimpleNamespace(box=None, planes=[
+        SimpleNamespace(point=[0, 0, 0], normal=[0, 0, 1]), SimpleNamespace(point=[0, 0, 0.2], normal=[1, 0, 1])]))
+    shift = boundary.shift_inside(points, slanted)
+    assert shift is not None and boundary.depth_behind(points + shift, slanted).max() < 1e-9
+    assert boundary.shift_inside(points * 5.0, box) is None  # 3 m wide in a 2 m box

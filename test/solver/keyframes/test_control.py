@@ -72,17 +72,35 @@ def test_pose_error_and_change_agreement_match_numpy(rng):
 
 
 @pytest.mark.parametrize('height, warned', [(0.0, True), (0.3, False)])
-def test_a_keyframe_posed_partly_behind_a_wall_is_warned_of_when_its_segment_starts(height, warned):
-    """Centred on the floor, half the star is below it: the control would press that half into the floor."""
+def test_a_keyframe_posed_partly_behind_a_wall_is_lifted_to_rest_inside_with_a_warning(height, warned):
+    """Centred on the floor, half the star is below it: steered there, that half was pressed into the floor
+    and piled up, so the segment lifts the keyframe onto the floor and says by how much."""
     sim = slime()
     sim.add_keyframe(star(50, position=(0.0, 0.0, height)))
     events = sim.step().events
     walls = [e for e in events if e.kind == 'warning' and 'behind a wall' in e.reason]
-    assert [e.kind for e in events if e.kind == 'keyframe_started'] == ['keyframe_started']
+    (started,) = [e for e in events if e.kind == 'keyframe_started']
     assert bool(walls) == warned, [e.reason for e in events]
+    floor = sim.control.targets[:, 2].min()
     if warned:
         share = int(re.search(r'(\d+)% of its particles', walls[0].reason).group(1))
         assert 20 < share < 80  # about half of it
+        lift = float(re.search(r'moved by \(0, 0, ([-\d.e]+)\) m', walls[0].reason).group(1))
+        assert floor == pytest.approx(0.0, abs=1e-9)  # its lowest particle on the floor: the star's half height
+        assert started.position[2] == pytest.approx(height + lift, rel=1e-3) and lift > 0.005
+    else:
+        assert floor > 0.1 and started.position == pytest.approx((0.0, 0.0, height))
+
+
+def test_a_keyframe_larger_than_the_walls_stays_where_it_is_posed_with_a_warning():
+    sim = Simulation(scene(BALL, {**SLIME, 'boundary': {'box': {'min': [-0.02, -0.5, 0.0], 'max': [0.02, 0.5, 1.0]}}},
+                           alpha=0.2))
+    sim.add_keyframe(star(50, position=(0.0, 0.0, 0.3)))  # the star is wider than the box's 4 cm
+    events = sim.step().events
+    (warning,) = [e for e in events if e.kind == 'warning' and 'behind a wall' in e.reason]
+    assert 'does not fit between the walls' in warning.reason
+    (started,) = [e for e in events if e.kind == 'keyframe_started']
+    assert started.position == pytest.approx((0.0, 0.0, 0.3))
 
 
 def test_direct_never_overshoots_reaches_the_target_and_stays():
@@ -266,3 +284,19 @@ def test_a_started_keyframe_that_stops_being_steered_is_released_once():
     sim.add_keyframe(star(30))
     _, events = run_steps(sim, 40)
     assert not [e for e in events if e.kind == 'keyframe_released']  # held: still steered
+
+
+@pytest.mark.parametrize('lifted', [True, False])
+def test_a_capsule_posed_through_the_floor_piles_up_only_when_left_there(monkeypatch, lifted):
+    """Steered to a pose half below the floor, the particles meant for that half are pressed into the floor
+    (twice their neighbours at rest at this size, 6-12 times at 10k, widening the neighbour tables); lifted
+    onto the floor, the body keeps about its neighbours at rest."""
+    if not lifted:
+        monkeypatch.setattr(ctl, 'shift_inside', lambda points, walls: np.zeros(3))
+    sim = slime()
+    sim.add_keyframe(Keyframe('capsule', 'config/meshes/capsule.stl', step=100, position=(0.0, 0.0, 0.0),
+                              fit_volume=True))
+    rest = sim.substep.grid.build(sim.state.x).counts.max()
+    most = [sim.step() and sim.substep.grid.counts.max() for _ in range(150)]
+    held = np.median(most[100:]) / rest  # at the keyframe and after it
+    assert (held < 1.25) if lifted else (held > 1.6), (held, rest)
