@@ -7,8 +7,9 @@ see _slot): cells next to each other in space are next to each other in
 memory, and a body spread wider than the table only makes distant cells share
 slots, which costs time, never correctness (a candidate is accepted only from
 the cell it really belongs to). The result is a padded neighbour table (N x K,
-self included) that every effect of a step reads. K grows (doubling) only when
-a step finds a particle with more neighbours than any step before.
+self included) that every effect of a step reads. K grows (doubling) when a
+step finds a particle with more neighbours than it holds, and narrows back once
+the widest row fits in a quarter of it (particles piled up and spread again).
 
 The query works cell by cell: the particles of the 27 cells around a cell are
 copied once into a contiguous per-thread buffer, and every particle of the
@@ -27,6 +28,7 @@ from numba import njit, prange
 from .parts import NEIGHBOUR_MARGIN, Part, lattice_neighbours
 
 CAPACITY = 48  # the neighbour table's first width
+SHRINK = 4  # a widened table narrows once its widest row fits in a quarter of it
 
 
 def table_bits(n):
@@ -257,6 +259,7 @@ class NeighborGrid:
         self.run_start = np.empty(n + 1, dtype=np.int64)
         self.runs = 0
         self._buffers(64)
+        self.capacity = capacity  # the first width, which the table doubles from and narrows back to
         self.table = np.empty((n, capacity + 1), dtype=np.int32)  # the last column is _query's scratch
         self.counts = np.empty(n, dtype=np.int32)
 
@@ -309,14 +312,22 @@ class NeighborGrid:
             self._buffers(2 * 27 * longest)
 
     def query(self):
-        """The second half of build: each particle's row of the table (grown if too narrow)."""
+        """The second half of build: each particle's row of the table, grown if too narrow, and narrowed back
+        to the first width that holds the rows once the widest fits in 1/SHRINK of it (a pile-up that widened
+        it is over: the memory goes back, and the margin keeps a width from changing at every query)."""
         most = self._query()
         capacity = self.table.shape[1] - 1
         if most > capacity:
             while capacity < most:
                 capacity *= 2
-            self.table = np.empty((self.cells.shape[0], capacity + 1), dtype=np.int32)  # + the scratch column
-            self._query()
+        elif capacity > self.capacity and SHRINK * most <= capacity:
+            capacity = self.capacity
+            while capacity < most:
+                capacity *= 2
+        else:
+            return
+        self.table = np.empty((self.cells.shape[0], capacity + 1), dtype=np.int32)  # + the scratch column
+        self._query()
 
     def _query(self):
         return _query(self.radius, self.runs, self.run_start, self.order, self.cells, self.geometry,

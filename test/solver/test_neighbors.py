@@ -34,6 +34,21 @@ def test_table_grows_when_a_particle_has_more_neighbours_than_the_capacity(rng):
     assert got == brute_force(x, 0.05)
 
 
+def test_a_table_widened_by_a_pile_up_narrows_back_once_the_particles_spread(rng):
+    """Under keyframe churn a pile-up doubled a table for the rest of the run (15 to 31 MB at 10k)."""
+    spread = (rng.random((400, 3)) * 0.5).astype(np.float32)  # about 3 neighbours each
+    piled = spread.copy()
+    piled[:60] = piled[0] + (rng.random((60, 3)) * 0.02).astype(np.float32)  # 60 inside one radius
+    g = NeighborGrid(400, 0.05, capacity=8)
+    widths = []
+    for x in (spread, piled, spread, piled, spread):
+        g.build(x)
+        widths.append(g.table.shape[1] - 1)
+        assert [set(g.neighbors_of(i).tolist()) for i in range(400)] == brute_force(x, 0.05)
+    rest = int(g.counts.max())
+    assert widths == [8 if rest <= 8 else 16, 64, widths[0], 64, widths[0]] and rest * 4 <= 64
+
+
 def test_coincident_points_and_a_lattice_with_points_on_cell_faces():
     k = np.arange(6) * 0.01
     lattice = np.stack(np.meshgrid(k, k, k, indexing='ij'), -1).reshape(-1, 3)
