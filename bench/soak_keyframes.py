@@ -73,8 +73,13 @@ def soak(minutes, seed, busy=0):
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     rclpy.init()
     client = rclpy.create_node('soak_keyframes')
-    clouds, status = [], []
-    client.create_subscription(PointCloud2, 'points', lambda msg: clouds.append((time.monotonic(), msg)), 10)
+    clouds, last, status = [], [], []  # the clouds' arrival times, and the last cloud only (all of them took GBs)
+
+    def on_cloud(msg):
+        clouds.append(time.monotonic())
+        last[:] = [msg]
+
+    client.create_subscription(PointCloud2, 'points', on_cloud, 10)
     client.create_subscription(String, '/slime_sim/status', lambda m: status.append(json.loads(m.data)), LATCHED)
     pub = client.create_publisher(Marker, 'keyframes', LATCHED)
     rng = np.random.default_rng(seed)
@@ -90,7 +95,7 @@ def soak(minutes, seed, busy=0):
         now = time.monotonic()
         if now >= next_marker and clouds:
             step = max(s['step'] for s in status if 'step' in s)
-            points = messages.cloud_to_array(clouds[-1][1])
+            points = messages.cloud_to_array(last[0])
             centre = (float(points['x'].mean()), float(points['y'].mean()))
             roll = rng.uniform()
             if roll < 0.1 and live:
@@ -121,7 +126,7 @@ def soak(minutes, seed, busy=0):
         node.kill()
         code = None
     summary = json.loads(open(os.path.join(work, 'summary.json')).read()) if code == 0 else {}
-    arrivals = np.array([t for t, _ in clouds if start <= t <= end])
+    arrivals = np.array([t for t in clouds if start <= t <= end])
     gaps = np.diff(arrivals)
     count = lambda kind: sum(s['event'] == kind for s in status)  # noqa: E731
     row = {'minutes': minutes, 'markers_sent': len(sent), 'markers_answered': len(verdicts(status) & set(sent)),
