@@ -44,6 +44,7 @@ from ..blend import ELASTIC
 from ..neighbors import NeighborGrid
 from ..rates import share_of_time, steps, time_of_share
 from ..rotation import extract_rotation, extrapolate, sym_cofactors
+from ..row_sums import ROW_SUMS
 from ..schema import Field, Section
 from ..state import Kept
 from .base import EffectBase
@@ -127,7 +128,7 @@ def _cofactors(ixx, iyy, izz, ixy, ixz, iyz):
     return sym_cofactors(ixx + reg, iyy + reg, izz + reg, ixy, ixz, iyz)
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, fastmath=ROW_SUMS)
 def _solve_clusters(x, v, ref, table, counts, weights, moment, quats, last_quats, rot, c_ref, c_cur, vel,
                     spin, inv_inertia, iterations):
     """Per cluster j: weighted centres of its reference and current members, the
@@ -324,47 +325,68 @@ def _eval_goal_offsets(x, ref, table, counts, rot, c_ref, c_cur, gain, out):
 
 
 @njit(cache=True, parallel=True)
-def _eval_cluster_motion(x, v, table, counts, weights, c_cur, inv_inertia, vel, spin):
-    """Per cluster, the rigid motion of velocities v: weighted mean velocity, and angular velocity I^-1 L about
-    the centre c_cur (momenta only; the inverse inertia is the solve's, _solve_clusters)."""
-    for j in prange(x.shape[0]):
-        c0, c1, c2 = c_cur[j, 0], c_cur[j, 1], c_cur[j, 2]
-        wsum = 0.0
-        u0 = 0.0
-        u1 = 0.0
-        u2 = 0.0
-        l0 = 0.0
-        l1 = 0.0
-        l2 = 0.0
-        for kk in range(counts[j]):
-            i = table[j, kk]
-            wi = weights[i]
-            q0 = x[i, 0] - c0
-            q1 = x[i, 1] - c1
-            q2 = x[i, 2] - c2
-            w0 = wi * v[i, 0]
-            w1 = wi * v[i, 1]
-            w2 = wi * v[i, 2]
-            wsum += wi
-            u0 += w0
-            u1 += w1
-            u2 += w2
-            l0 += q1 * w2 - q2 * w1
-            l1 += q2 * w0 - q0 * w2
-            l2 += q0 * w1 - q1 * w0
-        e = inv_inertia[j]
-        vel[j, 0] = u0 / wsum
-        vel[j, 1] = u1 / wsum
-        vel[j, 2] = u2 / wsum
-        spin[j, 0] = e[0] * l0 + e[1] * l1 + e[2] * l2
-        spin[j, 1] = e[1] * l0 + e[3] * l1 + e[4] * l2
-        spin[j, 2] = e[2] * l0 + e[4] * l1 + e[5] * l2
+def _eval_momenta(x, v, weights, out):
+    """Per particle its weighted momenta as a cluster member, one 64-byte row: w, w v, w x x v (and a pad), so
+    that a cluster's motion is a plain sum of its members' rows (_eval_cluster_motion)."""
+    for i in prange(x.shape[0]):
+        wi = weights[i]
+        w0, w1, w2 = wi * v[i, 0], wi * v[i, 1], wi * v[i, 2]
+        x0, x1, x2 = x[i, 0], x[i, 1], x[i, 2]
+        out[i, 0] = wi
+        out[i, 1] = w0
+        out[i, 2] = w1
+        out[i, 3] = w2
+        out[i, 4] = x1 * w2 - x2 * w1
+        out[i, 5] = x2 * w0 - x0 * w2
+        out[i, 6] = x0 * w1 - x1 * w0
+        out[i, 7] = 0.0
 
 
 @njit(cache=True, parallel=True)
-def _sweep(x, v, table, counts, c_cur, vel, spin, goal_velocity, share, out):
+def _eval_cluster_motion(table, counts, momenta, c_cur, inv_inertia, motion):
+    """Per cluster, the rigid motion of its members' velocities: mean velocity u and angular velocity
+    s = I^-1 L about the centre c (L = sum w x x v - c x sum w v; the inverse inertia is the solve's,
+    _solve_clusters), into one row as the pull reads it: u - s x c, s (and a pad)."""
+    for j in prange(table.shape[0]):
+        m0 = 0.0
+        m1 = 0.0
+        m2 = 0.0
+        m3 = 0.0
+        m4 = 0.0
+        m5 = 0.0
+        m6 = 0.0
+        for kk in range(counts[j]):
+            row = momenta[table[j, kk]]
+            m0 += row[0]
+            m1 += row[1]
+            m2 += row[2]
+            m3 += row[3]
+            m4 += row[4]
+            m5 += row[5]
+            m6 += row[6]
+        c0, c1, c2 = c_cur[j, 0], c_cur[j, 1], c_cur[j, 2]
+        l0 = m4 - (c1 * m3 - c2 * m2)
+        l1 = m5 - (c2 * m1 - c0 * m3)
+        l2 = m6 - (c0 * m2 - c1 * m1)
+        e = inv_inertia[j]
+        s0 = e[0] * l0 + e[1] * l1 + e[2] * l2
+        s1 = e[1] * l0 + e[3] * l1 + e[4] * l2
+        s2 = e[2] * l0 + e[4] * l1 + e[5] * l2
+        motion[j, 0] = m1 / m0 - (s1 * c2 - s2 * c1)
+        motion[j, 1] = m2 / m0 - (s2 * c0 - s0 * c2)
+        motion[j, 2] = m3 / m0 - (s0 * c1 - s1 * c0)
+        motion[j, 3] = s0
+        motion[j, 4] = s1
+        motion[j, 5] = s2
+        motion[j, 6] = 0.0
+        motion[j, 7] = 0.0
+
+
+@njit(cache=True, parallel=True)
+def _sweep(x, v, table, counts, motion, goal_velocity, share, out):
     """out_i = v_i + share (rigid_i + goal_velocity_i - v_i), rigid_i the mean over i's clusters of their rigid
-    motion at x_i: sum_j (vel_j - spin_j x c_j) and sum_j spin_j are gathered, then crossed with x_i once."""
+    motion at x_i, u_j + s_j x (x_i - c_j): the rows (u_j - s_j x c_j, s_j) are summed, then crossed with x_i
+    once."""
     for i in prange(x.shape[0]):
         a0 = 0.0
         a1 = 0.0
@@ -373,14 +395,13 @@ def _sweep(x, v, table, counts, c_cur, vel, spin, goal_velocity, share, out):
         s1 = 0.0
         s2 = 0.0
         for kk in range(counts[i]):
-            j = table[i, kk]
-            w0, w1, w2 = spin[j, 0], spin[j, 1], spin[j, 2]
-            a0 += vel[j, 0] - (w1 * c_cur[j, 2] - w2 * c_cur[j, 1])
-            a1 += vel[j, 1] - (w2 * c_cur[j, 0] - w0 * c_cur[j, 2])
-            a2 += vel[j, 2] - (w0 * c_cur[j, 1] - w1 * c_cur[j, 0])
-            s0 += w0
-            s1 += w1
-            s2 += w2
+            row = motion[table[i, kk]]
+            a0 += row[0]
+            a1 += row[1]
+            a2 += row[2]
+            s0 += row[3]
+            s1 += row[4]
+            s2 += row[5]
         inv = 1.0 / counts[i]
         x0, x1, x2 = x[i, 0], x[i, 1], x[i, 2]
         r0 = (a0 + s1 * x2 - s2 * x1) * inv
@@ -471,7 +492,8 @@ class Effect(EffectBase):
         if keyframes:
             parts.append(Part('steered reference', 12))
         if sweeps is not None:
-            parts.append(Part('sweeps: trial velocities, goal velocity', 3 * 24))
+            parts += [Part('sweeps: trial velocities, goal velocity', 3 * 24),
+                      Part("sweeps: members' momenta, clusters' motion", 2 * 64)]
         return parts
 
     def __init__(self, params, model, weight, dt):
@@ -587,6 +609,8 @@ class Effect(EffectBase):
         self.trial = np.empty((n, 3), dtype=np.float64)  # the velocity being swept, and the next sweep's
         self.trial_next = np.empty((n, 3), dtype=np.float64)
         self.goal_velocity = np.empty((n, 3), dtype=np.float64)
+        self.momenta = np.empty((n, 8), dtype=np.float64)  # rows of _eval_momenta, then of _eval_cluster_motion
+        self.motion = np.empty((n, 8), dtype=np.float64)
 
     def relax(self, state, substep, dv, sweeps, limit):
         """The sweeps integrator's velocity (time.integrator: sweeps). The damping toward the clusters' rigid
@@ -610,9 +634,9 @@ class Effect(EffectBase):
         for _ in range(sweeps):
             _add_share(v, dv, 1.0 / sweeps)
             limit(v)
-            _eval_cluster_motion(state.x, v, table, counts, self.weights, self.c_cur, self.inv_inertia, self.vel,
-                                 self.spin)
-            _sweep(state.x, v, table, counts, self.c_cur, self.vel, self.spin, self.goal_velocity, share, nxt)
+            _eval_momenta(state.x, v, self.weights, self.momenta)
+            _eval_cluster_motion(table, counts, self.momenta, self.c_cur, self.inv_inertia, self.motion)
+            _sweep(state.x, v, table, counts, self.motion, self.goal_velocity, share, nxt)
             v, nxt = nxt, v
         limit(v)
         np.subtract(v, state.v, out=dv)
@@ -641,8 +665,8 @@ class Effect(EffectBase):
         return [('goal offsets', 1, 'substep', lambda: _eval_goal_offsets(
                     x, ref, c.table, c.counts, self.rot, self.c_ref, self.c_cur, 1.0, self.goal_velocity)),
                 ('sweep: share', self.sweeps, 'substep', lambda: _add_share(v, dv, 0.0)),
+                ('sweep: momenta', self.sweeps, 'substep', lambda: _eval_momenta(x, v, self.weights, self.momenta)),
                 ('sweep: cluster motion', self.sweeps, 'substep', lambda: _eval_cluster_motion(
-                    x, v, c.table, c.counts, self.weights, self.c_cur, self.inv_inertia, self.vel, self.spin)),
+                    c.table, c.counts, self.momenta, self.c_cur, self.inv_inertia, self.motion)),
                 ('sweep: pull', self.sweeps, 'substep', lambda: _sweep(
-                    x, v, c.table, c.counts, self.c_cur, self.vel, self.spin, self.goal_velocity, 0.5,
-                    self.trial_next))]
+                    x, v, c.table, c.counts, self.motion, self.goal_velocity, 0.5, self.trial_next))]

@@ -198,3 +198,38 @@ def test_the_solve_inverts_each_clusters_inertia_as_numpy_sums_it(rng):
         inverse = np.array([[e[0], e[1], e[2]], [e[1], e[3], e[4]], [e[2], e[4], e[5]]])
         worst = max(worst, np.abs(inverse @ inertia - np.eye(3)).max())
     assert worst < 1e-4, worst
+
+
+def test_cluster_motion_and_pull_from_member_momenta_match_numpy_loops(rng):
+    """The sweep's two pair passes: each cluster's mean velocity and I^-1 L about its centre, summed from its
+    members' momentum rows, and each particle's mean over its clusters of their rigid motion at it, against
+    loops over the clusters with numpy; a body 5 m from the origin, where L = sum w x x v - c x sum w v cancels
+    most."""
+    n = 400
+    x = rng.uniform(-0.02, 0.02, size=(n, 3)) + [5.0, -3.0, 1.0]
+    v = rng.normal(size=(n, 3))
+    weights = rng.uniform(0.5, 2.0, size=n)
+    grid = NeighborGrid(n, 0.008).build(np.ascontiguousarray(x, dtype=np.float32))
+    table, counts = grid.table, grid.counts
+    c_cur = x + rng.normal(scale=0.001, size=x.shape)
+    a = rng.normal(size=(n, 3, 3))
+    inv = np.einsum('nij,nkj->nik', a, a) + np.eye(3)  # symmetric positive definite
+    inv_inertia = inv[:, [0, 0, 0, 1, 1, 2], [0, 1, 2, 1, 2, 2]].copy()
+    momenta, motion = np.empty((n, 8)), np.empty((n, 8))
+    sm._eval_momenta(x, v, weights, momenta)
+    sm._eval_cluster_motion(table, counts, momenta, c_cur, inv_inertia, motion)
+    goal, out = rng.normal(size=(n, 3)), np.empty((n, 3))
+    sm._sweep(x, v, table, counts, motion, goal, 0.3, out)
+    u, s = np.empty((n, 3)), np.empty((n, 3))
+    for j in range(n):
+        idx = table[j, :counts[j]]
+        w = weights[idx, None]
+        u[j] = (w * v[idx]).sum(0) / w.sum()
+        s[j] = inv[j] @ (w * np.cross(x[idx] - c_cur[j], v[idx])).sum(0)
+    assert np.allclose(motion[:, 3:6], s, rtol=1e-9, atol=1e-9 * np.abs(s).max())
+    want = np.empty((n, 3))
+    for i in range(n):
+        idx = table[i, :counts[i]]
+        rigid = (u[idx] + np.cross(s[idx], x[i] - c_cur[idx])).mean(0)
+        want[i] = v[i] + 0.3 * (rigid + goal[i] - v[i])
+    assert counts.mean() > 10 and np.abs(out - want).max() < 1e-9 * np.abs(want).max()
