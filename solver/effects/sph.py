@@ -22,6 +22,7 @@ from numba import njit, prange
 
 from ..blend import VISCOUS
 from ..rates import rate_of_share, share_of_rate
+from ..row_sums import ROW_SUMS
 from .base import EffectBase
 from ..parts import Part
 from ..schema import Field, Section
@@ -40,7 +41,7 @@ PARAMS = Section('SPH, the viscous velocity u', {
 RETIRED = {'viscosity': ('viscosity_rate', '1/s', lambda block, dt, weight: rate_of_share(block['viscosity'], dt))}
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, fastmath=ROW_SUMS)
 def _eval_density_pressure(x, table, counts, mass, support, rho0, c2, rho, p, p_term):
     """rho_i, p_i, and p_i / rho_i^2 (the force pass's pressure term, once per particle)."""
     inv_h = 1.0 / support
@@ -61,7 +62,7 @@ def _eval_density_pressure(x, table, counts, mass, support, rho0, c2, rho, p, p_
         p_term[i] = pressure / (acc * acc)
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, fastmath=ROW_SUMS)
 def _eval_forces(x, v, table, counts, mass, rho, p_term, support, dt, eps, weight, dv):
     """Pressure and XSPH change of velocity. Branch-free over the row, the particle itself included: its
     distance is 0 and the kernel's slope at 0 is 0, so it adds an exact zero (a distance floor of 1e-9 H

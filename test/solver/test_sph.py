@@ -51,6 +51,21 @@ def test_density_pressure_and_forces_match_brute_force(rng):
     assert np.allclose(dv, 0.5 * dv_ref, rtol=1e-4, atol=1e-5 * np.abs(dv_ref).max())
 
 
+def test_a_nan_position_reaches_the_force_pass_change_of_velocity(rng):
+    """The passes sum their rows in any order (fastmath reassoc) but keep NaN semantics, so a particle gone NaN
+    shows in dv, where the step's finite check finds it."""
+    n, d = 400, 0.01
+    x = (rng.random((n, 3)) * 0.07).astype(np.float32)
+    grid = NeighborGrid(n, 2 * d).build(x)
+    x[7] = np.nan
+    mass = np.full(n, 1000 * d ** 3, dtype=np.float32)
+    rho, p, p_term = np.empty(n, dtype=np.float32), np.empty(n, dtype=np.float32), np.empty(n)
+    dv = np.zeros((n, 3), dtype=np.float32)
+    sph._eval_density_pressure(x, grid.table, grid.counts, mass, 2 * d, 1000.0, 9.0, rho, p, p_term)
+    sph._eval_forces(x, np.zeros_like(x), grid.table, grid.counts, mass, rho, p_term, 2 * d, 0.002, 0.1, 0.5, dv)
+    assert np.isnan(dv[7]).all() and set(np.nonzero(np.isnan(dv[:, 0]))[0]) == set(grid.neighbors_of(7).tolist())
+
+
 def test_interior_particle_of_a_lattice_block_has_the_rest_density():
     sim = Simulation(scene([{'shape': 'box', 'size': [0.1, 0.1, 0.1]}], {'sph': {}}))
     sim.step()
