@@ -35,7 +35,6 @@ from . import effects as effect_registry
 from .footprint import kernels_cached
 from .frame import Frame, Notice
 from .health import Guard, UnstableError, describe
-from .metrics import kinetic_energy
 from .model import build_model
 from .neighbors import NeighborGrid
 from .progress import QUIET
@@ -83,6 +82,23 @@ def _max_norm2(a):
         if s2 > top or not math.isfinite(s2):
             top = s2 if math.isfinite(s2) else math.inf
     return top
+
+
+@njit(cache=True, parallel=True)
+def _frame_arrays(ids, x, v, mass, out_x, out_v, speed):
+    """Positions, velocities and speeds in step-0 order (particle i to slot ids[i]), and the kinetic energy
+    (summed in float64 in one order, whatever the threads): one pass where numpy took five (0.9 ms at 10k)."""
+    for i in prange(x.shape[0]):
+        k = ids[i]
+        v0, v1, v2 = v[i, 0], v[i, 1], v[i, 2]
+        out_x[k, 0], out_x[k, 1], out_x[k, 2] = x[i, 0], x[i, 1], x[i, 2]
+        out_v[k, 0], out_v[k, 1], out_v[k, 2] = v0, v1, v2
+        speed[k] = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
+    energy = 0.0
+    for i in range(x.shape[0]):
+        v0, v1, v2 = np.float64(v[i, 0]), np.float64(v[i, 1]), np.float64(v[i, 2])
+        energy += np.float64(mass[i]) * (v0 * v0 + v1 * v1 + v2 * v2)
+    return 0.5 * energy
 
 
 @dataclass
@@ -483,15 +499,15 @@ class Simulation:
         """The current state as a Frame, particles in step-0 order."""
         state = self.state
         ordered = state.in_step0_order
-        fields = {'speed': ordered(np.linalg.norm(state.v, axis=1).astype(np.float32)),
-                  'body': ordered(state.body)}
+        x, v, speed = np.empty_like(state.x), np.empty_like(state.v), np.empty(state.x.shape[0], dtype=np.float32)
+        energy = _frame_arrays(state.ids, state.x, state.v, state.mass, x, v, speed)
+        fields = {'speed': speed, 'body': ordered(state.body)}
         for effect in self.effects.values():
             fields.update({k: ordered(a) for k, a in effect.fields().items()})
         metrics = dict(self.control.metrics) if self.control is not None else {}
         reports = {name: r for name, r in ((name, e.report()) for name, e in self.effects.items()) if r is not None}
-        return Frame(state.step, state.time, ordered(state.x), ordered(state.v), fields, metrics,
-                     kinetic_energy(state.mass, state.v), self.substep.count, self._cfl, self._capped,
-                     self._redone, events, reports)
+        return Frame(state.step, state.time, x, v, fields, metrics, energy, self.substep.count, self._cfl,
+                     self._capped, self._redone, events, reports)
 
     def warm_up(self, steps=2):
         """Compile (or load from numba's cache) every kernel this scene uses, on a tiny copy of it; returns

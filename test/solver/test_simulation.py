@@ -251,3 +251,22 @@ def test_sweeps_keep_a_slime_ball_in_free_fall_rigid_and_falling_as_the_explicit
     assert np.mean(drop) == pytest.approx(g * h * h * n * (n + 1) / 2, rel=1e-4)  # 1.25 m in 0.5 s
     shape = frame.positions - frame.positions.mean(axis=0) - (x0 - x0.mean(axis=0))
     assert np.abs(shape).max() < 1e-4  # m: 1% of a spacing
+
+
+def test_a_frame_holds_the_state_in_step0_order_and_its_kinetic_energy(rng):
+    """The frame's one-pass kernel against numpy: each particle's position, velocity and speed at its step-0
+    index, and 1/2 sum m v^2 in float64, after steps that reordered the particles."""
+    sim = Simulation(scene([{'shape': 'sphere', 'center': [0.0, 0.0, 0.05], 'radius': 0.02}],
+                           {'gravity': {}, 'sph': {}, 'boundary': FLOOR}))
+    for _ in range(5):
+        sim.step()
+    state = sim.state
+    state.v[:] = rng.normal(size=state.v.shape)
+    frame = sim.frame()
+    assert not np.array_equal(state.ids, np.arange(len(state.ids)))  # reordered by cell
+    x, v = np.empty_like(state.x), np.empty_like(state.v)
+    x[state.ids], v[state.ids] = state.x, state.v
+    assert np.array_equal(frame.positions, x) and np.array_equal(frame.velocities, v)
+    assert np.allclose(frame.fields['speed'], np.linalg.norm(v.astype(np.float64), axis=1), rtol=1e-6)
+    want = 0.5 * (state.mass.astype(np.float64) * (state.v.astype(np.float64) ** 2).sum(axis=1)).sum()
+    assert frame.kinetic_energy == pytest.approx(want, rel=1e-12)
