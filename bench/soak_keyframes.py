@@ -141,7 +141,9 @@ def soak(minutes, seed, busy=0):
            'clouds': int(arrivals.size), 'median_gap_ms': 1e3 * float(np.median(gaps)),
            'longest_gap_in_median_gaps': float(gaps.max() / np.median(gaps)),
            'rss_mb_first_minute': rss[1] if len(rss) > 1 else rss[0], 'rss_mb_last': rss[-1],
-           'rss_mb_by_minute': ' '.join(f'{r:.0f}' for r in rss)}
+           'rss_mb_by_minute': ' '.join(f'{r:.0f}' for r in rss),
+           'rejected_other_reasons': ' | '.join(sorted({s['reason'][:160] for s in status if s['event'] == 'keyframe_rejected'
+                                                        and not for_the_load(s['reason'])}))}
     client.destroy_node()
     rclpy.shutdown()
     return row
