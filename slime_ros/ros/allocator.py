@@ -3,8 +3,8 @@ gives threads up to 8 x cores arenas (DDS, the executor, numba's and the
 mesh worker's I/O threads each take one) and keeps what they free: in
 five-minute keyframe churns the node's resident memory grew 19% with the
 default arenas and 7% with two. Two arenas, and the free pages handed back
-to the system every TRIM_EVERY seconds. (What still grows under churn is
-the solver's neighbour table, widened when particles pile up: docs/sim_node.md.)
+to the system every TRIM_EVERY seconds (those of a neighbour table narrowed
+after a pile-up among them, when glibc kept it on its heap: docs/sim_node.md).
 Elsewhere (musl, macOS) both are no-ops."""
 import ctypes
 import ctypes.util
