@@ -145,11 +145,11 @@ def test_07_pressed_together_for_a_second_they_merge_without_a_speed_spike():
     assert top < 0.4   # never faster than the two close on each other (measured 0.33 m/s, at contact)
 
 
-def keyframed(method, alpha=0.5, control=None, dt=DT, sm=None, keyframe=None):
+def keyframed(method, alpha=0.5, control=None, dt=DT, sm=None, keyframe=None, walls=None):
     data = {'spacing': SPACING, 'alpha': alpha,
             'bodies': [{'shape': 'sphere', 'center': [0, 0, 0.06], 'radius': 0.03}], 'time': {'dt': dt},
             'effects': {'gravity': {}, 'sph': {}, 'shape_matching': sm or {},
-                        'boundary': {'box': {'min': [-0.2, -0.2, 0], 'max': [0.2, 0.2, 0.3]}}},
+                        'boundary': walls or {'box': {'min': [-0.2, -0.2, 0], 'max': [0.2, 0.2, 0.3]}}},
             'keyframes': [keyframe or {'id': 'star', 'mesh': STAR, 'time': 0.04, 'fit_volume': True,
                                        'position': [0, 0, 0.03]}],
             'control': {'method': method, **(control or {})}}
@@ -199,7 +199,9 @@ def test_09_a_mesh_far_bigger_than_the_body_is_sampled_to_the_body_count():
 
 
 def test_09_a_target_a_hundred_body_sizes_away_stays_finite():
-    sim = keyframed('direct', control={'speed': 0.5},
+    """On an open floor: inside a box the keyframe would be moved within the walls."""
+    floor = {'planes': [{'point': [0, 0, -0.05], 'normal': [0, 0, 1]}]}
+    sim = keyframed('direct', control={'speed': 0.5}, walls=floor,
                     keyframe={'id': 'far', 'mesh': STAR, 'time': 0.04, 'fit_volume': True, 'position': [6.0, 0, 0.03]})
     run(sim, 20)
     assert np.isfinite(sim.control.metrics['rms']) and sim.control.metrics['rms'] > 5.0
