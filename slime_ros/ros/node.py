@@ -560,10 +560,13 @@ class SimNode(Node):
         asks for starts again after a wait (simulated time stood still)."""
         pairing = self.sim.pairing_in_worker()
         jobs = [(kf, asked, job) for kf, job, asked in self.loading.values()] + ([pairing] if pairing else [])
+        if not self.get_parameter('wait_for_meshes').value:
+            jobs = []
         now, dt = self.outputs.time, self.sim.dt
-        due = sorted(((kf.target_time(dt), kf.id, job) for kf, asked, job in jobs
-                      if self.get_parameter('wait_for_meshes').value and job not in self._waited_enough
-                      and not job.done() and deadline.due(kf.target_time(dt), asked, now, dt)), key=lambda d: d[0])
+        timed = ((kf.target_time(dt), kf.id, asked, job) for kf, asked, job in jobs)
+        due = sorted(((target, kf_id, job) for target, kf_id, asked, job in timed
+                      if job not in self._waited_enough and not job.done() and deadline.due(target, asked, now, dt)),
+                     key=lambda d: d[0])
         wall = time.perf_counter()
         if self._wait is not None and (not due or due[0][2] is not self._wait[1]):
             self.seconds['mesh_waits'] += wall - self._wait[2]

@@ -55,22 +55,26 @@ def wall_planes(params, source='<scene>'):
     return np.array(points, dtype=np.float64), np.array(normals, dtype=np.float64)
 
 
+def _depths(points, walls):
+    """How far each point (rows) lies behind each wall (columns), m; 0 in front."""
+    origins, normals = walls
+    return np.maximum(0.0, -np.einsum('ijk,jk->ij', points[:, None, :] - origins[None], normals))
+
+
 def depth_behind(points, walls):
     """How far each point lies behind the walls ((points, unit normals) of wall_planes), m; 0 in front."""
-    origins, normals = walls
-    return np.maximum(0.0, -np.einsum('ijk,jk->ij', points[:, None, :] - origins[None], normals)).max(axis=1)
+    return _depths(points, walls).max(axis=1)
 
 
 def shift_inside(points, walls, passes=16):
     """The translation that brings every point in front of the walls, moving each wall's deepest point onto
     it (one pass for a box; planes at angles need a few), or None when the points do not fit between them."""
-    origins, normals = walls
     shift = np.zeros(3)
     for _ in range(passes):
-        need = np.maximum(0.0, -np.einsum('ijk,jk->ij', (points + shift)[:, None, :] - origins[None], normals)).max(axis=0)
+        need = _depths(points + shift, walls).max(axis=0)
         if need.max() <= 1e-9 * max(1.0, np.abs(points).max()):
             return shift
-        shift += need @ normals
+        shift += need @ walls[1]
     return None
 
 

@@ -311,14 +311,13 @@ class Controller:
         where = f'keyframe {kf.id!r}: {behind.mean():.0%} of its particles lie behind a wall, up to {depth.max():.3g} m'
         shift = shift_inside(world, self.walls)
         if shift is None:
-            self.events.append(Notice('warning', f'{where}, and it does not fit between the walls: the body is '
-                                      'pressed against them there rather than shaped; scale the keyframe down',
-                                      kf.id, kf.target_time(self.dt)))
-            return np.zeros(3)
-        self.events.append(Notice('warning', f'{where}; moved by ({", ".join(f"{c:.3g}" for c in shift)}) m to rest '
-                                  'inside the walls (its position is its particles\' centroid: pose it there to '
-                                  'silence this)', kf.id, kf.target_time(self.dt)))
-        return shift
+            told = (f'{where}, and it does not fit between the walls: the body is pressed against them there rather '
+                    'than shaped; scale the keyframe down')
+        else:
+            told = (f'{where}; moved by ({", ".join(f"{c:.3g}" for c in shift)}) m to rest inside the walls (its '
+                    'position is its particles\' centroid: pose it there to silence this)')
+        self.events.append(Notice('warning', told, kf.id, kf.target_time(self.dt)))
+        return np.zeros(3) if shift is None else shift
 
     def _finish_pairing(self):
         """Start the pending segment if its pairing is back."""
