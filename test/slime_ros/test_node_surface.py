@@ -70,7 +70,7 @@ def test_a_camera_moved_by_another_node_sees_from_there_and_a_bad_pose_is_refuse
     elsewhere.pose.orientation.w = 1.0
     for _ in range(20):  # a stream of them: counted, ~/status told once a status period
         poses.publish(elsewhere)
-        spin_until(ros, lambda: False, 0.01)
+        spin_until(ros, lambda: False, 0.1)  # 10 ms apart, a busy CI machine's node dropped some (queue of 5)
     assert spin_until(ros, lambda: statuses(status, 'running')[-1].get('camera_poses', {}).get('rejected') == 21)
     assert len(statuses(status, 'camera_rejected')) < 21
     assert any("frame 'base_link'" in s['reason'] for s in statuses(status, 'camera_rejected'))
