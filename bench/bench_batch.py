@@ -39,7 +39,7 @@ def measure(spec, workers):
         wall = time.perf_counter() - start
     finally:
         shutil.rmtree(out, ignore_errors=True)
-    own = [r['wall_seconds'] + r['warm_up_seconds'] for r in records if r.get('status') == 'ok']
+    own = [r['wall_seconds'] + r['warm_up_seconds'] + r['prepare_seconds'] for r in records if r.get('status') == 'ok']
     run = statistics.mean(own)
     return {'workers': workers, 'jobs': len(jobs), 'ok': len(own), 'wall_s': wall, 'cluster_start_s': started,
             'jobs_per_minute': 60.0 * len(jobs) / wall, 'run_s_per_job': run,

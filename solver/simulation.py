@@ -43,7 +43,8 @@ from .schema import Params, check_section
 from .state import Kept, State
 
 SETTLE = 2  # passes in which several collision effects (walls, colliders) push the particles out of each other
-FIRST_STEP = "the first step (neighbour tables, clusters, a keyframe's pairing)"
+FIRST_STEP = "the first step (neighbour tables, clusters, a keyframe's pairing unless prepared)"
+PREPARE = "the first step's set-up: the particles reordered, a keyframe due from the start paired"
 WARM_UP_KEYFRAME_STEPS = 4  # steps between the keyframes of a warm-up's tiny copy (and before the first)
 CFL_WARNING = 0.5  # a Notice when the CFL number rises over this (or over time.adaptive.cfl, if higher)
 
@@ -169,6 +170,7 @@ class Simulation:
         self.rollback = self.guard.params.on_failure == 'rollback'
         self._watch = None  # (particle, {effect: |dv| summed}) while a failed step is diagnosed
         self._redone = 0    # rollbacks of the step being taken
+        self._reordered_at = None  # the step whose reorder prepare() took ahead of it
         self._capped = 0    # speeds capped by time.cfl in the last substep
         self._cfl = 0.0     # the last step's largest speed at its start x substep / spacing
         self._cfl_over = False
@@ -313,6 +315,21 @@ class Simulation:
         with self.progress.stage(FIRST_STEP):
             return self._step()
 
+    def prepare(self):
+        """Take the first step's set-up before it: the particles reordered and a keyframe due from the start
+        paired with the body (0.65 s at 10k), so that a run whose clock starts at its first step (sim_node's
+        real-time factor, the rates it reports) does not begin that far behind. The frames are those of a run
+        that did not call it. Returns seconds (0 once the run has started)."""
+        if self.state.step > 0 or self._reordered_at == 0:
+            return 0.0
+        start = time.perf_counter()
+        with self.progress.stage(PREPARE):
+            self._reorder_if_due()
+            self._reordered_at = 0
+            if self.control is not None:
+                self.control.before_velocity()
+        return time.perf_counter() - start
+
     def _step(self):
         self._reorder_if_due()
         self.state.save()
@@ -365,7 +382,7 @@ class Simulation:
     def _reorder_if_due(self):
         every = self.scene.reorder_every
         grid = self.substep.grid
-        if grid is not None and every and self.state.step % every == 0:
+        if grid is not None and every and self.state.step % every == 0 and self._reordered_at != self.state.step:
             t0 = time.perf_counter()
             grid.build(self.state.x)
             self.reorder(grid.order)

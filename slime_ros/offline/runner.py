@@ -180,6 +180,7 @@ def run(sim, steps, save_every, progress=True, on_frame=None, tune_threads=True,
     all); views: a solver.surface.views.Views that adds the surface and camera to the frames due."""
     scene = sim.scene
     warm = sim.warm_up()
+    prepared = sim.prepare()  # before the clock, as sim_node does: the rate counts the steps
     frame = sim.frame()
     saved_steps, saved = [0], [frame.positions]
     max_speed, unstable = 0.0, None
@@ -221,7 +222,8 @@ def run(sim, steps, save_every, progress=True, on_frame=None, tune_threads=True,
     summary = {
         'scene': scene.source, 'name': scene.name, 'particles': sim.model.count,
         'effects': sim.effect_names(), 'steps': done, 'dt': sim.dt, 'simulated_seconds': frame.time,
-        'wall_seconds': wall, 'warm_up_seconds': warm, 'steps_per_second': done / wall if wall else None,
+        'wall_seconds': wall, 'warm_up_seconds': warm,
+        'prepare_seconds': prepared, 'steps_per_second': done / wall if wall else None,
         'simulated_seconds_per_wall_second': frame.time / wall if wall else None,
         'max_speed': max_speed, 'final_kinetic_energy': frame.kinetic_energy,
         'unstable': unstable, 'steps_redone': redone, 'notices': notices,
@@ -319,7 +321,7 @@ def _main(argv):
         json.dump(summary, f, indent=2)
     print(f"{summary['name']}: {summary['particles']} particles, {summary['steps']} steps "
           f"({summary['simulated_seconds']:.3f} s simulated) in {summary['wall_seconds']:.1f} s wall "
-          f"+ {summary['warm_up_seconds']:.1f} s JIT warm-up")
+          f"+ {summary['warm_up_seconds']:.1f} s JIT warm-up + {summary['prepare_seconds']:.1f} s the first step's set-up")
     print(f"  {summary['steps_per_second']:.1f} steps/s = {summary['simulated_seconds_per_wall_second']:.3f} "
           f"simulated s per wall s; max speed {summary['max_speed']:.3f} m/s")
     for hit in summary.get('keyframes', {}).get('reached', []):

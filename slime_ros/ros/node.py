@@ -251,6 +251,7 @@ class SimNode(Node):
         self.sim.control_pairing(self.worker.pair)
         self.tuner = Tuner()
         self.warm_up_seconds = self.sim.warm_up()
+        self.prepare_seconds = self.sim.prepare()  # before the clock: the first step does not start behind
         shapes = self.sim.colliders.describe() if self.sim.colliders is not None else ()
         camera = self.views.camera if self.views is not None else None
         views = view_keys(self.views is not None, camera)  # ~/surface whenever there are views: the rate is live
@@ -294,6 +295,7 @@ class SimNode(Node):
         self.counts = {'accepted': 0, 'rejected': 0}
         self.unstable = None  # the health report that stopped the node
         self.status('started', particles=self.sim.model.count, warm_up_seconds=self.warm_up_seconds,
+                    prepare_seconds=self.prepare_seconds,
                     effects=self.sim.effect_names(), allowed_mesh_roots=self.roots, estimate=self.footprint.summary())
 
     # -- parameters -------------------------------------------------------------------------------
@@ -670,7 +672,8 @@ class SimNode(Node):
         return {'steps': steps, 'simulated_seconds': simulated, 'wall_seconds': wall,
                 'simulated_seconds_per_wall_second': simulated / wall if wall > 0 else None,
                 'particles': self.sim.model.count, 'estimate': self.footprint.summary(),
-                'warm_up_seconds': self.warm_up_seconds, 'first_cloud_seconds': self.first_cloud_seconds,
+                'warm_up_seconds': self.warm_up_seconds, 'prepare_seconds': self.prepare_seconds,
+                'first_cloud_seconds': self.first_cloud_seconds,
                 'steps_by_thread_count': {str(k): v for k, v in sorted(self.tuner.used.items())},
                 'step_seconds': self.seconds['step'], 'views_seconds': self.seconds['views'],
                 'mesh_waits': self.mesh_waits, 'mesh_wait_seconds': self.seconds['mesh_waits'],
@@ -735,7 +738,8 @@ def report(summary, path):
               f"{summary['simulated_seconds']:.3f} s simulated"
               + (f', {rate:.3f} simulated s per wall s' if rate else ''), flush=True)
         print(f"  first cloud {summary['first_cloud_seconds']:.1f} s after the process started "
-              f"(JIT warm-up {summary['warm_up_seconds']:.1f} s of it)", flush=True)
+              f"(JIT warm-up {summary['warm_up_seconds']:.1f} s of it, the first step's set-up "
+              f"{summary['prepare_seconds']:.1f} s)", flush=True)
         busy = summary['step_seconds'] + summary['output_seconds']
         if busy > 0:
             print(f"  solver {summary['step_seconds']:.2f} s, publishing and recording {summary['output_seconds']:.2f} s "

@@ -270,3 +270,36 @@ def test_a_frame_holds_the_state_in_step0_order_and_its_kinetic_energy(rng):
     assert np.allclose(frame.fields['speed'], np.linalg.norm(v.astype(np.float64), axis=1), rtol=1e-6)
     want = 0.5 * (state.mass.astype(np.float64) * (state.v.astype(np.float64) ** 2).sum(axis=1)).sum()
     assert frame.kinetic_energy == pytest.approx(want, rel=1e-12)
+
+
+@BOTH
+def test_prepare_pairs_a_keyframe_due_from_the_start_ahead_of_the_first_step_and_changes_no_frame(
+        integrator, monkeypatch):
+    """sim_node and slime-sim take the first step's set-up (the reorder, the first keyframe's pairing) before
+    their clock starts: the pairing runs in prepare(), none in the steps, and the frames and events are those
+    of a run that did not call it."""
+    from simhelpers import keyframed_ball
+    from solver.keyframes import control
+    from solver.scene import scene_from_dict
+
+    calls = []
+    pair = control.correspond
+    monkeypatch.setattr(control, 'correspond', lambda *a, **k: calls.append(1) or pair(*a, **k))
+    data = keyframed_ball(12)
+    data['time']['integrator'] = integrator
+    runs = {}
+    for prepared in (False, True):
+        sim = Simulation(scene_from_dict(data, source='<test>'))
+        calls.clear()
+        if prepared:
+            assert sim.prepare() > 0.0 and len(calls) == 1 and sim.control.current is not None
+            assert sim.prepare() == 0.0 and len(calls) == 1  # once
+        calls.clear()
+        frames = [sim.step() for _ in range(12)]
+        runs[prepared] = frames, len(calls)
+    (plain, paired_in_step), (ahead, paired_after) = runs[False], runs[True]
+    assert paired_in_step == 1 and paired_after == 0
+    for a, b in zip(plain, ahead):
+        assert np.array_equal(a.positions, b.positions) and np.array_equal(a.velocities, b.velocities)
+        assert [e.fields() for e in a.events] == [e.fields() for e in b.events]
+    assert any(e.kind == 'keyframe_started' for e in ahead[0].events)
