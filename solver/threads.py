@@ -23,6 +23,7 @@ import numba
 
 DRIFT = 2.0  # the best count's running cost over its measured one that calls for measuring again
 OVERHEAD = 0.02  # at most this share of the time goes to trial steps at a slower count
+RECHECK = 16  # steps after a first measurement that kept fewer than all threads before measuring again
 
 
 class Tuner:
@@ -33,7 +34,10 @@ class Tuner:
     `trials` steps at each count in Thue-Morse order (1 2 2 1 for 2, 1 2 2 1 2 1 1 2 for 4), so that a
     cost drifting steadily through the run (the body falls, lands, flows) weighs on both counts alike, and
     is judged by the mean cost per substep. Measuring starts at the second step (the first may pair a
-    keyframe in the step); trials 0: never, always `most`."""
+    keyframe in the step); trials 0: never, always `most`. A first measurement that keeps fewer threads than
+    `most` is taken again RECHECK steps later: beside the trials of a run's first steps a start-up transient
+    (a recording's first writes) can make all threads look slower on a quiet machine, and a 42-step make run
+    then stepped at one thread throughout (1 run in 5, 1.6 times slower)."""
 
     def __init__(self, most=None, every=100, trials=2):
         self.most = most or numba.config.NUMBA_NUM_THREADS
@@ -47,6 +51,7 @@ class Tuner:
         self._trial = None  # the count of the step being taken, if it is a trial
         self._at_best = False  # the step being taken runs at `best` (not a trial, not forced)
         self._expected = self._running = None  # best's measured cost per substep, and a running mean since
+        self._measured = 0  # measurements completed
 
     def _measure(self):
         order = [bin(k).count('1') % 2 for k in range(len(self.counts) * self.trials)]
@@ -92,3 +97,6 @@ class Tuner:
             # the slower the other count, the dearer its trials: measure again less often
             ratio = max(means.values()) / means[self.best]
             self._every = max(self.every, math.ceil(self.trials * (ratio - 1.0) / OVERHEAD))
+            self._measured += 1
+            if self._measured == 1 and self.best != self.most:
+                self._every = min(self._every, RECHECK)

@@ -2,7 +2,7 @@
 import numba
 import pytest
 
-from solver.threads import Tuner
+from solver.threads import RECHECK, Tuner
 
 
 def drive(tuner, cost, steps):
@@ -78,7 +78,22 @@ def test_a_load_that_doubles_the_kept_counts_cost_is_measured_again_at_once(rest
 
 def test_a_far_slower_count_is_tried_less_often(restore_threads):
     """Trials of a count 8 times slower would cost 2 x 7 / 100 = 14% at one measurement per 100 steps: they
-    come at most every 2 x 7 / 0.02 = 700 steps instead (2%)."""
+    come at most every 2 x 7 / 0.02 = 700 steps instead (2%), once the start's check is done."""
     tuner = Tuner(most=2, every=100, trials=2)
-    chosen = drive(tuner, {1: 1.0, 2: 8.0}.get, 1 + 4 + 700 + 4)
-    assert chosen[5:705] == [1] * 700 and chosen[705:] == [1, 2, 2, 1]
+    start = 1 + 4 + RECHECK + 4
+    chosen = drive(tuner, {1: 1.0, 2: 8.0}.get, start + 700 + 4)
+    assert chosen[start:start + 700] == [1] * 700 and chosen[start + 700:] == [1, 2, 2, 1]
+
+
+def test_one_thread_kept_at_the_start_is_measured_again_soon_and_all_again_win_after_a_transient(restore_threads):
+    """Two threads slowed during the first trials only (a start-up transient beside them): one thread is kept
+    for RECHECK steps, then both are measured again and two win; a start that keeps all threads has no
+    early check."""
+    tuner = Tuner(most=2, every=100, trials=2)
+    transient = drive(tuner, {1: 1.0, 2: 3.0}.get, 1 + 4)
+    assert transient[1:] == [1, 2, 2, 1] and tuner.best == 1
+    after = drive(tuner, {1: 1.0, 2: 0.6}.get, RECHECK + 4 + 100)
+    assert after[:RECHECK] == [1] * RECHECK and after[RECHECK:RECHECK + 4] == [1, 2, 2, 1]
+    assert tuner.best == 2 and after[RECHECK + 4:] == [2] * 100
+    quiet = Tuner(most=2, every=100, trials=2)
+    assert drive(quiet, {1: 1.0, 2: 0.6}.get, 1 + 4 + 100)[5:] == [2] * 100
