@@ -8,8 +8,9 @@ memory, and a body spread wider than the table only makes distant cells share
 slots, which costs time, never correctness (a candidate is accepted only from
 the cell it really belongs to). The result is a padded neighbour table (N x K,
 self included) that every effect of a step reads. K grows (doubling) when a
-step finds a particle with more neighbours than it holds, and narrows back once
-the widest row fits in a quarter of it (particles piled up and spread again).
+step finds a particle with more neighbours than it holds, and narrows back to
+the first width (doubled as often as needed) once the widest row fills at most
+NARROW of that narrower width (particles piled up and spread again).
 
 The query works cell by cell: the particles of the 27 cells around a cell are
 copied once into a contiguous per-thread buffer, and every particle of the
@@ -28,7 +29,7 @@ from numba import njit, prange
 from .parts import NEIGHBOUR_MARGIN, Part, lattice_neighbours
 
 CAPACITY = 48  # the neighbour table's first width
-SHRINK = 4  # a widened table narrows once its widest row fits in a quarter of it
+NARROW = 0.75  # a widened table narrows to the first width (doubled) whose NARROW share holds the widest row
 
 
 def table_bits(n):
@@ -313,17 +314,22 @@ class NeighborGrid:
 
     def query(self):
         """The second half of build: each particle's row of the table, grown if too narrow, and narrowed back
-        to the first width that holds the rows once the widest fits in 1/SHRINK of it (a pile-up that widened
-        it is over: the memory goes back, and the margin keeps a width from changing at every query)."""
+        toward the first width once the widest row fills at most NARROW of a narrower one (a pile-up that
+        widened it is over: the memory goes back, the rows are denser in the cache - the default step 3-10%
+        faster after its impact at 49 columns than at 97 - and the margin keeps a width from changing at every
+        query)."""
         most = self._query()
         capacity = self.table.shape[1] - 1
         if most > capacity:
             while capacity < most:
                 capacity *= 2
-        elif capacity > self.capacity and SHRINK * most <= capacity:
-            capacity = self.capacity
-            while capacity < most:
-                capacity *= 2
+        elif capacity > self.capacity:
+            fits = self.capacity
+            while NARROW * fits < most:
+                fits *= 2
+            if fits >= capacity:
+                return
+            capacity = fits
         else:
             return
         self.table = np.empty((self.cells.shape[0], capacity + 1), dtype=np.int32)  # + the scratch column

@@ -46,7 +46,24 @@ def test_a_table_widened_by_a_pile_up_narrows_back_once_the_particles_spread(rng
         widths.append(g.table.shape[1] - 1)
         assert [set(g.neighbors_of(i).tolist()) for i in range(400)] == brute_force(x, 0.05)
     rest = int(g.counts.max())
-    assert widths == [8 if rest <= 8 else 16, 64, widths[0], 64, widths[0]] and rest * 4 <= 64
+    narrowed = 8 if rest <= 6 else 16  # the first width (8), doubled until 3/4 of it holds the widest row
+    assert widths == [8 if rest <= 8 else 16, 64, narrowed, 64, narrowed]
+
+
+def test_a_widened_table_keeps_its_width_while_its_widest_row_fills_over_three_quarters_of_a_narrower_one():
+    """The margin that keeps a width from changing at every query: widened to 16 by 9 neighbours, it stays at 16
+    while the widest row holds 7 (over 3/4 of 8) and narrows to 8 at 6."""
+    g = NeighborGrid(40, 0.05, capacity=8)
+
+    def line(k):  # k points 1 cm apart (the middle one sees all k), the rest far from each other
+        return np.array([[0.01 * i, 0.0, 0.0] for i in range(k)] + [[1.0 + 0.2 * i, 0.0, 0.0] for i in range(40 - k)],
+                        dtype=np.float32)
+    widths = []
+    for k in (9, 7, 6, 9):
+        g.build(line(k))
+        assert int(g.counts.max()) == k
+        widths.append(g.table.shape[1] - 1)
+    assert widths == [16, 16, 8, 16]
 
 
 def test_coincident_points_and_a_lattice_with_points_on_cell_faces():
