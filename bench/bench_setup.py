@@ -28,6 +28,7 @@ ROOT = os.path.dirname(HERE)
 sys.path[:0] = [HERE]
 
 import table  # noqa: E402
+from busy import beside  # noqa: E402
 from bench_footprint import scene_at  # noqa: E402  (the default scene at about `count` particles)
 
 WARM_UP_SPACING = 0.01  # the default scene's: where any tree's warm-up works
@@ -113,15 +114,10 @@ def main(argv=None):
         for tree in args.trees:
             child(tree, scene, 1)  # untimed: fills the tree's numba cache
         for load in args.loads:
-            busy = subprocess.Popen(['yes'], stdout=subprocess.DEVNULL) if load == 'busy' else None
-            try:
+            with beside(load):
                 for repeat in range(args.repeats):
                     for tree in args.trees:
                         rows.append({'tree': tree, 'load': load, 'repeat': repeat, **child(tree, scene, args.steps)})
-            finally:
-                if busy is not None:
-                    busy.kill()
-                    busy.wait()
     table.write_csv(rows, args.csv)
     report(rows, args.trees, args.loads)
     return 0

@@ -17,3 +17,8 @@ def busy_processes(n, command=SPIN):
         for p in procs:
             p.kill()
             p.wait()
+
+
+def beside(load):
+    """The block run beside one `yes > /dev/null` for load 'busy', alone for 'quiet'."""
+    return busy_processes(1 if load == 'busy' else 0, ('yes',))
