@@ -13,9 +13,10 @@ followed within a few steps, one that leaves within `every` or so.
 
 The OpenMP wait policy is left as libgomp has it: limiting the spin
 (GOMP_SPINCOUNT=3000) or making threads sleep at once
-(OMP_WAIT_POLICY=PASSIVE) cost a quiet step up to 19% (PASSIVE 36-121%),
-and beside a busy process two threads stayed slower than one at every size
-but one (bench/bench_threads.py; the figures are in docs/performance.md).
+(OMP_WAIT_POLICY=PASSIVE) made a quiet step no consistently faster (the spin
+limit from 32% faster to 19% slower over two runs, PASSIVE 7-121% slower), and beside a busy
+process two threads stayed slower than one at every size but one
+(bench/bench_threads.py; the figures are in docs/performance.md).
 """
 import math
 
