@@ -317,7 +317,7 @@ class Simulation:
 
     def prepare(self):
         """Take the first step's set-up before it: the particles reordered and a keyframe due from the start
-        paired with the body (0.65 s at 10k), so that a run whose clock starts at its first step (sim_node's
+        paired with the body (about half a second at 10k), so that a run whose clock starts at its first step (sim_node's
         real-time factor, the rates it reports) does not begin that far behind. The frames are those of a run
         that did not call it. Returns seconds (0 once the run has started)."""
         if self.state.step > 0 or self._reordered_at == 0:

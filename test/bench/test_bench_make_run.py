@@ -13,9 +13,18 @@ from busy import beside  # noqa: E402
 
 
 def children_named(name):
-    """Our child processes running `name`."""
-    run = subprocess.run(['pgrep', '-P', str(os.getpid()), '-x', name], capture_output=True, text=True)
-    return run.stdout.split()
+    """Our living child processes running `name` (from /proc: no procps needed)."""
+    found = []
+    for entry in filter(str.isdigit, os.listdir('/proc')):
+        try:
+            with open(f'/proc/{entry}/stat', encoding='utf-8') as f:
+                stat = f.read()
+        except (FileNotFoundError, ProcessLookupError):  # it ended while we looked
+            continue
+        comm, rest = stat[stat.index('(') + 1:stat.rindex(')')], stat[stat.rindex(')') + 2:].split()
+        if comm == name and int(rest[1]) == os.getpid() and rest[0] != 'Z':
+            found.append(entry)
+    return found
 
 
 def test_the_busy_load_is_one_yes_for_the_block_and_none_after_it():
