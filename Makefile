@@ -81,6 +81,7 @@ bench: $(VENV)/.kernels
 	$(VENV)/bin/python bench/bench_colliders.py
 	$(VENV)/bin/python bench/bench_surface.py
 	$(VENV)/bin/python bench/study.py
+	$(VENV)/bin/python bench/material_study.py
 	$(VENV)/bin/python bench/bench_footprint.py --cold
 
 clean:

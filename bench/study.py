@@ -44,12 +44,12 @@ REFERENCE = {'spacing': 0.0079, 'substeps': 4}  # the finest resolution and time
 QUICK = {'integrator': ['explicit', 'sweeps'], 'spacing': [0.02, 0.016], 'method': ['direct', 'reference']}
 
 
-def points(sweep):
-    """The sweep's settings, one factor changed at a time, each setting once."""
+def points(sweep, defaults=DEFAULTS):
+    """The sweep's settings, one factor of `defaults` changed at a time, each setting once."""
     seen, out = set(), []
     for factor, values in sweep.items():
         for value in values:
-            setting = {**DEFAULTS, factor: value}
+            setting = {**defaults, factor: value}
             key = tuple(sorted(setting.items()))
             if key not in seen:
                 seen.add(key)
