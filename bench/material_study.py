@@ -46,6 +46,7 @@ QUICK_FACTORS = {'integrator': ['explicit', 'sweeps'], 'sweeps': [2, 4]}
 CONVERGED = {'refine': 4, 'spacing': 0.0079}  # the explicit reference's; quick: at the default's spacing
 DROP_SECONDS, KEYED_SECONDS, SETTLE_SECONDS = 1.2, 0.8, 0.3
 HEIGHTS = ('squash', 'spring_back', 'settle')
+WARMED = set()  # (integrator, keyframed) of the scenes warmed up in this process
 ERRORS = ('squash_error', 'spring_back_error', 'settle_error', 'shape_at_rest', 'density_error', 'kinetic_energy',
           'keyframe_shape', 'after_keyframe_shape')
 
@@ -116,7 +117,10 @@ def run_scene(data, seconds, at=()):
     from solver.scene import scene_from_dict
     from solver.simulation import Simulation
     sim = Simulation(scene_from_dict(data, source='<material study>', base_dir=ROOT))
-    sim.warm_up()
+    kind = (sim.scene.time.integrator, bool(sim.scene.keyframes))
+    if kind not in WARMED:  # the kernels load once a process: each kind of scene is warmed up once
+        sim.warm_up()
+        WARMED.add(kind)
     sim.prepare()
     steps = int(round(seconds / sim.dt))
     marks = {int(round(a / sim.dt)) for a in at}

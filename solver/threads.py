@@ -52,7 +52,6 @@ class Tuner:
         self._trial = None  # the count of the step being taken, if it is a trial
         self._at_best = False  # the step being taken runs at `best` (not a trial, not forced)
         self._expected = self._running = None  # best's measured cost per substep, and a running mean since
-        self._measured = 0  # measurements completed
 
     def _measure(self):
         order = [bin(k).count('1') % 2 for k in range(len(self.counts) * self.trials)]
@@ -92,12 +91,12 @@ class Tuner:
             return
         self._costs[self._trial].append(cost)
         if not self._plan:  # the measurement is complete
+            first = self._expected is None
             means = {c: sum(v) / len(v) for c, v in self._costs.items() if v}
             self.best = min(means, key=means.get)
             self._expected, self._running = means[self.best], None
             # the slower the other count, the dearer its trials: measure again less often
             ratio = max(means.values()) / means[self.best]
             self._every = max(self.every, math.ceil(self.trials * (ratio - 1.0) / OVERHEAD))
-            self._measured += 1
-            if self._measured == 1 and self.best != self.most:
+            if first and self.best != self.most:
                 self._every = min(self._every, RECHECK)
