@@ -41,8 +41,9 @@ DEFAULT_SCENE = os.path.join(ROOT, 'config/scenes/default.yaml')
 EXPLICIT_SCENE = os.path.join(ROOT, 'config/scenes/default_explicit.yaml')
 FACTORS = {'integrator': ['explicit', 'sweeps'], 'substeps': [1, 2, 4], 'sweeps': [2, 4, 8],
            'rotation_iterations': [1, 3, 8], 'spacing': [0.0126, 0.01, 0.0079], 'dt': (0.5, 1.0, 2.0),
-           'sound_speed': [1.5, 3.0, 6.0], 'cluster_radius': [1.5, 1.8, 2.5], 'liveliness': [0.0, 0.5, 1.0]}
-QUICK_FACTORS = {'integrator': ['explicit', 'sweeps'], 'sweeps': [2, 4]}
+           'sound_speed': [1.5, 3.0, 6.0], 'cluster_radius': [1.5, 1.8, 2.5], 'liveliness': [0.0, 0.5, 1.0],
+           'quality': ['fast', 'default', 'accurate']}
+QUICK_FACTORS = {'integrator': ['explicit', 'sweeps'], 'sweeps': [2, 4], 'quality': ['fast', 'default']}
 CONVERGED = {'refine': 4, 'spacing': 0.0079}  # the explicit reference's; quick: at the default's spacing
 DROP_SECONDS, KEYED_SECONDS, SETTLE_SECONDS = 1.2, 0.8, 0.3
 HEIGHTS = ('squash', 'spring_back', 'settle')
@@ -52,7 +53,9 @@ ERRORS = ('squash_error', 'spring_back_error', 'settle_error', 'shape_at_rest', 
 
 
 def base_scenes(quick):
-    """The default scene and the explicit reference's, as mappings (mesh paths made absolute)."""
+    """The default scene (its quality preset's keys spelt out), the explicit reference's, and the default as
+    its file gives it (for the quality points), as mappings (mesh paths made absolute)."""
+    from solver import quality
     from solver.schema import read_yaml
     out = []
     for path in (DEFAULT_SCENE, EXPLICIT_SCENE):
@@ -63,7 +66,7 @@ def base_scenes(quick):
             data['bodies'][0].update(radius=0.04, center=[0.0, 0.0, 0.1])
             data['keyframes'][0].update(time=0.2, fit_volume=True, position=[0.0, 0.0, 0.02])
         out.append(data)
-    return out
+    return [quality.apply(out[0], DEFAULT_SCENE), out[1], out[0]]
 
 
 def default_setting(data):
@@ -72,7 +75,7 @@ def default_setting(data):
     return {'integrator': t['integrator'], 'substeps': t['substeps'], 'sweeps': t.get('sweeps', 4),
             'rotation_iterations': sm.get('rotation_iterations', 3), 'spacing': data['spacing'], 'dt': t['dt'],
             'sound_speed': sph['sound_speed'], 'cluster_radius': sm['cluster_radius'],
-            'liveliness': data['control']['liveliness']}
+            'liveliness': data['control']['liveliness'], 'quality': data['quality']}
 
 
 def points(factors, default):
@@ -85,10 +88,17 @@ def points(factors, default):
 
 def scene_data(setting, default, bases, offset, converged=None):
     """The default scene (a mapping) at `setting`, its ball moved by `offset` (m); with `converged` (a
-    spacing) the converged run instead: the explicit reference at CONVERGED's refinement, that spacing."""
+    spacing) the converged run instead: the explicit reference at CONVERGED's refinement, that spacing. A
+    quality point is the default scene's file with its `quality` changed: what a user gets."""
+    from solver import quality
     data, explicit = copy.deepcopy(bases[0]), bases[1]
+    data.pop('quality')
     t = data['time']
-    if setting['integrator'] == 'explicit' or converged is not None:
+    if setting['quality'] != default['quality'] and converged is None:
+        data = quality.apply({**copy.deepcopy(bases[2]), 'quality': setting['quality']})
+        del data['quality']
+        t = data['time']
+    elif setting['integrator'] == 'explicit' or converged is not None:
         data['time'] = copy.deepcopy(explicit['time'])
         data['control'] = {**copy.deepcopy(explicit['control']), 'liveliness': setting['liveliness']}
         t = data['time']
@@ -102,7 +112,8 @@ def scene_data(setting, default, bases, offset, converged=None):
         limits = t.setdefault('adaptive', {})
         limits.update(cfl=0.4 / k, force=0.25 / k, sound=0.4 / k, max_substeps=64 * k)
         t['substeps'] = k
-    data['spacing'] = setting['spacing'] if converged is None else converged
+    if converged is not None or setting['quality'] == default['quality']:  # a preset keeps its own
+        data['spacing'] = setting['spacing'] if converged is None else converged
     sm, sph = data['effects']['shape_matching'], data['effects']['sph']
     sm['rotation_iterations'], sm['cluster_radius'] = setting['rotation_iterations'], setting['cluster_radius']
     sph['sound_speed'] = setting['sound_speed']
@@ -195,15 +206,25 @@ def summarise(runs, labels):
 
 
 def frontier(rows, cost='ms_per_sixtieth', error='material_error'):
-    """Indices of the rows no other row beats on both cost and error, cheapest first."""
+    """Indices of the frontier, cheapest first: the rows no other row beats on both cost and error, less each
+    one whose error is not below the last one kept by more than the larger of the two's spread over starts
+    (`{error}_spread`, 0 if absent): a step along it is a difference the jittered starts do not make alone."""
     idx = [i for i, r in enumerate(rows) if not any(
         o[cost] <= r[cost] and o[error] <= r[error] and (o[cost] < r[cost] or o[error] < r[error]) for o in rows)]
-    return sorted(idx, key=lambda i: rows[i][cost])
+    kept = []
+    for i in sorted(idx, key=lambda i: (rows[i][cost], rows[i][error])):
+        spread = lambda r: r.get(f'{error}_spread', 0.0)  # noqa: E731
+        if not kept or rows[kept[-1]][error] - rows[i][error] > max(spread(rows[kept[-1]]), spread(rows[i])):
+            kept.append(i)
+    return kept
 
 
 def plot(rows, out):
+    """Error against cost, each point labelled (the labels staggered along the cost axis), its spread over
+    starts as a bar, a frontier per integrator, the default and the quality presets marked."""
     plt = table.pyplot()
-    fig, axes = plt.subplots(1, 2, figsize=(13, 5.5))
+    fig, axes = plt.subplots(1, 2, figsize=(14, 6))
+    offsets = [(4, 4), (4, -10), (-6, 10), (-6, -16)]
     for ax, error, title in ((axes[0], 'material_error', "the drop: worst of squash, spring-back, settle (relative)"),
                              (axes[1], 'keyframe_shape', 'the keyframed run: shape at the keyframe (spacings)')):
         for integrator, style in (('sweeps', 's'), ('explicit', 'o')):
@@ -214,14 +235,18 @@ def plot(rows, out):
                                yerr=[r[f'{error}_spread'] / 2 for r in sel], fmt=style, label=integrator, alpha=0.8)
             front = [sel[i] for i in frontier(sel, error=error)]
             ax.plot([r['ms_per_sixtieth'] for r in front], [r[error] for r in front], '-', alpha=0.5,
-                    color=bars[0].get_color())
-            for r in sel:
-                ax.annotate(r['point'], (r['ms_per_sixtieth'], r[error]), fontsize=6, xytext=(3, 3),
-                            textcoords='offset points')
-        for r in rows:
+                    color=bars[0].get_color(), label=f'{integrator} frontier (steps larger than the spread)')
+        shown = sorted((r for r in rows if not math.isnan(r[error])), key=lambda r: r['ms_per_sixtieth'])
+        for k, r in enumerate(shown):
+            ax.annotate(r['point'], (r['ms_per_sixtieth'], r[error]), fontsize=6, xytext=offsets[k % len(offsets)],
+                        textcoords='offset points', ha='left' if offsets[k % len(offsets)][0] > 0 else 'right')
+        for r in shown:
             if r['point'] == 'default':
                 ax.plot(r['ms_per_sixtieth'], r[error], '*', markersize=16, color='gold', markeredgecolor='k',
-                        label='the default')
+                        label='the default (quality default)')
+            elif r['factor'] == 'quality':
+                ax.plot(r['ms_per_sixtieth'], r[error], 'D', markersize=10, fillstyle='none', color='k',
+                        label=r['point'])
         ax.axvline(1e3 / 60.0, color='grey', linestyle=':', label='real time (16.7 ms)')
         ax.set(xscale='log', xlabel="wall ms per 1/60 s simulated, at the point's particle count", ylabel=error,
                title=title)
@@ -240,6 +265,11 @@ def report(rows):
               f"{100 * r['spring_back_error']:8.1f}%{100 * r['settle_error']:8.1f}%{r['shape_at_rest']:9.2f}"
               f"{r['keyframe_shape']:9.2f}{r['after_keyframe_shape']:9.2f}{r['starts']:7d}  "
               f"{100 * r['material_error_spread']:.1f}%")
+    for integrator in ('sweeps', 'explicit'):
+        sel = [r for r in rows if r['integrator'] == integrator]
+        print(f'frontier, {integrator}: ' + ' -> '.join(
+            f"{sel[i]['point']} ({sel[i]['ms_per_sixtieth']:.1f} ms, {100 * sel[i]['material_error']:.1f}%)"
+            for i in frontier(sel)))
 
 
 def label(factor, setting):
@@ -265,6 +295,7 @@ def main(argv=None):
         with open(args.from_csv, newline='') as f:
             runs = [{k: number(v) for k, v in r.items()} for r in csv.DictReader(f)]
         return finish(runs, args.out)
+    from solver.scene import TIME
     bases = base_scenes(args.quick)
     default = default_setting(bases[0])
     pts = points(QUICK_FACTORS if args.quick else FACTORS, default)
@@ -280,9 +311,12 @@ def main(argv=None):
         print(f"start {j}: converged runs, {ref['particles']} and {same['particles']} particles, "
               f"{ref['ms_per_step']:.0f} and {same['ms_per_step']:.0f} ms a step", flush=True)
         for factor, setting in pts:
-            row, shapes = measure(scene_data(setting, default, bases, offset), args.quick)
-            row = {'point': label(factor, setting), 'factor': factor, 'start': j, **setting, **row}
-            on_lattice = same_shapes if setting['spacing'] == default['spacing'] else None
+            data = scene_data(setting, default, bases, offset)
+            row, shapes = measure(data, args.quick)
+            stepped = {k: data['time'].get(k, TIME.keys[k].default) for k in ('integrator', 'substeps', 'sweeps')}
+            row = {'point': label(factor, setting), 'factor': factor, 'start': j, **setting, **stepped,
+                   'spacing': data['spacing'], **row}  # a preset's own stepping and spacing
+            on_lattice = same_shapes if data['spacing'] == default['spacing'] else None
             row.update(errors(row, shapes, ref, on_lattice, default['spacing']))
             runs.append(row)
             print(f"  {row['point']:24s} squash {100 * row['squash_error']:5.1f}%  spring-back "

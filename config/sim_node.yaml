@@ -4,6 +4,10 @@ slime_sim:
   ros__parameters:
     # Scene file (YAML) to simulate. Read-only. Default: the installed config/scenes/default.yaml.
     scene: config/scenes/default.yaml
+    # The scene's quality preset in place of its own `quality` key: fast, default or accurate (the
+    # time keys and control gains the scene leaves out; docs/performance.md gives each one's error and
+    # cost); '' = the scene's. Read-only.
+    quality: ''
     # PointCloud2 topic of the slime. Read-only.
     topic: points
     # visualization_msgs/Marker topic keyframes arrive on (reliable, transient_local). Read-only.

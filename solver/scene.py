@@ -7,7 +7,7 @@ choices."""
 import os
 from dataclasses import dataclass
 
-from . import blend
+from . import blend, quality
 from . import effects as effect_registry
 from .keyframes.keyframe import CONTROL, KEYFRAME, Keyframe, KeyframeError, check_method
 from .keyframes.keyframe import RETIRED as CONTROL_RETIRED
@@ -67,6 +67,10 @@ TIME = Section('time stepping', {
 
 TOP = Section('a scene', {
     'name': Field('str', 'a short title, shown in summaries', 'scene'),
+    'quality': Field('choice', 'a preset of the time keys and the control\'s gains from the cost and accuracy '
+                     'frontier (docs/performance.md): fast, default (config/scenes/default.yaml\'s) or accurate '
+                     '(the explicit reference); it fills in the keys the scene leaves out (null: the time keys '
+                     'as given)', None, choices=tuple(quality.PRESETS), nullable=True),
     'spacing': Field('float', 'particle spacing d of the lattice, m', low=0.0, open_low=True,
                      tested=(0.006, 0.015)),
     'density': Field('float', 'rest density rho0, kg/m^3', 1000.0, low=0.0, open_low=True, tested=(500.0, 2000.0)),
@@ -104,6 +108,7 @@ class Scene:
     guard: Params = None  # None: the health check's defaults
     surface: Params = None  # None: no surface is reconstructed (unless a camera needs one)
     camera: Params = None  # None: no depth camera
+    quality: str = None  # the preset its time and control keys were filled from (None: as given)
 
 
 def _check_body(data, source, where):
@@ -179,7 +184,7 @@ def scene_from_dict(data, source='<dict>', base_dir='.'):
     """Validate a scene given as a mapping (what the YAML file holds)."""
     if not isinstance(data, dict):
         raise SceneError(f'{source}: expected a mapping of scene keys, got {type(data).__name__}')
-    top = dict(data)
+    top = dict(quality.apply(data, source))
     bodies = top.pop('bodies', None)
     effects = top.pop('effects', None)
     unknown = [k for k in top if k not in TOP.keys]
@@ -203,11 +208,14 @@ def scene_from_dict(data, source='<dict>', base_dir='.'):
         bodies=[_check_body(b, source, f'bodies[{k}]') for k, b in enumerate(bodies)],
         time=checked.time, effects=checked_effects, source=source, base_dir=base_dir,
         keyframes=keyframes, control=checked.control, guard=checked.guard, surface=checked.surface,
-        camera=checked.camera,
+        camera=checked.camera, quality=checked.quality,
     )
 
 
-def load_scene(path):
-    """Read and validate a scene file."""
-    return scene_from_dict(read_yaml(path, 'scene file', 'config/scenes/'), source=path,
+def load_scene(path, quality_preset=None):
+    """Read and validate a scene file, at `quality_preset` in place of its own quality (None: its own)."""
+    data = read_yaml(path, 'scene file', 'config/scenes/')
+    if quality_preset is not None and isinstance(data, dict):
+        data = {**data, 'quality': quality_preset}
+    return scene_from_dict(data, source=path,
                            base_dir=os.path.dirname(os.path.abspath(path)))

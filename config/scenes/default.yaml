@@ -3,12 +3,15 @@
 # figure 4). Method (ii): the shape-matching reference moves toward the star,
 # and (control.arrival: on_time, the default) the body is steered in its last
 # 0.175 s to arrive on time with its own motion (control.liveliness 0.5), and
-# held there. Stepped by the large-step integrator (two substeps per 1/60 s);
+# held there. Stepped at quality: default (solver/quality.py: the large-step
+# integrator, two substeps per 1/60 s; fast and accurate are the other presets,
+# docs/performance.md gives each one's error and cost);
 # default_explicit.yaml is the same slime on the explicit reference
 # integrator, which every accuracy figure is measured against, arriving
 # exactly and at rest (liveliness 0, as the accuracy figures were taken).
 name: slime to star
 spacing: 0.01
+quality: default  # time.integrator sweeps, substeps 2, adaptive cfl 1.0; control pose_time 0.017, shape_time 0.0058
 density: 1000.0
 alpha: 0.2
 bodies:
@@ -18,9 +21,6 @@ bodies:
 time:
   dt: 0.0166667   # 1/60 s: what the node publishes
   steps: 42       # 0.7 s
-  integrator: sweeps  # the damping, gravity, SPH and the walls taken together in time.sweeps passes per substep
-  substeps: 2     # of 8.3 ms, more while a particle would move over a spacing in one (the fall, the impact);
-  adaptive: {cfl: 1.0, force: null, sound: null}  # the explicit reference needs about 10 (SPH's sound limit)
 effects:
   gravity: {}
   sph: {sound_speed: 3.0, viscosity_rate: 52.6803}
@@ -39,7 +39,3 @@ control:
   # 0: arrive exactly and at rest; 1: equation 4 alone. 0.5 keeps the fall, the squash and the wobble (motion
   # kept 0.84 and jiggle 0.62 of the free body's on this star) and still arrives within 0.25 spacings
   liveliness: 0.5
-  # the control corrects once per substep and the physics pushes back within it: at 2 substeps it pulls
-  # harder than the explicit reference's 0.0189824 and 0.01 s so that the body arrives and holds as that does
-  pose_time: 0.017
-  shape_time: 0.0058

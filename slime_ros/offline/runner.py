@@ -46,6 +46,7 @@ from solver import footprint
 from solver.footprint import parse_bytes
 from solver.health import UnstableError, describe
 from solver.keyframes.keyframe import KeyframeError
+from solver.quality import PRESETS
 from solver.scene import SceneError, load_scene
 from solver.simulation import Simulation
 from solver.threads import Tuner
@@ -54,6 +55,9 @@ from solver.threads import Tuner
 def parse_args(argv):
     p = argparse.ArgumentParser(prog='slime-sim', description=__doc__.splitlines()[0])
     p.add_argument('scene', help='scene file (YAML), e.g. config/scenes/default.yaml')
+    p.add_argument('--quality', choices=tuple(PRESETS),
+                   help="the scene's quality preset in place of its own (the time keys and control gains the scene "
+                        'leaves out; docs/performance.md gives their error and cost)')
     p.add_argument('--steps', type=int, help="steps to run (default: the scene's time.steps)")
     p.add_argument('--out', default='runs/latest', help='output directory (default: runs/latest)')
     p.add_argument('--summary-json', help='where to write the summary (default: OUT/summary.json)')
@@ -220,7 +224,8 @@ def run(sim, steps, save_every, progress=True, on_frame=None, tune_threads=True,
     wall = time.perf_counter() - start
     done = frame.step
     summary = {
-        'scene': scene.source, 'name': scene.name, 'particles': sim.model.count,
+        'scene': scene.source, 'name': scene.name, 'quality': scene.quality,
+        'integrator': scene.time.integrator, 'particles': sim.model.count,
         'effects': sim.effect_names(), 'steps': done, 'dt': sim.dt, 'simulated_seconds': frame.time,
         'wall_seconds': wall, 'warm_up_seconds': warm,
         'prepare_seconds': prepared, 'steps_per_second': done / wall if wall else None,
@@ -264,7 +269,7 @@ def main(argv=None):
 def _main(argv):
     args = parse_args(sys.argv[1:] if argv is None else argv)
     try:
-        scene = load_scene(args.scene)
+        scene = load_scene(args.scene, args.quality)
     except SceneError as exc:
         print(f'slime-sim: {exc}', file=sys.stderr)
         return 2

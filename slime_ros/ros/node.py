@@ -63,6 +63,7 @@ from solver.health import UnstableError
 from solver.keyframes import deadline
 from solver.keyframes.keyframe import CONTROL, KeyframeError, check, passed
 from solver.keyframes.worker import TICK, WAIT_FACTOR, MeshWorker, stat_fields
+from solver.quality import PRESETS
 from solver.scene import TOP, SceneError, load_scene
 from solver.schema import check_field
 from solver.simulation import Simulation
@@ -135,6 +136,8 @@ def parameters():
     d = _describe
     return [
         ('scene', default_config('scenes', 'default.yaml'), d('scene file (YAML)', read_only=True)),
+        ('quality', '', d(f"the scene's quality preset in place of its own: {', '.join(PRESETS)} ('' = the "
+                          "scene's)", read_only=True)),
         ('topic', 'points', d('PointCloud2 topic of the slime', read_only=True)),
         ('keyframe_topic', 'keyframes', d('Marker topic keyframes arrive on', read_only=True)),
         ('frame_id', 'world', d('frame_id of everything published')),
@@ -220,7 +223,7 @@ class SimNode(Node):
         name, kind, qos = TOPICS['status']  # before the build: its long parts are told on it (setup_status)
         self.status_publisher = self.create_publisher(message_class(kind), name, qos)
         try:
-            scene = load_scene(self.get_parameter('scene').value)
+            scene = load_scene(self.get_parameter('scene').value, self.get_parameter('quality').value or None)
             self.footprint = self._estimate(scene)
             self.sim = Simulation(scene, StatusProgress(self.status_publisher))
             self.views = self._views(scene, self.get_parameter('surface_rate').value,
@@ -295,8 +298,8 @@ class SimNode(Node):
         self.counts = {'accepted': 0, 'rejected': 0}
         self.unstable = None  # the health report that stopped the node
         self.status('started', particles=self.sim.model.count, warm_up_seconds=self.warm_up_seconds,
-                    prepare_seconds=self.prepare_seconds,
-                    effects=self.sim.effect_names(), allowed_mesh_roots=self.roots, estimate=self.footprint.summary())
+                    prepare_seconds=self.prepare_seconds, quality=self.sim.scene.quality,
+                    integrator=self.sim.scene.time.integrator, effects=self.sim.effect_names(), allowed_mesh_roots=self.roots, estimate=self.footprint.summary())
 
     # -- parameters -------------------------------------------------------------------------------
     def _estimate(self, scene):

@@ -5,6 +5,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 import yaml
 
 from slime_ros.offline import runner
@@ -53,6 +54,22 @@ def test_bad_scene_exits_2_with_the_reason(tmp_path, capsys):
     bad = dict(SMALL, spacng=0.01)
     assert runner.main([write_scene(tmp_path, bad), '--no-progress']) == 2
     assert 'spacng: unknown key' in capsys.readouterr().err
+
+
+def test_the_quality_option_replaces_the_scenes_preset_and_the_summary_names_it(tmp_path):
+    """--quality accurate on a scene at quality fast: the explicit integrator at the scene's own spacing (fast's
+    coarser sampling gone: fewer particles at fast)."""
+    scene = write_scene(tmp_path, dict(SMALL, quality='fast', time={'steps': 4, 'dt': 0.002}))
+    counts = {}
+    for option in ([], ['--quality', 'accurate']):
+        out = tmp_path / ('o' + ''.join(option))
+        assert runner.main([scene, '--out', str(out), '--no-progress', *option]) == 0
+        summary = json.loads((out / 'summary.json').read_text())
+        counts[summary['quality']] = summary['particles']
+        assert summary['integrator'] == ('explicit' if option else 'sweeps')
+    assert set(counts) == {'fast', 'accurate'} and counts['fast'] < 0.7 * counts['accurate']
+    with pytest.raises(SystemExit):
+        runner.main([scene, '--quality', 'best'])  # argparse: names the choices
 
 
 def test_a_failed_health_check_stops_the_run_and_exits_1_with_the_report(tmp_path, capsys, monkeypatch):

@@ -145,6 +145,13 @@ def test_bad_scene_exits_2_with_the_reason(tmp_path):
     assert out.returncode == 2 and 'spacng: unknown key' in out.stderr and 'Traceback' not in out.stderr
 
 
+def test_an_unknown_quality_preset_exits_2_naming_the_presets():
+    out = subprocess.run([sys.executable, '-m', 'slime_ros.ros.sim_node', '--ros-args', '-p', 'quality:=best'],
+                         capture_output=True, text=True, timeout=60)
+    assert out.returncode == 2 and 'Traceback' not in out.stderr
+    assert "quality: 'best' is not one of: fast, default, accurate" in out.stderr, out.stderr
+
+
 def test_executable_is_where_ros2_run_looks_after_pip_install(tmp_path):
     prefix = tmp_path / 'prefix'
     subprocess.run([sys.executable, '-m', 'pip', 'install', '--quiet', '--no-deps', '--no-build-isolation',
