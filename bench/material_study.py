@@ -248,8 +248,8 @@ def plot(rows, out):
                 ax.plot(r['ms_per_sixtieth'], r[error], 'D', markersize=10, fillstyle='none', color='k',
                         label=r['point'])
         ax.axvline(1e3 / 60.0, color='grey', linestyle=':', label='real time (16.7 ms)')
-        ax.set(xscale='log', xlabel="wall ms per 1/60 s simulated, at the point's particle count", ylabel=error,
-               title=title)
+        ax.set(xscale='log', yscale='log', xlabel="wall ms per 1/60 s simulated, at the point's particle count",
+               ylabel=error, title=title)
         ax.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(os.path.join(out, 'material.png'), dpi=90)

@@ -69,8 +69,8 @@ TOP = Section('a scene', {
     'name': Field('str', 'a short title, shown in summaries', 'scene'),
     'quality': Field('choice', 'a preset of the time keys and the control\'s gains from the cost and accuracy '
                      'frontier (docs/performance.md): fast, default (config/scenes/default.yaml\'s) or accurate '
-                     '(the explicit reference); it fills in the keys the scene leaves out (null: the time keys '
-                     'as given)', None, choices=tuple(quality.PRESETS), nullable=True),
+                     '(the explicit reference); it fills in the time and control keys the scene leaves out, and '
+                     'fast samples the bodies 2^(1/3) times coarser than spacing (null: the keys as given)', None, choices=tuple(quality.PRESETS), nullable=True),
     'spacing': Field('float', 'particle spacing d of the lattice, m', low=0.0, open_low=True,
                      tested=(0.006, 0.015)),
     'density': Field('float', 'rest density rho0, kg/m^3', 1000.0, low=0.0, open_low=True, tested=(500.0, 2000.0)),

@@ -57,7 +57,7 @@ def parse_args(argv):
     p.add_argument('scene', help='scene file (YAML), e.g. config/scenes/default.yaml')
     p.add_argument('--quality', choices=tuple(PRESETS),
                    help="the scene's quality preset in place of its own (the time keys and control gains the scene "
-                        'leaves out; docs/performance.md gives their error and cost)')
+                        'leaves out; fast: half the particles; docs/performance.md gives their error and cost)')
     p.add_argument('--steps', type=int, help="steps to run (default: the scene's time.steps)")
     p.add_argument('--out', default='runs/latest', help='output directory (default: runs/latest)')
     p.add_argument('--summary-json', help='where to write the summary (default: OUT/summary.json)')

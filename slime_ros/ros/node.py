@@ -299,7 +299,8 @@ class SimNode(Node):
         self.unstable = None  # the health report that stopped the node
         self.status('started', particles=self.sim.model.count, warm_up_seconds=self.warm_up_seconds,
                     prepare_seconds=self.prepare_seconds, quality=self.sim.scene.quality,
-                    integrator=self.sim.scene.time.integrator, effects=self.sim.effect_names(), allowed_mesh_roots=self.roots, estimate=self.footprint.summary())
+                    integrator=self.sim.scene.time.integrator, effects=self.sim.effect_names(),
+                    allowed_mesh_roots=self.roots, estimate=self.footprint.summary())
 
     # -- parameters -------------------------------------------------------------------------------
     def _estimate(self, scene):
