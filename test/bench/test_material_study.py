@@ -96,7 +96,9 @@ def test_a_quick_study_measures_every_point_against_its_converged_run(tmp_path):
     assert [r['point'] for r in rows] == ['default', 'integrator explicit', 'sweeps 2', 'quality fast']
     for r in rows:
         errors = {k: float(r[k]) for k in study.ERRORS}
-        assert all(math.isfinite(v) and v >= 0.0 for v in errors.values()), r
+        coarser = r['point'] == 'quality fast'  # other particles: no shape to compare, by particle
+        assert all((math.isnan(v) if coarser and 'shape' in k else math.isfinite(v) and v >= 0.0)
+                   for k, v in errors.items()), r
         assert float(r['material_error']) == pytest.approx(max(errors[f'{h}_error'] for h in study.HEIGHTS))
         assert float(r['ms_per_step']) > 0 and float(r['budget']) == pytest.approx(
             float(r['particles']) * 1e3 * float(study.default_setting(study.base_scenes(True)[0])['dt'])

@@ -42,5 +42,5 @@ def test_the_explicit_reference_is_the_default_slime_stepped_and_steered_for_sho
     default, reference = load_scene(SCENES['sweeps']), load_scene(SCENES['explicit'])
     assert (default.time.integrator, default.time.substeps, default.time.adaptive.sound) == ('sweeps', 2, None)
     assert reference.time.integrator == 'explicit' and reference.time.adaptive.sound is not None
-    same = ('time', 'control', 'name', 'source')
+    same = ('time', 'control', 'quality', 'name', 'source')  # the stepping (its preset), the control, the labels
     assert replace(default, **{k: getattr(reference, k) for k in same}) == reference  # the same slime and keyframe

@@ -304,9 +304,10 @@ def test_13_a_collider_teleported_into_the_body_pushes_it_out():
 
 
 def test_13_a_thin_plate_at_2_m_per_s_sweeps_the_body_without_a_particle_crossing_it(integrator, request):
-    if integrator == 'fast':  # a known limit, kept visible: it passes at 10-12 and 14 mm
+    if integrator == 'fast':  # a known limit, kept visible: it passes at 10, 11, 12 and 14 mm
         request.applymarker(pytest.mark.xfail(strict=True, reason='at 12.6 mm (and 15 mm) spacing 2 of 280 particles '
-                                              'end 3 mm behind the 4 mm plate (docs/stability.md, known limits)'))
+                                              "slip under the plate's edge on the floor and stay behind it "
+                                              '(docs/stability.md, known limit)'))
     halves = (0.1, 0.1, 0.002)  # 4 mm thick, 0.4 spacings
     top, worst, frame = collider_run([{'name': 'blade', 'shape': 'box', 'size': [0.2, 0.2, 0.004], 'path': [
         {'time': 0.0, 'position': [-0.1, 0.0, 0.1], 'orientation': TURNED},
