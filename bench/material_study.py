@@ -4,9 +4,10 @@
 
 One factor at a time around config/scenes/default.yaml as it stands (the sweeps integrator, its substeps,
 sweeps and rotation iterations, the spacing, the output step dt with the substep kept, SPH's sound speed,
-the cluster radius, the control's liveliness; `integrator: explicit` takes default_explicit.yaml's time
-and control gains). Each point runs from --jitters starts (the ball's centre moved by up to half a spacing
-each way, which samples another set of particles) two scenes: the drop (the default material without its
+the cluster radius, the control's liveliness, and the scene's file at each `quality` preset;
+`integrator: explicit` takes default_explicit.yaml's time and control gains). Each point runs from
+--jitters starts (the ball's centre moved by up to half a spacing each way, which samples another set of
+particles) two scenes: the drop (the default material without its
 keyframe, DROP_SECONDS) and the keyframed default (to KEYED_SECONDS: the star at 0.5 s, then the hold).
 Each is measured against the converged runs from the same start (the explicit reference at four times
 the substeps its time.adaptive chooses: at the finest spacing the study affords, CONVERGED, for the
@@ -212,8 +213,8 @@ def frontier(rows, cost='ms_per_sixtieth', error='material_error'):
     idx = [i for i, r in enumerate(rows) if not any(
         o[cost] <= r[cost] and o[error] <= r[error] and (o[cost] < r[cost] or o[error] < r[error]) for o in rows)]
     kept = []
+    spread = lambda r: r.get(f'{error}_spread', 0.0)  # noqa: E731
     for i in sorted(idx, key=lambda i: (rows[i][cost], rows[i][error])):
-        spread = lambda r: r.get(f'{error}_spread', 0.0)  # noqa: E731
         if not kept or rows[kept[-1]][error] - rows[i][error] > max(spread(rows[kept[-1]]), spread(rows[i])):
             kept.append(i)
     return kept

@@ -13,7 +13,8 @@ _DEFAULT = {'time': {'integrator': 'sweeps', 'substeps': 2, 'sweeps': 4,
             'control': {'pose_time': 0.017, 'shape_time': 0.0058}}
 PRESETS = {
     # half the particles (the spacing 2^(1/3) times the scene's), the default's stepping: no time setting at
-    # the same particles is 1.5 times cheaper (bench/material_study.py: one substep 1.2 times, settle 25% off)
+    # the same particles is 1.5 times cheaper (docs/performance.md: one substep and two sweeps 1.2 times
+    # cheaper, the settle 25% off); half the particles is about twice as cheap, the squash 18% off
     'fast': {**_DEFAULT, 'spacing_scale': 2.0 ** (1.0 / 3.0)},
     # config/scenes/default.yaml's: two substeps of the large-step integrator, more while a particle would
     # move over a spacing in one
@@ -37,8 +38,9 @@ def _fill(block, preset):
 
 def apply(data, source='<dict>'):
     """The scene mapping `data` with its `quality` preset's keys filled in (the key itself kept, so that the
-    scene says which preset it ran at: apply it once, as scene_from_dict does); `data` unchanged without one. SceneError for an unknown preset, or a
-    scene whose own time.integrator is not its preset's (the preset's substeps and limits are for that one)."""
+    scene says which preset it ran at: apply it once, as scene_from_dict does); `data` unchanged without one.
+    SceneError for an unknown preset, or a scene whose own time.integrator is not its preset's (the preset's
+    substeps and limits are for that one)."""
     quality = data.get('quality') if isinstance(data, dict) else None
     if quality is None:
         return data
@@ -59,4 +61,3 @@ def apply(data, source='<dict>'):
     if 'spacing_scale' in preset and isinstance(spacing, (int, float)) and not isinstance(spacing, bool):
         out['spacing'] = spacing * preset['spacing_scale']
     return out
-

@@ -30,7 +30,6 @@ def stepped(time, integrator):
 @pytest.fixture(autouse=True, params=['explicit', 'sweeps', 'fast'])
 def integrator(request, monkeypatch):
     build = Simulation.__init__
-
     own = {m.name for m in request.node.iter_markers()}
     fast = request.param == 'fast'
     coarser = PRESETS['fast']['spacing_scale'] if fast and 'own_sampling' not in own else 1.0
