@@ -404,10 +404,15 @@ class SimNode(Node):
                              serialize_message(marker), self.outputs.time, LATCHED)
             action, arg = messages.marker_to_request(marker, self.roots, self.sim.dt,
                                                      self.get_parameter('max_mesh_bytes').value)
-            if action == 'clear':
-                for kf_id in list(self.loading):
+            if action == 'clear':  # arg: the namespace cleared, or None: every keyframe
+                inside = (lambda kf_id: True) if arg is None else (lambda kf_id: kf_id.startswith(f'{arg}/'))
+                for kf_id in [k for k in self.loading if inside(k)]:
                     self._drop_loading(kf_id, 'cleared (DELETEALL) before its mesh was loaded')
-                self.sim.clear_keyframes()
+                if arg is None:
+                    self.sim.clear_keyframes()
+                else:
+                    for kf_id in sorted(k for k in self.sim.keyframe_ids() if inside(k)):
+                        self.sim.remove_keyframe(kf_id)
             elif action == 'delete':
                 if arg in self.loading:
                     self._drop_loading(arg, 'deleted before its mesh was loaded')

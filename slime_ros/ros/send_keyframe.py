@@ -33,14 +33,16 @@ def parse_args(argv):
         p.add_argument(f'--{axis}', type=float, default=0.0, help=f'centroid {axis}, m')
     p.add_argument('--orientation', type=float, nargs=4, default=(1.0, 0.0, 0.0, 0.0), metavar=('W', 'X', 'Y', 'Z'))
     p.add_argument('--scale', type=float, default=1.0)
-    p.add_argument('--ns', default='send_keyframe')
+    p.add_argument('--ns', help="marker namespace (default send_keyframe; with --clear none: every keyframe)")
     p.add_argument('--id', type=int, default=0)
     p.add_argument('--delete', action='store_true', help='remove keyframe ns/id')
-    p.add_argument('--clear', action='store_true', help='remove every keyframe')
+    p.add_argument('--clear', action='store_true', help='remove every keyframe (with --ns: those of that namespace)')
     p.add_argument('--topic', default='keyframes')
     p.add_argument('--node', default=NODE_NAME, help='name of the sim_node (for its status topic)')
     p.add_argument('--timeout', type=float, default=60.0, help='seconds to wait for the verdict')
     args = p.parse_args(argv)
+    if args.ns is None:
+        args.ns = '' if args.clear else 'send_keyframe'
     if not (args.delete or args.clear):
         if not args.mesh or (args.step is None and args.time is None):
             p.error('give a MESH and --step or --time (or --delete / --clear)')

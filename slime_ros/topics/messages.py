@@ -168,11 +168,12 @@ def check_size(marker):
 
 
 def marker_to_request(marker, allowed_roots, dt, max_bytes):
-    """('add', Keyframe) | ('delete', id) | ('clear', None) from a Marker, or KeyframeError."""
+    """('add', Keyframe) | ('delete', id) | ('clear', namespace or None: every keyframe) from a Marker, or
+    KeyframeError. A DELETEALL with a namespace clears only that namespace, as the Marker convention has it."""
     check_size(marker)
     kf_id = f'{marker.ns}/{marker.id}'
     if marker.action == Marker.DELETEALL:
-        return 'clear', None
+        return 'clear', marker.ns or None
     if marker.action == Marker.DELETE:
         return 'delete', kf_id
     if marker.action not in (Marker.ADD, Marker.MODIFY):

@@ -85,7 +85,8 @@ def test_marker_becomes_a_keyframe_with_pose_scale_and_step_or_stamp():
     _, kf = messages.marker_to_request(marker(mesh_resource='file://' + STAR), ROOTS, 0.002, 10**9)
     assert kf.mesh == os.path.realpath(STAR)
     assert messages.marker_to_request(marker(action=Marker.DELETE), ROOTS, 0.002, 1) == ('delete', 'n/3')
-    assert messages.marker_to_request(marker(action=Marker.DELETEALL), ROOTS, 0.002, 1) == ('clear', None)
+    assert messages.marker_to_request(marker(action=Marker.DELETEALL), ROOTS, 0.002, 1) == ('clear', 'n')
+    assert messages.marker_to_request(marker(action=Marker.DELETEALL, ns=''), ROOTS, 0.002, 1) == ('clear', None)
 
 
 @pytest.mark.parametrize('kw, words', [

@@ -222,6 +222,15 @@ def test_send_keyframe_client_reports_the_nodes_verdict(ros, sim_node):
     assert bad.returncode == 1 and 'outside the allowed roots' in bad.stderr  # the working directory is no root
     gone = send('--delete', '--id', '7')
     assert gone.returncode == 0 and 'keyframe_delete' in gone.stdout, gone.stderr
+    for ns in ('mine', 'theirs'):  # a DELETEALL with a namespace clears that namespace only
+        ok = send(STAR, '--step', '100000', '--z', '0.03', '--scale', str(STAR_SCALE), '--ns', ns, '--id', '1')
+        assert ok.returncode == 0 and f'keyframe_accepted {ns}/1' in ok.stdout, ok.stderr
+    assert send('--clear', '--ns', 'mine').returncode == 0
+    assert send('--delete', '--ns', 'mine', '--id', '1').returncode == 1  # no longer there
+    assert send('--delete', '--ns', 'theirs', '--id', '1').returncode == 0  # still there
+    ok = send(STAR, '--step', '100000', '--z', '0.03', '--scale', str(STAR_SCALE), '--ns', 'theirs', '--id', '2')
+    assert ok.returncode == 0 and send('--clear').returncode == 0  # without one: every namespace
+    assert send('--delete', '--ns', 'theirs', '--id', '2').returncode == 1
     usage = send(STAR)
     assert usage.returncode == 2 and '--step or --time' in usage.stderr
 
