@@ -54,9 +54,8 @@ ERRORS = ('squash_error', 'spring_back_error', 'settle_error', 'shape_at_rest', 
 
 
 def base_scenes(quick):
-    """The default scene (its quality preset's keys spelt out), the explicit reference's, and the default as
-    its file gives it (for the quality points), as mappings (mesh paths made absolute)."""
-    from solver import quality
+    """The default scene and the explicit reference's as their files give them, as mappings (mesh paths made
+    absolute)."""
     from solver.schema import read_yaml
     out = []
     for path in (DEFAULT_SCENE, EXPLICIT_SCENE):
@@ -67,16 +66,27 @@ def base_scenes(quick):
             data['bodies'][0].update(radius=0.04, center=[0.0, 0.0, 0.1])
             data['keyframes'][0].update(time=0.2, fit_volume=True, position=[0.0, 0.0, 0.02])
         out.append(data)
-    return [quality.apply(out[0], DEFAULT_SCENE), out[1], out[0]]
+    return out
+
+
+def at_quality(data, preset):
+    """The scene mapping at quality `preset`, its keys spelt out (the `quality` key dropped: a point may then
+    change its integrator)."""
+    from solver import quality
+    out = quality.apply({**copy.deepcopy(data), 'quality': preset})
+    del out['quality']
+    return out
 
 
 def default_setting(data):
-    """The default scene's own value of every factor."""
+    """The default scene's own value of every factor (at its own quality preset)."""
+    quality = data['quality']
+    data = at_quality(data, quality)
     t, sm, sph = data['time'], data['effects']['shape_matching'], data['effects']['sph']
     return {'integrator': t['integrator'], 'substeps': t['substeps'], 'sweeps': t.get('sweeps', 4),
             'rotation_iterations': sm.get('rotation_iterations', 3), 'spacing': data['spacing'], 'dt': t['dt'],
             'sound_speed': sph['sound_speed'], 'cluster_radius': sm['cluster_radius'],
-            'liveliness': data['control']['liveliness'], 'quality': data['quality']}
+            'liveliness': data['control']['liveliness'], 'quality': quality}
 
 
 def points(factors, default):
@@ -91,19 +101,15 @@ def scene_data(setting, default, bases, offset, converged=None):
     """The default scene (a mapping) at `setting`, its ball moved by `offset` (m); with `converged` (a
     spacing) the converged run instead: the explicit reference at CONVERGED's refinement, that spacing. A
     quality point is the default scene's file with its `quality` changed: what a user gets."""
-    from solver import quality
-    data, explicit = copy.deepcopy(bases[0]), bases[1]
-    data.pop('quality')
+    own = setting['quality'] if converged is None else default['quality']
+    data, explicit = at_quality(bases[0], own), bases[1]
     t = data['time']
-    if setting['quality'] != default['quality'] and converged is None:
-        data = quality.apply({**copy.deepcopy(bases[2]), 'quality': setting['quality']})
-        del data['quality']
-        t = data['time']
-    elif setting['integrator'] == 'explicit' or converged is not None:
+    preset_point = own != default['quality']  # the preset's stepping and spacing, as a user gets them
+    if not preset_point and (setting['integrator'] == 'explicit' or converged is not None):
         data['time'] = copy.deepcopy(explicit['time'])
         data['control'] = {**copy.deepcopy(explicit['control']), 'liveliness': setting['liveliness']}
         t = data['time']
-    else:
+    elif not preset_point:
         t['substeps'] = max(1, round(setting['substeps'] * setting['dt'] / default['dt']))  # the substep kept
         t['sweeps'] = setting['sweeps']
         data['control']['liveliness'] = setting['liveliness']
@@ -113,7 +119,7 @@ def scene_data(setting, default, bases, offset, converged=None):
         limits = t.setdefault('adaptive', {})
         limits.update(cfl=0.4 / k, force=0.25 / k, sound=0.4 / k, max_substeps=64 * k)
         t['substeps'] = k
-    if converged is not None or setting['quality'] == default['quality']:  # a preset keeps its own
+    if not preset_point:
         data['spacing'] = setting['spacing'] if converged is None else converged
     sm, sph = data['effects']['shape_matching'], data['effects']['sph']
     sm['rotation_iterations'], sm['cluster_radius'] = setting['rotation_iterations'], setting['cluster_radius']
