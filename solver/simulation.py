@@ -23,6 +23,7 @@ and the Frame with its events, which is all a step returns. An effect whose
 weight is zero is not built, so it costs nothing: no kernel compiled, no
 array, no call.
 """
+import copy
 import math
 import time
 from dataclasses import dataclass, replace
@@ -181,6 +182,32 @@ class Simulation:
         self.stop_on_keyframe_failure = False  # True: a failed step the control caused raises, as any other
         for kf in scene.keyframes:
             self.add_keyframe(kf)
+        self._start = None  # keep_start()
+
+    # -- episodes ---------------------------------------------------------------------------------
+    def _not_copied(self):
+        """deepcopy's memo that keeps what belongs to the run's surroundings, not its state, shared: the
+        simulation itself (effects that point back at it), the progress, the pairing service (a worker
+        process)."""
+        shared = [self, self.progress, self._pairing, getattr(self._pairing, '__self__', None)]
+        return {id(o): o for o in shared if o is not None}
+
+    def keep_start(self):
+        """Keep the state as it is now (a fresh run's, before or after prepare()) for reset(): a copy of
+        every array and object a run changes, about twice the state's memory (18 MB at 10k)."""
+        self._start = None
+        self._start = copy.deepcopy(self.__dict__, self._not_copied())
+
+    def reset(self):
+        """Back to what keep_start() kept, in place: the run from here on is the run from there, bit for bit
+        at one thread (the timing table goes on adding up). A copy, not a rebuild: no body sampled, no
+        keyframe mesh filled or paired again (8 ms at 10k where a new Simulation takes a second or two)."""
+        if self._start is None:
+            raise RuntimeError('reset() needs keep_start() first: it goes back to the state kept then')
+        start, seconds = self._start, self.seconds
+        self.__dict__.update(copy.deepcopy(start, self._not_copied()))
+        self._start = start
+        self.seconds = {**self.seconds, **seconds}
 
     @classmethod
     def from_file(cls, path):

@@ -303,3 +303,55 @@ def test_prepare_pairs_a_keyframe_due_from_the_start_ahead_of_the_first_step_and
         assert np.array_equal(a.positions, b.positions) and np.array_equal(a.velocities, b.velocities)
         assert [e.fields() for e in a.events] == [e.fields() for e in b.events]
     assert any(e.kind == 'keyframe_started' for e in ahead[0].events)
+
+
+def _frames(sim, steps):
+    return [(f.positions.copy(), f.velocities.copy()) for f in (sim.step() for _ in range(steps))]
+
+
+@pytest.mark.parametrize('name', ['default.yaml', 'plate_weigh.yaml', 'merge.yaml'])
+def test_a_reset_run_is_bit_identical_to_a_fresh_start_whatever_the_episode_before_did(name):
+    """keep_start() after prepare(), an episode changed by hand (a collider moved, the blend changed, a keyframe
+    removed, the state stepped on), reset(): the frames are a fresh Simulation's, bit for bit, at one thread."""
+    import numba
+    from solver.scene import load_scene
+    threads = numba.get_num_threads()
+    numba.set_num_threads(1)
+    try:
+        scene = load_scene(f'config/scenes/{name}')
+        fresh = Simulation(scene)
+        fresh.prepare()
+        expected = _frames(fresh, 12)
+        sim = Simulation(scene)
+        sim.prepare()
+        sim.keep_start()
+        _frames(sim, 7)
+        if sim.colliders is not None:
+            pose = sim.colliders.pose[0]
+            sim.colliders.command_pose(sim.colliders.names()[0], pose[:3] + (0.0, 0.0, 0.02), pose[3:7])
+        sim.set_alpha(0.9)
+        sim.clear_keyframes()
+        _frames(sim, 3)
+        timed = sim.seconds['integrate']
+        sim.reset()
+        assert sim.state.step == 0 and sim.state.time == 0.0
+        again = _frames(sim, 12)
+    finally:
+        numba.set_num_threads(threads)
+    for (x0, v0), (x1, v1) in zip(expected, again):
+        assert np.array_equal(x0, x1) and np.array_equal(v0, v1)
+    assert sim.seconds['integrate'] > timed > 0.0  # the timing table adds up across the reset
+
+
+def test_reset_shares_the_runs_surroundings_and_needs_a_kept_start():
+    sim = Simulation(scene(BALL, {'gravity': {}}))
+    with pytest.raises(RuntimeError, match='keep_start'):
+        sim.reset()
+    service = lambda source, target, principal: None  # noqa: E731: a stand-in for the mesh worker's pair()
+    sim.control_pairing(service)
+    sim.keep_start()
+    progress = sim.progress
+    sim.step()
+    sim.reset()
+    assert sim.progress is progress and sim._pairing is service
+    assert sim.state.step == 0 and np.array_equal(sim.state.x, sim.model.rest_positions)
