@@ -111,7 +111,8 @@ class Scene:
     quality: str = None  # the preset its time and control keys were filled from (None: as given)
 
 
-def _check_body(data, source, where):
+def check_body(data, source, where):
+    """A body block (box, sphere or mesh) checked; SceneError naming the key and the choices."""
     if not isinstance(data, dict):
         raise SceneError(f'{source}: {where}: expected a mapping with a shape, got {data!r}')
     shape = check_field(data.get('shape'), _COMMON_BODY['shape'], source, f'{where}.shape')
@@ -205,7 +206,7 @@ def scene_from_dict(data, source='<dict>', base_dir='.'):
     return Scene(
         name=checked.name, spacing=checked.spacing, density=checked.density, alpha=checked.alpha,
         reorder_every=checked.reorder_every,
-        bodies=[_check_body(b, source, f'bodies[{k}]') for k, b in enumerate(bodies)],
+        bodies=[check_body(b, source, f'bodies[{k}]') for k, b in enumerate(bodies)],
         time=checked.time, effects=checked_effects, source=source, base_dir=base_dir,
         keyframes=keyframes, control=checked.control, guard=checked.guard, surface=checked.surface,
         camera=checked.camera, quality=checked.quality,

@@ -213,6 +213,21 @@ class Simulation:
     def from_file(cls, path):
         return cls(load_scene(path))
 
+    # -- bodies -----------------------------------------------------------------------------------
+    def add_body(self, body):
+        """Add a body (a scene's body block, checked: solver.scene.check_body) now, in place: its particles at
+        rest shape with its velocity, every other particle going on as it was (solver.spawn). Returns its
+        index; SpawnError, nothing changed, if it would leave the walls, start inside a collider, or keyframes
+        are scheduled."""
+        from .spawn import add_body
+        self.__dict__.update(add_body(self, body).__dict__)
+        return len(self.scene.bodies) - 1
+
+    def remove_body(self, index):
+        """Remove body `index` (the ones after it move down by one) now, in place; SpawnError if it cannot be."""
+        from .spawn import remove_body
+        self.__dict__.update(remove_body(self, index).__dict__)
+
     # -- keyframes and live settings -------------------------------------------------------------
     def _steerable(self):
         return next((e for e in self.effects.values() if e.steers_reference), None)

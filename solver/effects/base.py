@@ -43,6 +43,12 @@ class EffectBase:
     def state_changed(self):
         """The particles were reordered or a step was rolled back: drop what was derived from their order."""
 
+    def carry(self, old):
+        """Take over from `old`, this effect in the run before its bodies changed (solver.spawn), what it keeps
+        besides the State's arrays: its weight, if it has one (a live alpha may have changed it)."""
+        if hasattr(old, 'weight'):
+            self.weight = old.weight
+
     def prepare_sweeps(self, sweeps):
         """time.integrator sweeps, `sweeps` a substep: allocate what relax() needs, once, before the first step."""
 

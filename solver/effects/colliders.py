@@ -235,6 +235,23 @@ class Effect(EffectBase):
     def kept(self):
         return [Kept('pose', self.pose, None)]
 
+    def carry(self, old):
+        """Also the commands in force and the last measure of the depths (the poses are the State's)."""
+        super().carry(old)
+        self.commands = list(old.commands)
+        self.inside[...] = old.inside
+
+    def depths_inside(self, points):
+        """Collider name -> how far the deepest of `points` (M x 3) is inside it at its pose now (0: none is)."""
+        x = np.ascontiguousarray(points, dtype=np.float32)
+        every = np.arange(len(x))
+        out = {}
+        for k, c in enumerate(self.items):
+            rot = rotation_matrix(self.pose[k, 3:])
+            out[c.name] = float(contact.depth_inside(x, every, len(x), c.kind, c.dims, c.grid, c.origin, c.inv_cell,
+                                                     self.pose[k, :3], rot, c.radius))
+        return out
+
     # -- commands from outside --------------------------------------------------------------------
     def names(self):
         return list(self.index)

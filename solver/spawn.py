@@ -1,0 +1,104 @@
+"""Bodies added to and removed from a running simulation (Simulation.add_body, remove_body; sim_node's
+~/spawn). The run is built again from its scene with the bodies changed (the kernels are compiled already:
+no mesh of a keyframe is filled, a body is sampled as at start), and every array a step keeps (the State's
+declared ones: positions, velocities, the shape-matching history and rotations, the colliders' poses) is
+carried over for the particles that stay, in their order, so that they go on as if nothing happened; a
+new body starts at rest shape with its own velocity, its past (the lagged reference) its shape now.
+
+A keyframe pairs every particle of the run with its shape, so none may be scheduled while bodies change;
+a body that would leave the walls or start inside a collider is refused, nothing changed."""
+from dataclasses import replace
+
+import numpy as np
+
+
+class SpawnError(ValueError):
+    """A body that cannot be added or removed now: the reason and the way out."""
+
+
+def _no_keyframes(sim, what):
+    ids = sorted(sim.keyframe_ids())
+    if ids or sim.pairing_in_worker() is not None:
+        listed = ', '.join(repr(i) for i in ids[:5]) + (' ...' if len(ids) > 5 else '')
+        raise SpawnError(f'{what}: keyframes are scheduled ({listed}); each pairs every particle of the run '
+                         'with its shape, so bodies cannot change under it: delete them first (a DELETEALL '
+                         'keyframe marker), then send the keyframes again')
+
+
+def check_fits(sim, points, what):
+    """SpawnError unless every point is inside the walls and none inside a collider where it is now."""
+    walls = sim.effects.get('boundary')
+    if walls is not None:
+        from .effects.boundary import depth_behind
+        behind = depth_behind(points, (walls.points, walls.normals))
+        if behind.max() > 0.0:
+            raise SpawnError(f'{what}: {int((behind > 0.0).sum())} of its {len(points)} particles are outside the '
+                             f'walls (up to {behind.max():.3g} m); move it inside effects.boundary.box, or make it '
+                             'smaller')
+    colliders = sim.colliders
+    if colliders is not None:
+        for name, depth in colliders.depths_inside(points).items():
+            if depth > 0.0:
+                raise SpawnError(f'{what}: it overlaps collider {name!r} (a particle {depth:.3g} m inside it); '
+                                 'move it clear of the colliders')
+
+
+def rebuilt(sim, bodies, keep):
+    """A Simulation of sim's scene with `bodies`, carrying sim's state over for the particles where `keep`
+    (a mask over sim's current slots) holds: they are the first ones, in their order, the new bodies' after
+    them. Every body kept must be in `bodies` in its order, the new ones after them."""
+    from .simulation import Simulation
+    old = sim
+    new = Simulation(replace(old.scene, bodies=list(bodies), keyframes=[]), old.progress)
+    slots = np.flatnonzero(keep)
+    kept = len(slots)
+    for name, target in new.state.kept.items():
+        source = old.state.kept.get(name)
+        if source is None:
+            continue
+        if target.axis is None:
+            if source.array.shape == target.array.shape:
+                target.array[...] = source.array
+            continue
+        index = [slice(None)] * target.array.ndim
+        index[target.axis] = slice(0, kept)
+        target.array[tuple(index)] = np.take(source.array, slots, axis=source.axis)
+    rank = np.full(old.model.count, -1, dtype=np.int64)
+    stays = np.sort(old.state.ids[slots])
+    rank[stays] = np.arange(kept)  # a particle's step-0 index among those that stay: its index in the new model
+    state = new.state
+    state.ids[:kept] = rank[old.state.ids[slots]]
+    state.mass[...] = new.model.mass[state.ids]
+    state.body[...] = new.model.body[state.ids]
+    state.step, state.time = old.state.step, old.state.time
+    for name, effect in new.effects.items():
+        effect.carry(old.effects[name])
+        effect.state_changed()
+    new.stop_on_keyframe_failure = old.stop_on_keyframe_failure
+    new.control_pairing(old._pairing)
+    new._start, new._cfl_over = old._start, old._cfl_over
+    new.seconds = {**new.seconds, **old.seconds}
+    return new
+
+
+def add_body(sim, body):
+    """sim rebuilt with `body` (a checked body block, solver.scene.check_body) added last; SpawnError if it
+    cannot be, sim unchanged."""
+    what = f'body {len(sim.scene.bodies)} ({body.shape})'
+    _no_keyframes(sim, what)
+    from .bodies import sample
+    points = sample(body, sim.model.spacing, sim.scene.base_dir, sim.scene.source)
+    check_fits(sim, points, what)
+    return rebuilt(sim, [*sim.scene.bodies, body], np.ones(sim.state.count, dtype=bool))
+
+
+def remove_body(sim, index):
+    """sim rebuilt without body `index` (the bodies after it move down by one); SpawnError if it cannot be."""
+    count = len(sim.scene.bodies)
+    if not 0 <= index < count:
+        raise SpawnError(f'no body {index}: the run has bodies 0 to {count - 1}')
+    if count == 1:
+        raise SpawnError(f'body {index} is the run\'s only one; a run needs a body (add another first)')
+    _no_keyframes(sim, f'body {index}')
+    bodies = [b for k, b in enumerate(sim.scene.bodies) if k != index]
+    return rebuilt(sim, bodies, sim.state.body != index)
