@@ -25,6 +25,13 @@ def sphere_axes(center, radius, spacing):
     return lattice_axes(c - radius, c + radius, spacing)
 
 
+def cylinder_axes(center, radius, height, spacing):
+    """The lattice axes of the box around an upright cylinder (its axis along z)."""
+    c = np.asarray(center, dtype=np.float64)
+    reach = np.array([radius, radius, 0.5 * height])
+    return lattice_axes(c - reach, c + reach, spacing)
+
+
 def box(center, size, spacing, advance=None):
     """A box of `size` (m), filled."""
     return fill_slabs(*box_axes(center, size, spacing), advance=advance)
@@ -37,12 +44,21 @@ def sphere(center, radius, spacing, advance=None):
                       lambda pts: np.linalg.norm(pts - c, axis=1) <= radius + 1e-9, advance)
 
 
+def cylinder(center, radius, height, spacing, advance=None):
+    """The lattice points of an upright cylinder: within `radius` of its axis (along z), `height` tall."""
+    c = np.asarray(center, dtype=np.float64)
+    return fill_slabs(*cylinder_axes(c, radius, height, spacing),
+                      lambda pts: np.hypot(pts[:, 0] - c[0], pts[:, 1] - c[1]) <= radius + 1e-9, advance)
+
+
 def rows(body, spacing):
     """The x rows sample() reports to `advance` in all (None for a mesh: its fill's lattice is its own)."""
     if body.shape == 'box':
         return len(box_axes(body.center, body.size, spacing)[0])
     if body.shape == 'sphere':
         return len(sphere_axes(body.center, body.radius, spacing)[0])
+    if body.shape == 'cylinder':
+        return len(cylinder_axes(body.center, body.radius, body.height, spacing)[0])
     return None
 
 
@@ -77,4 +93,6 @@ def sample(body, spacing, base_dir, source='<scene>', advance=None):
         return box(body.center, body.size, spacing, advance)
     if body.shape == 'sphere':
         return sphere(body.center, body.radius, spacing, advance)
+    if body.shape == 'cylinder':
+        return cylinder(body.center, body.radius, body.height, spacing, advance)
     return mesh(os.path.join(base_dir, body.mesh), body.center, body.scale, spacing, source, advance)

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .bodies import box_axes, sphere_axes
+from .bodies import box_axes, cylinder_axes, sphere_axes
 from .parts import Part
 from .schema import SceneError
 
@@ -47,6 +47,14 @@ def sphere_count(center, radius, spacing):
     return int(inside[reach2 >= 0.0].sum())
 
 
+def cylinder_count(center, radius, height, spacing):
+    """len(bodies.cylinder(center, radius, height, spacing)): the columns inside the circle times the rows."""
+    c = np.asarray(center, dtype=np.float64)
+    xs, ys, zs = cylinder_axes(c, radius, height, spacing)
+    inside = np.hypot(xs[:, None] - c[0], ys[None, :] - c[1]) <= radius + 1e-9
+    return int(inside.sum()) * len(zs)
+
+
 def box_count(size, spacing):
     """len(bodies.box(..., size, spacing))."""
     return int(np.prod([len(axis) for axis in box_axes((0.0, 0.0, 0.0), size, spacing)]))
@@ -67,6 +75,8 @@ def body_counts(scene):
             counts.append(box_count(body.size, scene.spacing))
         elif body.shape == 'sphere':
             counts.append(sphere_count(body.center, body.radius, scene.spacing))
+        elif body.shape == 'cylinder':
+            counts.append(cylinder_count(body.center, body.radius, body.height, scene.spacing))
         else:
             path = os.path.join(scene.base_dir, body.mesh)
             counts.append(mesh_count(path, body.scale, scene.spacing) if os.path.isfile(path) else 0)

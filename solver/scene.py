@@ -18,7 +18,7 @@ from .schema import Field, Params, SceneError, Section, check_field, check_secti
 from .surface.settings import CAMERA, SURFACE
 
 _COMMON_BODY = {
-    'shape': Field('choice', 'how the body is filled with particles', choices=('box', 'sphere', 'mesh')),
+    'shape': Field('choice', 'how the body is filled with particles', choices=('box', 'sphere', 'cylinder', 'mesh')),
     'center': Field('vec3', 'centre of the body (of its bounding box for a mesh), m', (0.0, 0.0, 0.0)),
     'velocity': Field('vec3', 'initial velocity of every particle, m/s', (0.0, 0.0, 0.0)),
 }
@@ -30,6 +30,11 @@ BODY_SHAPES = {
     'sphere': Section('a ball filled on the lattice', {
         **_COMMON_BODY,
         'radius': Field('float', 'radius, m', low=0.0, open_low=True),
+    }),
+    'cylinder': Section('an upright cylinder (its axis along z) filled on the lattice', {
+        **_COMMON_BODY,
+        'radius': Field('float', 'radius, m', low=0.0, open_low=True),
+        'height': Field('float', 'height along z, m', low=0.0, open_low=True),
     }),
     'mesh': Section('a watertight mesh file filled on the lattice', {
         **_COMMON_BODY,

@@ -134,10 +134,11 @@ class Simulation:
     wall time of each part of the step (neighbours, each effect by name,
     integration, keyframes) for benchmarks and summaries."""
 
-    def __init__(self, scene, progress=QUIET):
+    def __init__(self, scene, progress=QUIET, model=None):
         self.scene = scene
         self.progress = progress  # told the set-up's long parts (progress.Quiet: nothing)
-        self.model, v0 = build_model(scene, progress)
+        self.model, v0 = build_model(scene, progress) if model is None else model  # (Model, velocities) given:
+        # the bodies sampled already (solver.spawn)
         self.state = State(self.model, v0)
         self.dt = scene.time.dt
         self.substep = Substep(self.dt, self.dt)
@@ -214,13 +215,13 @@ class Simulation:
         return cls(load_scene(path))
 
     # -- bodies -----------------------------------------------------------------------------------
-    def add_body(self, body):
+    def add_body(self, body, points=None):
         """Add a body (a scene's body block, checked: solver.scene.check_body) now, in place: its particles at
-        rest shape with its velocity, every other particle going on as it was (solver.spawn). Returns its
-        index; SpawnError, nothing changed, if it would leave the walls, start inside a collider, or keyframes
-        are scheduled."""
+        rest shape with its velocity, every other particle going on as it was (solver.spawn); `points`: its
+        particles sampled elsewhere (the mesh worker). Returns its index; SpawnError, nothing changed, if it
+        would leave the walls, start inside a collider, or keyframes are scheduled."""
         from .spawn import add_body
-        self.__dict__.update(add_body(self, body).__dict__)
+        self.__dict__.update(add_body(self, body, points).__dict__)
         return len(self.scene.bodies) - 1
 
     def remove_body(self, index):

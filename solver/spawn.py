@@ -43,14 +43,34 @@ def check_fits(sim, points, what):
                                  'move it clear of the colliders')
 
 
-def rebuilt(sim, bodies, keep):
+def _model(old, slots, points, body):
+    """The Model of the particles in old's `slots` (in step-0 order) and the new `points` of `body` after them,
+    with the initial velocities: nothing sampled again."""
+    from .model import REAL, Model
+    stays = np.sort(old.state.ids[slots])  # step-0 indices of the particles that stay, in step-0 order
+    labels, which = np.unique(old.model.body[stays], return_inverse=True)  # bodies renumbered from 0
+    new = np.zeros((0, 3)) if points is None else np.asarray(points, dtype=np.float64)
+    count = len(stays) + len(new)
+    model = Model(spacing=old.model.spacing, rest_density=old.model.rest_density,
+                  mass=np.full(count, old.model.mass[0], dtype=REAL),
+                  rest_positions=np.ascontiguousarray(np.concatenate([old.model.rest_positions[stays], new]), dtype=REAL),
+                  body=np.concatenate([which, np.full(len(new), len(labels))]).astype(np.int32),
+                  ids=np.arange(count, dtype=np.int64), source=old.model.source, base_dir=old.model.base_dir)
+    velocities = np.zeros((count, 3), dtype=REAL)
+    if body is not None:
+        velocities[len(stays):] = body.velocity
+    return model, velocities
+
+
+def rebuilt(sim, bodies, keep, points=None, body=None):
     """A Simulation of sim's scene with `bodies`, carrying sim's state over for the particles where `keep`
-    (a mask over sim's current slots) holds: they are the first ones, in their order, the new bodies' after
-    them. Every body kept must be in `bodies` in its order, the new ones after them."""
+    (a mask over sim's current slots) holds: they are the first ones, in their order, then `points` (the
+    particles of `body`, the last of `bodies`, if given). Every body kept must be in `bodies` in its order."""
     from .simulation import Simulation
     old = sim
-    new = Simulation(replace(old.scene, bodies=list(bodies), keyframes=[]), old.progress)
     slots = np.flatnonzero(keep)
+    new = Simulation(replace(old.scene, bodies=list(bodies), keyframes=[]), old.progress,
+                     _model(old, slots, points, body))
     kept = len(slots)
     for name, target in new.state.kept.items():
         source = old.state.kept.get(name)
@@ -81,15 +101,16 @@ def rebuilt(sim, bodies, keep):
     return new
 
 
-def add_body(sim, body):
-    """sim rebuilt with `body` (a checked body block, solver.scene.check_body) added last; SpawnError if it
-    cannot be, sim unchanged."""
+def add_body(sim, body, points=None):
+    """sim rebuilt with `body` (a checked body block, solver.scene.check_body) added last, its particles
+    `points` (None: sampled here); SpawnError if it cannot be, sim unchanged."""
     what = f'body {len(sim.scene.bodies)} ({body.shape})'
     _no_keyframes(sim, what)
-    from .bodies import sample
-    points = sample(body, sim.model.spacing, sim.scene.base_dir, sim.scene.source)
+    if points is None:
+        from .bodies import sample
+        points = sample(body, sim.model.spacing, sim.scene.base_dir, sim.scene.source)
     check_fits(sim, points, what)
-    return rebuilt(sim, [*sim.scene.bodies, body], np.ones(sim.state.count, dtype=bool))
+    return rebuilt(sim, [*sim.scene.bodies, body], np.ones(sim.state.count, dtype=bool), points, body)
 
 
 def remove_body(sim, index):

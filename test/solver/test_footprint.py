@@ -103,6 +103,8 @@ def test_counts_equal_what_sampling_makes(rng=np.random.default_rng(31)):
         assert footprint.sphere_count(c, r, d) == len(bodies.sphere(c, r, d))
         size = rng.uniform(0.001, 0.3, 3)
         assert footprint.box_count(size, d) == len(bodies.box(c, size, d))
+        h = rng.uniform(0.003, 0.3)
+        assert footprint.cylinder_count(c, r, h, d) == len(bodies.cylinder(c, r, h, d))
 
 
 def test_a_mesh_body_is_counted_from_its_volume_within_a_few_percent():

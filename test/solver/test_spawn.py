@@ -101,3 +101,18 @@ def test_a_reset_goes_back_to_the_scenes_bodies_bit_for_bit():
     sim.reset()
     assert sim.model.count == fresh.model.count and len(sim.scene.bodies) == 1
     assert np.array_equal(run(sim, 10).positions, expected)
+
+
+def test_a_cylinder_body_is_the_lattice_points_within_its_radius_and_height():
+    """Every lattice point (the body's own lattice, extended two rows each way) inside the cylinder, none other."""
+    from solver import bodies
+    from solver.lattice import grid_points
+    c, r, h, d = np.array([0.1, -0.2, 0.3]), 0.05, 0.08, 0.01
+    points = bodies.cylinder(c, r, h, d)
+    lo = points.min(axis=0)
+    axes = [lo[k] + d * np.arange(-2, round((points[:, k].max() - lo[k]) / d) + 3) for k in range(3)]
+    grid = grid_points(*axes)
+    inside = grid[(np.hypot(grid[:, 0] - c[0], grid[:, 1] - c[1]) <= r + 1e-9) & (np.abs(grid[:, 2] - c[2]) <= h / 2 + 1e-9)]
+    assert len(points) == len(inside) > 0
+    assert np.abs(np.sort(points, axis=0) - np.sort(inside, axis=0)).max() < 1e-9
+    assert np.allclose(points.mean(axis=0), c)  # centred on it
