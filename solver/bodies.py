@@ -62,9 +62,10 @@ def rows(body, spacing):
     return None
 
 
-def mesh(path, center, scale, spacing, source='<scene>', advance=None):
+def mesh(path, center, scale, spacing, source='<scene>', advance=None, limits=None):
     """The lattice points inside a watertight mesh file, its bounding-box centre at `center`: read and filled
-    as keyframe meshes are (keyframes.mesh_files, keyframes.mesh_fill), their errors said as scene errors."""
+    as keyframe meshes are (keyframes.mesh_files, keyframes.mesh_fill), their errors said as scene errors.
+    `limits` (keyframes.sampling.Limits): faces, bytes and roots a mesh from another node may have."""
     from .keyframes.keyframe import KeyframeError  # only scenes with mesh bodies pay for trimesh
     from .keyframes.mesh_files import load_mesh
     from .keyframes.mesh_fill import fill
@@ -72,7 +73,7 @@ def mesh(path, center, scale, spacing, source='<scene>', advance=None):
     if not os.path.isfile(path):
         raise SceneError(f'{source}: body mesh {path!r} does not exist; give a path relative to the scene file')
     try:
-        tm = load_mesh(path)
+        tm = load_mesh(path) if limits is None else load_mesh(path, limits.max_faces, limits.max_bytes, limits.roots)
     except KeyframeError as exc:
         raise SceneError(f'{source}: body: {exc}') from None
     if not tm.is_watertight:

@@ -215,13 +215,14 @@ class Simulation:
         return cls(load_scene(path))
 
     # -- bodies -----------------------------------------------------------------------------------
-    def add_body(self, body, points=None):
+    def add_body(self, body, points=None, instead=None):
         """Add a body (a scene's body block, checked: solver.scene.check_body) now, in place: its particles at
         rest shape with its velocity, every other particle going on as it was (solver.spawn); `points`: its
-        particles sampled elsewhere (the mesh worker). Returns its index; SpawnError, nothing changed, if it
-        would leave the walls, start inside a collider, or keyframes are scheduled."""
+        particles sampled elsewhere (the mesh worker); `instead`: the index of a body it replaces, removed in
+        the same rebuild. Returns its index (the last); SpawnError, nothing changed, if it would leave the
+        walls, start inside a collider, or keyframes are scheduled."""
         from .spawn import add_body
-        self.__dict__.update(add_body(self, body, points).__dict__)
+        self.__dict__.update(add_body(self, body, points, instead).__dict__)
         return len(self.scene.bodies) - 1
 
     def remove_body(self, index):

@@ -101,24 +101,32 @@ def rebuilt(sim, bodies, keep, points=None, body=None):
     return new
 
 
-def add_body(sim, body, points=None):
+def add_body(sim, body, points=None, instead=None):
     """sim rebuilt with `body` (a checked body block, solver.scene.check_body) added last, its particles
-    `points` (None: sampled here); SpawnError if it cannot be, sim unchanged."""
+    `points` (None: sampled here), in place of body `instead` if given (that one removed in the same
+    rebuild); SpawnError if it cannot be, sim unchanged."""
     what = f'body {len(sim.scene.bodies)} ({body.shape})'
     _no_keyframes(sim, what)
+    if instead is not None:
+        _check_index(sim, instead)
     if points is None:
         from .bodies import sample
         points = sample(body, sim.model.spacing, sim.scene.base_dir, sim.scene.source)
     check_fits(sim, points, what)
-    return rebuilt(sim, [*sim.scene.bodies, body], np.ones(sim.state.count, dtype=bool), points, body)
+    bodies = [b for k, b in enumerate(sim.scene.bodies) if k != instead] + [body]
+    return rebuilt(sim, bodies, sim.state.body != (-1 if instead is None else instead), points, body)
+
+
+def _check_index(sim, index):
+    count = len(sim.scene.bodies)
+    if not 0 <= index < count:
+        raise SpawnError(f'no body {index}: the run has bodies 0 to {count - 1}')
 
 
 def remove_body(sim, index):
     """sim rebuilt without body `index` (the bodies after it move down by one); SpawnError if it cannot be."""
-    count = len(sim.scene.bodies)
-    if not 0 <= index < count:
-        raise SpawnError(f'no body {index}: the run has bodies 0 to {count - 1}')
-    if count == 1:
+    _check_index(sim, index)
+    if len(sim.scene.bodies) == 1:
         raise SpawnError(f'body {index} is the run\'s only one; a run needs a body (add another first)')
     _no_keyframes(sim, f'body {index}')
     bodies = [b for k, b in enumerate(sim.scene.bodies) if k != index]

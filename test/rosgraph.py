@@ -1,10 +1,12 @@
 """Helpers for tests on a real ROS 2 graph: a small scene, a listener inbox,
 spinning until a condition holds, status events, keyframe markers."""
 import json
+import math
 import os
 import time
 
 import rclpy
+import trimesh
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
 from visualization_msgs.msg import Marker
@@ -66,6 +68,25 @@ def unpadded(wire, reference):
     alignment the middleware appends to what rclpy's serializer produced."""
     extra = wire[len(reference):]
     return wire[:len(reference)] if len(extra) < 4 and not any(extra) else wire
+
+
+def call(ros, kind, name, request, timeout=30.0):
+    """Call one of sim_node's services (`name` under /slime_sim) and wait for its response."""
+    client = ros.create_client(kind, f'/slime_sim/{name}')
+    try:
+        assert client.wait_for_service(timeout_sec=60), f'no /slime_sim/{name}'
+        future = client.call_async(request)
+        assert spin_until(ros, future.done, timeout), f'/slime_sim/{name} did not answer in {timeout} s'
+        return future.result()
+    finally:
+        ros.destroy_client(client)
+
+
+def open_sheet(path, faces):
+    """An open mesh (a bumpy half-sphere) with about `faces` triangles: filled by winding numbers, slow."""
+    sphere = trimesh.creation.icosphere(subdivisions=int(math.ceil(math.log(faces / 20, 4))), radius=0.04)
+    keep = sphere.triangles_center[:, 2] > -0.01
+    trimesh.Trimesh(sphere.vertices, sphere.faces[keep]).export(path)
 
 
 def set_parameter(ros, name, value):

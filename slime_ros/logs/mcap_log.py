@@ -93,17 +93,19 @@ def summarize(path):
     for cid, channel in sorted(summary.channels.items()):
         topics[channel.topic] = {'type': summary.schemas[channel.schema_id].name,
                                  'count': stats.channel_message_counts.get(cid, 0)}
-    reached = []
+    reached, episodes = [], [{'episode': 1, 'start_seconds': stats.message_start_time * 1e-9}]
     status = [t for t, info in topics.items() if t.endswith('/status') and info['type'] == 'std_msgs/msg/String']
     if status:
         for _, schema, message in messages(path, status):
             event = json.loads(decode(schema, message).data)
             if event.get('event') == 'keyframe_reached':
-                reached.append(event)
+                reached.append({**event, 'episode': episodes[-1]['episode']})
+            elif event.get('event') == 'reset':
+                episodes.append({'episode': event['episode'], 'start_seconds': message.log_time * 1e-9})
     return {'path': path, 'messages': stats.message_count, 'start_ns': stats.message_start_time,
             'end_ns': stats.message_end_time,
             'duration_seconds': (stats.message_end_time - stats.message_start_time) * 1e-9,
-            'chunks': stats.chunk_count, 'topics': topics, 'keyframes_reached': reached}
+            'chunks': stats.chunk_count, 'topics': topics, 'keyframes_reached': reached, 'episodes': episodes}
 
 
 def print_summary(info):
@@ -112,8 +114,13 @@ def print_summary(info):
     width = max((len(t) for t in info['topics']), default=0)
     for topic, meta in info['topics'].items():
         print(f"  {topic:<{width}}  {meta['type']:<32} {meta['count']:>7}")
+    several = len(info['episodes']) > 1
+    if several:
+        print(f"  {len(info['episodes'])} episodes (sim_node's ~/reset), starting at "
+              + ', '.join(f"{e['start_seconds']:.3f}" for e in info['episodes']) + ' s of the log')
     for hit in info['keyframes_reached']:
-        print(f'  {describe_reached(hit)}')
+        where = f"episode {hit['episode']}: " if several else ''
+        print(f'  {where}{describe_reached(hit)}')
 
 
 def recover(src, dst):
@@ -162,7 +169,8 @@ def drawn(path):
     ('keyframe_points', t, (xyz, None)), ('target', t, Marker) of the keyframe target,
     ('rms' | 'kinetic_energy', t, value), and a scene's colliders: ('colliders', t, MarkerArray) and
     ('wrench', t, (name, force, torque)); the surface ('surface', t, (vertices, faces, RGBA per vertex)) and the
-    depth camera's ('camera_pose' | 'camera_info' | 'camera_depth', t, message); t in seconds."""
+    depth camera's ('camera_pose' | 'camera_info' | 'camera_depth', t, message); ('episode', t, number) where
+    sim_node's ~/reset started one; t in seconds (the log's time)."""
     from slime_ros.topics.messages import cloud_to_array
     from slime_ros.topics.surface_messages import decoded_mesh
     for channel, schema, message in messages(path):
@@ -190,6 +198,10 @@ def drawn(path):
             w = decode(schema, message).wrench
             yield 'wrench', t, (WRENCH.search(topic).group(1), (w.force.x, w.force.y, w.force.z),
                                 (w.torque.x, w.torque.y, w.torque.z))
+        elif kind == 'std_msgs/msg/String' and topic.endswith(f'/{NODE_NAME}/status'):
+            event = json.loads(decode(schema, message).data)
+            if event.get('event') == 'reset':
+                yield 'episode', t, event['episode']
 
 
 CAMERA = {'geometry_msgs/msg/PoseStamped': ('pose', 'camera_pose'),  # type: (~/camera/<topic>, what drawn() calls it)
@@ -230,6 +242,8 @@ def to_rerun(path, out, speed_scale=1.0):
                 camera[what] = value
                 if what == 'camera_depth' and len(camera) == 3:
                     rec.camera(clouds, t, depth_image(camera))
+            elif what == 'episode':
+                rec.episode(value, clouds, t)
             elif what == 'target':
                 if value.action == value.DELETE:
                     rec.keyframe_released(clouds, t)

@@ -119,6 +119,7 @@ class McapRecorder:
         self._schemas, self._channels = {}, {}
         self._topics = {}  # topic -> [type, qos profile, messages so far (also the sequence number), type hash]
         self._start, self._end = None, 0
+        self.chunks, self.count = 0, 0  # chunks handed to the OS, messages written
         self.finished = False
 
     def channel(self, topic, type_name, qos=None, definition=None, hash_string=None):
@@ -139,6 +140,7 @@ class McapRecorder:
     def write(self, topic, type_name, data, t_ns, qos=None):
         channel = self.channel(topic, type_name, qos)
         self._topics[topic][2] += 1
+        self.count += 1
         self._start = t_ns if self._start is None else min(self._start, t_ns)
         self._end = max(self._end, t_ns)
         before = self._file.tell()
@@ -146,6 +148,10 @@ class McapRecorder:
                                  sequence=self._topics[topic][2])
         if self._file.tell() != before:  # a chunk was written: hand it to the OS now
             self._file.flush()
+            self.chunks += 1
+
+    def bytes_written(self):
+        return self._file.tell() if not self.finished else os.path.getsize(self.path)
 
     def bag_metadata(self):
         """rosbag2's BagMetadata (version 9), as `ros2 bag record` stores it in the file."""

@@ -89,10 +89,23 @@ class RerunRecorder:
         self._rec.save(path, default_blueprint=layout(colliders, views))
         self._drawn = set()  # collider parts whose shape is logged
         self.finished = False
+        self._episode = None  # the episode number on its timeline, once there is a second one (episode())
 
     def _at(self, step, t):
         self._rec.set_time('step', sequence=int(step))
         self._rec.set_time('sim_time', duration=float(t))
+        if self._episode is not None:
+            self._rec.set_time('episode', sequence=self._episode)
+
+    def episode(self, number, step, t):
+        """Episode `number` starts at this step and time (both counted over the whole run): a line in the
+        `episodes` text log, and every later entity on the `episode` timeline too."""
+        self._episode = int(number)
+        self._at(step, t)
+        self._rec.log('episodes', rr.TextLog(f'episode {number} starts (a reset) at step {step}, {t:.4g} s'))
+
+    def bytes_written(self):
+        return os.path.getsize(self.path) if os.path.exists(self.path) else 0
 
     def points(self, step, t, positions, speed, radius):
         self._at(step, t)

@@ -35,6 +35,24 @@ class RunLog:
         self.radius = radius
         self.table = topic_table([c['name'] for c in colliders], views)
         self.topics = topics or {key: resolve(name) for key, (name, _, _) in self.table.items()}
+        self.offset, self.step_offset = 0.0, 0  # where the episode being recorded starts (new_episode)
+
+    def new_episode(self, number, steps, seconds):
+        """Episode `number` starts (sim_node's ~/reset sends the clock back to 0): from here on a message at
+        simulated time t is recorded at `seconds` + t and a frame's step n at `steps` + n, so that the log's
+        times keep rising and the episodes follow each other; rerun also gets an `episode` timeline."""
+        self.offset, self.step_offset = seconds, steps
+        if self.rerun is not None:
+            self.rerun.episode(number, steps, seconds)
+
+    def sizes(self):
+        """What the recordings hold so far: bytes (and the MCAP's chunks) on disk."""
+        out = {}
+        if self.mcap is not None:
+            out.update(mcap_bytes=self.mcap.bytes_written(), mcap_chunks=self.mcap.chunks, mcap_messages=self.mcap.count)
+        if self.rerun is not None:
+            out['rrd_bytes'] = self.rerun.bytes_written()
+        return out
 
     def paths(self):
         return {'mcap': self.mcap.path if self.mcap else None, 'rrd': self.rerun.path if self.rerun else None}
@@ -42,7 +60,7 @@ class RunLog:
     def message(self, topic, type_name, data, t, qos):
         """Record serialized bytes at simulation time t (seconds), offered with `qos` (an rclpy QoSProfile)."""
         if self.mcap is not None:
-            self.mcap.write(topic, type_name, data, int(round(t * 1e9)),
+            self.mcap.write(topic, type_name, data, int(round((self.offset + t) * 1e9)),
                             qos_profile(reliable=qos.reliability == ReliabilityPolicy.RELIABLE,
                                         transient_local=qos.durability == DurabilityPolicy.TRANSIENT_LOCAL))
 
@@ -70,28 +88,29 @@ class RunLog:
         surface and the camera's image when due, a keyframe that started or was released."""
         if self.rerun is None:
             return
+        step, t = self.step_offset + frame.step, self.offset + frame.time
         if cloud:
-            self.rerun.points(frame.step, frame.time, frame.positions, frame.fields['speed'], self.radius)
+            self.rerun.points(step, t, frame.positions, frame.fields['speed'], self.radius)
         values = {'kinetic_energy': frame.kinetic_energy}
         if frame.metrics:
             values['rms'] = frame.metrics['rms']
-        self.rerun.scalars(frame.step, frame.time, **values)
+        self.rerun.scalars(step, t, **values)
         reports = frame.reports.get('colliders')
         if reports:
             from slime_ros.topics.collider_messages import markers
-            self.rerun.colliders(frame.step, frame.time, markers(self.shapes, reports, 'world', frame.time),
+            self.rerun.colliders(step, t, markers(self.shapes, reports, 'world', frame.time),
                                  {r.name: (r.force, r.torque) for r in reports})
         if 'surface' in frame.reports:
-            self.rerun.surface(frame.step, frame.time, frame.reports['surface'])
+            self.rerun.surface(step, t, frame.reports['surface'])
         if 'camera' in frame.reports:
-            self.rerun.camera(frame.step, frame.time, frame.reports['camera'])
+            self.rerun.camera(step, t, frame.reports['camera'])
         for event in frame.events:
             if isinstance(event, KeyframeStarted):
                 from slime_ros.logs.rerun_recording import posed_mesh
                 mesh = posed_mesh(event.outline, event.orientation, event.targets.mean(axis=0))
-                self.rerun.keyframe(frame.step, frame.time, event.targets, self.radius, mesh)
+                self.rerun.keyframe(step, t, event.targets, self.radius, mesh)
             elif isinstance(event, KeyframeReleased):
-                self.rerun.keyframe_released(frame.step, frame.time)
+                self.rerun.keyframe_released(step, t)
 
     def finish(self):
         for part in (self.mcap, self.rerun):

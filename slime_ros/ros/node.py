@@ -36,7 +36,7 @@ import os
 import sys
 import time
 import weakref
-from collections import deque
+from collections import Counter, deque
 from dataclasses import replace
 
 import rclpy
@@ -55,10 +55,13 @@ from slime_ros.topics import collider_messages, messages
 from slime_ros.topics.outputs import (LATCHED, NODE_NAME, STREAM, TOPICS, StepOutputs, message_class, topic_table,
                                       type_name, view_keys)
 from slime_ros.ros import allocator
+from slime_ros.ros.diagnostics import Health
+from slime_ros.ros.episodes import Episodes
+from slime_ros.ros.spawner import Spawner
 from slime_ros.ros.setup_status import StatusProgress
 from solver import footprint
 from solver.footprint import parse_bytes
-from solver.frame import KeyframeReached, describe_reached
+from solver.frame import KeyframeReached, Notice, describe_reached
 from solver.health import UnstableError
 from solver.keyframes import deadline
 from solver.keyframes.keyframe import CONTROL, KeyframeError, check, passed
@@ -238,10 +241,8 @@ class SimNode(Node):
         compression = self.get_parameter('record_compression').value
         if compression not in COMPRESSIONS:
             raise StartupError(f"record_compression must be one of {', '.join(COMPRESSIONS)}, got {compression!r}")
-        given = {name: self.get_parameter(name).value for name, _, _ in parameters()}
-        given = {k: v for k, v in given.items() if v not in (-1.0, '') or k not in SCENE_VALUED}  # the scene's
         try:
-            changes = self._check(given)
+            changes = self._check(self._given())
         except (ValueError, SceneError) as exc:
             raise StartupError(f'{exc} (at start-up)') from None
         self._apply(changes)
@@ -255,6 +256,7 @@ class SimNode(Node):
         self.tuner = Tuner()
         self.warm_up_seconds = self.sim.warm_up()
         self.prepare_seconds = self.sim.prepare()  # before the clock: the first step does not start behind
+        self.sim.keep_start()  # what ~/reset goes back to
         shapes = self.sim.colliders.describe() if self.sim.colliders is not None else ()
         camera = self.views.camera if self.views is not None else None
         views = view_keys(self.views is not None, camera)  # ~/surface whenever there are views: the rate is live
@@ -266,6 +268,7 @@ class SimNode(Node):
         inbox = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=self.get_parameter('keyframe_queue_depth').value,
                            reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self.create_subscription(Marker, self.get_parameter('keyframe_topic').value, self._on_marker, inbox)
+        self.spawner = Spawner(self, inbox)
         self.log = RunLog(self.get_parameter('record_mcap').value, self.get_parameter('record_rrd').value,
                           compression, self.get_parameter('record_chunk_bytes').value,
                           radius=0.5 * self.sim.model.spacing,
@@ -283,6 +286,7 @@ class SimNode(Node):
             self.create_subscription(PoseStamped, topic, lambda msg, t=self.resolve_topic_name(topic):
                                      self._on_camera_pose(t, msg), STREAM)
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.paused = False  # ~/pause
         self._schedule_timer()
         self.create_timer(0.02, self._collect_meshes, clock=self.steady)
         self.create_timer(allocator.TRIM_EVERY, allocator.trim, clock=self.steady)
@@ -297,12 +301,21 @@ class SimNode(Node):
         self.rejected, self.accepted = deque(maxlen=HISTORY), deque(maxlen=HISTORY)
         self.counts = {'accepted': 0, 'rejected': 0}
         self.unstable = None  # the health report that stopped the node
+        self.notices = Counter()  # the frames' notices by kind (keyframe_late, keyframe_unreachable, warning ...)
+        self.substeps = 0  # of the last step
+        self.episodes = Episodes(self)
         self.status('started', particles=self.sim.model.count, warm_up_seconds=self.warm_up_seconds,
                     prepare_seconds=self.prepare_seconds, quality=self.sim.scene.quality,
                     integrator=self.sim.scene.time.integrator, effects=self.sim.effect_names(),
                     allowed_mesh_roots=self.roots, estimate=self.footprint.summary())
+        self.health = Health(self)  # publishes the first /diagnostics now, then once a second
 
     # -- parameters -------------------------------------------------------------------------------
+    def _given(self):
+        """Every parameter's value, but those that stand for a scene key and say 'the scene's' (-1 or '')."""
+        given = {name: self.get_parameter(name).value for name, _, _ in parameters()}
+        return {k: v for k, v in given.items() if v not in (-1.0, '') or k not in SCENE_VALUED}
+
     def _estimate(self, scene):
         """The scene's footprint (told in the started status, not logged: a start-up refused for another value
         stays one line); TooBig (a SceneError) over max_memory or the memory available."""
@@ -386,6 +399,8 @@ class SimNode(Node):
         self._was_behind = False  # at the last running status
         period = self.sim.dt / self.rtf if self.rtf > 0 else 0.0
         self.timer = self.create_timer(period, self._tick, clock=self.steady)
+        if self.paused:
+            self.timer.cancel()  # ~/pause false starts it
 
     def behind(self):
         """Simulated seconds the run lags the clock real_time_factor asks for (0 when as fast as possible)."""
@@ -484,8 +499,8 @@ class SimNode(Node):
         self.commands_rejected.append(reason)
         self.get_logger().warning(f'{key}: refused: {reason}', throttle_duration_sec=0.1)
         last = self.refused_at.get(key)
-        if last is None or self.outputs.step - last >= self.get_parameter('status_every').value:
-            self.refused_at[key] = self.outputs.step
+        if last is None or self.episodes.steps - last >= self.get_parameter('status_every').value:
+            self.refused_at[key] = self.episodes.steps
             self.status(event, reason=reason, **fields)
 
     def _load(self, kf):
@@ -511,6 +526,7 @@ class SimNode(Node):
     def _collect_meshes(self):
         """Schedule the keyframes whose meshes the worker has sampled; reject the ones it could not."""
         self.worker.poll()
+        self.spawner.collect()
         for kf_id, (kf, job, _) in list(self.loading.items()):
             if passed(kf, self.outputs.time, self.sim.dt):  # done too late, or still at work: no use any more
                 self._drop_loading(kf_id, f'its target time {kf.target_time(self.sim.dt):.6g} s passed while its mesh was in the worker '
@@ -580,8 +596,7 @@ class SimNode(Node):
                      key=lambda d: d[0])
         wall = time.perf_counter()
         if self._wait is not None and (not due or due[0][2] is not self._wait[1]):
-            self.seconds['mesh_waits'] += wall - self._wait[2]
-            self._wait, self._anchor = None, None
+            self._end_wait()
         if not due:
             return False
         target, kf_id, job = due[0]
@@ -600,6 +615,12 @@ class SimNode(Node):
         self.worker.wait(WAIT_SLICE)
         return True
 
+    def _end_wait(self):
+        """The step waits for the mesh worker no more (the job came back, or ~/pause, ~/reset)."""
+        if self._wait is not None:
+            self.seconds['mesh_waits'] += time.perf_counter() - self._wait[2]
+            self._wait, self._anchor = None, None
+
     def _step(self):
         # while the mesh worker holds a core, one solver thread: two OpenMP threads beside a busy
         # process wait for each other at every parallel region (steps several times slower)
@@ -611,6 +632,7 @@ class SimNode(Node):
             self.unstable = exc.report
             self.status('unstable', reason=f'{exc}; stopping', report=exc.report)
             self.get_logger().error(f'unstable at {exc}; stopping')
+            self.health.publish()  # its simulation part at ERROR
             self.pubs['status'].wait_for_all_acked(Duration(seconds=2.0))  # the last word reaches who listens
             self._stop(1)
         stepped = time.perf_counter()
@@ -629,11 +651,13 @@ class SimNode(Node):
         self.reached.extend(reached)
         self.reached_count += len(reached)
         self.steps_redone += frame.redone
-        every = self.get_parameter('status_every').value
-        if frame.step % every == 0:
+        self.substeps = frame.substeps
+        self.notices.update(e.kind for e in frame.events if isinstance(e, Notice))
+        every, steps = self.get_parameter('status_every').value, self.episodes.steps
+        if steps % every == 0:
             self._report_rate(every, frame)
         limit = self.get_parameter('max_steps').value
-        if limit and frame.step >= limit:
+        if limit and steps >= limit:
             self._stop()
 
     def _add_views(self, frame):
@@ -677,8 +701,8 @@ class SimNode(Node):
 
     def summary(self):
         wall = time.perf_counter() - self.started if self.started is not None else 0.0
-        steps, simulated = self.outputs.step, self.outputs.time
-        return {'steps': steps, 'simulated_seconds': simulated, 'wall_seconds': wall,
+        steps, simulated = self.episodes.steps, self.episodes.seconds
+        return {'steps': steps, 'simulated_seconds': simulated, 'wall_seconds': wall, 'episodes': self.episodes.number,
                 'simulated_seconds_per_wall_second': simulated / wall if wall > 0 else None,
                 'particles': self.sim.model.count, 'estimate': self.footprint.summary(),
                 'warm_up_seconds': self.warm_up_seconds, 'prepare_seconds': self.prepare_seconds,
@@ -691,7 +715,9 @@ class SimNode(Node):
                 'keyframes_accepted': list(self.accepted), 'keyframes_rejected': list(self.rejected),
                 'keyframes_reached': list(self.reached), 'keyframes_reached_count': self.reached_count,
                 'recording': self.log.paths(), 'unstable': self.unstable, 'steps_redone': self.steps_redone,
-                'collider_commands': dict(self.commands), 'collider_commands_rejected': list(self.commands_rejected)}
+                'collider_commands': dict(self.commands), 'collider_commands_rejected': list(self.commands_rejected),
+                'bodies': len(self.sim.scene.bodies), 'bodies_spawned': self.spawner.spawned(),
+                'spawn_counts': dict(self.spawner.counts)}
 
     def close(self):
         """Finish the recordings and stop the mesh worker; safe to call twice."""
@@ -788,13 +814,14 @@ def run(args, signals):
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException, signals.Stop):
         interrupted = True
+    except RCLError:  # before Exception, its base
+        if rclpy.ok():
+            raise  # a real failure; a publish that raced a SIGINT/SIGTERM shutdown is not
+        interrupted = True
     except Exception:
         if not signals.arrived or signals.state == 'running':
             raise
         interrupted = True  # a signal during the build, wrapped by whatever it interrupted
-    except RCLError:
-        if rclpy.ok():
-            raise  # a real failure; a publish that raced a SIGINT/SIGTERM shutdown is not
     except SystemExit as stop:
         code = stop.code if isinstance(stop.code, int) else 1
         if not isinstance(stop.code, int):

@@ -152,9 +152,34 @@ def mesh_path(uri, allowed_roots):
     return path
 
 
-def check_size(marker):
-    """KeyframeError if a field of the marker is too long to be a keyframe (checked before anything is
-    copied: a hostile sender's megabytes are never kept)."""
+def mesh_file(uri, allowed_roots, max_bytes, what):
+    """The regular file below an allowed root, of at most max_bytes, that a marker's mesh_resource names;
+    KeyframeError beginning with `what` (the keyframe or body it is for) otherwise."""
+    path = mesh_path(uri, allowed_roots)
+    try:
+        info = os.stat(path)
+    except OSError as exc:
+        raise KeyframeError(f'{what}: mesh {path!r} does not exist or cannot be read ({exc.strerror}); '
+                            'give a local file path') from None
+    if not stat.S_ISREG(info.st_mode):
+        raise KeyframeError(f'{what}: mesh {path!r} is not a regular file (a FIFO, device, socket or '
+                            'directory); only regular files are read')
+    if info.st_size > max_bytes:
+        raise KeyframeError(f'{what}: mesh file is {info.st_size} bytes, over max_mesh_bytes = {max_bytes}')
+    return path
+
+
+def uniform_scale(marker, what):
+    """The marker's scale, one number; KeyframeError unless x = y = z, finite."""
+    scale = (marker.scale.x, marker.scale.y, marker.scale.z)
+    if not all(math.isfinite(s) for s in scale) or max(scale) - min(scale) > 1e-9 * max(abs(s) for s in scale):
+        raise KeyframeError(f'{what}: scale {scale} must be finite and uniform (x = y = z)')
+    return scale[0]
+
+
+def check_size(marker, kind='keyframe'):
+    """KeyframeError if a field of the marker is too long to be a keyframe (or a spawned body: `kind`), checked
+    before anything is copied: a hostile sender's megabytes are never kept."""
     for name, value, limit in (('ns', marker.ns, MAX_NAME), ('text', marker.text, MAX_NAME),
                                ('mesh_resource', marker.mesh_resource, MAX_URI),
                                ('points', marker.points, MAX_ITEMS), ('colors', marker.colors, MAX_ITEMS),
@@ -163,8 +188,8 @@ def check_size(marker):
                                ('mesh_file.data', marker.mesh_file.data, MAX_ITEMS)):
         if len(value) > limit:
             unit = 'characters' if isinstance(value, str) else 'items'
-            raise KeyframeError(f'keyframe {marker.ns[:32]!r}/{marker.id}: marker {name} has {len(value)} {unit}, '
-                                f'over {limit}; a keyframe marker names its mesh by path (keep {name} short)')
+            raise KeyframeError(f'{kind} {marker.ns[:32]!r}/{marker.id}: marker {name} has {len(value)} {unit}, '
+                                f'over {limit}; a {kind} marker names its mesh by path (keep {name} short)')
 
 
 def marker_to_request(marker, allowed_roots, dt, max_bytes):
@@ -181,21 +206,8 @@ def marker_to_request(marker, allowed_roots, dt, max_bytes):
     if marker.type != Marker.MESH_RESOURCE:
         raise KeyframeError(f'keyframe {kf_id!r}: marker type {marker.type} is not MESH_RESOURCE '
                             f'({Marker.MESH_RESOURCE})')
-    path = mesh_path(marker.mesh_resource, allowed_roots)
-    try:
-        info = os.stat(path)
-    except OSError as exc:
-        raise KeyframeError(f'keyframe {kf_id!r}: mesh {path!r} does not exist or cannot be read ({exc.strerror}); '
-                            'give a local file path') from None
-    if not stat.S_ISREG(info.st_mode):
-        raise KeyframeError(f'keyframe {kf_id!r}: mesh {path!r} is not a regular file (a FIFO, device, socket or '
-                            'directory); only regular files are read')
-    if info.st_size > max_bytes:
-        raise KeyframeError(f'keyframe {kf_id!r}: mesh file is {info.st_size} bytes, over '
-                            f'max_mesh_bytes = {max_bytes}')
-    scale = (marker.scale.x, marker.scale.y, marker.scale.z)
-    if not all(math.isfinite(s) for s in scale) or max(scale) - min(scale) > 1e-9 * max(abs(s) for s in scale):
-        raise KeyframeError(f'keyframe {kf_id!r}: scale {scale} must be finite and uniform (x = y = z)')
+    path = mesh_file(marker.mesh_resource, allowed_roots, max_bytes, f'keyframe {kf_id!r}')
+    scale = uniform_scale(marker, f'keyframe {kf_id!r}')
     step, target = None, None
     text = marker.text.strip()
     if text:
@@ -207,4 +219,4 @@ def marker_to_request(marker, allowed_roots, dt, max_bytes):
         target = seconds(marker.header.stamp)
     p, q = marker.pose.position, marker.pose.orientation
     return 'add', Keyframe(kf_id, path, step=step, time=target, position=(p.x, p.y, p.z),
-                           orientation=(q.w, q.x, q.y, q.z), scale=scale[0])
+                           orientation=(q.w, q.x, q.y, q.z), scale=scale)

@@ -1,6 +1,7 @@
 """Keyframe work that must neither stall the step nor take the machine with it,
 done in a child process: sampling a mesh that another node sent (parsing an
-untrusted file) and pairing the body with a keyframe.
+untrusted file), pairing the body with a keyframe, and filling a mesh body
+spawned at run time (sim_node's ~/spawn).
 
 One child runs one job at a time (pairings first, they gate a segment) as an
 ordinary process at nice NICE: sharing a core with the solver it gets about
@@ -122,7 +123,11 @@ def _serve(conn, memory_bytes):
     with open('/proc/self/statm') as f:
         size = int(f.read().split()[0]) * resource.getpagesize()
     resource.setrlimit(resource.RLIMIT_AS, (size + memory_bytes, size + memory_bytes))
-    work = {'sample': sample_keyframe, 'pair': lambda s, t, p: correspond(s, t, principal=p)}
+    from ..bodies import mesh as fill_body
+    from ..schema import SceneError
+    work = {'sample': sample_keyframe, 'pair': lambda s, t, p: correspond(s, t, principal=p),
+            'body': lambda path, scale, spacing, limits: fill_body(path, (0.0, 0.0, 0.0), scale, spacing, 'spawn',
+                                                                   limits=limits)}
     while True:
         try:
             job = conn.recv()
@@ -134,7 +139,7 @@ def _serve(conn, memory_bytes):
         conn.send('started')
         try:
             reply = (True, work[kind](*args))
-        except KeyframeError as exc:
+        except (KeyframeError, SceneError) as exc:
             reply = (False, str(exc))
         except MemoryError:
             reply = (False, f'the mesh work needed more than {memory_bytes >> 20} MiB '
@@ -191,6 +196,10 @@ class MeshWorker:
 
     def sample(self, keyframe, count, spacing, limits):
         return self._submit(Job(self, 'sample', (keyframe, count, spacing, limits)))
+
+    def fill(self, path, scale, spacing, limits):
+        """A spawned mesh body's particles (bodies.mesh), centred on the origin."""
+        return self._submit(Job(self, 'body', (path, scale, spacing, limits)))
 
     def pair(self, source, target, principal=False):
         job = Job(self, 'pair', (source, target, principal))

@@ -22,7 +22,7 @@ from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import String
 from visualization_msgs.msg import Marker
 
-from rosgraph import SMALL, STAR, STAR_SCALE, Inbox, marker, spin_until, statuses
+from rosgraph import SMALL, STAR, STAR_SCALE, Inbox, marker, open_sheet, spin_until, statuses
 from slime_ros.topics.outputs import LATCHED
 
 DT = 0.002
@@ -141,13 +141,6 @@ def running_node(ros, tmp_path, nodes, *params, first=90, **kw):
 def future_step(status):
     """A step about a minute ahead of the node, so that only the fault under test is wrong."""
     return max([json.loads(m.data)['step'] for m in status.items] or [0]) + 30_000
-
-
-def open_sheet(path, faces):
-    """An open mesh (a bumpy half-sphere) with about `faces` triangles: filled by winding numbers, slow."""
-    sphere = trimesh.creation.icosphere(subdivisions=int(math.ceil(math.log(faces / 20, 4))), radius=0.04)
-    keep = sphere.triangles_center[:, 2] > -0.01
-    trimesh.Trimesh(sphere.vertices, sphere.faces[keep]).export(path)
 
 
 # -- crash ------------------------------------------------------------------------------------------------------

@@ -327,6 +327,9 @@ def test_a_failed_health_check_is_an_unstable_status_with_the_report_and_exit_1(
     assert 'lower time.dt' in event['reason']
     summary = json.loads((tmp_path / 's.json').read_text())
     assert summary['unstable']['step'] == event['report']['step']
+    last = [decode(s, m) for _, s, m in logged(str(tmp_path / 'run.mcap'), ['/diagnostics'])][-1]
+    simulation = next(s for s in last.status if s.name.endswith(': simulation'))
+    assert simulation.level == simulation.ERROR and 'health check failed' in simulation.message
 
 
 def test_real_time_factor_1_keeps_the_wall_clock_and_says_so(ros, sim_node):

@@ -116,3 +116,18 @@ def test_a_cylinder_body_is_the_lattice_points_within_its_radius_and_height():
     assert len(points) == len(inside) > 0
     assert np.abs(np.sort(points, axis=0) - np.sort(inside, axis=0)).max() < 1e-9
     assert np.allclose(points.mean(axis=0), c)  # centred on it
+
+
+def test_a_body_put_in_place_of_another_is_one_rebuild_and_the_rest_go_on():
+    sim = Simulation(scene([LEFT, RIGHT], SLIME, alpha=0.2))
+    alone = Simulation(scene([LEFT], SLIME, alpha=0.2))
+    run(sim, 5)
+    run(alone, 5)
+    moved = {**RIGHT, 'center': [0.3, 0.2, 0.3]}
+    assert sim.add_body(body(moved), instead=1) == 1 and len(sim.scene.bodies) == 2
+    frame = run(sim, 10)
+    left = frame.fields['body'] == 0
+    assert np.abs(frame.positions[left] - run(alone, 10).positions).max() < 1e-6
+    assert frame.positions[~left][:, 1].mean() == pytest.approx(0.2, abs=1e-3)  # the new box, not the old one
+    with pytest.raises(SpawnError, match='no body 2'):
+        sim.add_body(body(moved), instead=2)

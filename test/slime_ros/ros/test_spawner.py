@@ -1,0 +1,106 @@
+"""sim_node's ~/spawn through a client: bodies of each shape added at their pose and stepping, a mesh body filled
+in the worker, DELETE and DELETEALL by namespace, bodies that cannot be (outside the walls, under a keyframe)
+refused with the reason and nothing changed, a spawn while paused stepped by ~/step and gone after ~/reset, and
+every spawn marker recorded."""
+import json
+
+import numpy as np
+from sensor_msgs.msg import PointCloud2
+from std_msgs.msg import String
+from std_srvs.srv import SetBool, Trigger
+from visualization_msgs.msg import Marker
+
+from rosgraph import STAR, Inbox, call, marker, spin_until, statuses
+from slime_ros.logs import mcap_log
+from slime_ros.topics import messages
+from slime_ros.topics.outputs import LATCHED
+
+BALL = 257  # particles of the small scene's ball
+
+
+def body(kind, mid, position, scale, ns='episode', action=Marker.ADD, mesh=''):
+    m = Marker(ns=ns, id=mid, type=kind, action=action, mesh_resource=mesh)
+    m.scale.x, m.scale.y, m.scale.z = (float(s) for s in scale)
+    m.pose.position.x, m.pose.position.y, m.pose.position.z = (float(p) for p in position)
+    m.pose.orientation.w = 1.0
+    return m
+
+
+def verdicts(status, name):
+    lines = [json.loads(m.data) for m in status.items]
+    return [s for s in lines if s.get('id') == name and s['event'] in ('body_spawned', 'body_removed', 'spawn_rejected')]
+
+
+def wait(ros, status, name, count=1):
+    assert spin_until(ros, lambda: len(verdicts(status, name)) >= count, 60), name
+    return verdicts(status, name)[count - 1]
+
+
+def test_bodies_of_each_shape_are_spawned_step_and_are_removed_by_name_and_namespace(ros, sim_node, tmp_path):
+    status = Inbox(ros, String, '/slime_sim/status', LATCHED)
+    clouds = Inbox(ros, PointCloud2, 'points')
+    pub = ros.create_publisher(Marker, '/slime_sim/spawn', LATCHED)
+    roots = json.dumps([str(tmp_path)])
+    (tmp_path / 'star.stl').write_bytes(open(STAR, 'rb').read())
+    proc = sim_node(f'record_mcap:={tmp_path / "run.mcap"}', f'allowed_mesh_roots:={roots}')
+    assert spin_until(ros, lambda: statuses(status, 'running'))
+    pub.publish(body(Marker.SPHERE, 1, (0.15, 0.15, 0.1), (0.06,) * 3))
+    pub.publish(body(Marker.CUBE, 2, (-0.15, 0.15, 0.1), (0.05, 0.05, 0.05)))
+    pub.publish(body(Marker.CYLINDER, 3, (0.15, -0.15, 0.1), (0.05, 0.05, 0.08), ns='tools'))
+    pub.publish(body(Marker.SPHERE, 4, (0.0, 0.0, 0.48), (0.06,) * 3))  # through the lid
+    pub.publish(body(Marker.MESH_RESOURCE, 5, (-0.15, -0.15, 0.1), (0.4,) * 3, mesh=str(tmp_path / 'star.stl')))
+    got = [wait(ros, status, name) for name in ('episode/1', 'episode/2', 'tools/3', 'episode/4', 'episode/5')]
+    assert [g['event'] for g in got] == ['body_spawned'] * 3 + ['spawn_rejected', 'body_spawned'], got
+    assert 'outside the walls' in got[3]['reason']
+    assert [g['shape'] for g in got if g['event'] == 'body_spawned'] == ['sphere', 'box', 'cylinder', 'mesh']
+    assert got[1]['particles'] == 125 and got[4]['particles'] > 100
+    total = BALL + sum(g['particles'] for g in got if g['event'] == 'body_spawned')
+    assert got[4]['total_particles'] == total
+    assert spin_until(ros, lambda: clouds.items and clouds.items[-1].width == total)
+    first = messages.cloud_to_array(clouds.items[-1])
+    assert set(first['body']) == {0, 1, 2, 3, 4}
+    seen = len(clouds.items)
+    assert spin_until(ros, lambda: len(clouds.items) > seen + 30)
+    later = messages.cloud_to_array(clouds.items[-1])
+    cube = later['body'] == 2
+    assert later['z'][cube].mean() < first['z'][cube].mean() - 0.01  # it fell, with the rest of the run
+
+    pub.publish(body(Marker.SPHERE, 2, (0, 0, 0), (1, 1, 1), action=Marker.DELETE))
+    assert wait(ros, status, 'episode/2', 2)['event'] == 'body_removed'
+    pub.publish(body(Marker.SPHERE, 9, (0, 0, 0), (1, 1, 1), action=Marker.DELETE))
+    assert 'no spawned body' in wait(ros, status, 'episode/9')['reason']
+    pub.publish(body(Marker.SPHERE, 0, (0, 0, 0), (1, 1, 1), ns='episode', action=Marker.DELETEALL))
+    assert wait(ros, status, 'episode/5', 2)['event'] == 'body_removed'
+    assert spin_until(ros, lambda: clouds.items[-1].width == BALL + got[2]['particles'])  # tools/3 stays
+    proc.send_signal(2)
+    assert proc.wait(timeout=60) == 0, proc.stderr.read()
+    recorded = list(mcap_log.messages(str(tmp_path / 'run.mcap'), ['/slime_sim/spawn']))
+    assert len(recorded) == 8
+
+
+def test_a_spawn_while_paused_is_stepped_by_step_gone_after_reset_and_refused_under_a_keyframe(ros, sim_node):
+    status = Inbox(ros, String, '/slime_sim/status', LATCHED)
+    clouds = Inbox(ros, PointCloud2, 'points', 100)
+    pub = ros.create_publisher(Marker, '/slime_sim/spawn', LATCHED)
+    proc = sim_node()
+    assert spin_until(ros, lambda: statuses(status, 'running'))
+    assert call(ros, SetBool, 'pause', SetBool.Request(data=True)).success
+    pub.publish(body(Marker.CUBE, 1, (0.15, 0.15, 0.2), (0.05, 0.05, 0.05)))
+    assert wait(ros, status, 'episode/1')['event'] == 'body_spawned'
+    assert call(ros, Trigger, 'step', Trigger.Request()).success
+    assert spin_until(ros, lambda: clouds.items and clouds.items[-1].width == BALL + 125)
+    assert call(ros, Trigger, 'reset', Trigger.Request()).success
+    assert call(ros, Trigger, 'step', Trigger.Request()).success
+    assert spin_until(ros, lambda: clouds.items[-1].width == BALL)
+
+    ros.create_publisher(Marker, 'keyframes', LATCHED).publish(marker(step=2000))
+    assert spin_until(ros, lambda: statuses(status, 'keyframe_accepted'))
+    pub.publish(body(Marker.CUBE, 2, (0.15, 0.15, 0.2), (0.05, 0.05, 0.05)))
+    refused = wait(ros, status, 'episode/2')
+    assert refused['event'] == 'spawn_rejected' and 'DELETEALL' in refused['reason'], refused
+    x = messages.cloud_to_array(clouds.items[-1])
+    assert call(ros, Trigger, 'step', Trigger.Request()).success
+    assert spin_until(ros, lambda: len(messages.cloud_to_array(clouds.items[-1])) == len(x))
+    assert np.isfinite(messages.cloud_to_array(clouds.items[-1])['z']).all()
+    proc.send_signal(2)
+    assert proc.wait(timeout=60) == 0, proc.stderr.read()
