@@ -66,10 +66,9 @@ def rebuilt(sim, bodies, keep, points=None, body=None):
     """A Simulation of sim's scene with `bodies`, carrying sim's state over for the particles where `keep`
     (a mask over sim's current slots) holds: they are the first ones, in their order, then `points` (the
     particles of `body`, the last of `bodies`, if given). Every body kept must be in `bodies` in its order."""
-    from .simulation import Simulation
     old = sim
     slots = np.flatnonzero(keep)
-    new = Simulation(replace(old.scene, bodies=list(bodies), keyframes=[]), old.progress,
+    new = type(old)(replace(old.scene, bodies=list(bodies), keyframes=[]), old.progress,
                      _model(old, slots, points, body))
     kept = len(slots)
     for name, target in new.state.kept.items():

@@ -1,5 +1,7 @@
 """The ROS package metadata: what colcon and ros2 run rely on."""
+import glob
 import os
+import re
 import runpy
 import xml.etree.ElementTree as ET
 
@@ -13,6 +15,10 @@ def test_package_xml_is_format_3_ament_python_with_real_dependencies():
     assert root.find('export/build_type').text == 'ament_python'
     deps = {e.text for e in root.findall('exec_depend')}
     assert {'rclpy', 'sensor_msgs', 'std_msgs', 'visualization_msgs', 'rosgraph_msgs', 'builtin_interfaces'} <= deps
+    imported = set()
+    for path in glob.glob('slime_ros/**/*.py', recursive=True):
+        imported |= set(re.findall(r'^\s*from (\w+)\.(?:msg|srv) import', open(path).read(), re.M))
+    assert imported and imported <= deps, f'interface packages imported but not in package.xml: {imported - deps}'
     assert 'python3-pytest' in {e.text for e in root.findall('test_depend')}
 
 

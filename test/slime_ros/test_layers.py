@@ -56,3 +56,12 @@ def test_a_downward_or_sideways_import_is_not():
     targets = imported(source, 'slime_ros.batch.job', GRAPH)
     assert targets == {'slime_ros.offline.runner', 'slime_ros.batch.spec', 'slime_ros.logs.run_log'}
     assert upward({'slime_ros.batch.job': targets}) == []
+
+
+def test_the_tests_mirror_the_subpackages():
+    """test/slime_ros/<sub>/ for each slime_ros/<sub>/ package, and no folder for one that is not."""
+    package = {d for d in os.listdir(os.path.join(ROOT, 'slime_ros'))
+               if os.path.isfile(os.path.join(ROOT, 'slime_ros', d, '__init__.py'))}
+    here = os.path.join(ROOT, 'test', 'slime_ros')
+    tests = {d for d in os.listdir(here) if os.path.isdir(os.path.join(here, d)) and d != '__pycache__'}
+    assert package == tests

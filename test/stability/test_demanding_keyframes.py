@@ -1,7 +1,7 @@
 """Keyframes that ask more than a slime can do (far away, high up, upside down, a chain of them, each due
 soon) on the default scene's material and step: never unstable, announced as late when that is known, and
 reached eventually, through slime-sim as a user runs it. The same through the node with an rclpy client is
-in test/slime_ros/test_sim_node.py."""
+in test/slime_ros/ros/test_sim_node.py."""
 import json
 import os
 

@@ -13,7 +13,7 @@ import yaml
 from slime_ros.batch import MAX_JOBS
 from slime_ros.batch.spec import SpecError, count_jobs, load_spec
 
-ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))))
 DEFAULT = os.path.join(ROOT, 'config/scenes/default.yaml')
 BIN = os.path.dirname(sys.executable)
 BIG = {'alpha': [round(0.01 * k, 2) for k in range(100)],

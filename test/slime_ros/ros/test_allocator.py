@@ -24,7 +24,7 @@ print(full, before, rss_mb())
 
 
 def test_a_trim_gives_back_the_pages_freed_inside_the_heap():
-    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))))
     out = subprocess.run([sys.executable, '-c', FRAGMENT.format(root=root)], capture_output=True, text=True,
                          timeout=60)
     assert out.returncode == 0, out.stderr

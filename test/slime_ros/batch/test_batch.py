@@ -17,7 +17,7 @@ from slime_ros.offline import runner
 from solver.scene import scene_from_dict
 from solver.simulation import Simulation
 
-ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))))
 DROP = os.path.join(ROOT, 'config/scenes/drop.yaml')
 BIN = os.path.dirname(sys.executable)
 
