@@ -68,9 +68,10 @@ def mesh_count(path, scale, spacing):
 
 
 def body_counts(scene):
-    """Particles per body (a mesh body's from its volume) and whether every count is exact."""
+    """Particles per body (a mesh body's from its volume) and whether every count is exact; the bodies the
+    scene's spawns add count too (the most the run may hold: a removal is not taken off)."""
     counts, exact = [], True
-    for body in scene.bodies:
+    for body in [*scene.bodies, *(e.body for e in scene.spawns if e.body is not None)]:
         if body.shape == 'box':
             counts.append(box_count(body.size, scene.spacing))
         elif body.shape == 'sphere':

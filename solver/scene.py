@@ -43,6 +43,14 @@ BODY_SHAPES = {
     }),
 }
 
+SPAWN = Section('a body added to or removed from the run at a time (Simulation.add_body, remove_body)', {
+    'time': Field('float', 'simulated time, s: done at the start of the first step at or after it', low=0.0),
+    'body': Section('the body added: a mapping as in bodies[] (its shape and that shape\'s keys); give body or '
+                    'remove', {}, optional=True),
+    'remove': Field('int', 'the index of the body removed, among those the run has then (the scene\'s bodies, then '
+                    'the added ones in order; later ones move down by one)', None, low=0, nullable=True),
+})
+
 TIME = Section('time stepping', {
     'dt': Field('float', 'time step, s', low=0.0, open_low=True, high=0.1, tested=(0.0005, 0.008)),
     'steps': Field('int', 'steps the runner takes when no --steps is given', 500, low=1),
@@ -88,6 +96,8 @@ TOP = Section('a scene', {
     'time': TIME,
     'effects': Section('effect name -> its parameter block; only the named effects run'),
     'keyframes': Field('list', 'meshes the body should take the shape of, and when', [], item=KEYFRAME),
+    'spawns': Field('list', 'bodies added or removed while the run goes, in time order; not with keyframes (a '
+                    'keyframe pairs every particle of the run)', [], item=SPAWN),
     'control': Section(CONTROL.doc, CONTROL.keys, optional=True),
     'guard': GUARD,
     'surface': SURFACE,
@@ -114,6 +124,7 @@ class Scene:
     surface: Params = None  # None: no surface is reconstructed (unless a camera needs one)
     camera: Params = None  # None: no depth camera
     quality: str = None  # the preset its time and control keys were filled from (None: as given)
+    spawns: tuple = ()  # of Params (time, body or None, remove or None), in time order
 
 
 def check_body(data, source, where):
@@ -122,6 +133,26 @@ def check_body(data, source, where):
         raise SceneError(f'{source}: {where}: expected a mapping with a shape, got {data!r}')
     shape = check_field(data.get('shape'), _COMMON_BODY['shape'], source, f'{where}.shape')
     return check_section(data, BODY_SHAPES[shape], source, where)
+
+
+def _check_spawns(data, source):
+    """The spawns, each with exactly one of body and remove, in time order (stable)."""
+    if not isinstance(data, list):
+        raise SceneError(f'{source}: spawns: expected a list of {{time, body}} or {{time, remove}}, got {data!r}')
+    out = []
+    for k, item in enumerate(data):
+        where = f'spawns[{k}]'
+        if not isinstance(item, dict):
+            raise SceneError(f'{source}: {where}: expected a mapping with time and body (or remove), got {item!r}')
+        rest = {key: v for key, v in item.items() if key != 'body'}
+        checked = check_section(rest, SPAWN, source, where)
+        if ('body' in item) == (checked.remove is not None):
+            raise SceneError(f'{source}: {where}: give exactly one of body (a body to add) and remove (the index of '
+                             'one to remove)')
+        if 'body' in item:
+            checked['body'] = check_body(item['body'], source, f'{where}.body')
+        out.append(checked)
+    return tuple(sorted(out, key=lambda e: e.time))
 
 
 def _check_retired(block, retired, section, dt, weight, source):
@@ -193,13 +224,14 @@ def scene_from_dict(data, source='<dict>', base_dir='.'):
     top = dict(quality.apply(data, source))
     bodies = top.pop('bodies', None)
     effects = top.pop('effects', None)
+    spawns = top.pop('spawns', [])
     unknown = [k for k in top if k not in TOP.keys]
     if unknown:
         raise SceneError(f"{source}: {unknown[0]}: unknown key; valid keys here: {', '.join(TOP.keys)}")
     if not isinstance(bodies, list) or not bodies:
         raise SceneError(f'{source}: bodies: expected a non-empty list of bodies, each with a shape '
                          f"({', '.join(BODY_SHAPES)})")
-    plain = {k: v for k, v in TOP.keys.items() if k not in ('bodies', 'effects')}
+    plain = {k: v for k, v in TOP.keys.items() if k not in ('bodies', 'effects', 'spawns')}
     dt = check_section(top.get('time'), TIME, source, 'time').dt
     _check_retired(top.get('control'), CONTROL_RETIRED, 'control', dt, 1.0, source)
     checked = check_section(top, Section(TOP.doc, plain), source, '')
@@ -208,13 +240,17 @@ def scene_from_dict(data, source='<dict>', base_dir='.'):
     blend.check_scene(checked.alpha, classes, source)
     keyframes = _check_keyframes(checked.keyframes, checked.time.dt, source, base_dir)
     _check_methods(keyframes, checked.control, classes, checked.alpha, source)
+    spawns = _check_spawns(spawns, source)
+    if spawns and keyframes:
+        raise SceneError(f'{source}: spawns: a scene with keyframes cannot add or remove bodies: each keyframe pairs '
+                         'every particle of the run with its shape; drop the keyframes or the spawns')
     return Scene(
         name=checked.name, spacing=checked.spacing, density=checked.density, alpha=checked.alpha,
         reorder_every=checked.reorder_every,
         bodies=[check_body(b, source, f'bodies[{k}]') for k, b in enumerate(bodies)],
         time=checked.time, effects=checked_effects, source=source, base_dir=base_dir,
         keyframes=keyframes, control=checked.control, guard=checked.guard, surface=checked.surface,
-        camera=checked.camera, quality=checked.quality,
+        camera=checked.camera, quality=checked.quality, spawns=spawns,
     )
 
 

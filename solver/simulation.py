@@ -184,6 +184,7 @@ class Simulation:
         for kf in scene.keyframes:
             self.add_keyframe(kf)
         self._start = None  # keep_start()
+        self._next_spawn = 0  # the first of scene.spawns not done yet
 
     # -- episodes ---------------------------------------------------------------------------------
     def _not_copied(self):
@@ -374,7 +375,19 @@ class Simulation:
                 self.control.before_velocity()
         return time.perf_counter() - start
 
+    def _spawns_due(self):
+        """The scene's spawns whose time has come: done at the start of the first step at or after it."""
+        spawns = self.scene.spawns
+        while self._next_spawn < len(spawns) and spawns[self._next_spawn].time <= self.state.time + 1e-6 * self.dt:
+            event = spawns[self._next_spawn]
+            self._next_spawn += 1
+            if event.body is not None:
+                self.add_body(event.body)
+            else:
+                self.remove_body(event.remove)
+
     def _step(self):
+        self._spawns_due()
         self._reorder_if_due()
         self.state.save()
         self._redone = 0
@@ -407,6 +420,7 @@ class Simulation:
 
     def step_unchecked(self):
         """One output step without the health check, its rollback or a Frame: what benchmarks time."""
+        self._spawns_due()
         self._reorder_if_due()
         self._substeps(1)
         self._after_step()

@@ -95,7 +95,7 @@ def rebuilt(sim, bodies, keep, points=None, body=None):
         effect.state_changed()
     new.stop_on_keyframe_failure = old.stop_on_keyframe_failure
     new.control_pairing(old._pairing)
-    new._start, new._cfl_over = old._start, old._cfl_over
+    new._start, new._cfl_over, new._next_spawn = old._start, old._cfl_over, old._next_spawn
     new.seconds = {**new.seconds, **old.seconds}
     return new
 

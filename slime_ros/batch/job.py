@@ -80,7 +80,7 @@ def _execute(job, options, tmp):
     if writer is not None:
         summary['surfaces'] = {k: os.path.basename(v) if k in ('npz', 'ply') else v
                                for k, v in writer.finish().items()}  # relative: tmp is renamed into place
-    np.savez_compressed(os.path.join(tmp, 'trajectory.npz'), steps=steps, positions=saved, dt=sim.dt)
+    np.savez_compressed(os.path.join(tmp, 'trajectory.npz'), steps=steps, dt=sim.dt, **runner.trajectory_arrays(saved))
     summary.update(job=job.id, settings=job.settings, seed=job.seed, status='unstable' if summary['unstable'] else 'ok')
     return summary
 

@@ -12,7 +12,8 @@ spacing that fits; --dry-run stops there. The long parts of the set-up
 once they take over a second.
 
 Writes DIR/trajectory.npz (positions every K steps, float32, particles in
-step-0 order) and DIR/summary.json (with colliders: each one's peak force and
+step-0 order; a scene whose spawns change the particle count pads each frame
+with NaN to the largest and adds `counts`) and DIR/summary.json (with colliders: each one's peak force and
 deepest particle left inside), prints a closing summary, and exits 1 if a
 step failed the health check (non-finite values, a speed over guard.max_speed,
 particles outside the domain): the run stops there and the summary holds the
@@ -173,13 +174,26 @@ def run_log(args, sim, views=None):
     return log, lambda frame: log.frame(outputs, frame)
 
 
+def trajectory_arrays(saved):
+    """positions (frames x particles x 3); when the scene's spawns changed the count, each frame padded with
+    NaN to the largest, and counts (particles in each frame: the first counts[k] rows are real)."""
+    counts = [len(p) for p in saved]
+    if len(set(counts)) == 1:
+        return {'positions': np.asarray(saved)}
+    padded = np.full((len(saved), max(counts), 3), np.nan, dtype=np.float32)
+    for k, p in enumerate(saved):
+        padded[k, :len(p)] = p
+    return {'positions': padded, 'counts': np.asarray(counts)}
+
+
 def frames_kept(steps, save_every):
     """How many positions run() keeps at most: step 0, every save_every-th, and the last."""
     return steps // save_every + 2
 
 
 def run(sim, steps, save_every, progress=True, on_frame=None, tune_threads=True, threads=None, views=None):
-    """Step a simulation; return (summary dict, saved steps, saved positions). tune_threads: the Tuner picks
+    """Step a simulation; return (summary dict, saved steps, the saved positions: a list of N x 3, N changing
+    with the scene's spawns; trajectory_arrays makes them one array). tune_threads: the Tuner picks
     the thread count of each step (else `threads` throughout); threads: the most it uses (default: numba's
     all); views: a solver.surface.views.Views that adds the surface and camera to the frames due."""
     scene = sim.scene
@@ -247,7 +261,7 @@ def run(sim, steps, save_every, progress=True, on_frame=None, tune_threads=True,
     if sampling:
         summary['keyframes'] = {'reached': reached, 'character_kept': frame.metrics.get('character_kept', 1.0),
                                 'sampling': sampling}
-    return summary, np.array(saved_steps), np.stack(saved)
+    return summary, np.array(saved_steps), saved
 
 
 def both(record, writer):
@@ -318,7 +332,7 @@ def _main(argv):
         summary.update({k: v for k, v in log.paths().items() if v})
     os.makedirs(args.out, exist_ok=True)
     trajectory = os.path.join(args.out, 'trajectory.npz')
-    np.savez_compressed(trajectory, steps=saved_steps, positions=saved, dt=scene.time.dt)
+    np.savez_compressed(trajectory, steps=saved_steps, dt=scene.time.dt, **trajectory_arrays(saved))
     summary['trajectory'] = trajectory
     summary_path = args.summary_json or os.path.join(args.out, 'summary.json')
     os.makedirs(os.path.dirname(os.path.abspath(summary_path)), exist_ok=True)

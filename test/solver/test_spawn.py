@@ -131,3 +131,30 @@ def test_a_body_put_in_place_of_another_is_one_rebuild_and_the_rest_go_on():
     assert frame.positions[~left][:, 1].mean() == pytest.approx(0.2, abs=1e-3)  # the new box, not the old one
     with pytest.raises(SpawnError, match='no body 2'):
         sim.add_body(body(moved), instead=2)
+
+
+def test_a_scenes_spawns_add_and_remove_bodies_at_their_times_as_the_calls_do():
+    """spawns: a box added at 0.02 s and the ball removed at 0.04 s, against the same done by hand at those steps."""
+    timed = Simulation(scene([LEFT], SLIME, alpha=0.2, spawns=[{'time': 0.04, 'remove': 0},
+                                                                 {'time': 0.02, 'body': RIGHT}]))
+    by_hand = Simulation(scene([LEFT], SLIME, alpha=0.2))
+    run(by_hand, 10)
+    by_hand.add_body(body(RIGHT))
+    run(by_hand, 10)
+    by_hand.remove_body(0)
+    expected = run(by_hand, 10).positions
+    frames = [timed.step() for _ in range(30)]
+    assert [len(f.positions) for f in frames[9:12]] == [257, 382, 382]  # the step from 0.02 s has the box
+    assert len(frames[19].positions) == 382 and len(frames[20].positions) == 125
+    assert np.array_equal(frames[-1].positions, expected)
+
+
+def test_spawns_are_checked_when_the_scene_is_read():
+    from solver.schema import SceneError
+    with pytest.raises(SceneError, match='exactly one of body'):
+        scene([LEFT], SLIME, alpha=0.2, spawns=[{'time': 0.1}])
+    with pytest.raises(SceneError, match=r'spawns\[0\].body.shape'):
+        scene([LEFT], SLIME, alpha=0.2, spawns=[{'time': 0.1, 'body': {'shape': 'cone'}}])
+    with pytest.raises(SceneError, match='a scene with keyframes cannot add or remove bodies'):
+        scene([LEFT], SLIME, alpha=0.2, spawns=[{'time': 0.1, 'remove': 0}],
+              keyframes=[{'id': 'star', 'mesh': 'config/meshes/star.stl', 'time': 0.5, 'fit_volume': True}])

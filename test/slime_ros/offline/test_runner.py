@@ -42,6 +42,25 @@ def test_run_writes_trajectory_and_summary(tmp_path, capsys):
     assert 'trajectory:' in printed and 'simulated s per wall s' in printed
 
 
+def test_a_scenes_spawns_change_the_bodies_on_schedule_in_the_trajectory_and_the_log(tmp_path):
+    """A box added at step 10 and the ball removed at step 20: the trajectory pads to the largest count and says
+    each frame's, the log's clouds change width at those steps, the estimate counts the box."""
+    from slime_ros.logs import mcap_log
+    box = {'shape': 'box', 'center': [0.1, 0.0, 0.1], 'size': [0.04, 0.04, 0.04]}
+    data = {**SMALL, 'spawns': [{'time': 0.02, 'body': box}, {'time': 0.04, 'remove': 0}]}
+    out = tmp_path / 'out'
+    assert runner.main([write_scene(tmp_path, data), '--out', str(out), '--save-every', '5', '--no-progress',
+                        '--mcap', str(out / 'run.mcap')]) == 0
+    traj = np.load(out / 'trajectory.npz')
+    ball = traj['counts'][0]
+    assert traj['counts'].tolist() == [ball] * 3 + [ball + 64] * 2 + [64] * 2
+    assert np.isnan(traj['positions'][0, ball:]).all() and np.isfinite(traj['positions'][3]).all()
+    widths = [mcap_log.decode(s, m).width for _, s, m in mcap_log.messages(str(out / 'run.mcap'), ['/points'])]
+    assert widths == [ball] * 10 + [ball + 64] * 10 + [64] * 10
+    summary = json.loads((out / 'summary.json').read_text())
+    assert summary['particles'] == 64 and summary['estimate']['particles'] == ball + 64
+
+
 def test_steps_option_and_summary_json_path(tmp_path):
     target = tmp_path / 'elsewhere' / 's.json'
     code = runner.main([write_scene(tmp_path, SMALL), '--steps', '5', '--out', str(tmp_path / 'o'),
