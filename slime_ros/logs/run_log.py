@@ -69,11 +69,12 @@ class RunLog:
         self.message(self.topics[key], type_name, data, t, self.table[key][2])
 
     def emit(self, key, msg, t, publish=None):
-        """Serialize one message once, hand the bytes to `publish(key, data)` if given, and record them."""
+        """Serialize one message once, record the bytes, and hand them to `publish(key, data)` if given: recorded
+        first, so that a publish a shutdown interrupts loses nothing from the log."""
         data = msg.data if isinstance(msg, Serialized) else serialize_message(msg)
+        self.record(key, type_name(msg), data, t)
         if publish is not None:
             publish(key, data)
-        self.record(key, type_name(msg), data, t)
 
     def frame(self, outputs, frame, publish=None):
         """Everything of one frame: its messages (built by `outputs`, a StepOutputs) and its rerun entities;

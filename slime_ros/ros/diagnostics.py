@@ -19,7 +19,7 @@ QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)  # what the d
 
 
 class Health:
-    """Publishes one DiagnosticArray now and one every PERIOD; each part's figures are totals over the run, its
+    """Publishes one DiagnosticArray now and one every PERIOD (poll); each part's figures are totals over the run, its
     level is from what changed since the array before."""
 
     def __init__(self, node):
@@ -27,8 +27,17 @@ class Health:
         self.publisher = node.create_publisher(DiagnosticArray, TOPIC, QOS)
         self.last = self._counts()
         self.sent = 0
-        self.publish()
-        node.create_timer(PERIOD, self.publish, clock=node.steady)
+        self.due = time.monotonic()
+        self.poll()
+        node.create_timer(PERIOD / 10, self.poll, clock=node.steady)
+
+    def poll(self):
+        """Publish if the period is over: called by a timer and after every step, so that a tick that takes
+        several steps (catching up with the clock) does not hold the array back by its length."""
+        now = time.monotonic()
+        if now >= self.due:
+            self.due = max(self.due + PERIOD, now + 0.5 * PERIOD)
+            self.publish()
 
     def _counts(self):
         """The run's monotone counters, and the wall time they were read at."""

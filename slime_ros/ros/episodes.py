@@ -98,12 +98,16 @@ class Episodes:
             response.message = ('the simulation is running; ~/step takes one step while it is paused: call '
                                 '~/pause with data: true first (nothing changed)')
             return response
+        began = time.perf_counter()
         if node.started is None:
-            node.started = time.perf_counter()
+            node.started = began
         while node._waiting_for_meshes():
             node._collect_meshes()
+        stepping = time.perf_counter()
         node._step()
+        done = time.perf_counter()
+        waited = f', after {stepping - began:.2f} s waiting for a mesh' if stepping - began > 0.01 else ''
         response.success = True
         response.message = (f'step {node.outputs.step} at {node.outputs.time:.6g} s of episode {self.number} '
-                            f'(step {self.steps} of the run)')
+                            f'(step {self.steps} of the run) in {1000 * (done - stepping):.1f} ms{waited}')
         return response

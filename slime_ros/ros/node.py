@@ -656,6 +656,7 @@ class SimNode(Node):
         every, steps = self.get_parameter('status_every').value, self.episodes.steps
         if steps % every == 0:
             self._report_rate(every, frame)
+        self.health.poll()
         limit = self.get_parameter('max_steps').value
         if limit and steps >= limit:
             self._stop()
