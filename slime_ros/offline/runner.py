@@ -50,6 +50,7 @@ from solver.keyframes.keyframe import KeyframeError
 from solver.quality import PRESETS
 from solver.scene import SceneError, load_scene
 from solver.simulation import Simulation
+from solver.spawn import SpawnError
 from solver.threads import Tuner
 
 
@@ -201,7 +202,7 @@ def run(sim, steps, save_every, progress=True, on_frame=None, tune_threads=True,
     prepared = sim.prepare()  # before the clock, as sim_node does: the rate counts the steps
     frame = sim.frame()
     saved_steps, saved = [0], [frame.positions]
-    max_speed, unstable = 0.0, None
+    max_speed, unstable, spawn_failed = 0.0, None, None
     contacts = {}  # collider name -> {'peak_force': N, 'max_penetration': m}
     substeps, reached, notices, redone = [], [], [], 0
     tuner = Tuner(threads) if tune_threads else Tuner(threads, every=math.inf, trials=0)
@@ -213,6 +214,9 @@ def run(sim, steps, save_every, progress=True, on_frame=None, tune_threads=True,
             frame = sim.step()
         except UnstableError as exc:
             unstable = exc.report
+            break
+        except SpawnError as exc:  # one of the scene's spawns cannot be done (outside the walls, in a collider)
+            spawn_failed = str(exc)
             break
         tuner.record(time.perf_counter() - began, frame.substeps)
         if views is not None:
@@ -245,7 +249,7 @@ def run(sim, steps, save_every, progress=True, on_frame=None, tune_threads=True,
         'prepare_seconds': prepared, 'steps_per_second': done / wall if wall else None,
         'simulated_seconds_per_wall_second': frame.time / wall if wall else None,
         'max_speed': max_speed, 'final_kinetic_energy': frame.kinetic_energy,
-        'unstable': unstable, 'steps_redone': redone, 'notices': notices,
+        'unstable': unstable, 'spawn_failed': spawn_failed, 'steps_redone': redone, 'notices': notices,
         'substeps': {'mean': float(np.mean(substeps)), 'max': int(max(substeps))} if substeps else None,
         'steps_by_thread_count': {str(k): v for k, v in sorted(tuner.used.items())},
         'capped_speeds_last_step': frame.capped,
@@ -354,6 +358,10 @@ def _main(argv):
     if summary['unstable'] is not None:
         print(f"slime-sim: unstable at {describe(summary['unstable'])}; the run stopped there "
               f"(the report is in {summary_path})", file=sys.stderr)
+        return 1
+    if summary['spawn_failed'] is not None:
+        print(f"slime-sim: a spawn of the scene failed after step {summary['steps']}: {summary['spawn_failed']}; the run "
+              'stopped there', file=sys.stderr)
         return 1
     return 0
 

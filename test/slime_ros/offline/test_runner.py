@@ -61,6 +61,16 @@ def test_a_scenes_spawns_change_the_bodies_on_schedule_in_the_trajectory_and_the
     assert summary['particles'] == 64 and summary['estimate']['particles'] == ball + 64
 
 
+def test_a_spawn_outside_the_walls_stops_the_run_there_with_the_reason_and_exit_1(tmp_path, capsys):
+    data = {**SMALL, 'spawns': [{'time': 0.01, 'body': {'shape': 'sphere', 'center': [0.0, 0.0, 0.29],
+                                                         'radius': 0.03}}]}
+    out = tmp_path / 'out'
+    assert runner.main([write_scene(tmp_path, data), '--out', str(out), '--no-progress']) == 1
+    summary = json.loads((out / 'summary.json').read_text())
+    assert summary['steps'] == 5 and 'outside the walls' in summary['spawn_failed']  # at the start of step 6
+    assert 'a spawn of the scene failed after step 5' in capsys.readouterr().err
+
+
 def test_steps_option_and_summary_json_path(tmp_path):
     target = tmp_path / 'elsewhere' / 's.json'
     code = runner.main([write_scene(tmp_path, SMALL), '--steps', '5', '--out', str(tmp_path / 'o'),
