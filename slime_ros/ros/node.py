@@ -25,6 +25,10 @@ only the physics of the scene itself failing stops it, with exit code 1. The
 node never dies of a bad message, nor of a demanding one: it logs the reason,
 says it on the status topic and keeps simulating.
 
+Other programs drive it as an environment (slime_ros.ros.episodes): `~/reset`, `~/pause` and `~/step`
+(std_srvs); `~/spawn` adds and removes bodies by Marker (slime_ros.ros.spawner); its health goes to
+`/diagnostics` about once a second (slime_ros.ros.diagnostics).
+
 Keyframes from other nodes are untrusted: the marker callback only checks the
 message and hands the mesh to a worker process (solver.keyframes.worker),
 which loads and samples it within a time and memory limit and later pairs
@@ -70,6 +74,7 @@ from solver.quality import PRESETS
 from solver.scene import TOP, SceneError, load_scene
 from solver.schema import check_field
 from solver.simulation import Simulation
+from solver.spawn import SpawnError
 from solver.surface.settings import scene_surface_rate
 from solver.threads import Tuner
 
@@ -627,7 +632,7 @@ class SimNode(Node):
         self.tuner.choose(1 if self.worker.pending() else None)
         began = time.perf_counter()
         try:
-            frame = self.sim.step()
+            frame = self._solver_step()
         except UnstableError as exc:
             self.unstable = exc.report
             self.status('unstable', reason=f'{exc}; stopping', report=exc.report)
@@ -660,6 +665,15 @@ class SimNode(Node):
         limit = self.get_parameter('max_steps').value
         if limit and steps >= limit:
             self._stop()
+
+    def _solver_step(self):
+        """sim.step(); a spawn of the scene's that cannot be done (outside the walls, in a collider) is skipped
+        with a warning and the step taken without it: the node goes on (slime-sim stops there)."""
+        try:
+            return self.sim.step()
+        except SpawnError as exc:
+            self.status('warning', reason=f"one of the scene's spawns was skipped at {self.outputs.time:.6g} s: {exc}")
+            return self.sim.step()
 
     def _add_views(self, frame):
         """The surface and camera due on this frame; a failure of either (splashsurf's Rust panics are

@@ -104,3 +104,23 @@ def test_a_spawn_while_paused_is_stepped_by_step_gone_after_reset_and_refused_un
     assert np.isfinite(messages.cloud_to_array(clouds.items[-1])['z']).all()
     proc.send_signal(2)
     assert proc.wait(timeout=60) == 0, proc.stderr.read()
+
+
+def test_a_scenes_spawns_happen_on_the_node_and_one_that_cannot_is_skipped_with_a_warning(ros, sim_node):
+    from rosgraph import SMALL
+    text = SMALL + """spawns:
+  - {time: 0.02, body: {shape: box, center: [0.15, 0.15, 0.1], size: [0.05, 0.05, 0.05]}}
+  - {time: 0.04, body: {shape: sphere, center: [0.0, 0.0, 0.49], radius: 0.03}}
+"""
+    status = Inbox(ros, String, '/slime_sim/status', LATCHED)
+    clouds = Inbox(ros, PointCloud2, 'points', 100)
+    proc = sim_node(text=text)
+    assert spin_until(ros, lambda: any(c.width == BALL + 125 for c in clouds.items))
+    assert spin_until(ros, lambda: any('spawns was skipped' in s['reason'] for s in statuses(status, 'warning')))
+    skipped = next(s for s in statuses(status, 'warning') if 'spawns was skipped' in s['reason'])
+    assert 'outside the walls' in skipped['reason']
+    seen = len(clouds.items)
+    assert spin_until(ros, lambda: len(clouds.items) > seen + 10)
+    assert clouds.items[-1].width == BALL + 125  # the run goes on with the box
+    proc.send_signal(2)
+    assert proc.wait(timeout=60) == 0, proc.stderr.read()
