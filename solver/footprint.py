@@ -202,8 +202,9 @@ def human(n):
     return f'{n / 2 ** 30:.2f} GiB' if n >= 2 ** 30 else f'{n / MB:.0f} MB'
 
 
-def estimate(scene, frames_kept=0, process=None):
-    """The Footprint of `scene`; frames_kept: positions the caller keeps (slime-sim's trajectory, float32).
+def estimate(scene, frames_kept=0, process=None, start_kept=False):
+    """The Footprint of `scene`; frames_kept: positions the caller keeps (slime-sim's trajectory, float32);
+    start_kept: the caller keeps the first state for Simulation.reset() (sim_node), a copy of every array.
     process: the bytes of the process before the build (default: this one's now)."""
     from . import blend
     from . import effects as effect_registry
@@ -233,6 +234,8 @@ def estimate(scene, frames_kept=0, process=None):
     kept = [p for p in parts if p.kept]
     parts += [Part(f'{p.name} (saved for a redo)', p.bytes) for p in parts if p.rolled_back]
     parts.append(Part('reorder scratch', max(p.bytes for p in kept)))
+    if start_kept:
+        parts.append(Part('the first state, kept for a reset (a copy of every array)', sum(p.bytes for p in parts)))
     stems = ('simulation', 'neighbors', *(stem for name in built for stem in classes[name].kernel_modules
                                            or (module_stem(effect_registry.REGISTRY[name]),)))
     kernels = 'loaded' if kernels_cached(stems) else 'compiling'

@@ -329,7 +329,7 @@ class SimNode(Node):
             limit = parse_bytes(text) if text else None
         except ValueError as exc:
             raise StartupError(f'max_memory: {exc}') from None
-        fp = footprint.estimate(scene)
+        fp = footprint.estimate(scene, start_kept=True)  # ~/reset keeps a copy of the first state
         footprint.check(fp, scene, limit, way_out='raise the max_memory parameter')
         return fp
 

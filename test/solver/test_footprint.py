@@ -168,3 +168,19 @@ def test_every_effect_names_modules_that_hold_kernels():
         for stem in cls.kernel_modules or (footprint.module_stem(module),):
             sources = glob.glob(os.path.join('solver', '**', f'{stem}.py'), recursive=True)
             assert sources and any('@njit' in open(path).read() for path in sources), (name, stem)
+
+
+@pytest.mark.parametrize('name', ['default.yaml', 'plate_weigh.yaml', 'merge.yaml'])
+def test_the_first_state_kept_for_a_reset_is_estimated_within_a_quarter(name):
+    """sim_node keeps a copy of the first state (Simulation.keep_start): its estimate against the bytes of that
+    copy (pickled: its arrays' bytes and little more)."""
+    import pickle
+    from solver.scene import load_scene
+    scene = load_scene(f'config/scenes/{name}')
+    sim = Simulation(scene)
+    sim.prepare()
+    sim.keep_start()
+    part = next(p for p in footprint.estimate(scene, start_kept=True).parts if p.name.startswith('the first state'))
+    held = len(pickle.dumps(sim._start))
+    assert abs(part.bytes * sim.model.count / held - 1.0) < 0.25, (part.bytes * sim.model.count, held)
+    assert not any(p.name.startswith('the first state') for p in footprint.estimate(scene).parts)
