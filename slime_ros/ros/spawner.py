@@ -10,6 +10,7 @@ from dataclasses import replace
 from rclpy.serialization import serialize_message
 from visualization_msgs.msg import Marker
 
+from slime_ros.topics.messages import check_size
 from slime_ros.topics.outputs import LATCHED, type_name
 from slime_ros.topics.spawn_messages import marker_to_spawn
 from solver.footprint import available_bytes, human, parse_bytes
@@ -39,9 +40,10 @@ class Spawner:
         began = time.perf_counter()
         tag = f'{marker.ns[:64]}/{marker.id}'
         try:
+            check_size(marker, 'spawn')  # before anything is copied: an over-long marker is not recorded either
+            n.log.message(self.topic, type_name(marker), serialize_message(marker), n.outputs.time, LATCHED)
             action, name, data = marker_to_spawn(marker, n.get_parameter('frame_id').value, n.roots,
                                                  n.get_parameter('max_mesh_bytes').value)
-            n.log.message(self.topic, type_name(marker), serialize_message(marker), n.outputs.time, LATCHED)
             if action == 'add':
                 self._add(name, check_body(data, 'spawn', name), began)
             elif action == 'delete':

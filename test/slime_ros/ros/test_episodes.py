@@ -84,6 +84,8 @@ def test_a_reset_episode_is_the_first_bit_for_bit_and_the_recordings_keep_the_ep
     assert passed, text
     rows = rrd_rows(tmp_path / 'run.rrd')
     assert len(rows['/episodes']) >= 1
+    mcap_log.to_rerun(str(run), str(tmp_path / 'converted.rrd'))  # the log converted shows them too
+    assert len(rrd_rows(tmp_path / 'converted.rrd')['/episodes']) >= 1
 
 
 def test_pause_holds_the_clock_step_takes_one_and_bad_moments_change_nothing(ros, sim_node):
