@@ -1,10 +1,12 @@
 """sim_node's ~/spawn: bodies of the scene's material added and removed at run time by
 visualization_msgs/Marker (slime_ros.topics.spawn_messages says which markers), what an episode puts where
-it needs slime. A primitive is added at once (Simulation.add_body: a rebuild carrying the state over, about
-10 ms at 10k); a MESH_RESOURCE is filled in the mesh worker under the keyframe meshes' limits (roots, bytes,
-faces, CPU time and memory), then added. Every marker gets a verdict on ~/status: body_spawned,
+it needs slime. The callback only checks a marker and queues it (at most MAX_QUEUED); the node's 20 ms
+timer does one a call, so a flood of markers never holds the step for long. A primitive is added then
+(Simulation.add_body: a rebuild carrying the state over, about 10 ms at 10k); a MESH_RESOURCE is filled in
+the mesh worker under the keyframe meshes' limits (roots, bytes, faces, CPU time and memory), then added. Every marker gets a verdict on ~/status: body_spawned,
 body_removed or spawn_rejected with the reason (nothing changed), and is recorded like a keyframe marker."""
 import time
+from collections import deque
 from dataclasses import replace
 
 from rclpy.serialization import serialize_message
@@ -19,6 +21,8 @@ from solver.scene import check_body
 from solver.schema import SceneError
 from solver.spawn import SpawnError
 
+MAX_QUEUED = 32  # spawn markers checked and waiting to be done; more are refused
+
 
 class Spawner:
     """The spawned bodies of one SimNode, by ns/id."""
@@ -27,6 +31,7 @@ class Spawner:
         self.node = node
         self.names = [None] * len(node.sim.scene.bodies)  # body index -> the ns/id it was spawned as (None: the scene's)
         self.loading = {}  # ns/id -> (body block, worker job, wall time of its marker) while a mesh body is filled
+        self.queue = deque()  # (action, name, body block or None, tag, wall time of its marker), checked, not yet done
         self.counts = {'spawned': 0, 'removed': 0, 'rejected': 0}
         self.topic = node.resolve_topic_name('~/spawn')
         node.create_subscription(Marker, '~/spawn', self.on_marker, qos)
@@ -35,7 +40,8 @@ class Spawner:
         return [n for n in self.names if n is not None]
 
     def on_marker(self, marker):
-        """Check a marker and act on it; never raises."""
+        """Check a marker and queue what it asks for (collect() does it); never raises, never rebuilds the run
+        here: a flood of markers costs the step one rebuild a collect at most."""
         n = self.node
         began = time.perf_counter()
         tag = f'{marker.ns[:64]}/{marker.id}'
@@ -44,18 +50,24 @@ class Spawner:
             n.log.message(self.topic, type_name(marker), serialize_message(marker), n.outputs.time, LATCHED)
             action, name, data = marker_to_spawn(marker, n.get_parameter('frame_id').value, n.roots,
                                                  n.get_parameter('max_mesh_bytes').value)
-            if action == 'add':
-                self._add(name, check_body(data, 'spawn', name), began)
-            elif action == 'delete':
-                self._remove([name])
-            else:
-                inside = [s for s in self.spawned() + list(self.loading) if name is None or s.startswith(f'{name}/')]
-                self._remove(inside)
+            body = check_body(data, 'spawn', name) if action == 'add' else None
+            if len(self.queue) >= MAX_QUEUED:
+                raise SpawnError(f'spawn {tag!r}: {MAX_QUEUED} spawn markers are waiting to be done; wait for their '
+                                 'verdicts on ~/status before sending more')
+            self.queue.append((action, name, body, tag, began))
         except (SpawnError, KeyframeError, SceneError) as exc:
             self._reject(tag, str(exc))
         except Exception as exc:  # a bad message must never stop the simulation
             n.get_logger().error(f'spawn {tag} failed unexpectedly: {exc!r}')
             self._reject(tag, f'spawn {tag} could not be used: {exc!r}')
+
+    def _do(self, action, name, body, began):
+        if action == 'add':
+            self._add(name, body, began)
+        elif action == 'delete':
+            self._remove([name])
+        else:
+            self._remove([s for s in self.spawned() + list(self.loading) if name is None or s.startswith(f'{name}/')])
 
     def _add(self, name, body, began):
         self._drop_loading(name, 'replaced by a newer marker with the same id before its mesh was filled')
@@ -133,7 +145,17 @@ class Spawner:
         self.node.status('spawn_rejected', id=tag, reason=reason)
 
     def collect(self):
-        """Add the mesh bodies the worker has filled; reject the ones it could not (or that no longer fit)."""
+        """Do the oldest queued marker, and add the mesh bodies the worker has filled (reject the ones it could
+        not, or that no longer fit); called every 20 ms by the node's timer."""
+        if self.queue:
+            action, name, body, tag, began = self.queue.popleft()
+            try:
+                self._do(action, name, body, began)
+            except (SpawnError, KeyframeError, SceneError) as exc:
+                self._reject(tag, str(exc))
+            except Exception as exc:  # a body the solver could not take must never stop the simulation
+                self.node.get_logger().error(f'spawn {tag} failed unexpectedly: {exc!r}')
+                self._reject(tag, f'spawn {tag} could not be done: {exc!r}')
         for name, (body, job, began) in list(self.loading.items()):
             if not job.done():
                 continue
@@ -145,7 +167,11 @@ class Spawner:
                 self._reject(name, str(exc))
 
     def reset(self):
-        """~/reset: the scene's bodies again; a mesh body still in the worker is dropped."""
+        """~/reset: the scene's bodies again; a marker not yet done and a mesh body still in the worker are dropped."""
+        while self.queue:
+            _, _, _, tag, _ = self.queue.popleft()
+            self._reject(tag, f'spawn {tag!r}: dropped by ~/reset before it was done: the episode it was sent for '
+                              'is over; send it again')
         for name in list(self.loading):
             self._drop_loading(name, 'dropped by ~/reset before its mesh was filled: the episode it was sent '
                                      'for is over; send it again')

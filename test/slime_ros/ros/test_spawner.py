@@ -124,3 +124,28 @@ def test_a_scenes_spawns_happen_on_the_node_and_one_that_cannot_is_skipped_with_
     assert clouds.items[-1].width == BALL + 125  # the run goes on with the box
     proc.send_signal(2)
     assert proc.wait(timeout=60) == 0, proc.stderr.read()
+
+
+def test_a_flood_of_spawn_markers_gets_a_verdict_each_while_the_clouds_keep_coming(ros, sim_node):
+    import time
+    status = Inbox(ros, String, '/slime_sim/status', LATCHED)
+    stamps = []
+    ros.create_subscription(PointCloud2, 'points', lambda m: stamps.append(time.monotonic()), 100)
+    pub = ros.create_publisher(Marker, '/slime_sim/spawn', LATCHED)
+    proc = sim_node()
+    assert spin_until(ros, lambda: statuses(status, 'running'))
+    sent = time.monotonic()
+    for k in range(60):
+        where = (-0.2 + 0.045 * (k % 10), -0.12 + 0.045 * (k // 10), 0.3)  # 1.5 cm apart: never overlapping
+        pub.publish(body(Marker.CUBE, k, where, (0.03, 0.03, 0.03), ns='flood'))
+    names = [f'flood/{k}' for k in range(60)]
+    assert spin_until(ros, lambda: all(verdicts(status, n) for n in names), 120)
+    got = [verdicts(status, n)[0] for n in names]
+    assert {g['event'] for g in got} <= {'body_spawned', 'spawn_rejected'}
+    assert all('waiting' in g['reason'] for g in got if g['event'] == 'spawn_rejected'), got
+    spawned = [g for g in got if g['event'] == 'body_spawned']
+    assert len(spawned) >= 32 and spawned[-1]['total_particles'] == BALL + 27 * len(spawned)
+    later = [t for t in stamps if t > sent]
+    assert max(b - a for a, b in zip(later, later[1:])) < 2.0  # the step never waited long for them
+    proc.send_signal(2)
+    assert proc.wait(timeout=60) == 0, proc.stderr.read()
