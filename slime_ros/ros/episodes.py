@@ -20,7 +20,6 @@ class Episodes:
         self.number = 1
         self.steps_before, self.seconds_before = 0, 0.0  # of the episodes before this one
         self.recorded_at = 0.0  # the recording's time of this episode's t = 0
-        self.reset_seconds = []  # wall time each reset took, s (the last HISTORY ones)
         node.create_service(Trigger, '~/reset', self.reset)
         node.create_service(SetBool, '~/pause', self.pause)
         node.create_service(Trigger, '~/step', self.step)
@@ -52,16 +51,15 @@ class Episodes:
         steps, seconds = node.outputs.step, node.outputs.time
         node.sim.reset()
         node.spawner.reset()
-        node._apply(node._check(node._given()))  # every parameter in force, as at start-up
+        node._apply(node._check(node._given()))  # every parameter in force, as at start-up; real_time_factor's
+        # anchors the clock again (held if paused)
         self.steps_before += steps
         self.seconds_before += seconds
         self.recorded_at += seconds + node.sim.dt  # one step's time between the episodes in the recording
         self.number += 1
         node.outputs.step, node.outputs.time = 0, 0.0
         node.log.new_episode(self.number, self.steps_before, self.recorded_at)
-        node._schedule_timer()  # the clock real_time_factor asks for starts again (held if paused)
         took = time.perf_counter() - began
-        self.reset_seconds = self.reset_seconds[-99:] + [took]
         node.status('reset', episode=self.number, previous_steps=steps, previous_seconds=seconds,
                     recorded_at=self.recorded_at, keyframes_dropped=dropped, paused=node.paused, seconds=took)
         response.success = True

@@ -113,6 +113,7 @@ def test_pause_holds_the_clock_step_takes_one_and_bad_moments_change_nothing(ros
     assert len(clock.items) == held + 1  # exactly one step
     assert call(ros, SetBool, 'pause', SetBool.Request(data=False)).success
     assert spin_until(ros, lambda: len(clock.items) >= held + 20)
+    assert spin_until(ros, lambda: statuses(status, 'resumed'))  # a status may come after the answer
     assert [s['event'] for s in statuses(status, 'paused') + statuses(status, 'resumed')] == ['paused', 'resumed']
     assert spin_until(ros, lambda: [s for s in statuses(status, 'running') if s['time'] > want * 1e-9])
     after = [s for s in statuses(status, 'running') if s['time'] > want * 1e-9][0]
@@ -133,6 +134,7 @@ def test_a_reset_while_a_keyframe_loads_drops_it_with_the_reason_and_the_new_epi
     assert spin_until(ros, lambda: statuses(status, 'keyframe_loading'))
     got = call(ros, Trigger, 'reset', Trigger.Request())
     assert got.success, got.message
+    assert spin_until(ros, lambda: statuses(status, 'reset'))  # the status may come after the answer
     (reset,) = statuses(status, 'reset')
     assert reset['keyframes_dropped'] == ['test/7']
     assert spin_until(ros, lambda: statuses(status, 'keyframe_rejected'))

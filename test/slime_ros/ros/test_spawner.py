@@ -63,7 +63,7 @@ def test_bodies_of_each_shape_are_spawned_step_and_are_removed_by_name_and_names
     assert spin_until(ros, lambda: len(clouds.items) > seen + 30)
     later = messages.cloud_to_array(clouds.items[-1])
     cube = later['body'] == 2
-    assert later['z'][cube].mean() < first['z'][cube].mean() - 0.01  # it fell, with the rest of the run
+    assert later['z'][cube].mean() < 0.1 - 0.02  # spawned centred 10 cm up, it fell with the rest of the run
 
     pub.publish(body(Marker.SPHERE, 2, (0, 0, 0), (1, 1, 1), action=Marker.DELETE))
     assert wait(ros, status, 'episode/2', 2)['event'] == 'body_removed'
@@ -128,9 +128,17 @@ def test_a_scenes_spawns_happen_on_the_node_and_one_that_cannot_is_skipped_with_
 
 def test_a_flood_of_spawn_markers_gets_a_verdict_each_while_the_clouds_keep_coming(ros, sim_node):
     import time
-    status = Inbox(ros, String, '/slime_sim/status', LATCHED)
-    stamps = []
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    got, stamps = {}, []
+
+    def verdict(msg):  # parsed once as it comes: a listener that falls behind loses statuses from its history
+        line = json.loads(msg.data)
+        if line['event'] in ('body_spawned', 'spawn_rejected'):
+            got.setdefault(line['id'], line)
+    deep = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    ros.create_subscription(String, '/slime_sim/status', verdict, deep)
     ros.create_subscription(PointCloud2, 'points', lambda m: stamps.append(time.monotonic()), 100)
+    status = Inbox(ros, String, '/slime_sim/status', LATCHED)
     pub = ros.create_publisher(Marker, '/slime_sim/spawn', LATCHED)
     proc = sim_node()
     assert spin_until(ros, lambda: statuses(status, 'running'))
@@ -139,12 +147,11 @@ def test_a_flood_of_spawn_markers_gets_a_verdict_each_while_the_clouds_keep_comi
         where = (-0.2 + 0.045 * (k % 10), -0.12 + 0.045 * (k // 10), 0.3)  # 1.5 cm apart: never overlapping
         pub.publish(body(Marker.CUBE, k, where, (0.03, 0.03, 0.03), ns='flood'))
     names = [f'flood/{k}' for k in range(60)]
-    assert spin_until(ros, lambda: all(verdicts(status, n) for n in names), 120)
-    got = [verdicts(status, n)[0] for n in names]
-    assert {g['event'] for g in got} <= {'body_spawned', 'spawn_rejected'}
-    assert all('waiting' in g['reason'] for g in got if g['event'] == 'spawn_rejected'), got
-    spawned = [g for g in got if g['event'] == 'body_spawned']
-    assert len(spawned) >= 32 and spawned[-1]['total_particles'] == BALL + 27 * len(spawned)
+    assert spin_until(ros, lambda: all(n in got for n in names), 120), sorted(set(names) - set(got))
+    verdicts_in_order = [got[n] for n in names]
+    assert all('waiting' in g['reason'] for g in verdicts_in_order if g['event'] == 'spawn_rejected'), got
+    spawned = [g for g in verdicts_in_order if g['event'] == 'body_spawned']
+    assert len(spawned) >= 32 and max(g['total_particles'] for g in spawned) == BALL + 27 * len(spawned)
     later = [t for t in stamps if t > sent]
     assert max(b - a for a, b in zip(later, later[1:])) < 2.0  # the step never waited long for them
     proc.send_signal(2)
