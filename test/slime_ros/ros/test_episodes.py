@@ -68,7 +68,9 @@ def test_a_reset_episode_is_the_first_bit_for_bit_and_the_recordings_keep_the_ep
     assert [r['episode'] for r in resets] == [2, 3] and resets[0]['paused'] and resets[1]['previous_steps'] == 22
     starts = [t for t, msg, _ in logged(run, '/slime_sim/status') if json.loads(msg.data)['event'] == 'reset']
     clouds = logged(run, '/points')
-    episodes = [[data for t, _, data in clouds if lo <= t < hi]
+    # each cloud's points as bytes (x, y, z, speed, density, body); the serialized message is not compared: rclpy
+    # leaves the CDR alignment padding after each field name unset, so it differs from message to message
+    episodes = [[bytes(msg.data) for t, msg, _ in clouds if lo <= t < hi]
                 for lo, hi in zip([0] + starts, starts + [2**63])]
     assert [len(e) for e in episodes[1:]] == [STEPS + 10, STEPS]
     assert episodes[0][:STEPS] == episodes[1][:STEPS] == episodes[2][:STEPS]
