@@ -97,11 +97,16 @@ def core_parts(sweeps_trial):
     return parts
 
 
-def keyframe_parts(count):
-    """The keyframe control of a scene with `count` keyframes: its targets, scratch and each keyframe's
-    sampled particles (float64, cached), and the peak of sampling one (the lattice fills of the search)."""
-    return [Part('keyframe targets', 12, kept=True), Part('keyframe scratch', 12),
-            Part('keyframe particles (sampled, cached)', 24 * count), Part('keyframe sampling (transient)', 200)]
+def keyframe_parts(keyframes):
+    """The keyframe control of a scene with these keyframes: each controller's targets (one per body they
+    address, each over every particle), scratch (a body's gathered positions, velocities, dv and aims too) and
+    each keyframe's sampled particles (float64, cached: at most every particle's), and the peak of sampling
+    one (the lattice fills of the search)."""
+    bodies = {kf.body for kf in keyframes}
+    gathered = 48 if bodies != {None} else 0
+    return [Part('keyframe targets', 12 * len(bodies), kept=True), Part('keyframe scratch', 12 + gathered),
+            Part('keyframe particles (sampled, cached)', 24 * len(keyframes)),
+            Part('keyframe sampling (transient)', 200)]
 
 
 def module_stem(module):
@@ -228,7 +233,7 @@ def estimate(scene, frames_kept=0, process=None, start_kept=False):
     if radii:
         parts += NeighborGrid.footprint(n, max(radii) / scene.spacing, 'neighbours')
     if scene.keyframes:
-        parts += keyframe_parts(len(scene.keyframes))
+        parts += keyframe_parts(scene.keyframes)
     if frames_kept:
         parts.append(Part(f'trajectory ({frames_kept} frames kept)', 12 * frames_kept))
     kept = [p for p in parts if p.kept]

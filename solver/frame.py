@@ -45,6 +45,7 @@ class KeyframeStarted:
     # where the mesh file itself, as stored, goes to lie on the targets (turned by `orientation`, scaled by
     # `mesh_scale`, its origin at `mesh_position`): what a viewer that loads the file (a Marker) draws
     mesh_position: tuple
+    body: object = None   # the index of the body steered (targets are its particles'), None: every particle
     kind = 'keyframe_started'
 
     @property
@@ -54,8 +55,9 @@ class KeyframeStarted:
 
     def fields(self):
         """The JSON-able facts, for a status message."""
-        return {'id': self.id, 'target_time': self.target_time, 'mesh': self.mesh, 'scale': self.scale,
-                'orientation': list(self.orientation), 'mesh_volume': self.info.get('mesh_volume')}
+        out = {'id': self.id, 'target_time': self.target_time, 'mesh': self.mesh, 'scale': self.scale,
+               'orientation': list(self.orientation), 'mesh_volume': self.info.get('mesh_volume')}
+        return out if self.body is None else {**out, 'body': self.body}
 
 
 @dataclass(frozen=True)
@@ -69,11 +71,13 @@ class KeyframeReached:
     rms_spacings: float
     chamfer: float         # m, pairing-free
     chamfer_spacings: float
+    body: object = None    # the index of the body steered, None: every particle
     kind = 'keyframe_reached'
 
     def fields(self):
-        return {'keyframe': self.keyframe, 'step': self.step, 'time': self.time, 'rms': self.rms,
-                'rms_spacings': self.rms_spacings, 'chamfer': self.chamfer, 'chamfer_spacings': self.chamfer_spacings}
+        out = {'keyframe': self.keyframe, 'step': self.step, 'time': self.time, 'rms': self.rms,
+               'rms_spacings': self.rms_spacings, 'chamfer': self.chamfer, 'chamfer_spacings': self.chamfer_spacings}
+        return out if self.body is None else {**out, 'body': self.body}
 
 
 @dataclass(frozen=True)
@@ -82,10 +86,12 @@ class KeyframeReleased:
     the last keyframe): whoever draws the target takes it away."""
     id: str
     reason: str
+    body: object = None   # the index of the body it steered, None: every particle
     kind = 'keyframe_released'
 
     def fields(self):
-        return {'id': self.id, 'reason': self.reason}
+        out = {'id': self.id, 'reason': self.reason}
+        return out if self.body is None else {**out, 'body': self.body}
 
 
 @dataclass(frozen=True)

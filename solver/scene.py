@@ -96,8 +96,8 @@ TOP = Section('a scene', {
     'time': TIME,
     'effects': Section('effect name -> its parameter block; only the named effects run'),
     'keyframes': Field('list', 'meshes the body should take the shape of, and when', [], item=KEYFRAME),
-    'spawns': Field('list', 'bodies added or removed while the run goes, in time order; not with keyframes (a '
-                    'keyframe pairs every particle of the run)', [], item=SPAWN),
+    'spawns': Field('list', 'bodies added or removed while the run goes, in time order; beside keyframes only if '
+                    'each gives its body (one without pairs every particle of the run)', [], item=SPAWN),
     'control': Section(CONTROL.doc, CONTROL.keys, optional=True),
     'guard': GUARD,
     'surface': SURFACE,
@@ -192,7 +192,7 @@ def _check_keyframes(blocks, dt, source, base_dir):
     for k, block in enumerate(blocks):
         kf = Keyframe(id=block.id or f'keyframe-{k}', mesh=os.path.join(base_dir, block.mesh), step=block.step,
                       time=block.time, position=block.position, orientation=block.orientation,
-                      scale=block.scale, fit_volume=block.fit_volume, method=block.method)
+                      scale=block.scale, fit_volume=block.fit_volume, method=block.method, body=block.body)
         try:
             check_keyframe(kf, 0.0, dt)
         except KeyframeError as exc:
@@ -204,6 +204,17 @@ def _check_keyframes(blocks, dt, source, base_dir):
             raise SceneError(f'{source}: keyframes[{k}].id: {kf.id!r} is used twice; ids must be unique')
         keyframes.append(kf)
     return keyframes
+
+
+def _check_bodies(keyframes, bodies, source):
+    """Each keyframe's body exists, and keyframes with a body and without one (every particle) are not mixed."""
+    for k, kf in enumerate(keyframes):
+        if kf.body is not None and kf.body >= len(bodies):
+            raise SceneError(f'{source}: keyframes[{k}].body: {kf.body} is not a body here (0 to {len(bodies) - 1})')
+    given = {kf.body is not None for kf in keyframes}
+    if len(given) == 2:
+        raise SceneError(f'{source}: keyframes: some give a body and some do not (those steer every particle, the '
+                         'same ones): give every keyframe a body, or none')
 
 
 def _check_methods(keyframes, control, classes, alpha, source):
@@ -240,10 +251,12 @@ def scene_from_dict(data, source='<dict>', base_dir='.'):
     blend.check_scene(checked.alpha, classes, source)
     keyframes = _check_keyframes(checked.keyframes, checked.time.dt, source, base_dir)
     _check_methods(keyframes, checked.control, classes, checked.alpha, source)
+    _check_bodies(keyframes, bodies, source)
     spawns = _check_spawns(spawns, source)
-    if spawns and keyframes:
-        raise SceneError(f'{source}: spawns: a scene with keyframes cannot add or remove bodies: each keyframe pairs '
-                         'every particle of the run with its shape; drop the keyframes or the spawns')
+    if spawns and any(kf.body is None for kf in keyframes):
+        raise SceneError(f'{source}: spawns: a keyframe without a body pairs every particle of the run with its '
+                         'shape, so bodies cannot be added or removed beside it: give each keyframe the body it '
+                         'steers (keyframes[k].body), or drop the spawns')
     return Scene(
         name=checked.name, spacing=checked.spacing, density=checked.density, alpha=checked.alpha,
         reorder_every=checked.reorder_every,

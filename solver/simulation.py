@@ -178,7 +178,7 @@ class Simulation:
         self._cfl_over = False
         adaptive = scene.time.adaptive  # a scene that asks for larger substeps is warned beyond them only
         self.cfl_warning = CFL_WARNING if adaptive is None else max(CFL_WARNING, adaptive.cfl)
-        self.control = None
+        self.steering = None  # keyframes.steering.Steering, from the first keyframe on
         self._pairing = None  # control_pairing()
         self.stop_on_keyframe_failure = False  # True: a failed step the control caused raises, as any other
         for kf in scene.keyframes:
@@ -241,19 +241,37 @@ class Simulation:
         `sampled`: its particles sampled elsewhere (keyframes.sampling.Sampled,
         from the node's mesh worker). Raises KeyframeError, leaving the
         schedule as it was, if it cannot be used. The keyframe machinery is
-        built on the first call only."""
-        if self.control is None:
-            from .keyframes.control import Controller
-            self.control = Controller(self.control_settings(), self.model, self.state, self.dt,
-                                      self.keyframe_limits(), self._steerable(), self.guard.max_speed)
-            self.control.pairing = self._pairing
-            walls = self.effects.get('boundary')
-            self.control.walls = None if walls is None else (walls.points, walls.normals)
+        built on the first call only. A keyframe with a `body` steers that body
+        alone; without, every particle (not both at once)."""
+        if self.steering is None:
+            from .keyframes.steering import Steering
+            self.steering = Steering()
             self.seconds.update(keyframes=0.0, keyframe_metrics=0.0)
         if sampled is not None:
-            return self.control.add(keyframe, sampled)
+            return self.steering.add(self, keyframe, sampled)
         with self.progress.stage(f'keyframe {keyframe.id!r}: filling its mesh (lattice fills)') as advance:
-            return self.control.add(keyframe, None, advance)
+            return self.steering.add(self, keyframe, None, advance)
+
+    @property
+    def control(self):
+        """The keyframe controller of every particle (keyframes without a body), or None."""
+        return None if self.steering is None else self.steering.controls.get(None)
+
+    def _controls(self):
+        return () if self.steering is None else self.steering.each()
+
+    def keyframe_count(self, body=None):
+        """The particles a keyframe for `body` (None: every particle) is sampled for."""
+        return self.state.count if body is None else int(np.count_nonzero(self.state.body == body))
+
+    def check_keyframe_body(self, body):
+        """KeyframeError unless a keyframe for `body` (None: every particle) could be scheduled now."""
+        from .keyframes.steering import Steering
+        (self.steering or Steering()).check(self, body)
+
+    def steered_bodies(self):
+        """The bodies keyframes are scheduled for (None among them: every particle)."""
+        return set() if self.steering is None else self.steering.steered()
 
     def check_alpha(self, alpha):
         """ValueError unless set_alpha(alpha) would work (None: back to the scene's blend)."""
@@ -278,7 +296,8 @@ class Simulation:
     def control_settings(self, keys=None):
         """The keyframe control parameters in force (only `keys`, if given)."""
         from .keyframes.keyframe import CONTROL
-        params = self.control.params if self.control is not None else \
+        controls = self._controls()
+        params = controls[0].params if controls else \
             (self.scene.control or check_section({}, CONTROL, self.scene.source, 'control'))
         return Params(params) if keys is None else {k: params[k] for k in keys}
 
@@ -286,39 +305,39 @@ class Simulation:
         """The control parameters with `changes` applied, checked; SceneError or KeyframeError if invalid."""
         from .keyframes.keyframe import CONTROL, check_method
         merged = check_section({**self.control_settings(), **changes}, CONTROL, 'parameter', 'control')
-        if self.control is not None or 'method' in changes:
+        if self.steering is not None or 'method' in changes:
             check_method(merged.method, self._steerable() is not None)
         return merged
 
     def set_control(self, **changes):
         """Change keyframe control parameters (method, speed, beta, ...) while running."""
         merged = self.check_control(**changes)
-        if self.control is not None:
-            self.control.restart(merged)
+        for control in self._controls():
+            control.restart(merged)
         self.scene = replace(self.scene, control=merged)
 
     def control_pairing(self, pairing):
         """Pair keyframes sampled elsewhere (add_keyframe's `sampled`) through `pairing(source, target,
         principal) -> job with done() and result()`, instead of in the step (keyframes.worker.MeshWorker.pair)."""
         self._pairing = pairing
-        if self.control is not None:
-            self.control.pairing = pairing
+        for control in self._controls():
+            control.pairing = pairing
 
     def keyframe_ids(self):
-        return set() if self.control is None else self.control.schedule.ids()
+        return set() if self.steering is None else self.steering.ids()
 
     def keyframes_ahead(self):
-        """The ids of the scheduled keyframes the body has yet to be steered to (their segment not over)."""
-        return set() if self.control is None else self.control.ahead()
+        """The ids of the scheduled keyframes the bodies have yet to be steered to (their segment not over)."""
+        return set() if self.steering is None else self.steering.ahead()
 
     def pairing_in_worker(self):
-        """(keyframe, simulation time asked, job) of the pairing the next segment waits for, or None."""
-        p = None if self.control is None else self.control.pending
+        """(keyframe, simulation time asked, job) of a pairing a next segment waits for, or None."""
+        p = None if self.steering is None else self.steering.pending()
         return None if p is None else (p.entry.keyframe, p.asked, p.job)
 
     def keyframe_sampling(self):
         """Keyframe id -> the facts of its sampling (mesh volume, volume ratio, ...), for summaries."""
-        return {} if self.control is None else {e.keyframe.id: e.info for e in self.control.schedule.ordered()}
+        return {} if self.steering is None else {e.keyframe.id: e.info for e in self.steering.ordered()}
 
     def keyframe_limits(self):
         """What a keyframe mesh may cost here (keyframes.sampling.Limits), from the control parameters."""
@@ -327,14 +346,14 @@ class Simulation:
         return Limits(p['max_faces'], p['min_volume_ratio'], p['max_volume_ratio'])
 
     def remove_keyframe(self, keyframe_id):
-        if self.control is None:
+        if self.steering is None:
             from .keyframes.keyframe import KeyframeError
             raise KeyframeError(f'no keyframe {keyframe_id!r}; none is scheduled')
-        self.control.remove(keyframe_id)
+        self.steering.remove(keyframe_id)
 
     def clear_keyframes(self):
-        if self.control is not None:
-            self.control.clear()
+        if self.steering is not None:
+            self.steering.clear()
 
     # -- stepping ---------------------------------------------------------------------------------
     def reorder(self, order):
@@ -371,8 +390,8 @@ class Simulation:
         with self.progress.stage(PREPARE):
             self._reorder_if_due()
             self._reordered_at = 0
-            if self.control is not None:
-                self.control.before_velocity()
+            for control in self._controls():
+                control.before_velocity()
         return time.perf_counter() - start
 
     def _spawns_due(self):
@@ -394,7 +413,10 @@ class Simulation:
         report = self._checked_substeps()
         if report is not None and report['effect'] == 'keyframes' and not self.stop_on_keyframe_failure:
             self._restore()
-            self.control.drop_current(f'the step failed its health check with it ({describe(report)})')
+            culprit = int(self.state.body[self.guard.worst]) if self.guard.worst >= 0 else None
+            for control in self._controls():  # the one steering the particle that failed (any, if unknown)
+                if control.body in (None, culprit) or culprit is None:
+                    control.drop_current(f'the step failed its health check with it ({describe(report)})')
             self._redone += 1
             report = self._checked_substeps()
         if report is not None:
@@ -432,9 +454,10 @@ class Simulation:
 
     def _after_step(self):
         """The keyframe controller's end of step (metrics, reached keyframes), timed."""
-        if self.control is not None:
+        if self.steering is not None:
             t0 = time.perf_counter()
-            self.control.after_step()
+            for control in self._controls():
+                control.after_step()
             self.seconds['keyframe_metrics'] += time.perf_counter() - t0
 
     def _reorder_if_due(self):
@@ -474,14 +497,15 @@ class Simulation:
         self._cfl = speed * h / self.model.spacing
         vmax = math.inf if self.scene.time.cfl is None else self.scene.time.cfl * self.model.spacing / h
         self._bad_effect = None
-        if self.control is not None:
-            self.control.before_velocity()
+        controls = self._controls()
+        for control in controls:
+            control.before_velocity()
         t_start = state.time
         lap = Laps(self.seconds)
         for k in range(n):
             sub.index = k
-            if self.control is not None:
-                self.control.before_substep(sub)
+            for control in controls:
+                control.before_substep(sub)
             if sub.grid is not None:
                 sub.grid.build(state.x)
             dv[:] = 0.0
@@ -491,9 +515,10 @@ class Simulation:
             else:
                 self._add_velocities(self.forcing, lambda effect: effect.add_velocity(state, sub, dv), lap)
                 self._relax(lap)
-            if self.control is not None:
+            if controls:
                 before = self._watched_dv()
-                self.control.adjust_velocity(sub, dv)
+                for control in controls:
+                    control.adjust_velocity(sub, dv)
                 self._blame('keyframes', before)
                 lap('keyframes')
             if self.scene.time.adaptive is not None:
@@ -559,9 +584,7 @@ class Simulation:
     def _events(self):
         """What happened in the step just taken: the controller's events, and a Notice when the CFL number
         rises over cfl_warning."""
-        events = []
-        if self.control is not None:
-            events, self.control.events = self.control.events, []
+        events = [] if self.steering is None else self.steering.take_events()
         cfl, limit = self._cfl, self.cfl_warning
         if cfl > limit and not self._cfl_over:
             events.append(Notice('warning', f'CFL number {cfl:.2f} > {limit:g}: particles move over {limit:g} '
@@ -579,7 +602,7 @@ class Simulation:
         fields = {'speed': speed, 'body': ordered(state.body)}
         for effect in self.effects.values():
             fields.update({k: ordered(a) for k, a in effect.fields().items()})
-        metrics = dict(self.control.metrics) if self.control is not None else {}
+        metrics = {} if self.steering is None else self.steering.metrics()
         reports = {name: r for name, r in ((name, e.report()) for name, e in self.effects.items()) if r is not None}
         return Frame(state.step, state.time, x, v, fields, metrics, energy, self.substep.count, self._cfl,
                      self._capped, self._redone, events, reports)
@@ -606,12 +629,13 @@ def tiny_copy(scene, steps=None, advance=None):
     (None: tiny_copy_steps), what compiles the scene's kernels (the same types as the full scene's);
     advance(1) after each step. The copy's
     keyframes are fitted to its volume (a mesh the size of the body is thousands of times the tiny one's, over
-    control.max_volume_ratio), in their order, WARM_UP_KEYFRAME_STEPS steps apart from the start."""
+    control.max_volume_ratio), in their order, WARM_UP_KEYFRAME_STEPS steps apart from the start; those that
+    address a body address the copy's one (its particles then gathered as any body's are)."""
     body = scene.bodies[0]
     tiny = Params(shape='box', center=body.center, velocity=body.velocity, size=(3 * scene.spacing,) * 3)
     ordered = sorted(scene.keyframes, key=lambda kf: kf.target_time(scene.time.dt))
-    keyframes = [replace(kf, fit_volume=True, step=WARM_UP_KEYFRAME_STEPS * (k + 1), time=None)
-                 for k, kf in enumerate(ordered)]
+    keyframes = [replace(kf, fit_volume=True, step=WARM_UP_KEYFRAME_STEPS * (k + 1), time=None,
+                         body=None if kf.body is None else 0) for k, kf in enumerate(ordered)]
     sim = Simulation(replace(scene, bodies=[tiny], keyframes=keyframes))
     for _ in range(tiny_copy_steps(scene) if steps is None else steps):
         sim.step()

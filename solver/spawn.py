@@ -5,8 +5,10 @@ declared ones: positions, velocities, the shape-matching history and rotations, 
 carried over for the particles that stay, in their order, so that they go on as if nothing happened; a
 new body starts at rest shape with its own velocity, its past (the lagged reference) its shape now.
 
-A keyframe pairs every particle of the run with its shape, so none may be scheduled while bodies change;
-a body that would leave the walls or start inside a collider is refused, nothing changed."""
+A keyframe without a body pairs every particle of the run with its shape, so none may be scheduled while
+bodies change; keyframes that address a body go on steering it (their controllers are carried over), and
+those of a body removed or replaced are dropped with it. A body that would leave the walls or start inside a
+collider is refused, nothing changed."""
 from dataclasses import replace
 
 import numpy as np
@@ -17,12 +19,14 @@ class SpawnError(ValueError):
 
 
 def _no_keyframes(sim, what):
-    ids = sorted(sim.keyframe_ids())
-    if ids or sim.pairing_in_worker() is not None:
+    """SpawnError while keyframes without a body (every particle's) are scheduled."""
+    control = sim.control
+    if control is not None and control.busy():
+        ids = sorted(control.schedule.ids())
         listed = ', '.join(repr(i) for i in ids[:5]) + (' ...' if len(ids) > 5 else '')
-        raise SpawnError(f'{what}: keyframes are scheduled ({listed}); each pairs every particle of the run '
-                         'with its shape, so bodies cannot change under it: delete them first (a DELETEALL '
-                         'keyframe marker), then send the keyframes again')
+        raise SpawnError(f'{what}: keyframes without a body are scheduled ({listed}); each pairs every particle '
+                         'of the run with its shape, so bodies cannot change under it: delete them first (a '
+                         'DELETEALL keyframe marker), or send keyframes that name the body they steer')
 
 
 def check_fits(sim, points, what):
@@ -95,6 +99,10 @@ def rebuilt(sim, bodies, keep, points=None, body=None):
         effect.state_changed()
     new.stop_on_keyframe_failure = old.stop_on_keyframe_failure
     new.control_pairing(old._pairing)
+    if old.steering is not None:
+        from .keyframes.steering import carry
+        labels = np.unique(old.model.body[stays])  # the old index of each body that stays, by its new index
+        carry(old, new, {int(k): j for j, k in enumerate(labels)}, slots, rank)
     new._start, new._cfl_over, new._next_spawn = old._start, old._cfl_over, old._next_spawn
     new.seconds = {**new.seconds, **old.seconds}
     return new

@@ -428,6 +428,15 @@ def _blend_shapes(a, b, s, out):
             out[i, k] = a[i, k] + s * (b[i, k] - a[i, k])
 
 
+@njit(cache=True, parallel=True)
+def _blend_rows(a, b, s, slots, out):
+    """out[i] = a[i] + s (b[i] - a[i]) for the slots i given: one body's reference moved toward its keyframe."""
+    for j in prange(slots.shape[0]):
+        i = slots[j]
+        for k in range(3):
+            out[i, k] = a[i, k] + s * (b[i, k] - a[i, k])
+
+
 @njit(cache=True)
 def _remember(history, slot, x):
     history[slot, :, :] = x
@@ -522,7 +531,7 @@ class Effect(EffectBase):
         self.history = History(model.rest_positions, steps(self.lag_time, dt) if self.lagged else 0.0)
         self._clusters_stale = True
         self.sweeps = None    # passes per substep, with time.integrator sweeps (prepare_sweeps)
-        self._steer = None    # (target shape, s) while a keyframe moves the reference
+        self._steer = {}      # who (a steered body, None: every particle) -> (target shape, s, its slots)
         self._steered = None  # its scratch, allocated on the first keyframe
 
     def kept(self):
@@ -533,15 +542,16 @@ class Effect(EffectBase):
     def state_changed(self):
         self._clusters_stale = True  # the table holds slots, and torn links were dropped from it: rebuild it
 
-    def steer_reference(self, target, s):
+    def steer_reference(self, target, s, slots=None, who=None):
         """Move the reference from the lagged shape toward `target` (N x 3, the current particle order) by
-        the share s in [0, 1]; None stops it."""
+        the share s in [0, 1], for the particles in `slots` (None: every one); None stops it. `who` names the
+        keyframe controller (its body): each steers its own particles."""
         if target is None:
-            self._steer = None
+            self._steer.pop(who, None)
             return
         if self._steered is None:
             self._steered = np.empty_like(self.history.shapes[0])
-        self._steer = (target, float(s))
+        self._steer[who] = (target, float(s), slots)
 
     def reference(self, step, latest=None):
         """The reference shape at `step` (fractional: a time within a step, in steps): the positions lag_time
@@ -557,9 +567,15 @@ class Effect(EffectBase):
     def _moved_reference(self, state, substep):
         """The lagged shape at this substep's start (interpolated in time), moved toward a keyframe."""
         ref = self.reference(state.step + substep.index * substep.h / self.dt, latest=state.step)
-        if self._steer is not None:
-            _blend_shapes(ref, self._steer[0], self._steer[1], self._steered)
-            ref = self._steered
+        if None in self._steer:  # every particle
+            target, s, _ = self._steer[None]
+            _blend_shapes(ref, target, s, self._steered)
+            return self._steered
+        if self._steer:  # some bodies': the others keep the lagged shape
+            self._steered[...] = ref
+            for target, s, slots in self._steer.values():
+                _blend_rows(ref, target, s, slots, self._steered)
+            return self._steered
         return ref
 
     def _refresh_due(self, state):
@@ -572,7 +588,7 @@ class Effect(EffectBase):
     def _reference_for(self, state, substep):
         """The step's reference, its clusters rebuilt when due."""
         ref = self._steered_reference(state, substep)
-        moving = self.lagged or self._steer is not None
+        moving = self.lagged or bool(self._steer)
         if self._clusters_stale or (moving and substep.index == 0 and self._refresh_due(state)):
             self.clusters.build(ref)
             self._clusters_stale = False
@@ -647,7 +663,7 @@ class Effect(EffectBase):
         c = self.clusters
         c.build(ref)
         every = max(1.0, self.refresh_time / self.dt)
-        rebuilds = 1.0 / every if self.lagged or self._steer is not None else 0.0
+        rebuilds = 1.0 / every if self.lagged or self._steer else 0.0
         recorded = 1.0 / self.history.every if self.lagged else 0.0
         return [('record', recorded, 'step', lambda: self.history.record(0, state.x)),
                 ('reference', 1, 'substep', lambda: self._moved_reference(state, substep)),

@@ -22,7 +22,9 @@ control.max_acceleration (bounds.py): a keyframe the body cannot reach by its ti
 (keyframe_late, with the distance left and the expected lateness) and, with control.late continue, steered
 past its time until it is reached or control.max_lateness has passed.
 
-The keyframes are taken in the order of their times, each in turn: the segment toward one starts (t0) when
+A controller steers one body (Keyframe.body; solver.keyframes.members) or, by default, every particle of
+the run as one; a simulation has one per body its keyframes address. The keyframes are taken in the order of
+their times, each in turn: the segment toward one starts (t0) when
 the previous one is done (its time has passed and it is not being steered late), or when it becomes the
 first keyframe not done. When it starts, every particle is paired with one keyframe particle
 (correspondence.correspond). After the last keyframe: `hold` keeps steering to it, `release` stops.
@@ -44,6 +46,7 @@ from .arrival import ARRIVE_AT_REST, POSE_LEAD, Arrival, push_back, steer_shape
 from .bounds import Bounds, max_distance, shape_reach
 from .correspondence import correspond
 from .keyframe import KeyframeError, check_method
+from .members import Members
 from .schedule import Schedule
 
 @njit(cache=True, parallel=True)
@@ -180,33 +183,36 @@ class PendingPairing:
     entry: object
     t_prev: float
     job: object       # done(), result() -> the pairing of the particles in their order at the request
-    ids: np.ndarray   # that order (state.ids then)
+    ids: np.ndarray   # that order (the members' step-0 indices then)
     world: np.ndarray  # the keyframe's particles, posed
     position: np.ndarray
     asked: float      # the simulation time it was asked for, s
 
 
 class Controller:
-    """The keyframe schedule of one simulation and the steering toward it.
+    """The keyframe schedule of one body (`body`: its index; None: every particle of the run) and the steering
+    toward it.
 
     `events` collects what happened (KeyframeStarted, KeyframeReached, Notice) until the simulation puts
     them into its next Frame."""
 
-    def __init__(self, params, model, state, dt, limits, steerable, guard_speed):
+    def __init__(self, params, model, state, dt, limits, steerable, guard_speed, body=None):
         self.guard_speed = guard_speed  # the health check's speed bound, m/s: the control stays well below it
         self.model, self.state, self.dt = model, state, dt
+        self.members = Members(state, body)
         self._use(params)
         self.steerable = steerable  # the effect whose reference the method `reference` moves, or None
-        self.schedule = Schedule(model.count, model.spacing, dt, limits)
+        self.schedule = Schedule(self.members.count, model.spacing, dt, limits)
         self.pairing = None       # pairing(source, target, principal) -> job (done(), result()), or in the step
         self.pending = None       # PendingPairing while a pairing runs elsewhere
         self.walls = None         # (points, unit normals) of the scene's walls, or None
         self.events = []
-        self.targets = np.zeros_like(state.x)
+        self.targets = np.zeros_like(state.x)  # per particle (kept in slot order); only the members' are used
+        self.aims = self.targets if body is None else np.zeros((self.members.count, 3), state.x.dtype)  # theirs
         self.quat = np.array([1.0, 0.0, 0.0, 0.0])
         self.rot = np.eye(3)
         self.pose = np.zeros((12, 3))   # scratch of _pose_error
-        self.dv_physics = np.zeros_like(state.x)  # scratch: dv before the control changed it
+        self.dv_physics = np.zeros((self.members.count, 3), state.x.dtype)  # scratch: dv before the control changed it
         self.agreement = np.zeros(3)            # running sums of _change_agreement
         self.push = np.zeros((2, 3))            # scratch of arrival.push_back
         self.current = None       # the Segment being steered
@@ -216,9 +222,14 @@ class Controller:
         self._ramp_power = None
         self.key_tree = None
         self.metrics = {}
-        for kept in (Kept('keyframes.targets', self.targets, 0, rolled_back=False),
-                     Kept('keyframes.pose_warm_start', self.quat, None), Kept('keyframes.agreement', self.agreement, None)):
+        name = 'keyframes' if body is None else f'keyframes[body {body}]'
+        for kept in (Kept(f'{name}.targets', self.targets, 0, rolled_back=False),
+                     Kept(f'{name}.pose_warm_start', self.quat, None), Kept(f'{name}.agreement', self.agreement, None)):
             state.declare(kept)
+
+    @property
+    def body(self):
+        return self.members.body
 
     def add(self, kf, sampled=None, advance=None):
         try:
@@ -257,12 +268,12 @@ class Controller:
 
     def _release(self, reason):
         if self.current is not None:
-            self.events.append(KeyframeReleased(self.current.entry.keyframe.id, reason))
+            self.events.append(KeyframeReleased(self.current.entry.keyframe.id, reason, self.body))
         self.current = None
         self.pending = None
         self.late = None
         if self.steerable is not None:
-            self.steerable.steer_reference(None, 0.0)
+            self.steerable.steer_reference(None, 0.0, who=self.body)
 
     def _activate(self, entry, t_prev):
         """Pair the body with the entry's particles and start its segment. With
@@ -270,21 +281,25 @@ class Controller:
         first, before anything is published, stays in the step, so a run
         starts as offline), and the segment starts at the first step after the
         pairing is back."""
-        state, mass = self.state, self.state.mass
-        centre = (mass[:, None] * state.x).sum(axis=0) / mass.sum()
+        state, members, mass = self.state, self.members, self.members.mass
+        centre = (mass[:, None] * members.x).sum(axis=0) / mass.sum()
         world = self.schedule.world_particles(entry, centre)
         shift = self._inside_walls(entry.keyframe, world)
         world += shift
         position = self.schedule.position(entry, centre) + shift
         if self.pairing is not None and state.step > 0:
-            job = self.pairing(state.x.copy(), world, self.params.principal_axes)
-            self.pending = PendingPairing(entry, t_prev, job, state.ids.copy(), world, position, state.time)
+            job = self.pairing(members.x.copy(), world, self.params.principal_axes)
+            self.pending = PendingPairing(entry, t_prev, job, members.ids().copy(), world, position, state.time)
             return
-        self._start(entry, t_prev, world, position, correspond(state.x, world, principal=self.params.principal_axes))
+        self._start(entry, t_prev, world, position, correspond(members.x, world, principal=self.params.principal_axes))
 
     def _start(self, entry, t_prev, world, position, perm):
-        state, dt = self.state, self.dt
-        self.targets[:] = world[perm]
+        state, dt, members = self.state, self.dt, self.members
+        if members.slots is None:
+            self.targets[:] = world[perm]
+        else:
+            self.targets[members.slots] = world[perm]
+            self.aims[:] = world[perm]
         self.key_tree = cKDTree(world)
         kf = entry.keyframe
         t_key = kf.target_time(dt)
@@ -294,8 +309,13 @@ class Controller:
         self._ramp_power = None  # its pose ramp s^k: k = 0 steers at full gain from the start (RAMP_POWER)
         origin = position + rotation_matrix(kf.orientation) @ np.asarray(entry.info['mesh_origin'])
         self.events.append(KeyframeStarted(kf.id, t_key, kf.mesh, kf.scale, tuple(float(c) for c in position),
-                                           tuple(kf.orientation), state.in_step0_order(self.targets), entry.outline,
-                                           entry.info, tuple(float(c) for c in origin)))
+                                           tuple(kf.orientation), self._in_step0_order(), entry.outline,
+                                           entry.info, tuple(float(c) for c in origin), self.body))
+
+    def _in_step0_order(self):
+        """The members' targets in step-0 order (of the members, for one body)."""
+        every = self.state.in_step0_order(self.targets)
+        return every if self.body is None else every[self.model.body == self.body]
 
     def _inside_walls(self, kf, world):
         """The shift that lifts a keyframe posed partly behind the scene's walls to rest inside them, with a
@@ -330,11 +350,11 @@ class Controller:
         except Exception as exc:  # the worker failed or was stopped: pair here rather than lose the keyframe
             self.events.append(Notice('warning', f'pairing in the mesh worker failed ({exc}); paired in the step',
                                       p.entry.keyframe.id))
-            by_slot = correspond(self.state.x, p.world, principal=self.params.principal_axes)
+            by_slot = correspond(self.members.x, p.world, principal=self.params.principal_axes)
         else:  # perm pairs the particles in their order at the request; they may have been reordered since
-            by_id = np.empty_like(perm)
+            by_id = np.empty(self.model.count, dtype=perm.dtype)
             by_id[p.ids] = perm
-            by_slot = by_id[self.state.ids]
+            by_slot = by_id[self.members.ids()]
         self._start(p.entry, p.t_prev, p.world, p.position, by_slot)
         if p.entry.keyframe.target_step(self.dt) <= self.state.step:
             self._check_on_time('its pairing (in the mesh worker) came back after its target time')
@@ -343,6 +363,9 @@ class Controller:
         """Pick the segment for the step about to be taken (the first keyframe not done) and check that it can
         be reached on time."""
         dt = self.dt
+        self.members.locate()
+        self.members.gather_state()
+        self.members.rows(self.targets, None if self.body is None else self.aims)
         entries = self.schedule.ordered()
         self.finished.intersection_update(entries)  # forget the removed and replaced ones
         if self.pending is not None and not any(e is self.pending.entry for e in entries):
@@ -379,7 +402,7 @@ class Controller:
         if seg is None or seg.method == 'none' or seg.entry in self.finished:
             return
         state, p, kf = self.state, self.params, seg.entry.keyframe
-        distance = max_distance(state.x, self.targets)
+        distance = max_distance(self.members.x, self.aims)
         expected = state.time + self.bounds.travel_time(distance)
         if self.late is not None:
             self.late = expected
@@ -403,12 +426,16 @@ class Controller:
                                       f'{then}; raise control.max_speed or max_acceleration, or give it a later '
                                       'time', kf.id, seg.t_key, details))
 
+    def busy(self):
+        """Whether keyframes are scheduled here or a pairing is out."""
+        return len(self.schedule) > 0 or self.pending is not None
+
     def ahead(self):
         """Ids of the scheduled keyframes whose segment is not over."""
         return {e.keyframe.id for e in self.schedule.ordered() if e not in self.finished}
 
     def _rms(self):
-        return float(np.sqrt(np.mean(np.sum((self.state.x - self.targets) ** 2, axis=1))))
+        return float(np.sqrt(np.mean(np.sum((self.members.x - self.aims) ** 2, axis=1))))
 
     def drop_current(self, reason):
         """Take the keyframe being steered, if any, off the schedule (a step failed its health check with it)."""
@@ -425,7 +452,8 @@ class Controller:
         """Steer the reference to where equation 4 has it at the end of this substep."""
         if self.current is not None and self.current.method == 'reference':
             ease = self._ease()
-            self.steerable.steer_reference(self.targets, self._progress(substep.h) ** ease)
+            self.steerable.steer_reference(self.targets, self._progress(substep.h) ** ease, self.members.slots,
+                                           self.body)
 
     def _ease(self):
         """The exponent of equation 4's progress (the pose ramp's is twice it): the dial's on the first segment,
@@ -438,44 +466,47 @@ class Controller:
         t_end = self.state.time + h
         return 1.0 if seg.t_key <= seg.t0 else min(1.0, max(0.0, (t_end - seg.t0) / (seg.t_key - seg.t0)))
 
-    def adjust_velocity(self, substep, dv):
+    def adjust_velocity(self, substep, full_dv):
         if self.current is None or self.current.method == 'none':
             return
-        state, method, p = self.state, self.current.method, self.params
+        members, method, p = self.members, self.current.method, self.params
+        members.gather_state()
+        dv = members.dv(full_dv)
         self.dv_physics[:] = dv
         if method in ('direct', 'blend'):
-            _steer_direct(state.x, state.v, dv, self.targets, min(p.speed, self.bounds.speed), substep.h,
+            _steer_direct(members.x, members.v, dv, self.aims, min(p.speed, self.bounds.speed), substep.h,
                           0.0 if method == 'direct' else p.beta)
         elif p.steer_pose or self.arrival is not None:
             self._steer_pose(substep, dv)
         # equation 2 replaces the velocity outright: direct and blend are bounded in speed only (k above)
-        self.bounds.limit(state.v, self.dv_physics, dv, substep.h, method == 'reference')
-        _change_agreement(state.mass, self.dv_physics, dv, self.agreement)
+        self.bounds.limit(members.v, self.dv_physics, dv, substep.h, method == 'reference')
+        _change_agreement(members.mass, self.dv_physics, dv, self.agreement)
+        members.put_dv(dv, full_dv)
 
     def _steer_pose(self, substep, dv):
         """Method reference: the rigid motion toward the keyframe's pose and, arriving on time, the shape."""
-        state, p, h, bounds = self.state, self.params, substep.h, self.bounds
-        _pose_error(state.x, state.v, dv, state.mass, self.targets, self.quat, self.rot, self.pose)
+        members, p, h, bounds = self.members, self.params, substep.h, self.bounds
+        _pose_error(members.x, members.v, dv, members.mass, self.aims, self.quat, self.rot, self.pose)
         c, ct, u, ang, inertia = self.pose[0], self.pose[1], self.pose[2], self.pose[3], self.pose[7:10]
         radius = self.pose[11, 0]
         held = inertia + 1e-12 * np.trace(inertia) * np.eye(3)  # regularised: a body in a line still solves
         omega = np.linalg.solve(held, ang)
-        remaining = self.current.t_key - state.time
+        remaining = self.current.t_key - self.state.time
         if remaining <= 0.0 and self._steered_late():
-            remaining = self.late - state.time  # past its time, late: aim at the soonest the bounds allow
+            remaining = self.late - self.state.time  # past its time, late: aim at the soonest the bounds allow
         du, dw = np.zeros(3), np.zeros(3)
         lead, aim, ease, coast = 1.0, max(remaining, POSE_HORIZON), 1.0, 0.0
         if self.arrival is not None:
             dial = self.arrival.dial
             soonest = max(POSE_HORIZON, ARRIVE_AT_REST * h)  # never past the keyframe within one substep
-            ramp = self.arrival.ramp(self.current.t_key - state.time)
+            ramp = self.arrival.ramp(self.current.t_key - self.state.time)
             if ramp > 0.0:  # before the window: nothing to steer
-                reach = shape_reach(state.x, self.targets, c, ct, self.rot)
+                reach = shape_reach(members.x, self.aims, c, ct, self.rot)
                 gains = self.arrival.shape_gains(h, remaining, self.arrival.shape_aim(remaining, soonest), ramp,
                                                  reach / bounds.speed)
-                steer_shape(state.x, state.v, dv, self.targets, c, ct, self.rot, u, omega, *gains)
+                steer_shape(members.x, members.v, dv, self.aims, c, ct, self.rot, u, omega, *gains)
                 if gains[3] > 0.0:  # gated gains push and turn the body a little: take that off again
-                    du, dw = push_back(state.mass, state.x, c, held, self.dv_physics, dv, self.push)
+                    du, dw = push_back(members.mass, members.x, c, held, self.dv_physics, dv, self.push)
             du -= ramp * dial.strength * self.pose[10]  # gravity's pull on the centre of mass
             # the pose velocity follows its aim with the lag pose_time: aim to arrive at rest earlier
             lead = dial.pose_lead
@@ -496,7 +527,7 @@ class Controller:
                                                    gain * (lead * _axis_angle(self.rot) / aim - omega), radius, h)
             du += steer_u
             dw += steer_w
-        _add_rigid_velocity(state.x, c, du, dw, dv)
+        _add_rigid_velocity(members.x, c, du, dw, dv)
 
     def after_step(self):
         """Measure the error to the keyframe in force; a KeyframeReached event at the keyframe's step.
@@ -507,7 +538,8 @@ class Controller:
         if self.key_tree is None:
             return
         state = self.state
-        x = state.x
+        self.members.gather_state()
+        x = self.members.x
         spacing = self.model.spacing
         rms = self._rms()
         seg = self.current
@@ -515,6 +547,8 @@ class Controller:
         at_key = seg is not None and not self._reported and state.step >= seg.entry.keyframe.target_step(self.dt)
         metrics = {'keyframe': seg.entry.keyframe.id if seg is not None else None, 'rms': rms,
                    'rms_spacings': rms / spacing}
+        if self.body is not None:
+            metrics['body'] = self.body
         if at_key or state.step % self.params.chamfer_every == 0:
             distance = chamfer(x, self.key_tree.data, self.key_tree)
             metrics.update(chamfer=distance, chamfer_spacings=distance / spacing)
@@ -523,7 +557,7 @@ class Controller:
         if at_key:
             self._reported = True
             self.events.append(KeyframeReached(metrics['keyframe'], state.step, state.time, rms, rms / spacing,
-                                               metrics['chamfer'], metrics['chamfer_spacings']))
+                                               metrics['chamfer'], metrics['chamfer_spacings'], self.body))
         if self._steered_late() and state.step >= seg.entry.keyframe.target_step(self.dt):
             self._late_outcome(seg, rms / spacing)
 

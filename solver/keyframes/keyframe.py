@@ -86,6 +86,9 @@ KEYFRAME = Section('a keyframe: a mesh and the time the body should take its sha
     'fit_volume': Field('bool', "scale the mesh so its volume equals the body's", False),
     'method': Field('choice', 'override control.method for this keyframe', None, choices=METHODS,
                     nullable=True),
+    'body': Field('int', 'the body it steers, by its index in bodies (0: the first); the others move freely '
+                  'meanwhile (null: every particle of the run, as one body; not beside keyframes with a body)',
+                  None, low=0, nullable=True),
 })
 
 
@@ -104,6 +107,7 @@ class Keyframe:
     scale: float = 1.0
     fit_volume: bool = False        # scale the mesh so its volume equals the body's
     method: str = None              # None: the scene's control.method
+    body: int = None                # the index of the body it steers; None: every particle
 
     def target_time(self, dt):
         return self.time if self.time is not None else self.step * dt

@@ -97,6 +97,13 @@ def test_keyframe_arrays_are_counted_too():
     assert abs(expected - held) < 0.1 * held, (expected, held)
 
 
+def test_keyframes_that_address_each_body_are_counted_too():
+    _, expected, held, _ = estimated_and_held(scene(MIXES['both'], 'sweeps', [
+        {'id': 'star', 'mesh': '../meshes/star.stl', 'time': 0.5, 'fit_volume': True, 'body': 0},
+        {'id': 'torus', 'mesh': '../meshes/torus.stl', 'time': 0.6, 'fit_volume': True, 'body': 1}]))
+    assert abs(expected - held) < 0.1 * held, (expected, held)
+
+
 def test_counts_equal_what_sampling_makes(rng=np.random.default_rng(31)):
     for _ in range(100):
         c, r, d = rng.uniform(-1, 1, 3), rng.uniform(0.003, 0.2), rng.uniform(0.004, 0.03)

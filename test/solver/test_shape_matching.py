@@ -233,3 +233,16 @@ def test_cluster_motion_and_pull_from_member_momenta_match_numpy_loops(rng):
         rigid = (u[idx] + np.cross(s[idx], x[i] - c_cur[idx])).mean(0)
         want[i] = v[i] + 0.3 * (rigid + goal[i] - v[i])
     assert counts.mean() > 10 and np.abs(out - want).max() < 1e-9 * np.abs(want).max()
+
+
+def test_blend_kernels_match_equation_4_for_every_particle_and_for_one_bodys(rng):
+    a, b = rng.normal(size=(200, 3)), rng.normal(size=(200, 3))
+    out = np.empty_like(a)
+    sm._blend_shapes(a, b, 0.3, out)
+    assert np.allclose(out, a + 0.3 * (b - a), rtol=0, atol=1e-12)
+    slots = np.sort(rng.choice(200, size=60, replace=False))
+    out[...] = a
+    sm._blend_rows(a, b, 0.7, slots, out)
+    want = a.copy()
+    want[slots] = a[slots] + 0.7 * (b[slots] - a[slots])
+    assert np.allclose(out, want, rtol=0, atol=1e-12) and np.array_equal(np.delete(out, slots, 0), np.delete(a, slots, 0))

@@ -84,7 +84,7 @@ def test_a_body_that_does_not_fit_is_refused_and_nothing_changes(data, reason):
 def test_bodies_do_not_change_under_a_scheduled_keyframe():
     sim = Simulation(scene([LEFT], SLIME, alpha=0.2, keyframes=[{'id': 'star', 'mesh': 'config/meshes/star.stl', 'time': 0.5,
                                                       'fit_volume': True}]))
-    with pytest.raises(SpawnError, match="keyframes are scheduled \\('star'\\).*DELETEALL"):
+    with pytest.raises(SpawnError, match="keyframes without a body are scheduled \\('star'\\).*DELETEALL.*name the body"):
         sim.add_body(body(RIGHT))
     sim.clear_keyframes()
     assert sim.add_body(body(RIGHT)) == 1
@@ -155,6 +155,6 @@ def test_spawns_are_checked_when_the_scene_is_read():
         scene([LEFT], SLIME, alpha=0.2, spawns=[{'time': 0.1}])
     with pytest.raises(SceneError, match=r'spawns\[0\].body.shape'):
         scene([LEFT], SLIME, alpha=0.2, spawns=[{'time': 0.1, 'body': {'shape': 'cone'}}])
-    with pytest.raises(SceneError, match='a scene with keyframes cannot add or remove bodies'):
+    with pytest.raises(SceneError, match='a keyframe without a body pairs every particle.*keyframes.k..body'):
         scene([LEFT], SLIME, alpha=0.2, spawns=[{'time': 0.1, 'remove': 0}],
               keyframes=[{'id': 'star', 'mesh': 'config/meshes/star.stl', 'time': 0.5, 'fit_volume': True}])

@@ -169,7 +169,7 @@ def test_add_replace_and_remove_keyframes_mid_run():
     assert len(sim.control.schedule) == 1
     sim.remove_keyframe('star')
     sim.step()
-    assert sim.control.current is None and sim.effects['shape_matching']._steer is None
+    assert sim.control.current is None and sim.effects['shape_matching']._steer == {}
     assert sim.step().is_finite()
 
 
@@ -213,12 +213,12 @@ def test_release_after_the_last_keyframe_hands_the_body_back():
     sim.add_keyframe(star(60))
     for _ in range(61):
         sim.step()
-    assert sim.control.current is None and sim.effects['shape_matching']._steer is None
+    assert sim.control.current is None and sim.effects['shape_matching']._steer == {}
     held = slime('reference', after_last='hold')
     held.add_keyframe(star(60))
     for _ in range(61):
         held.step()
-    assert held.effects['shape_matching']._steer[1] == 1.0  # the reference stays the keyframe shape
+    assert held.effects['shape_matching']._steer[None][1] == 1.0  # the reference stays the keyframe shape
 
 
 def test_character_kept_is_high_for_reference_only():
