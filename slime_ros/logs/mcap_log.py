@@ -17,6 +17,7 @@ from mcap.records import Channel, Message, Schema
 from mcap.stream_reader import StreamReader
 
 from slime_ros.logs.recording import McapRecorder, qos_profile
+from slime_ros.topics.messages import target_body
 from slime_ros.topics.outputs import NODE_NAME
 from solver.frame import describe_reached
 
@@ -245,10 +246,11 @@ def to_rerun(path, out, speed_scale=1.0):
             elif what == 'episode':
                 rec.episode(value, clouds, t)
             elif what == 'target':
+                body = target_body(value)
                 if value.action == value.DELETE:
-                    rec.keyframe_released(clouds, t)
+                    rec.keyframe_released(clouds, t, body)
                 elif targets is not None:
-                    rec.keyframe(clouds, t, targets, radius, marker_mesh(value))
+                    rec.keyframe(clouds, t, targets, radius, marker_mesh(value), body)
             else:
                 rec.scalars(clouds, t, **{what: value})
     finally:

@@ -47,6 +47,10 @@ def file_mesh(path):
     return np.asarray(mesh.vertices, np.float64), np.asarray(mesh.faces, np.uint32)
 
 
+def _keyframe_path(body):
+    return 'keyframe' if body is None else f'keyframe/body_{body}'
+
+
 def posed_mesh(outline, orientation, centre, scale=1.0):
     """(vertices, faces) of a mesh scaled by `scale`, turned by `orientation` and moved by `centre`: a
     keyframe's outline (the scaled mesh about its particles' centroid) onto the centroid, or a file as stored
@@ -158,22 +162,24 @@ class RerunRecorder:
                                            width=k.width, height=k.height, camera_xyz=rr.ViewCoordinates.RDF))
         self._rec.log('camera/depth', rr.DepthImage(np.nan_to_num(image.depth, nan=0.0), meter=1.0))
 
-    def keyframe(self, step, t, positions, radius, mesh=None):
-        """The keyframe's particles, and its (vertices, faces) mesh if given (else an earlier one is cleared)."""
+    def keyframe(self, step, t, positions, radius, mesh=None, body=None):
+        """The keyframe's particles, and its (vertices, faces) mesh if given (else an earlier one is cleared);
+        under keyframe/body_<k> for one that steers body k."""
         self._at(step, t)
-        self._rec.log('keyframe/points', rr.Points3D(np.asarray(positions, np.float32), radii=radius,
-                                                     colors=[120, 200, 120]))
+        path = _keyframe_path(body)
+        self._rec.log(f'{path}/points', rr.Points3D(np.asarray(positions, np.float32), radii=radius,
+                                                    colors=[120, 200, 120]))
         if mesh is None:
-            self._rec.log('keyframe/mesh', rr.Clear(recursive=False))
+            self._rec.log(f'{path}/mesh', rr.Clear(recursive=False))
             return
         vertices, faces = mesh
-        self._rec.log('keyframe/mesh', rr.Mesh3D(vertex_positions=vertices, triangle_indices=faces,
-                                                 albedo_factor=[120, 200, 120, 90]))
+        self._rec.log(f'{path}/mesh', rr.Mesh3D(vertex_positions=vertices, triangle_indices=faces,
+                                                albedo_factor=[120, 200, 120, 90]))
 
-    def keyframe_released(self, step, t):
+    def keyframe_released(self, step, t, body=None):
         """The keyframe is no longer steered to: its particles and mesh leave the view."""
         self._at(step, t)
-        self._rec.log('keyframe', rr.Clear(recursive=True))
+        self._rec.log(_keyframe_path(body), rr.Clear(recursive=True))
 
     def finish(self):
         if self.finished:

@@ -109,9 +109,9 @@ class RunLog:
             if isinstance(event, KeyframeStarted):
                 from slime_ros.logs.rerun_recording import posed_mesh
                 mesh = posed_mesh(event.outline, event.orientation, event.targets.mean(axis=0))
-                self.rerun.keyframe(step, t, event.targets, self.radius, mesh)
+                self.rerun.keyframe(step, t, event.targets, self.radius, mesh, event.body)
             elif isinstance(event, KeyframeReleased):
-                self.rerun.keyframe_released(step, t)
+                self.rerun.keyframe_released(step, t, event.body)
 
     def finish(self):
         for part in (self.mcap, self.rerun):

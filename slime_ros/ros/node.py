@@ -423,7 +423,7 @@ class SimNode(Node):
             self.log.message('/' + self.get_parameter('keyframe_topic').value.lstrip('/'), type_name(marker),
                              serialize_message(marker), self.outputs.time, LATCHED)
             action, arg = messages.marker_to_request(marker, self.roots, self.sim.dt,
-                                                     self.get_parameter('max_mesh_bytes').value)
+                                                     self.get_parameter('max_mesh_bytes').value, self.spawner.body_index)
             if action == 'clear':  # arg: the namespace cleared, or None: every keyframe
                 inside = (lambda kf_id: True) if arg is None else (lambda kf_id: kf_id.startswith(f'{arg}/'))
                 for kf_id in [k for k in self.loading if inside(k)]:
@@ -510,6 +510,7 @@ class SimNode(Node):
 
     def _load(self, kf):
         check(kf, self.outputs.time, self.sim.dt)
+        self.sim.check_keyframe_body(kf.body)  # before its mesh is read: refused at once
         if kf.id in self.loading:
             self._drop_loading(kf.id, 'replaced by a newer marker with the same id before its mesh was loaded')
         busy = len(self.loading) + len(self.sim.keyframes_ahead() - {kf.id})  # the ones reached count no more
@@ -519,7 +520,7 @@ class SimNode(Node):
                                 f'max_keyframes = {limit}); wait for verdicts, delete some or raise max_keyframes')
         limits = replace(self.sim.keyframe_limits(), max_bytes=self.get_parameter('max_mesh_bytes').value,
                          roots=tuple(self.roots))
-        job = self.worker.sample(kf, self.sim.model.count, self.sim.model.spacing, limits)
+        job = self.worker.sample(kf, self.sim.keyframe_count(kf.body), self.sim.model.spacing, limits)
         self.loading[kf.id] = (kf, job, self.outputs.time)
         self.status('keyframe_loading', id=kf.id, target_time=kf.target_time(self.sim.dt))
 
@@ -541,6 +542,8 @@ class SimNode(Node):
             if not job.done():
                 continue
             del self.loading[kf_id]
+            if self._wait is not None and self._wait[1] is job:
+                self._end_wait()  # the step waited for it: counted now, even if the node stops before the next step
             try:
                 sampled = job.result()
             except KeyframeError as exc:  # the worker's reasons are about the mesh: name the keyframe

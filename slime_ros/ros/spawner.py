@@ -39,6 +39,17 @@ class Spawner:
     def spawned(self):
         return [n for n in self.names if n is not None]
 
+    def body_index(self, name):
+        """The index of the body a keyframe's `body:` word names: an index, or a spawned body's ns/id."""
+        count = len(self.names)
+        if name.isdigit() and int(name) < count:
+            return int(name)
+        if name in self.names:
+            return self.names.index(name)
+        known = ', '.join(repr(n) for n in self.spawned()) or 'none'
+        raise KeyframeError(f'no body {name!r}: give an index from 0 to {count - 1} or the ns/id of a spawned body '
+                            f'(spawned: {known})')
+
     def on_marker(self, marker):
         """Check a marker and queue what it asks for (collect() does it); never raises, never rebuilds the run
         here: a flood of markers costs the step one rebuild a collect at most."""
@@ -86,7 +97,7 @@ class Spawner:
         n = self.node
         if n.loading:
             raise SpawnError(f'spawn {name!r}: keyframes are loading ({", ".join(sorted(n.loading))}), each sampled '
-                             "for the run's particle count: wait for their verdicts and delete them, then spawn")
+                             "for its body's particles, found by index: wait for their verdicts, then spawn")
         if points is None:
             from solver.bodies import sample
             points = sample(body, n.sim.model.spacing, n.sim.scene.base_dir, 'spawn')

@@ -9,7 +9,9 @@
 - visualization_msgs/Marker (MESH_RESOURCE) -> Keyframe: the mesh path or
   file:// URI, checked to lie below an allowed root (no URL is ever fetched);
   pose and scale; the target time from header.stamp, or a step index written
-  as `step:240` in the marker's text; ns/id as the keyframe id.
+  as `step:240` in the marker's text; the body it steers as `body:1` (an
+  index) or `body:balls/3` (a spawned body's ns/id), also in the text (none:
+  every particle); ns/id as the keyframe id.
 - KeyframeStarted -> the target Marker the node publishes: the file itself,
   posed where the keyframe particles are (RViz and Foxglove draw it).
 """
@@ -36,7 +38,8 @@ FLOAT, UINT = PointField.FLOAT32, PointField.UINT32
 FIELDS = (('x', FLOAT), ('y', FLOAT), ('z', FLOAT), ('speed', FLOAT), ('density', FLOAT), ('body', UINT))
 KINDS = dict(FIELDS)
 NUMPY = {FLOAT: np.float32, UINT: np.uint32}
-TARGET = ('keyframe_target', 0)  # ns and id of the target marker: one at a time, each start replaces it
+TARGET = ('keyframe_target', 0)  # ns and id of the target marker: one at a time, each start replaces it (one
+# per body its keyframes address: id 1 + the body's index)
 TARGET_COLOR = (0.47, 0.78, 0.47, 0.5)
 
 
@@ -108,7 +111,7 @@ def target_marker(event, frame_id, t):
     """A started keyframe's mesh where the body is steered to (solver.frame.KeyframeStarted): MESH_RESOURCE of
     the file as a file:// URI, posed and scaled so that the file lies on the keyframe particles; the
     keyframe's id in `text`."""
-    marker = _target(Marker.ADD, frame_id, t)
+    marker = _target(Marker.ADD, frame_id, t, event.body)
     marker.type = Marker.MESH_RESOURCE
     marker.mesh_resource = pathlib.Path(os.path.abspath(event.mesh)).as_uri()
     marker.pose.position.x, marker.pose.position.y, marker.pose.position.z = event.mesh_position
@@ -121,13 +124,18 @@ def target_marker(event, frame_id, t):
     return marker
 
 
-def target_removed(frame_id, t):
+def target_removed(frame_id, t, body=None):
     """DELETE of the target marker: the body is no longer steered to it."""
-    return _target(Marker.DELETE, frame_id, t)
+    return _target(Marker.DELETE, frame_id, t, body)
 
 
-def _target(action, frame_id, t):
-    marker = Marker(ns=TARGET[0], id=TARGET[1], action=action)
+def target_body(marker):
+    """The body a target marker is for (target_marker), None: every particle."""
+    return None if marker.id == TARGET[1] else marker.id - 1
+
+
+def _target(action, frame_id, t, body):
+    marker = Marker(ns=TARGET[0], id=TARGET[1] if body is None else 1 + body, action=action)
     marker.header.frame_id = frame_id
     marker.header.stamp = stamp(t)
     return marker
@@ -192,9 +200,10 @@ def check_size(marker, kind='keyframe'):
                                 f'over {limit}; a {kind} marker names its mesh by path (keep {name} short)')
 
 
-def marker_to_request(marker, allowed_roots, dt, max_bytes):
+def marker_to_request(marker, allowed_roots, dt, max_bytes, body_index=None):
     """('add', Keyframe) | ('delete', id) | ('clear', namespace or None: every keyframe) from a Marker, or
-    KeyframeError. A DELETEALL with a namespace clears only that namespace, as the Marker convention has it."""
+    KeyframeError. A DELETEALL with a namespace clears only that namespace, as the Marker convention has it.
+    `body_index(name)`: the index of the body a `body:` word names (KeyframeError if none)."""
     check_size(marker)
     kf_id = f'{marker.ns}/{marker.id}'
     if marker.action == Marker.DELETEALL:
@@ -208,15 +217,31 @@ def marker_to_request(marker, allowed_roots, dt, max_bytes):
                             f'({Marker.MESH_RESOURCE})')
     path = mesh_file(marker.mesh_resource, allowed_roots, max_bytes, f'keyframe {kf_id!r}')
     scale = uniform_scale(marker, f'keyframe {kf_id!r}')
-    step, target = None, None
-    text = marker.text.strip()
-    if text:
-        if not text.startswith('step:') or not text[5:].strip().isdigit():
-            raise KeyframeError(f"keyframe {kf_id!r}: text {text!r} is not 'step:N'; leave it empty to use "
-                                'header.stamp as the target time')
-        step = int(text[5:])
-    else:
-        target = seconds(marker.header.stamp)
+    words = _text_words(marker.text, kf_id)
+    step = int(words['step']) if 'step' in words else None
+    target = None if step is not None else seconds(marker.header.stamp)
+    body = None
+    if 'body' in words:
+        body = (body_index or _index)(words['body'])
     p, q = marker.pose.position, marker.pose.orientation
     return 'add', Keyframe(kf_id, path, step=step, time=target, position=(p.x, p.y, p.z),
-                           orientation=(q.w, q.x, q.y, q.z), scale=scale)
+                           orientation=(q.w, q.x, q.y, q.z), scale=scale, body=body)
+
+
+def _index(name):
+    if not name.isdigit():
+        raise KeyframeError(f'body {name!r} is not an index (0 is the first body)')
+    return int(name)
+
+
+def _text_words(text, kf_id):
+    """A keyframe marker's text: 'step:N' and 'body:B' words, each at most once (empty: neither)."""
+    words = {}
+    for word in text.split():
+        key, _, value = word.partition(':')
+        if key not in ('step', 'body') or not value or key in words or (key == 'step' and not value.isdigit()):
+            raise KeyframeError(f"keyframe {kf_id!r}: text {text!r} is not 'step:N' and/or 'body:B' (B a body's "
+                                'index or a spawned ns/id); leave it empty to use header.stamp as the target time '
+                                'and steer every particle')
+        words[key] = value
+    return words

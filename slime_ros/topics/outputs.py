@@ -6,6 +6,8 @@ has the same topics, types and QoS and the replay tool treats them alike."""
 import importlib
 import json
 
+import numpy as np
+
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64, String
@@ -152,10 +154,11 @@ class StepOutputs:
                 out.append(('camera_points', camera_messages.visible_points(image, frame.time)))
         for event in frame.events:
             if isinstance(event, KeyframeStarted):
-                out.append(('keyframe_points', messages.positions_to_cloud(event.targets, frame.fields['body'],
-                                                                           self.frame_id, frame.time)))
+                body = frame.fields['body'] if event.body is None else np.full(len(event.targets), event.body)
+                out.append(('keyframe_points', messages.positions_to_cloud(event.targets, body, self.frame_id,
+                                                                           frame.time)))
                 out.append(('keyframe_target', messages.target_marker(event, self.frame_id, frame.time)))
             elif isinstance(event, KeyframeReleased):
-                out.append(('keyframe_target', messages.target_removed(self.frame_id, frame.time)))
+                out.append(('keyframe_target', messages.target_removed(self.frame_id, frame.time, event.body)))
             out.append(('status', self.status(event.kind, **event.fields())))
         return out

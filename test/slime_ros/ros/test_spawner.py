@@ -1,6 +1,7 @@
 """sim_node's ~/spawn through a client: bodies of each shape added at their pose and stepping, a mesh body filled
 in the worker, DELETE and DELETEALL by namespace, bodies that cannot be (outside the walls, under a keyframe)
-refused with the reason and nothing changed, a spawn while paused stepped by ~/step and gone after ~/reset, and
+refused with the reason and nothing changed, a spawn while paused stepped by ~/step and gone after ~/reset, a
+keyframe steering a spawned body by its ns/id while another is spawned beside it (and dropped with it), and
 every spawn marker recorded."""
 import json
 
@@ -154,5 +155,51 @@ def test_a_flood_of_spawn_markers_gets_a_verdict_each_while_the_clouds_keep_comi
     assert len(spawned) >= 32 and max(g['total_particles'] for g in spawned) == BALL + 27 * len(spawned)
     later = [t for t in stamps if t > sent]
     assert max(b - a for a, b in zip(later, later[1:])) < 2.0  # the step never waited long for them
+    proc.send_signal(2)
+    assert proc.wait(timeout=60) == 0, proc.stderr.read()
+
+
+def test_a_keyframe_steers_a_spawned_body_by_its_name_while_bodies_come_and_go_beside_it(ros, sim_node):
+    status = Inbox(ros, String, '/slime_sim/status', LATCHED)
+    clouds = Inbox(ros, PointCloud2, 'points', 100)
+    targets = Inbox(ros, PointCloud2, '/slime_sim/keyframe_points', LATCHED)
+    pub = ros.create_publisher(Marker, '/slime_sim/spawn', LATCHED)
+    keyframes = ros.create_publisher(Marker, 'keyframes', LATCHED)
+    proc = sim_node()
+    assert spin_until(ros, lambda: statuses(status, 'running'))
+    assert call(ros, SetBool, 'pause', SetBool.Request(data=True)).success
+    assert call(ros, Trigger, 'reset', Trigger.Request()).success  # step 0, paused: the keyframe's step is ahead
+    pub.publish(body(Marker.SPHERE, 1, (0.15, 0.15, 0.1), (0.08,) * 3))  # the scene's ball again, beside it
+    spawned = wait(ros, status, 'episode/1')
+    assert spawned['event'] == 'body_spawned' and spawned['body'] == 1
+    aimed = marker(step=40, ns='aim', z=0.03)
+    aimed.pose.position.x = aimed.pose.position.y = 0.15
+    aimed.text += ' body:episode/1'
+    keyframes.publish(aimed)
+    lost = marker(step=40, ns='lost')
+    lost.text = 'body:episode/7'
+    keyframes.publish(lost)
+    assert spin_until(ros, lambda: statuses(status, 'keyframe_accepted') and statuses(status, 'keyframe_rejected'))
+    assert "no body 'episode/7'" in statuses(status, 'keyframe_rejected')[0]['reason']
+    assert call(ros, Trigger, 'step', Trigger.Request()).success
+    assert spin_until(ros, lambda: statuses(status, 'keyframe_started') and targets.items), [json.loads(m.data)['event'] for m in status.items][-15:]
+    started = statuses(status, 'keyframe_started')[0]
+    assert started['id'] == 'aim/1' and started['body'] == 1
+    steered = messages.cloud_to_array(targets.items[-1])
+    assert len(steered) == spawned['particles'] and set(steered['body']) == {1}
+    pub.publish(body(Marker.CUBE, 2, (-0.15, -0.15, 0.2), (0.05, 0.05, 0.05)))  # beside a steered body: allowed
+    assert wait(ros, status, 'episode/2')['event'] == 'body_spawned'
+    for _ in range(42):
+        assert call(ros, Trigger, 'step', Trigger.Request()).success
+    assert spin_until(ros, lambda: statuses(status, 'keyframe_reached'))
+    hit = statuses(status, 'keyframe_reached')[0]
+    assert hit['keyframe'] == 'aim/1' and hit['rms_spacings'] < 1.0, hit
+    assert spin_until(ros, lambda: set(messages.cloud_to_array(clouds.items[-1])['body']) == {0, 1, 2})
+    pub.publish(body(Marker.SPHERE, 1, (0, 0, 0), (1, 1, 1), action=Marker.DELETE))
+    assert wait(ros, status, 'episode/1', 2)['event'] == 'body_removed'
+    assert call(ros, Trigger, 'step', Trigger.Request()).success
+    assert spin_until(ros, lambda: statuses(status, 'keyframe_released'))
+    released = statuses(status, 'keyframe_released')[0]
+    assert released['id'] == 'aim/1' and released['reason'] == 'body 1 was removed'
     proc.send_signal(2)
     assert proc.wait(timeout=60) == 0, proc.stderr.read()

@@ -1,6 +1,7 @@
 """Frame <-> PointCloud2 and Marker -> keyframe request, as pure functions."""
 import math
 import os
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -89,6 +90,15 @@ def test_marker_becomes_a_keyframe_with_pose_scale_and_step_or_stamp():
     assert messages.marker_to_request(marker(action=Marker.DELETEALL, ns=''), ROOTS, 0.002, 1) == ('clear', None)
 
 
+def test_a_marker_names_the_body_it_steers_by_index_or_through_the_nodes_names():
+    _, kf = messages.marker_to_request(marker(text='step:240 body:2'), ROOTS, 0.002, 10**9)
+    assert kf.step == 240 and kf.body == 2
+    names = {'balls/1': 3}
+    _, kf = messages.marker_to_request(marker(text='body:balls/1'), ROOTS, 0.002, 10**9, names.__getitem__)
+    assert kf.step is None and kf.body == 3
+    assert messages.marker_to_request(marker(), ROOTS, 0.002, 10**9)[1].body is None  # every particle
+
+
 @pytest.mark.parametrize('kw, words', [
     ({'mesh_resource': 'https://example.com/a.stl'}, 'nothing is ever fetched'),
     ({'mesh_resource': 'package://slime_ros/a.stl'}, 'only local paths'),
@@ -96,6 +106,9 @@ def test_marker_becomes_a_keyframe_with_pose_scale_and_step_or_stamp():
     ({'mesh_resource': os.path.abspath('config/meshes/../scenes/default.yaml')}, 'outside the allowed roots'),
     ({'type': Marker.CUBE}, 'not MESH_RESOURCE'),
     ({'text': 'tomorrow'}, "is not 'step:N'"),
+    ({'text': 'step:240 step:241'}, "is not 'step:N' and/or 'body:B'"),
+    ({'text': 'body:'}, "is not 'step:N' and/or 'body:B'"),
+    ({'text': 'body:left'}, "body 'left' is not an index"),
     ({'action': 7}, 'unknown marker action'),
 ])
 def test_bad_markers_are_refused_with_the_reason(kw, words):
@@ -142,3 +155,8 @@ def test_the_target_marker_names_the_file_and_puts_it_where_the_keyframe_particl
     assert (m.header.frame_id, m.header.stamp.nanosec) == ('world', 2_000_000)
     gone = messages.target_removed('world', 0.5)
     assert (gone.ns, gone.id, gone.action) == ('keyframe_target', 0, Marker.DELETE)
+    assert messages.target_body(m) is None and messages.target_body(gone) is None
+    for body in (0, 3):  # a body's own marker: id 1 + its index, read back by the log's rerun conversion
+        own = messages.target_marker(replace(started, body=body), 'world', 0.002)
+        gone = messages.target_removed('world', 0.5, body)
+        assert own.id == gone.id == 1 + body and messages.target_body(own) == messages.target_body(gone) == body
