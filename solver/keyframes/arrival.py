@@ -33,7 +33,10 @@ the pose steering alone, the paper's method.
 `liveliness` (Dial) moves all of it at once. Up to 0.5 it keeps more of the
 slime's own motion: on the first keyframe's segment equation 4's progress
 and the pose's ramp are eased (s^e and s^2e, e rising to LIVELY_EASE), so
-the body falls and squashes as it would and is shaped late; before the
+the body falls and squashes as it would and is shaped late, unless the work
+left (the farthest particle's way at the control's bounds) outgrows the
+easing: then the rest of that segment is eased only as much as fits
+(control.Controller._fit_easing; a tall column due soon after the impact); before the
 window the pose steering does not brake a body already moving toward its
 keyframe faster than asked; a particle within LIVELY_NEAR of its goal is
 aimed to arrive at constant speed (the wobble it is in goes on through the

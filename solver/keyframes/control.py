@@ -165,6 +165,9 @@ LATE_MARGIN = 0.02
 # left for the end would need more than the bounds allow (the 90-degree turn: 3.7 spacings at its time, ramped).
 # s^k's gain sums to 1 / (k + 1) of the segment: an eased ramp (liveliness) falls back to s^2 when it would not do
 RAMP_POWER = 2.0
+# the easing is fitted to the work left (Controller._fit_easing) until the arrival window's ramp reaches this:
+# halfway through the window in time (a shape due soon after the impact shows what it needs only then)
+LATE_RAMP = 0.25
 
 
 @dataclass(frozen=True, eq=False)
@@ -220,6 +223,7 @@ class Controller:
         self.late = None          # while the current keyframe cannot be reached on time: when it can, s
         self._reported = False
         self._ramp_power = None
+        self._eased = None        # (s1, p1, ease) once the work left outgrew the dial's easing (_fit_easing)
         self.key_tree = None
         self.metrics = {}
         name = 'keyframes' if body is None else f'keyframes[body {body}]'
@@ -259,6 +263,7 @@ class Controller:
             self.current = None
         elif changed:
             self._ramp_power = None  # the pose ramp is chosen again, for the new easing and the time left
+            self._eased = None
 
     def _use(self, params):
         self.params = params
@@ -307,6 +312,7 @@ class Controller:
         self.late = None
         self._reported = False  # its KeyframeReached event
         self._ramp_power = None  # its pose ramp s^k: k = 0 steers at full gain from the start (RAMP_POWER)
+        self._eased = None
         origin = position + rotation_matrix(kf.orientation) @ np.asarray(entry.info['mesh_origin'])
         self.events.append(KeyframeStarted(kf.id, t_key, kf.mesh, kf.scale, tuple(float(c) for c in position),
                                            tuple(kf.orientation), self._in_step0_order(), entry.outline,
@@ -404,6 +410,7 @@ class Controller:
         state, p, kf = self.state, self.params, seg.entry.keyframe
         distance = max_distance(self.members.x, self.aims)
         expected = state.time + self.bounds.travel_time(distance)
+        self._fit_easing(seg, expected - state.time)
         if self.late is not None:
             self.late = expected
             return
@@ -451,13 +458,39 @@ class Controller:
     def before_substep(self, substep):
         """Steer the reference to where equation 4 has it at the end of this substep."""
         if self.current is not None and self.current.method == 'reference':
-            ease = self._ease()
-            self.steerable.steer_reference(self.targets, self._progress(substep.h) ** ease, self.members.slots,
-                                           self.body)
+            self.steerable.steer_reference(self.targets, self._eased_progress(self._progress(substep.h)),
+                                           self.members.slots, self.body)
+
+    def _eased_progress(self, s):
+        """Equation 4's share at progress s: s^ease, and once _fit_easing lowered the easing at s1, from its value
+        there on at the lower exponent over what is left (continuous: the reference never jumps)."""
+        if self._eased is None:
+            return s ** self._ease()
+        s1, p1, ease = self._eased
+        return p1 + (1.0 - p1) * (max(0.0, s - s1) / (1.0 - s1)) ** ease if s1 < 1.0 else 1.0
+
+    def _fit_easing(self, seg, needs):
+        """Ease the rest of a first segment less when the work left no longer fits the easing: `needs` s at the
+        control's bounds (the farthest particle's way, rest to rest), against the time left. s^e leaves the
+        shape 1 / (e + 1) of it (as the pose ramp's rule has it); the exponent drops to what fits, never under
+        1 (equation 4's own), and never rises again in the segment."""
+        ease = self._ease()
+        remaining = seg.t_key - self.state.time
+        if ease <= 1.0 or seg.method != 'reference' or needs <= 0.0 or self.arrival.ramp(remaining) > LATE_RAMP:
+            return  # late in the arrival window the shape steering has the rest of the way
+        fits = max(1.0, remaining / needs - 1.0)
+        if fits < ease - 1e-9:
+            s1 = self._progress(0.0)
+            self._eased = (s1, self._eased_progress(s1), fits)
+            if self._ramp_power == RAMP_POWER * ease:  # the pose ramp was the eased one: it eases as much less
+                self._ramp_power = RAMP_POWER * fits
 
     def _ease(self):
         """The exponent of equation 4's progress (the pose ramp's is twice it): the dial's on the first segment,
-        whose body the scene left free to fall and squash; 1 after a keyframe, from which the body moves on."""
+        whose body the scene left free to fall and squash, or less once fitted to the work left (_fit_easing); 1
+        after a keyframe, from which the body moves on."""
+        if self._eased is not None:
+            return self._eased[2]
         return self.arrival.dial.ease if self.arrival is not None and self.current.first else 1.0
 
     def _progress(self, h):

@@ -136,3 +136,37 @@ def test_an_eased_pose_ramp_falls_back_to_s2_and_then_to_full_gain_when_the_move
     sim.add_keyframe(Keyframe('side', 'config/meshes/star.stl', time=0.5, position=(x, 0.0, 0.02), fit_volume=True))
     sim.step()
     assert sim.control._ramp_power == want
+
+
+def test_the_easing_is_fitted_to_the_work_left_without_a_jump_and_never_eased_again():
+    """_fit_easing: work that fits s^2's share of the time left changes nothing; more lowers the exponent to what
+    fits (at least 1), the reference's progress going on from where it was (continuous, rising to 1), the eased
+    pose ramp with it; less work later never raises it again; late in the window, or at liveliness 0, nothing."""
+    sim = quick(0.5)
+    run_steps(sim, 6)
+    c = sim.control
+    seg, ease = c.current, c.arrival.dial.ease
+    remaining = seg.t_key - sim.state.time
+    c._fit_easing(seg, 0.99 * remaining / (ease + 1.0))
+    assert c._eased is None
+    power = c._ramp_power
+    assert power == ctl.RAMP_POWER * ease  # the star below the ball: the eased pose ramp
+    c._fit_easing(seg, remaining / 2.5)  # fits s^1.5
+    s1 = c._progress(0.0)
+    assert c._eased == pytest.approx((s1, s1 ** ease, 1.5)) and c._ramp_power == pytest.approx(ctl.RAMP_POWER * 1.5)
+    s = np.linspace(s1, 1.0, 101)
+    p = np.array([c._eased_progress(v) for v in s])
+    assert p[0] == pytest.approx(s1 ** ease) and p[-1] == pytest.approx(1.0) and (np.diff(p) > 0).all()
+    c._fit_easing(seg, remaining / 10.0)  # less work: the easing stays as fitted
+    assert c._eased[2] == pytest.approx(1.5)
+    c._fit_easing(seg, remaining)  # far more: equation 4's own progress, never under it
+    assert c._eased[2] == 1.0
+    late = quick(0.5)
+    run_steps(late, 26)  # 0.07 s before the star's time: past halfway through the window
+    assert late.control.arrival.ramp(late.control.current.t_key - late.state.time) > ctl.LATE_RAMP
+    late.control._fit_easing(late.control.current, 10.0)
+    assert late.control._eased is None
+    exact = quick(0.0)
+    run_steps(exact, 6)
+    exact.control._fit_easing(exact.control.current, 10.0)
+    assert exact.control._eased is None
