@@ -18,6 +18,7 @@
 import math
 import os
 import pathlib
+import re
 import stat
 from array import array
 from urllib.parse import unquote, urlparse
@@ -29,6 +30,8 @@ from visualization_msgs.msg import Marker
 
 from solver.keyframes.keyframe import Keyframe, KeyframeError
 
+WORD = re.compile(r'(step|body)\s*:\s*(\S+)')  # a keyframe marker's text: step:N and body:B
+WORDS = re.compile(r'\s*(?:(?:step|body)\s*:\s*\S+\s*)*')
 MAX_NAME = 256   # longest marker ns and text accepted (they name the keyframe in every status line)
 MAX_URI = 4096   # longest mesh_resource (PATH_MAX)
 MAX_ITEMS = 1024  # longest points, colors, texture or embedded mesh data accepted (a keyframe uses none)
@@ -235,13 +238,13 @@ def _index(name):
 
 
 def _text_words(text, kf_id):
-    """A keyframe marker's text: 'step:N' and 'body:B' words, each at most once (empty: neither)."""
-    words = {}
-    for word in text.split():
-        key, _, value = word.partition(':')
-        if key not in ('step', 'body') or not value or key in words or (key == 'step' and not value.isdigit()):
-            raise KeyframeError(f"keyframe {kf_id!r}: text {text!r} is not 'step:N' and/or 'body:B' (B a body's "
-                                'index or a spawned ns/id); leave it empty to use header.stamp as the target time '
-                                'and steer every particle')
-        words[key] = value
-    return words
+    """A keyframe marker's text: 'step:N' and 'body:B' words (spaces around the colon allowed), each at most once
+    (empty: neither)."""
+    pairs = WORD.findall(text)
+    keys = [key for key, _ in pairs]
+    if (not WORDS.fullmatch(text) or len(set(keys)) != len(keys)
+            or any(key == 'step' and not value.isdigit() for key, value in pairs)):
+        raise KeyframeError(f"keyframe {kf_id!r}: text {text!r} is not 'step:N' and/or 'body:B' (B a body's "
+                            'index or a spawned ns/id); leave it empty to use header.stamp as the target time '
+                            'and steer every particle')
+    return dict(pairs)

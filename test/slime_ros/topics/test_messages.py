@@ -97,6 +97,8 @@ def test_a_marker_names_the_body_it_steers_by_index_or_through_the_nodes_names()
     _, kf = messages.marker_to_request(marker(text='body:balls/1'), ROOTS, 0.002, 10**9, names.__getitem__)
     assert kf.step is None and kf.body == 3
     assert messages.marker_to_request(marker(), ROOTS, 0.002, 10**9)[1].body is None  # every particle
+    _, kf = messages.marker_to_request(marker(text=' step: 240  body : 1 '), ROOTS, 0.002, 10**9)
+    assert (kf.step, kf.body) == (240, 1)  # spaces around the colons, as before bodies were named
 
 
 @pytest.mark.parametrize('kw, words', [
