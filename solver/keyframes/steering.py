@@ -7,10 +7,10 @@ from ..frame import KeyframeReleased, Notice
 from .control import Controller
 from .keyframe import KeyframeError
 
-# what a controller carried to a rebuilt run keeps: its schedule and where it is in it (not its arrays, which
-# belong to the State: they are copied for the particles that stay)
-CARRIED = ('params', 'arrival', 'bounds', 'schedule', 'pending', 'events', 'current', 'finished', 'late',
-           '_reported', '_ramp_power', 'key_tree', 'metrics')
+# what a controller carried to a rebuilt run gets new: what belongs to the run and its State (the arrays are
+# copied for the particles that stay); everything else, its schedule and where it is in it, goes on as it was
+BOUND = {'model', 'state', 'members', 'steerable', 'pairing', 'targets', 'aims', 'dv_physics', 'pose', 'push',
+         'quat', 'rot', 'agreement'}
 
 
 class Steering:
@@ -123,10 +123,10 @@ def carry(old, new, index, slots, rank):
         moved = new.steering.controls[index[body]] = Controller(
             control.params, new.model, new.state, new.dt, control.schedule.limits, new._steerable(),
             new.guard.max_speed, index[body])
-        moved.__dict__.update({name: control.__dict__[name] for name in CARRIED})
+        moved.__dict__.update({name: value for name, value in control.__dict__.items() if name not in BOUND})
         for entry in moved.schedule.ordered():  # the keyframes name their body by its new index
             entry.keyframe = replace(entry.keyframe, body=index[body])
-        moved.pairing, moved.walls = new._pairing, control.walls
+        moved.pairing = new._pairing
         if moved.pending is not None:  # its particles' step-0 indices are renumbered
             moved.pending = replace(moved.pending, ids=rank[moved.pending.ids])
         moved.targets[:kept] = control.targets[slots]

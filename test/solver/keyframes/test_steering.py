@@ -152,3 +152,17 @@ def test_a_step_one_bodys_control_makes_fail_releases_that_bodys_keyframe_only()
     assert [(e.kind, e.id, e.body) for e in frame.events if e.kind == 'keyframe_released'] == [('keyframe_released', 'b', 2)]
     frame, _ = run_steps(sim, 5)
     assert frame.metrics['keyframe'] == 'a' and frame.fields['speed'].max() < 3.0
+
+
+def test_a_spawn_carries_everything_a_steered_controller_keeps_but_what_belongs_to_the_state():
+    from solver.keyframes.steering import BOUND
+    sim = sim_of(BALLS[:2], [star(1)])
+    run_steps(sim, 10)
+    before = sim.steering.controls[1]
+    before._eased = (0.2, 0.04, 1.5)  # as _fit_easing leaves it: the segment's progress goes on from there
+    kept = {name: value for name, value in vars(before).items() if name not in BOUND}
+    sim.add_body(check_body(BALLS[2], '<test>', 'spawn'))
+    after = sim.steering.controls[1]
+    assert after is not before and after.state is sim.state
+    assert all(vars(after)[name] is value for name, value in kept.items()), sorted(kept)
+    assert after._eased == (0.2, 0.04, 1.5)
