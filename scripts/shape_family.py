@@ -14,7 +14,6 @@ OUT/family.csv (every run; default docs/liveliness). One start each, 2 numba thr
     kf = keyframe(shapes[0], write(shapes[0], folder), 0.45)
 """
 import argparse
-import csv
 import math
 import os
 import sys
@@ -24,7 +23,9 @@ from dataclasses import dataclass, replace
 import trimesh
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, ROOT)
+sys.path[:0] = [ROOT, os.path.join(ROOT, 'bench')]
+
+import table  # noqa: E402
 
 from solver.keyframes.keyframe import Keyframe  # noqa: E402
 from solver.rotation import rotation_matrix  # noqa: E402
@@ -87,16 +88,21 @@ def keyframe(shape, path, time, at=(0.0, 0.0), kf_id=None):
 
 
 def measure(scene, shapes, dues, dials, folder):
-    """Rows (shape, due, liveliness, RMS in spacings at its time): each shape alone as the scene's keyframe."""
+    """Rows (shape, due, liveliness, RMS in spacings at its time): each shape alone as the scene's keyframe,
+    its mesh filled once for all its runs."""
+    from solver.keyframes.sampling import sample_keyframe
     from solver.schema import Params
     from solver.simulation import Simulation
     rows = []
     for shape in shapes:
-        path = write(shape, folder)
+        path, sampled = write(shape, folder), None
         for due in dues:
             kf = keyframe(shape, path, due)
             for dial in dials:
-                sim = Simulation(replace(scene, keyframes=[kf], control=Params(scene.control, liveliness=dial)))
+                sim = Simulation(replace(scene, control=Params(scene.control, liveliness=dial), keyframes=[]))
+                if sampled is None:
+                    sampled = sample_keyframe(kf, sim.keyframe_count(), sim.model.spacing, sim.keyframe_limits())
+                sim.add_keyframe(kf, sampled)
                 for _ in range(kf.target_step(sim.dt)):
                     frame = sim.step()
                 rows.append(dict(shape=shape.name, due=due, liveliness=dial, rms=frame.metrics['rms_spacings']))
@@ -116,17 +122,12 @@ def main(argv=None):
     scene = load_scene(args.scene)
     with tempfile.TemporaryDirectory() as folder:
         rows = measure(scene, family(args.volume), args.dues, args.dials, folder)
-    os.makedirs(args.out, exist_ok=True)
-    with open(os.path.join(args.out, 'family.csv'), 'w', newline='') as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows({**r, 'rms': f"{r['rms']:.4f}"} for r in rows)
+    table.write_csv([{**r, 'rms': f"{r['rms']:.4f}"} for r in rows], os.path.join(args.out, 'family.csv'))
     print('| due | liveliness | worst RMS (spacings) | its shape |\n|---|---|---|---|')
     for due in args.dues:
         for dial in args.dials:
             worst = max((r for r in rows if r['due'] == due and r['liveliness'] == dial), key=lambda r: r['rms'])
             print(f"| {due:g} s | {dial:g} | {worst['rms']:.2f} | {worst['shape']} |")
-    print(f'wrote {args.out}/family.csv')
 
 
 if __name__ == '__main__':

@@ -30,6 +30,11 @@ class Frame:
         return bool(np.isfinite(self.positions).all() and np.isfinite(self.velocities).all())
 
 
+def _with_body(fields, body):
+    """An event's fields, with the body it is about when it steers one (not every particle)."""
+    return fields if body is None else {**fields, 'body': body}
+
+
 @dataclass(frozen=True)
 class KeyframeStarted:
     """The segment toward a keyframe began this step (the body is paired with the keyframe's particles)."""
@@ -57,7 +62,7 @@ class KeyframeStarted:
         """The JSON-able facts, for a status message."""
         out = {'id': self.id, 'target_time': self.target_time, 'mesh': self.mesh, 'scale': self.scale,
                'orientation': list(self.orientation), 'mesh_volume': self.info.get('mesh_volume')}
-        return out if self.body is None else {**out, 'body': self.body}
+        return _with_body(out, self.body)
 
 
 @dataclass(frozen=True)
@@ -77,7 +82,7 @@ class KeyframeReached:
     def fields(self):
         out = {'keyframe': self.keyframe, 'step': self.step, 'time': self.time, 'rms': self.rms,
                'rms_spacings': self.rms_spacings, 'chamfer': self.chamfer, 'chamfer_spacings': self.chamfer_spacings}
-        return out if self.body is None else {**out, 'body': self.body}
+        return _with_body(out, self.body)
 
 
 @dataclass(frozen=True)
@@ -91,7 +96,7 @@ class KeyframeReleased:
 
     def fields(self):
         out = {'id': self.id, 'reason': self.reason}
-        return out if self.body is None else {**out, 'body': self.body}
+        return _with_body(out, self.body)
 
 
 @dataclass(frozen=True)

@@ -266,8 +266,8 @@ class Simulation:
 
     def check_keyframe_body(self, body):
         """KeyframeError unless a keyframe for `body` (None: every particle) could be scheduled now."""
-        from .keyframes.steering import Steering
-        (self.steering or Steering()).check(self, body)
+        from .keyframes.steering import check
+        check(self, {} if self.steering is None else self.steering.controls, body)
 
     def steered_bodies(self):
         """The bodies keyframes are scheduled for (None among them: every particle)."""
@@ -361,6 +361,8 @@ class Simulation:
         self.state.reorder(order)
         for effect in self.effects.values():
             effect.state_changed()
+        for control in self._controls():
+            control.state_changed()
 
     def step(self):
         """One output step, health-checked; returns its Frame.
@@ -415,7 +417,7 @@ class Simulation:
             self._restore()
             culprit = int(self.state.body[self.guard.worst]) if self.guard.worst >= 0 else None
             for control in self._controls():  # the one steering the particle that failed (any, if unknown)
-                if control.body in (None, culprit) or culprit is None:
+                if culprit is None or control.body in (None, culprit):
                     control.drop_current(f'the step failed its health check with it ({describe(report)})')
             self._redone += 1
             report = self._checked_substeps()

@@ -47,12 +47,11 @@ def check_fits(sim, points, what):
                                  'move it clear of the colliders')
 
 
-def _model(old, slots, points, body):
-    """The Model of the particles in old's `slots` (in step-0 order) and the new `points` of `body` after them,
-    with the initial velocities: nothing sampled again."""
+def _model(old, stays, labels, which, points, body):
+    """The Model of old's particles `stays` (step-0 indices, in that order; `which`: their bodies renumbered
+    from 0, of `labels` in all) and the new `points` of `body` after them, with the initial velocities: nothing
+    sampled again."""
     from .model import REAL, Model
-    stays = np.sort(old.state.ids[slots])  # step-0 indices of the particles that stay, in step-0 order
-    labels, which = np.unique(old.model.body[stays], return_inverse=True)  # bodies renumbered from 0
     new = np.zeros((0, 3)) if points is None else np.asarray(points, dtype=np.float64)
     count = len(stays) + len(new)
     model = Model(spacing=old.model.spacing, rest_density=old.model.rest_density,
@@ -72,8 +71,10 @@ def rebuilt(sim, bodies, keep, points=None, body=None):
     particles of `body`, the last of `bodies`, if given). Every body kept must be in `bodies` in its order."""
     old = sim
     slots = np.flatnonzero(keep)
+    stays = np.sort(old.state.ids[slots])  # step-0 indices of the particles that stay, in step-0 order
+    labels, which = np.unique(old.model.body[stays], return_inverse=True)  # the old index of each body kept
     new = type(old)(replace(old.scene, bodies=list(bodies), keyframes=[]), old.progress,
-                     _model(old, slots, points, body))
+                     _model(old, stays, labels, which, points, body))
     kept = len(slots)
     for name, target in new.state.kept.items():
         source = old.state.kept.get(name)
@@ -87,7 +88,6 @@ def rebuilt(sim, bodies, keep, points=None, body=None):
         index[target.axis] = slice(0, kept)
         target.array[tuple(index)] = np.take(source.array, slots, axis=source.axis)
     rank = np.full(old.model.count, -1, dtype=np.int64)
-    stays = np.sort(old.state.ids[slots])
     rank[stays] = np.arange(kept)  # a particle's step-0 index among those that stay: its index in the new model
     state = new.state
     state.ids[:kept] = rank[old.state.ids[slots]]
@@ -101,7 +101,6 @@ def rebuilt(sim, bodies, keep, points=None, body=None):
     new.control_pairing(old._pairing)
     if old.steering is not None:
         from .keyframes.steering import carry
-        labels = np.unique(old.model.body[stays])  # the old index of each body that stays, by its new index
         carry(old, new, {int(k): j for j, k in enumerate(labels)}, slots, rank)
     new._start, new._cfl_over, new._next_spawn = old._start, old._cfl_over, old._next_spawn
     new.seconds = {**new.seconds, **old.seconds}

@@ -235,6 +235,11 @@ class Controller:
     def body(self):
         return self.members.body
 
+    def state_changed(self):
+        """The particles were reordered (or the targets carried over): find the members and their aims again."""
+        self.members.locate()
+        self.members.rows(self.targets, self.aims)
+
     def add(self, kf, sampled=None, advance=None):
         try:
             check_method(kf.method or self.params.method, self.steerable is not None)
@@ -369,9 +374,7 @@ class Controller:
         """Pick the segment for the step about to be taken (the first keyframe not done) and check that it can
         be reached on time."""
         dt = self.dt
-        self.members.locate()
         self.members.gather_state()
-        self.members.rows(self.targets, None if self.body is None else self.aims)
         entries = self.schedule.ordered()
         self.finished.intersection_update(entries)  # forget the removed and replaced ones
         if self.pending is not None and not any(e is self.pending.entry for e in entries):

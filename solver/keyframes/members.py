@@ -2,7 +2,7 @@
 nothing copied, today's single-body case) or one body's, found by their body label after every reorder and
 gathered into compact scratch for the steering kernels, the velocity change scattered back."""
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 
 @njit(cache=True)
@@ -17,31 +17,41 @@ def _select(labels, body, out):
     return k
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def gather(source, slots, out):
-    """out[j] = source[slots[j]]: the members' rows, compact."""
-    for j in prange(slots.shape[0]):
+    """out[j] = source[slots[j]]: the members' rows, compact (serial: a copy, not worth a parallel launch)."""
+    for j in range(slots.shape[0]):
         for a in range(source.shape[1]):
             out[j, a] = source[slots[j], a]
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
+def gather_two(x, v, slots, out_x, out_v):
+    """gather of the positions and the velocities in one pass."""
+    for j in range(slots.shape[0]):
+        i = slots[j]
+        for a in range(3):
+            out_x[j, a] = x[i, a]
+            out_v[j, a] = v[i, a]
+
+
+@njit(cache=True)
 def scatter(compact, slots, out):
     """out[slots[j]] = compact[j]: the members' rows put back."""
-    for j in prange(slots.shape[0]):
+    for j in range(slots.shape[0]):
         for a in range(compact.shape[1]):
             out[slots[j], a] = compact[j, a]
 
 
 class Members:
     """Where the steered particles are now. `x`, `v`, `mass` (and `dv(full)`) are the State's arrays for every
-    particle, else compact copies (`locate()` each step, `gather_state()` each substep); `slots` is None for
-    every particle."""
+    particle, else compact copies: `locate()` after each reorder (Controller.state_changed), `gather_state()`
+    each substep; `slots` is None for every particle."""
 
     def __init__(self, state, body=None):
         self.state, self.body = state, body
         if body is None:  # the arrays are the State's for its whole life (reorders permute them in place)
-            self.count, self.slots = state.count, None
+            self.count, self.slots, self._dv = state.count, None, None
             self.x, self.v, self.mass = state.x, state.v, state.mass
             return
         self.count = int(np.count_nonzero(state.body == body))
@@ -55,33 +65,30 @@ class Members:
         self.locate()
 
     def locate(self):
-        """Find the members' slots again (the particles may have been reordered); a step's first call."""
+        """Find the members' slots again: at the start and after the particles were reordered."""
         if self.slots is None:
             return
         found = _select(self.state.body, self.body, self.slots)
         if found != self.count:
             raise RuntimeError(f'body {self.body} has {found} particles where its keyframes were sampled for '
                                f'{self.count}')
-        self.mass[:] = self.state.mass[self.slots]
+        gather(self.state.mass.reshape(-1, 1), self.slots, self.mass.reshape(-1, 1))
 
     def gather_state(self):
         """The members' positions and velocities as they are now (every substep: they move)."""
         if self.slots is not None:
-            gather(self.state.x, self.slots, self.x)
-            gather(self.state.v, self.slots, self.v)
+            gather_two(self.state.x, self.state.v, self.slots, self.x, self.v)
 
-    def rows(self, full, out=None):
-        """The members' rows of a per-particle array (the array itself for every particle)."""
+    def rows(self, full, out):
+        """The members' rows of a per-particle array into `out` (the array itself for every particle)."""
         if self.slots is None:
             return full
-        if out is None:
-            return full[self.slots]
         gather(full, self.slots, out)
         return out
 
     def dv(self, full):
         """The members' rows of a step's dv, compact (full itself for every particle); put_dv writes them back."""
-        return self.rows(full, self._dv if self.slots is not None else None)
+        return self.rows(full, self._dv)
 
     def put_dv(self, compact, full):
         if self.slots is not None:

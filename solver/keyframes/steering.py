@@ -13,6 +13,22 @@ BOUND = {'model', 'state', 'members', 'steerable', 'pairing', 'targets', 'aims',
          'quat', 'rot', 'agreement'}
 
 
+def check(sim, controls, body):
+    """KeyframeError unless a keyframe for `body` can be scheduled in `sim` now, beside its `controls` (body ->
+    Controller): the body exists, and keyframes of the other kind (with a body / for every particle) are not
+    scheduled."""
+    if body is not None and not 0 <= body < len(sim.scene.bodies):
+        raise KeyframeError(f'body {body} does not exist: the run has bodies 0 to {len(sim.scene.bodies) - 1}')
+    busy = [k for k, c in controls.items() if (k is None) != (body is None) and c.busy()]
+    if busy:
+        ids = sorted(i for k in busy for i in controls[k].schedule.ids())
+        steered = 'every particle' if body is not None else f'bod{"y" if len(busy) == 1 else "ies"} ' + \
+            ', '.join(str(k) for k in sorted(busy))
+        raise KeyframeError(f'keyframes for {steered} are scheduled ({", ".join(map(repr, ids))}): a keyframe for '
+                            f'{"every particle" if body is None else f"body {body}"} would steer the same '
+                            'particles; delete those first, or give every keyframe a body')
+
+
 class Steering:
     """Controllers by body (None: every particle), made when a keyframe first addresses their body."""
 
@@ -20,22 +36,8 @@ class Steering:
         self.controls = {}  # holds no simulation: a kept start (Simulation.keep_start) copies this, not the run
         self.events = []  # of controllers dropped with their body
 
-    def check(self, sim, body):
-        """KeyframeError unless a keyframe for `body` can be scheduled in `sim` now: the body exists, and
-        keyframes of the other kind (with a body / for every particle) are not scheduled."""
-        if body is not None and not 0 <= body < len(sim.scene.bodies):
-            raise KeyframeError(f'body {body} does not exist: the run has bodies 0 to {len(sim.scene.bodies) - 1}')
-        busy = [k for k, c in self.controls.items() if (k is None) != (body is None) and c.busy()]
-        if busy:
-            ids = sorted(i for k in busy for i in self.controls[k].schedule.ids())
-            steered = 'every particle' if body is not None else f'bod{"y" if len(busy) == 1 else "ies"} ' + \
-                ', '.join(str(k) for k in sorted(busy))
-            raise KeyframeError(f'keyframes for {steered} are scheduled ({", ".join(map(repr, ids))}): a keyframe for '
-                                f'{"every particle" if body is None else f"body {body}"} would steer the same '
-                                'particles; delete those first, or give every keyframe a body')
-
     def _controller(self, sim, body):
-        self.check(sim, body)
+        check(sim, self.controls, body)
         if body not in self.controls:
             control = Controller(sim.control_settings(), sim.model, sim.state, sim.dt, sim.keyframe_limits(),
                                  sim._steerable(), sim.guard.max_speed, body)
@@ -131,4 +133,5 @@ def carry(old, new, index, slots, rank):
             moved.pending = replace(moved.pending, ids=rank[moved.pending.ids])
         moved.targets[:kept] = control.targets[slots]
         moved.quat[:], moved.agreement[:], moved.rot[:] = control.quat, control.agreement, control.rot
+        moved.state_changed()  # its aims from the targets carried
     new.steering.events += old.steering.events
