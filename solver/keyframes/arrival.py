@@ -156,12 +156,14 @@ class Arrival:
         """(k_pos, k_vel, k_near, near) of steer_shape: toward arriving in `aim` s (remaining > 0, `ramp` =
         ramp(remaining)), at rest, and within `near` of the goal as dial.arrive asks (at constant speed at 1),
         else the hold's spring. `reach_time`: the farthest particle's distance from its goal over the control's
-        speed bound; the arrival is never aimed sooner than that allows, and the spring never swings faster."""
+        speed bound; the arrival is never aimed sooner than that allows (at rest: the farthest particles asked for
+        up to twice the bound, which then holds them to it until they are near enough to slow down evenly, as a
+        keyframe near the bounds needs), and the spring never swings faster."""
         strength = self.dial.strength
         if remaining > 0.0:
             pull = share_of_time(h, self.shape_time) * ramp * strength
             soonest = max(h, reach_time)  # aimed in `aim` at a speed of a e / aim: never past the goal in a substep
-            k_pos = pull * ARRIVE_AT_REST / max(aim, ARRIVE_AT_REST * soonest)
+            k_pos = pull * ARRIVE_AT_REST / max(aim, ARRIVE_AT_REST * h, reach_time)
             arrive = self.dial.arrive
             return k_pos, pull, pull * arrive / max(aim, arrive * soonest), self.near
         omega = min(self.omega, 1.0 / h)  # a spring stiffer than the substep can follow would diverge

@@ -168,6 +168,11 @@ RAMP_POWER = 2.0
 # the easing is fitted to the work left (Controller._fit_easing) until the arrival window's ramp reaches this:
 # halfway through the window in time (a shape due soon after the impact shows what it needs only then)
 LATE_RAMP = 0.25
+# within the arrival window the pose's lag (pose_time over its ramp) is never over 1 / POSE_FIT of the time left,
+# even where that is under pose_time: a disturbance late in the segment (the impact, for a keyframe due soon
+# after it) dies out by the arrival (e^-4 of it left) instead of leaving the body bouncing at its time (a block
+# due 0.1 s after the impact: 0.27 spacings off, 0.07 so)
+POSE_FIT = 4.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -531,7 +536,7 @@ class Controller:
         if remaining <= 0.0 and self._steered_late():
             remaining = self.late - self.state.time  # past its time, late: aim at the soonest the bounds allow
         du, dw = np.zeros(3), np.zeros(3)
-        lead, aim, ease, coast = 1.0, max(remaining, POSE_HORIZON), 1.0, 0.0
+        lead, aim, ease, coast, ramp = 1.0, max(remaining, POSE_HORIZON), 1.0, 0.0, 0.0
         if self.arrival is not None:
             dial = self.arrival.dial
             soonest = max(POSE_HORIZON, ARRIVE_AT_REST * h)  # never past the keyframe within one substep
@@ -555,7 +560,7 @@ class Controller:
                 needs = bounds.travel_time(distance)
                 fits = [k for k in (RAMP_POWER * ease, RAMP_POWER) if needs <= (1.0 / (k + 1.0)) * remaining]
                 self._ramp_power = fits[0] if fits else 0.0
-            gain = share_of_time(h, p.pose_time) * self._progress(h) ** self._ramp_power
+            gain = self._pose_gain(h, remaining, ramp)
             error = lead * (ct - c) / aim - u
             if coast > 0.0:
                 error = _coast(error, u, ct - c, coast)
@@ -564,6 +569,15 @@ class Controller:
             du += steer_u
             dw += steer_w
         _add_rigid_velocity(members.x, c, du, dw, dv)
+
+    def _pose_gain(self, h, remaining, window_ramp):
+        """The share of the pose's velocity error corrected in a substep of length h: pose_time's, ramped in as
+        s^k over the segment, and within the arrival window (its ramp `window_ramp` > 0) at least a lag of
+        `remaining` / POSE_FIT's, as much as the dial's on-time steering acts."""
+        gain = share_of_time(h, self.params.pose_time) * self._progress(h) ** self._ramp_power
+        if window_ramp == 0.0 or remaining <= 0.0:
+            return gain
+        return max(gain, share_of_time(h, remaining / POSE_FIT) * self.arrival.dial.strength)
 
     def after_step(self):
         """Measure the error to the keyframe in force; a KeyframeReached event at the keyframe's step.

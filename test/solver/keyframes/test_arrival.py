@@ -114,12 +114,18 @@ def test_approach_gains_aim_at_rest_and_the_hold_spring_is_bounded_by_the_subste
     assert k_pos == pytest.approx(1 / 0.5)
 
 
-def test_the_gains_never_aim_faster_than_the_speed_bound_allows():
+def test_the_gains_aim_the_farthest_particle_at_twice_the_speed_bound_at_most():
+    """Twice: the bound then holds it at its speed until it is near enough to slow down evenly to rest (a
+    keyframe near the bounds on time); a particle half as far at the bound itself; with time enough, as the time
+    asks."""
     a = arr.Arrival(Params(sim_params(), arrival_window=0.2, shape_time=0.01, hold_period=0.28,
                            hold_damping=0.02), 0.01)
     h, reach, speed = 0.002, 0.3, 3.0  # 0.3 m to go at 3 m/s: 0.1 s at the least, 0.2 s arriving at rest
     k_pos, k_vel, _, _ = a.shape_gains(h, 0.05, 0.05, 1.0, reach / speed)
-    assert k_pos / k_vel * reach == pytest.approx(speed)  # the aimed velocity of the farthest particle
+    assert k_pos / k_vel * reach == pytest.approx(2.0 * speed)  # the aimed velocity of the farthest particle
+    assert k_pos / k_vel * 0.5 * reach == pytest.approx(speed)  # a particle half as far
+    k_pos, k_vel, _, _ = a.shape_gains(h, 0.5, 0.5, 1.0, reach / speed)  # time enough: 2 e / aim
+    assert k_pos / k_vel == pytest.approx(2.0 / 0.5)
     k_pos, *_ = a.shape_gains(h, 0.0, 0.02, 1.0, reach / speed)  # held from 0.3 m away: omega reach = speed
     assert np.sqrt(k_pos / h) * reach == pytest.approx(speed)
 

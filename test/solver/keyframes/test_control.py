@@ -226,12 +226,14 @@ def test_character_kept_is_high_for_reference_only():
     for method, arrival in (('direct', 'on_time'), ('blend', 'on_time'), ('reference', 'paper'),
                             ('reference', 'on_time')):
         sim = slime(method, beta=0.5, arrival=arrival)
-        sim.add_keyframe(star(100))
-        frame, _ = run_steps(sim, 100)
+        sim.add_keyframe(star(150))
+        frame, _ = run_steps(sim, 150)
         kept[method, arrival] = frame.metrics['character_kept']
     # the realized velocity changes follow equation 1 under reference, not under the others (measured: direct
-    # 0.05, blend 0.02, reference 0.94 with equation 4 alone, 0.78 arriving on time, whose 0.2 s window here
-    # spans the whole segment)
+    # 0.08, blend 0.03, reference 0.95 with equation 4 alone, 0.94 arriving on time, whose 0.2 s window here
+    # spans two thirds of the 0.3 s segment; due at 0.2 s, the window all of it, the on-time pose steering keeps
+    # its lag a quarter of the time left from the start and arrives at 0.08 spacings, overriding the physics:
+    # 0.08 kept, where it arrived 0.33 off keeping 0.78 before issue 42)
     assert kept['reference', 'paper'] > 0.9 and kept['reference', 'on_time'] > 0.7
     assert max(kept['direct', 'on_time'], kept['blend', 'on_time']) < 0.3
 

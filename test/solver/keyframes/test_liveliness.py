@@ -170,3 +170,23 @@ def test_the_easing_is_fitted_to_the_work_left_without_a_jump_and_never_eased_ag
     run_steps(exact, 6)
     exact.control._fit_easing(exact.control.current, 10.0)
     assert exact.control._eased is None
+
+
+@pytest.mark.parametrize('liveliness', [0.0, 0.5, 0.75])
+def test_in_the_window_the_pose_lag_is_kept_a_share_of_the_time_left(liveliness):
+    """_pose_gain: before the window pose_time's gain ramped in as s^k alone; in it, never under a lag of the
+    time left over POSE_FIT (even under pose_time, up to all of the error), as much as the on-time steering acts
+    (half of it at 0.75; at 1 there is no window, equation 4 alone)."""
+    from solver.rates import share_of_time
+    sim = quick(liveliness)
+    run_steps(sim, 3)
+    c, h = sim.control, 0.5 * sim.dt
+    strength = c.arrival.dial.strength
+    ramped = share_of_time(h, c.params.pose_time) * c._progress(h) ** c._ramp_power
+    assert c._pose_gain(h, 0.05, 0.0) == ramped  # before the window: the ramp as it was
+    assert c._pose_gain(h, 1e3, 0.3) == ramped  # all the time in the world: the floor is under it
+    for remaining in (0.2, 0.05, 0.005):
+        floor = -np.expm1(-h * ctl.POSE_FIT / remaining)
+        assert c._pose_gain(h, remaining, 0.3) == pytest.approx(max(ramped, floor * strength))
+    assert c._pose_gain(h, 0.005, 0.3) > share_of_time(h, c.params.pose_time) * strength  # lag under pose_time
+    assert c._pose_gain(h, 0.0, 1.0) == ramped  # at its time and after: the aim does the rest
