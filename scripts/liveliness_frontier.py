@@ -1,5 +1,6 @@
 """What control.liveliness costs in accuracy and buys in motion, one command: the paper experiment's six
-variants (scripts/paper_experiment.py) with the dial at 0, 0.25, 0.5, 0.75 and 1.
+variants (scripts/paper_experiment.py) with the dial at 0, 0.25, 0.5, 0.75 and 1, beside the worst of the generated
+shape family (scripts/shape_family.py, read from OUT/family.csv: it runs for about half an hour on its own).
 
     .venv/bin/python scripts/liveliness_frontier.py [--out docs/liveliness] [--quick] [--dials 0 0.5 1]
 
@@ -7,7 +8,8 @@ Per variant and dial: the RMS at each keyframe's time (the table shows the worst
 spring-back of the first impact, jiggle after the last keyframe and the largest RMS in the hold, against the
 variant's uncontrolled run (solver/character.py), and ms per step. Writes OUT/frontier.csv and
 OUT/frontier.png (the worst RMS at the keyframe times against jiggle and against motion kept, one curve per
-variant), and prints the table as markdown. --quick: a 6 cm ball and the star only, in seconds."""
+variant; and against the dial, the family's worst alone and as the second of two beside the variants'), and
+prints the table as markdown, the family's rows last. --quick: a 6 cm ball and the star only, in seconds."""
 import argparse
 import csv
 import os
@@ -17,6 +19,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path[:0] = [ROOT, os.path.join(ROOT, 'scripts'), os.path.join(ROOT, 'bench')]
 
 import paper_experiment as experiment  # noqa: E402
+import shape_family  # noqa: E402
 import table  # noqa: E402
 
 from solver.scene import load_scene  # noqa: E402
@@ -43,8 +46,24 @@ def frontier(todo, dials):
     return rows
 
 
+def family_rows(path):
+    """Per case and dial of OUT/family.csv, the family's worst RMS among the keyframes the control's bounds allow
+    on time (a row like frontier's, its measures absent), and how many runs it announced late; [] without it."""
+    if not os.path.exists(path):
+        return []
+    runs, rows = shape_family.read_rows(path), []
+    for case, dial in dict.fromkeys((r['case'], r['liveliness']) for r in runs):
+        mine = [r for r in runs if (r['case'], r['liveliness']) == (case, dial)]
+        on_time = [r['rms'] for r in mine if not r['late']]
+        rows.append(dict(variant=f'family {case}: worst on time of {len(mine)}, {len(mine) - len(on_time)} late',
+                         liveliness=dial, rms_worst=max(on_time, default=float('nan')), case=case))
+    return rows
+
+
 def row_text(row):
     dial = row['liveliness']
+    if 'case' in row:
+        return f"| {row['variant']} | {dial:g} | {row['rms_worst']:.3f} | " + '- | ' * (len(MEASURES) + 1)
     return (f"| {row['variant']} | {dial if dial == 'free' else f'{dial:g}'} | {row['rms_worst']:.3f} | "
             + ' | '.join(f'{row[m]:.3f}' for m in MEASURES) + f" | {row['ms_per_step']:.0f} |"
             + (f" FAILED: {row['failed']}" if row['failed'] else ''))
@@ -58,8 +77,8 @@ def write(out, rows):
             w.writerow({k: (f'{v:.4f}' if isinstance(v, float) else v) for k, v in row.items()})
 
 
-def plot(out, rows):
-    fig, axes = table.pyplot().subplots(1, 2, figsize=(13, 5))
+def plot(out, rows, family):
+    fig, axes = table.pyplot().subplots(1, 3, figsize=(19, 5))
     variants = list(dict.fromkeys(r['variant'] for r in rows))
     for ax, measure, label in ((axes[0], 'jiggle', "jiggle after the keyframe (the free body's = 1)"),
                                (axes[1], 'motion_kept', "motion kept before the keyframe (the free body's = 1)")):
@@ -73,6 +92,18 @@ def plot(out, rows):
         ax.set(xlabel=label, ylabel='worst RMS at the keyframe times (spacings)', yscale='log', xscale='log'
                if measure == 'jiggle' else 'linear', title=f'RMS against {measure.replace("_", " ")}, by liveliness')
         ax.legend(fontsize=8)
+    ax = axes[2]
+    for variant in variants:
+        mine = [r for r in rows if r['variant'] == variant and r['liveliness'] != 'free']
+        ax.plot([r['liveliness'] for r in mine], [r['rms_worst'] for r in mine], 'o-', lw=0.8, label=variant)
+    for case in dict.fromkeys(r['case'] for r in family):
+        mine = [r for r in family if r['case'] == case]
+        ax.plot([r['liveliness'] for r in mine], [r['rms_worst'] for r in mine], 's--', lw=2,
+                label=f'shape family, {case} (worst on time)')
+    ax.plot([0.0, 0.5], [0.15, 0.25], 'kv', label='the promise (0.15 at 0, 0.25 at 0.5)')
+    ax.set(xlabel='liveliness', ylabel='worst RMS at the keyframe times (spacings)', yscale='log',
+           title='variants and shape family, by liveliness')
+    ax.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(os.path.join(out, 'frontier.png'), dpi=80)
 
@@ -95,8 +126,11 @@ def main(argv=None):
     print('| variant | liveliness | worst RMS at the keyframes (spacings) | ' + ' | '.join(MEASURES) + ' | ms/step |')
     print('|---' * (4 + len(MEASURES)) + '|')
     rows = frontier(todo, args.dials)
+    family = family_rows(os.path.join(args.out, 'family.csv'))
+    for row in family:
+        print(row_text(row))
     write(args.out, rows)
-    plot(args.out, rows)
+    plot(args.out, rows, family)
     print(f'wrote {args.out}/frontier.csv, frontier.png')
 
 
