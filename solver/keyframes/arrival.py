@@ -13,16 +13,21 @@ this steers:
   pulled (1 - exp(-h / shape_time) of the way per substep) toward
   2 (g_i - x_i) / remaining, where g_i is the keyframe particle turned and
   moved onto the body (the best rigid fit): the speed that, decelerating
-  evenly, arrives at rest at t_key. Both terms sum to zero, mass-weighted,
+  evenly, arrives at rest at t_key, never aimed sooner than the farthest
+  particle can get there at the control's speed bound, of which it is asked
+  twice at most: the bound holds it there until it can slow evenly, so a
+  keyframe near the bounds is on time. Both terms sum to zero, mass-weighted,
   in linear and angular momentum: it deforms the body without pushing or
   turning it.
 - the pose: the same arrive-at-rest aim (twice the constant-speed velocity),
   aimed POSE_LEAD pose_times before t_key, since the pose velocity follows
   its aim with that time constant (measured at 10k particles, RMS at t_key
   with a lead of 0 / 1 / 2 pose_times: star 0.12 / 0.14 / 0.05, a 90-degree
-  turn 0.91 / 0.50 / 0.36, two body sizes sideways 0.17 / 0.20 / 0.19), and
-  gravity's pull on the centre of mass taken off within the window, so that
-  the centroid does not sag below the keyframe's.
+  turn 0.91 / 0.50 / 0.36, two body sizes sideways 0.17 / 0.20 / 0.19), its
+  lag never over a quarter of the time left within the window
+  (control.POSE_FIT: the impact's rebound, for a keyframe due soon after it,
+  dies out by t_key), and gravity's pull on the centre of mass taken off
+  within the window, so that the centroid does not sag below the keyframe's.
 
 After the last keyframe (`after_last: hold`) the shape is held by a spring
 toward the best-fit keyframe of period `hold_period` and damping ratio
