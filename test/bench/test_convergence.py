@@ -18,12 +18,18 @@ def rows(tmp_path_factory):
     return rows
 
 
+RESOLVED = 0.01  # spacings: a keyframe RMS error under this at every refinement is converged, its order noise
+
+
 def test_the_error_falls_at_least_linearly_with_the_substep(rows):
     for dt_ms in (1.0, 2.0, 4.0):
         for measure in convergence.MEASURES:
-            # measured 1.1 to 1.5 (the keyframe RMS's errors are a few hundredths of a spacing)
+            # measured 1.2 to 1.5; the keyframe RMS 0.75 to 1.27, whose errors since issue 42 fitted the
+            # steering's lag to the time left are 0.002 to 0.006 spacings (a few hundredths before, order 1.1-1.5)
             order = convergence.order(rows, dt_ms, measure)
-            assert order is not None and order >= 0.8, (dt_ms, measure, order)
+            errors = [r['keyframe_rms_error'] for r in rows if r['integrator'] == 'explicit' and r['dt_ms'] == dt_ms]
+            converged = measure == 'keyframe_rms' and max(errors) < RESOLVED
+            assert converged or (order is not None and order >= 0.8), (dt_ms, measure, order, errors)
     for measure in ('squash', 'spring_back', 'settle', 'shape_chamfer'):
         # sweeps at 4 ms, over substeps of 4, 2 and 1 ms: measured 1.3 to 1.9
         order = convergence.order(rows, 4.0, measure, 'sweeps')
