@@ -11,6 +11,7 @@ import sys
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from solver import effects  # noqa: E402
+from solver.materials import MATERIAL  # noqa: E402
 from solver.scene import BODY_SHAPES, TOP  # noqa: E402
 from solver.schema import REQUIRED, Section  # noqa: E402
 
@@ -57,6 +58,8 @@ def reference():
     for shape, section in BODY_SHAPES.items():
         own = Section('', {k: v for k, v in section.keys.items() if k not in shared})
         lines += _table(f'`shape: {shape}`: {section.doc}', own, 'bodies[].')
+    lines += _table(f'A material (`materials.<name>`, or inline in `bodies[].material`): {MATERIAL.doc}',
+                    MATERIAL, 'materials.<name>.')
     for name in effects.REGISTRY:
         module = effects.load(name)
         lines += _table(f'Effect `{name}`: {module.PARAMS.doc}', module.PARAMS, f'effects.{name}.')

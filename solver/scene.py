@@ -6,8 +6,9 @@ or out of range is a SceneError that names the file, the key and the valid
 choices."""
 import os
 from dataclasses import dataclass
+from types import SimpleNamespace
 
-from . import blend, quality
+from . import blend, materials, quality
 from . import effects as effect_registry
 from .keyframes.keyframe import CONTROL, KEYFRAME, Keyframe, KeyframeError, check_method
 from .keyframes.keyframe import RETIRED as CONTROL_RETIRED
@@ -21,6 +22,9 @@ _COMMON_BODY = {
     'shape': Field('choice', 'how the body is filled with particles', choices=('box', 'sphere', 'cylinder', 'mesh')),
     'center': Field('vec3', 'centre of the body (of its bounding box for a mesh), m', (0.0, 0.0, 0.0)),
     'velocity': Field('vec3', 'initial velocity of every particle, m/s', (0.0, 0.0, 0.0)),
+    'material': Field('str or mapping', "the name of one of the scene's materials, or a material block inline (as in "
+                      "materials); null: the scene's own (its density, alpha and effect blocks)", None,
+                      nullable=True),
 }
 BODY_SHAPES = {
     'box': Section('a box filled on the lattice', {
@@ -95,6 +99,8 @@ TOP = Section('a scene', {
     'bodies': Field('list', 'the bodies, each a mapping with a shape and its keys', item=None),
     'time': TIME,
     'effects': Section('effect name -> its parameter block; only the named effects run'),
+    'materials': Section('material name -> a material block (its keys below): a body names one in '
+                         'bodies[].material; bodies without one are of the scene\'s own', optional=True),
     'keyframes': Field('list', 'meshes the body should take the shape of, and when', [], item=KEYFRAME),
     'spawns': Field('list', 'bodies added or removed while the run goes, in time order; beside keyframes only if '
                     'each gives its body (one without pairs every particle of the run)', [], item=SPAWN),
@@ -125,17 +131,27 @@ class Scene:
     camera: Params = None  # None: no depth camera
     quality: str = None  # the preset its time and control keys were filled from (None: as given)
     spawns: tuple = ()  # of Params (time, body or None, remove or None), in time order
+    material: materials.Material = None  # the scene's own: its density, alpha and blended effects' blocks
+    materials: dict = None  # name -> materials.Material, those its bodies may name
 
 
-def check_body(data, source, where):
-    """A body block (box, sphere or mesh) checked; SceneError naming the key and the choices."""
+def check_body(data, source, where, scene=None):
+    """A body block (box, sphere or mesh) checked; SceneError naming the key and the choices. `scene` (a Scene,
+    or what has its material, materials and effects) resolves the body's material: body.material is a
+    materials.Material, or None (the scene's own)."""
     if not isinstance(data, dict):
         raise SceneError(f'{source}: {where}: expected a mapping with a shape, got {data!r}')
     shape = check_field(data.get('shape'), _COMMON_BODY['shape'], source, f'{where}.shape')
-    return check_section(data, BODY_SHAPES[shape], source, where)
+    checked = check_section({k: v for k, v in data.items() if k != 'material'}, BODY_SHAPES[shape], source, where)
+    if data.get('material') is not None:
+        if scene is None:
+            raise SceneError(f'{source}: {where}.material: a body outside a scene cannot name a material')
+        checked['material'] = materials.of_body(data['material'], scene.materials, scene.material, scene.effects,
+                                                source, f'{where}.material')
+    return checked
 
 
-def _check_spawns(data, source):
+def _check_spawns(data, source, scene):
     """The spawns, each with exactly one of body and remove, in time order (stable)."""
     if not isinstance(data, list):
         raise SceneError(f'{source}: spawns: expected a list of {{time, body}} or {{time, remove}}, got {data!r}')
@@ -150,7 +166,7 @@ def _check_spawns(data, source):
             raise SceneError(f'{source}: {where}: give exactly one of body (a body to add) and remove (the index of '
                              'one to remove)')
         if 'body' in item:
-            checked['body'] = check_body(item['body'], source, f'{where}.body')
+            checked['body'] = check_body(item['body'], source, f'{where}.body', scene)
         out.append(checked)
     return tuple(sorted(out, key=lambda e: e.time))
 
@@ -236,13 +252,14 @@ def scene_from_dict(data, source='<dict>', base_dir='.'):
     bodies = top.pop('bodies', None)
     effects = top.pop('effects', None)
     spawns = top.pop('spawns', [])
+    named = top.pop('materials', None)
     unknown = [k for k in top if k not in TOP.keys]
     if unknown:
         raise SceneError(f"{source}: {unknown[0]}: unknown key; valid keys here: {', '.join(TOP.keys)}")
     if not isinstance(bodies, list) or not bodies:
         raise SceneError(f'{source}: bodies: expected a non-empty list of bodies, each with a shape '
                          f"({', '.join(BODY_SHAPES)})")
-    plain = {k: v for k, v in TOP.keys.items() if k not in ('bodies', 'effects', 'spawns')}
+    plain = {k: v for k, v in TOP.keys.items() if k not in ('bodies', 'effects', 'spawns', 'materials')}
     dt = check_section(top.get('time'), TIME, source, 'time').dt
     _check_retired(top.get('control'), CONTROL_RETIRED, 'control', dt, 1.0, source)
     checked = check_section(top, Section(TOP.doc, plain), source, '')
@@ -252,7 +269,10 @@ def scene_from_dict(data, source='<dict>', base_dir='.'):
     keyframes = _check_keyframes(checked.keyframes, checked.time.dt, source, base_dir)
     _check_methods(keyframes, checked.control, classes, checked.alpha, source)
     _check_bodies(keyframes, bodies, source)
-    spawns = _check_spawns(spawns, source)
+    own = materials.of_scene(checked.density, checked.alpha, checked_effects, source)
+    kinds = SimpleNamespace(material=own, effects=checked_effects,
+                            materials=materials.check_all(named, own, checked_effects, source))
+    spawns = _check_spawns(spawns, source, kinds)
     if spawns and any(kf.body is None for kf in keyframes):
         raise SceneError(f'{source}: spawns: a keyframe without a body pairs every particle of the run with its '
                          'shape, so bodies cannot be added or removed beside it: give each keyframe the body it '
@@ -260,10 +280,10 @@ def scene_from_dict(data, source='<dict>', base_dir='.'):
     return Scene(
         name=checked.name, spacing=checked.spacing, density=checked.density, alpha=checked.alpha,
         reorder_every=checked.reorder_every,
-        bodies=[check_body(b, source, f'bodies[{k}]') for k, b in enumerate(bodies)],
+        bodies=[check_body(b, source, f'bodies[{k}]', kinds) for k, b in enumerate(bodies)],
         time=checked.time, effects=checked_effects, source=source, base_dir=base_dir,
         keyframes=keyframes, control=checked.control, guard=checked.guard, surface=checked.surface,
-        camera=checked.camera, quality=checked.quality, spawns=spawns,
+        camera=checked.camera, quality=checked.quality, spawns=spawns, material=own, materials=kinds.materials,
     )
 
 

@@ -31,7 +31,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numba import njit, prange
 
-from . import blend
+from . import blend, materials
 from . import effects as effect_registry
 from .footprint import kernels_cached
 from .frame import Frame, Notice
@@ -137,7 +137,8 @@ class Simulation:
     def __init__(self, scene, progress=QUIET, model=None):
         self.scene = scene
         self.progress = progress  # told the set-up's long parts (progress.Quiet: nothing)
-        self.model, v0 = build_model(scene, progress) if model is None else model  # (Model, velocities) given:
+        built = materials.single(scene)  # one material among the bodies: that one as the scene's own
+        self.model, v0 = build_model(built, progress) if model is None else model  # (Model, velocities) given:
         # the bodies sampled already (solver.spawn)
         self.state = State(self.model, v0)
         self.dt = scene.time.dt
@@ -145,11 +146,12 @@ class Simulation:
         self._max_accel = np.zeros(1)  # of the last substep, for time.adaptive's force limit
         self.state.declare(Kept('max_acceleration', self._max_accel, None))
         self._bad_effect = None
-        classes = effect_registry.classes(scene.effects, scene.source)
+        classes = effect_registry.classes(built.effects, scene.source)
         self.effects = {}
-        for name, weight in blend.weights(scene.alpha, classes).items():
+        self._alpha = built.alpha  # what set_alpha(None) restores
+        for name, weight in materials.weights(built, self.model, classes).items():
             if weight > 0.0:
-                effect = classes[name](scene.effects[name], self.model, weight, self.dt)
+                effect = classes[name](built.effects[name], self.model, weight, self.dt)
                 for kept in effect.kept():
                     self.state.declare(kept._replace(name=f'{name}.{kept.name}'))
                 self.effects[name] = effect
@@ -275,11 +277,15 @@ class Simulation:
 
     def check_alpha(self, alpha):
         """ValueError unless set_alpha(alpha) would work (None: back to the scene's blend)."""
+        if self.model.phases and alpha is not None:
+            raise ValueError('alpha is per material in this scene (materials.<name>.alpha): a live alpha needs a '
+                             'scene whose bodies share one material')
         blend.check_alpha(alpha, self.effects)
 
     def set_alpha(self, alpha):
         """Change equation 1's blend while running (None: the scene's weights again)."""
-        blend.set_alpha(alpha, self.effects, self.scene.alpha)
+        self.check_alpha(alpha)
+        blend.set_alpha(alpha, self.effects, self._alpha)
 
     def weights(self):
         """The weights in force of the effects that are blended (equation 1): effect name -> weight."""
@@ -601,7 +607,7 @@ class Simulation:
         ordered = state.in_step0_order
         x, v, speed = np.empty_like(state.x), np.empty_like(state.v), np.empty(state.x.shape[0], dtype=np.float32)
         energy = _frame_arrays(state.ids, state.x, state.v, state.mass, x, v, speed)
-        fields = {'speed': speed, 'body': ordered(state.body)}
+        fields = {'speed': speed, 'body': ordered(state.body), 'material': ordered(state.material)}
         for effect in self.effects.values():
             fields.update({k: ordered(a) for k, a in effect.fields().items()})
         metrics = {} if self.steering is None else self.steering.metrics()
@@ -627,18 +633,21 @@ def tiny_copy_steps(scene, steps=2):
 
 
 def tiny_copy(scene, steps=None, advance=None):
-    """A Simulation of the scene with its first body a box of 3 x 3 x 3 particles, stepped `steps` times
+    """A Simulation of the scene with its first body a box of 3 x 3 x 3 particles (one such box for each of
+    the bodies' materials, each at the first body of that material), stepped `steps` times
     (None: tiny_copy_steps), what compiles the scene's kernels (the same types as the full scene's);
     advance(1) after each step. The copy's
     keyframes are fitted to its volume (a mesh the size of the body is thousands of times the tiny one's, over
     control.max_volume_ratio), in their order, WARM_UP_KEYFRAME_STEPS steps apart from the start; those that
     address a body address the copy's one (its particles then gathered as any body's are)."""
-    body = scene.bodies[0]
-    tiny = Params(shape='box', center=body.center, velocity=body.velocity, size=(3 * scene.spacing,) * 3)
+    kinds, index = materials.of_bodies(scene, scene.bodies) if scene.material is not None else ((), [0])
+    firsts = [scene.bodies[index.index(k)] for k in range(max(1, len(kinds)))]  # one of each material
+    tiny = [Params(shape='box', center=body.center, velocity=body.velocity, size=(3 * scene.spacing,) * 3,
+                   material=body.get('material')) for body in firsts]
     ordered = sorted(scene.keyframes, key=lambda kf: kf.target_time(scene.time.dt))
     keyframes = [replace(kf, fit_volume=True, step=WARM_UP_KEYFRAME_STEPS * (k + 1), time=None,
                          body=None if kf.body is None else 0) for k, kf in enumerate(ordered)]
-    sim = Simulation(replace(scene, bodies=[tiny], keyframes=keyframes))
+    sim = Simulation(replace(scene, bodies=tiny, keyframes=keyframes))
     for _ in range(tiny_copy_steps(scene) if steps is None else steps):
         sim.step()
         if advance is not None:

@@ -13,6 +13,8 @@ from dataclasses import replace
 
 import numpy as np
 
+from .materials import single
+
 
 class SpawnError(ValueError):
     """A body that cannot be added or removed now: the reason and the way out."""
@@ -47,18 +49,19 @@ def check_fits(sim, points, what):
                                  'move it clear of the colliders')
 
 
-def _model(old, stays, labels, which, points, body):
+def _model(old, scene, stays, labels, which, points, body):
     """The Model of old's particles `stays` (step-0 indices, in that order; `which`: their bodies renumbered
     from 0, of `labels` in all) and the new `points` of `body` after them, with the initial velocities: nothing
     sampled again."""
-    from .model import REAL, Model
+    from .model import REAL, Model, masses
     new = np.zeros((0, 3)) if points is None else np.asarray(points, dtype=np.float64)
     count = len(stays) + len(new)
-    model = Model(spacing=old.model.spacing, rest_density=old.model.rest_density,
-                  mass=np.full(count, old.model.mass[0], dtype=REAL),
-                  rest_positions=np.ascontiguousarray(np.concatenate([old.model.rest_positions[stays], new]), dtype=REAL),
-                  body=np.concatenate([which, np.full(len(new), len(labels))]).astype(np.int32),
-                  ids=np.arange(count, dtype=np.int64), source=old.model.source, base_dir=old.model.base_dir)
+    which = np.concatenate([which, np.full(len(new), len(labels))]).astype(np.int32)
+    mass, material, kinds = masses(scene, scene.bodies, which)
+    rest = np.ascontiguousarray(np.concatenate([old.model.rest_positions[stays], new]), dtype=REAL)
+    model = Model(spacing=old.model.spacing, rest_density=scene.density, mass=mass, rest_positions=rest,
+                  body=which, ids=np.arange(count, dtype=np.int64), source=old.model.source,
+                  base_dir=old.model.base_dir, material=material, materials=kinds)
     velocities = np.zeros((count, 3), dtype=REAL)
     if body is not None:
         velocities[len(stays):] = body.velocity
@@ -73,8 +76,8 @@ def rebuilt(sim, bodies, keep, points=None, body=None):
     slots = np.flatnonzero(keep)
     stays = np.sort(old.state.ids[slots])  # step-0 indices of the particles that stay, in step-0 order
     labels, which = np.unique(old.model.body[stays], return_inverse=True)  # the old index of each body kept
-    new = type(old)(replace(old.scene, bodies=list(bodies), keyframes=[]), old.progress,
-                     _model(old, stays, labels, which, points, body))
+    scene = replace(old.scene, bodies=list(bodies), keyframes=[])
+    new = type(old)(scene, old.progress, _model(old, single(scene), stays, labels, which, points, body))
     kept = len(slots)
     for name, target in new.state.kept.items():
         source = old.state.kept.get(name)
@@ -93,9 +96,11 @@ def rebuilt(sim, bodies, keep, points=None, body=None):
     state.ids[:kept] = rank[old.state.ids[slots]]
     state.mass[...] = new.model.mass[state.ids]
     state.body[...] = new.model.body[state.ids]
+    state.material[...] = new.model.material[state.ids]
     state.step, state.time = old.state.step, old.state.time
     for name, effect in new.effects.items():
-        effect.carry(old.effects[name])
+        if name in old.effects:  # a body of another material may bring an effect the run did not have
+            effect.carry(old.effects[name])
         effect.state_changed()
     new.stop_on_keyframe_failure = old.stop_on_keyframe_failure
     new.control_pairing(old._pairing)

@@ -22,7 +22,8 @@ class Kept(NamedTuple):
 
 class State:
     """x, v (float32, N x 3) and the particles' order: `ids[k]` is the step-0 index of the particle in
-    slot k, `mass` and `body` follow the particles; `step` and `time` count output steps."""
+    slot k, `mass`, `body` and `material` (its index in model.materials) follow the particles; `step` and
+    `time` count output steps."""
 
     def __init__(self, model, velocities):
         self.x = model.rest_positions.copy()
@@ -30,12 +31,14 @@ class State:
         self.ids = model.ids.copy()
         self.mass = model.mass.copy()
         self.body = model.body.copy()
+        self.material = model.material.copy()
         self.step = 0
         self.time = 0.0
         self.kept = {}     # name -> Kept
         self._saved = {}   # name -> copy, for the rolled-back ones
         self._scratch = np.empty(0, dtype=np.uint8)
-        for name, rolled_back in (('x', True), ('v', True), ('ids', False), ('mass', False), ('body', False)):
+        for name, rolled_back in (('x', True), ('v', True), ('ids', False), ('mass', False), ('body', False),
+                                  ('material', False)):
             self.declare(Kept(name, getattr(self, name), 0, rolled_back))
 
     @property

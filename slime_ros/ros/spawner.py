@@ -61,7 +61,7 @@ class Spawner:
             n.log.message(self.topic, type_name(marker), serialize_message(marker), n.outputs.time, LATCHED)
             action, name, data = marker_to_spawn(marker, n.get_parameter('frame_id').value, n.roots,
                                                  n.get_parameter('max_mesh_bytes').value)
-            body = check_body(data, 'spawn', name) if action == 'add' else None
+            body = check_body(data, 'spawn', name, n.sim.scene) if action == 'add' else None
             if len(self.queue) >= MAX_QUEUED:
                 raise SpawnError(f'spawn {tag!r}: {MAX_QUEUED} spawn markers are waiting to be done; wait for their '
                                  'verdicts on ~/status before sending more')

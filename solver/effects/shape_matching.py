@@ -49,6 +49,7 @@ from ..schema import Field, Section
 from ..state import Kept
 from .base import EffectBase
 from ..parts import Part
+from ..phases import PhaseTables
 
 PARAMS = Section('shape matching, the elastic velocity v', {
     'response_time': Field('float', 'time constant of the return toward the goal positions, s: with the damping '
@@ -115,9 +116,27 @@ def _drop_torn_members(x, table, counts, tear_radius):
 
 
 @njit(cache=True, parallel=True)
+def _keep_own_material(material, joined, table, counts):
+    """Several materials: keep in each cluster only the members of its owner's material, and no cluster for a
+    particle whose material leaves shape matching out (count 0: the kernels below pass it by)."""
+    for j in prange(counts.shape[0]):
+        mj = material[j]
+        if not joined[mj]:
+            counts[j] = 0
+            continue
+        kept = 0
+        for kk in range(counts[j]):
+            i = table[j, kk]
+            if material[i] == mj:
+                table[j, kept] = i
+                kept += 1
+        counts[j] = kept
+
+
+@njit(cache=True, parallel=True)
 def _eval_member_weights(counts, mass, weights):
     for i in prange(counts.shape[0]):
-        weights[i] = mass[i] / counts[i]
+        weights[i] = mass[i] / counts[i] if counts[i] > 0 else 0.0
 
 
 @njit(cache=True, inline='always')
@@ -142,6 +161,8 @@ def _solve_clusters(x, v, ref, table, counts, weights, moment, quats, last_quats
     that float32 positions hold) and centred at the end, where a second pass
     about the centres would read every member again."""
     for j in prange(x.shape[0]):
+        if counts[j] == 0:  # a particle out of shape matching (several materials)
+            continue
         o0, o1, o2 = x[j, 0], x[j, 1], x[j, 2]
         r0, r1, r2 = ref[j, 0], ref[j, 1], ref[j, 2]
         wsum = 0.0
@@ -263,14 +284,16 @@ def _solve_clusters(x, v, ref, table, counts, weights, moment, quats, last_quats
 
 
 @njit(cache=True, parallel=True)
-def _eval_goal_velocity(x, v, ref, table, counts, rot, c_ref, c_cur, vel, spin, gain, damping, weight,
+def _eval_goal_velocity(x, v, ref, table, counts, rot, c_ref, c_cur, vel, spin, material, gain, damping, weight,
                         dv):
     """dv_i += weight * (gain * (goal_i - x_i) + damping * (rigid_i - v_i)), where
     goal_i and rigid_i (the velocity of i under the cluster's rigid motion) are
     means over the clusters holding i. Those are the clusters of i's own
     reference neighbours (the relation is symmetric), so each particle gathers
-    and writes only itself."""
+    and writes only itself. gain and weight are per material (material[i])."""
     for i in prange(x.shape[0]):
+        if counts[i] == 0:
+            continue
         g0 = 0.0
         g1 = 0.0
         g2 = 0.0
@@ -293,16 +316,20 @@ def _eval_goal_velocity(x, v, ref, table, counts, rot, c_ref, c_cur, vel, spin, 
             s1 += vel[j, 1] + spin[j, 2] * q0 - spin[j, 0] * q2
             s2 += vel[j, 2] + spin[j, 0] * q1 - spin[j, 1] * q0
         inv = 1.0 / counts[i]
-        dv[i, 0] += weight * (gain * (g0 * inv - x[i, 0]) + damping * (s0 * inv - v[i, 0]))
-        dv[i, 1] += weight * (gain * (g1 * inv - x[i, 1]) + damping * (s1 * inv - v[i, 1]))
-        dv[i, 2] += weight * (gain * (g2 * inv - x[i, 2]) + damping * (s2 * inv - v[i, 2]))
+        w, k = weight[material[i]], gain[material[i]]
+        dv[i, 0] += w * (k * (g0 * inv - x[i, 0]) + damping * (s0 * inv - v[i, 0]))
+        dv[i, 1] += w * (k * (g1 * inv - x[i, 1]) + damping * (s1 * inv - v[i, 1]))
+        dv[i, 2] += w * (k * (g2 * inv - x[i, 2]) + damping * (s2 * inv - v[i, 2]))
 
 
 @njit(cache=True, parallel=True)
-def _eval_goal_offsets(x, ref, table, counts, rot, c_ref, c_cur, gain, out):
+def _eval_goal_offsets(x, ref, table, counts, rot, c_ref, c_cur, material, gain, out):
     """out_i = gain (goal_i - x_i), goal_i the mean of its clusters' goals: the sweeps integrator's goal
-    velocity, held over the sweeps of a substep (positions do not move within them)."""
+    velocity, held over the sweeps of a substep (positions do not move within them); gain per material."""
     for i in prange(x.shape[0]):
+        if counts[i] == 0:
+            out[i, 0], out[i, 1], out[i, 2] = 0.0, 0.0, 0.0
+            continue
         g0 = 0.0
         g1 = 0.0
         g2 = 0.0
@@ -319,9 +346,10 @@ def _eval_goal_offsets(x, ref, table, counts, rot, c_ref, c_cur, gain, out):
             g1 += c_cur[j, 1]
             g2 += c_cur[j, 2]
         inv = 1.0 / counts[i]
-        out[i, 0] = gain * (g0 * inv - x[i, 0])
-        out[i, 1] = gain * (g1 * inv - x[i, 1])
-        out[i, 2] = gain * (g2 * inv - x[i, 2])
+        k = gain[material[i]]
+        out[i, 0] = k * (g0 * inv - x[i, 0])
+        out[i, 1] = k * (g1 * inv - x[i, 1])
+        out[i, 2] = k * (g2 * inv - x[i, 2])
 
 
 @njit(cache=True, parallel=True)
@@ -348,6 +376,8 @@ def _eval_cluster_motion(table, counts, momenta, c_cur, inv_inertia, motion):
     s = I^-1 L about the centre c (L = sum w x x v - c x sum w v; the inverse inertia is the solve's,
     _solve_clusters), into one row as the pull reads it: u - s x c, s (and a pad)."""
     for j in prange(table.shape[0]):
+        if counts[j] == 0:
+            continue
         m0 = 0.0
         m1 = 0.0
         m2 = 0.0
@@ -383,11 +413,14 @@ def _eval_cluster_motion(table, counts, momenta, c_cur, inv_inertia, motion):
 
 
 @njit(cache=True, parallel=True)
-def _sweep(x, v, table, counts, motion, goal_velocity, share, out):
+def _sweep(x, v, table, counts, motion, goal_velocity, material, share, out):
     """out_i = v_i + share (rigid_i + goal_velocity_i - v_i), rigid_i the mean over i's clusters of their rigid
     motion at x_i, u_j + s_j x (x_i - c_j): the rows (u_j - s_j x c_j, s_j) are summed, then crossed with x_i
-    once."""
+    once; share per material (a particle out of shape matching keeps v_i)."""
     for i in prange(x.shape[0]):
+        if counts[i] == 0:
+            out[i, 0], out[i, 1], out[i, 2] = v[i, 0], v[i, 1], v[i, 2]
+            continue
         a0 = 0.0
         a1 = 0.0
         a2 = 0.0
@@ -407,9 +440,10 @@ def _sweep(x, v, table, counts, motion, goal_velocity, share, out):
         r0 = (a0 + s1 * x2 - s2 * x1) * inv
         r1 = (a1 + s2 * x0 - s0 * x2) * inv
         r2 = (a2 + s0 * x1 - s1 * x0) * inv
-        out[i, 0] = v[i, 0] + share * (r0 + goal_velocity[i, 0] - v[i, 0])
-        out[i, 1] = v[i, 1] + share * (r1 + goal_velocity[i, 1] - v[i, 1])
-        out[i, 2] = v[i, 2] + share * (r2 + goal_velocity[i, 2] - v[i, 2])
+        k = share[material[i]]
+        out[i, 0] = v[i, 0] + k * (r0 + goal_velocity[i, 0] - v[i, 0])
+        out[i, 1] = v[i, 1] + k * (r1 + goal_velocity[i, 1] - v[i, 1])
+        out[i, 2] = v[i, 2] + k * (r2 + goal_velocity[i, 2] - v[i, 2])
 
 
 @njit(cache=True, parallel=True)
@@ -509,8 +543,6 @@ class Effect(EffectBase):
         n = model.count
         self.weight = float(weight)
         self.dt = dt
-        self.response_time = params.response_time
-        self.damping_time = params.damping_time
         self.lag_time = params.lag_time
         self.lagged = params.reference == 'lagged'
         self.iterations = params.rotation_iterations
@@ -533,6 +565,12 @@ class Effect(EffectBase):
         self.sweeps = None    # passes per substep, with time.integrator sweeps (prepare_sweeps)
         self._steer = {}      # who (a steered body, None: every particle) -> (target shape, s, its slots)
         self._steered = None  # its scratch, allocated on the first keyframe
+        self.phases = PhaseTables(model.materials, 'shape_matching') if model.phases else None
+        t = self.phases  # per material (one entry without several): its response and damping times, and the
+        self.response_times = np.array([params.response_time]) if t is None else t.column('response_time')
+        self.damping_times = np.array([params.damping_time]) if t is None else t.column('damping_time')
+        self.gain = np.empty_like(self.response_times)  # substep's gain toward the goal, pull applied
+        self.applied = np.empty_like(self.response_times)
 
     def kept(self):
         # the history is not rolled back: a redone step writes its slot again with the same positions
@@ -591,6 +629,8 @@ class Effect(EffectBase):
         moving = self.lagged or bool(self._steer)
         if self._clusters_stale or (moving and substep.index == 0 and self._refresh_due(state)):
             self.clusters.build(ref)
+            if self.phases is not None:
+                _keep_own_material(state.material, self.phases.joined, self.clusters.table, self.clusters.counts)
             self._clusters_stale = False
         return ref
 
@@ -608,13 +648,20 @@ class Effect(EffectBase):
                         self.quats, self.last_quats, self.rot, self.c_ref, self.c_cur, self.vel, self.spin,
                         self.inv_inertia, self.iterations)
 
+    def _shares(self, h, sweeps=1):
+        """Per material, the gain toward the goal (of the gap closed in h: never past it) and the share of the
+        damping's pull a sweep of h / sweeps applies (exact for a fixed target: the velocity relaxes toward it
+        at the rate w / damping_time, so neither the settled deformation velocity nor the decay over a given
+        time depends on the step)."""
+        weights = [self.weight] if self.phases is None else self.phases.weight
+        for k, w in enumerate(weights):
+            self.gain[k] = share_of_time(h, self.response_times[k]) / h
+            self.applied[k] = share_of_time(w * h / sweeps, self.damping_times[k])
+
     def _goal_velocity(self, state, substep, ref, dv):
-        # exact for a fixed target: the velocity relaxes toward it at the rate w / damping_time, so neither the
-        # settled deformation velocity nor the decay over a given time depends on the step
-        applied = share_of_time(self.weight * substep.h, self.damping_time)
-        closing = share_of_time(substep.h, self.response_time)  # of the gap to the goal in h: never past it
+        self._shares(substep.h)
         _eval_goal_velocity(state.x, state.v, ref, self.clusters.table, self.clusters.counts, self.rot, self.c_ref,
-                            self.c_cur, self.vel, self.spin, closing / substep.h, 1.0, applied, dv)
+                            self.c_cur, self.vel, self.spin, state.material, self.gain, 1.0, self.applied, dv)
 
     def prepare_sweeps(self, sweeps):
         # a rotation's error enters each sweep's goal velocity once, so it is taken `sweeps` times: the extraction
@@ -641,10 +688,9 @@ class Effect(EffectBase):
             _drop_torn_members(state.x, table, counts, self.tear_radius)
         _eval_member_weights(counts, state.mass, self.weights)
         self._solve(state, ref)
-        h = substep.h
-        _eval_goal_offsets(state.x, ref, table, counts, self.rot, self.c_ref, self.c_cur,
-                           share_of_time(h, self.response_time) / h, self.goal_velocity)
-        share = share_of_time(self.weight * h / sweeps, self.damping_time)
+        self._shares(substep.h, sweeps)
+        _eval_goal_offsets(state.x, ref, table, counts, self.rot, self.c_ref, self.c_cur, state.material, self.gain,
+                           self.goal_velocity)
         v, nxt = self.trial, self.trial_next
         v[:] = state.v
         for _ in range(sweeps):
@@ -652,7 +698,7 @@ class Effect(EffectBase):
             limit(v)
             _eval_momenta(state.x, v, self.weights, self.momenta)
             _eval_cluster_motion(table, counts, self.momenta, self.c_cur, self.inv_inertia, self.motion)
-            _sweep(state.x, v, table, counts, self.motion, self.goal_velocity, share, nxt)
+            _sweep(state.x, v, table, counts, self.motion, self.goal_velocity, state.material, self.applied, nxt)
             v, nxt = nxt, v
         limit(v)
         np.subtract(v, state.v, out=dv)
@@ -678,11 +724,14 @@ class Effect(EffectBase):
     def _sweep_profile(self, state, substep, ref, dv):
         x, c, v = state.x, self.clusters, self.trial
         v[:] = state.v
+        one = np.ones_like(self.gain)
         return [('goal offsets', 1, 'substep', lambda: _eval_goal_offsets(
-                    x, ref, c.table, c.counts, self.rot, self.c_ref, self.c_cur, 1.0, self.goal_velocity)),
+                    x, ref, c.table, c.counts, self.rot, self.c_ref, self.c_cur, state.material, one,
+                    self.goal_velocity)),
                 ('sweep: share', self.sweeps, 'substep', lambda: _add_share(v, dv, 0.0)),
                 ('sweep: momenta', self.sweeps, 'substep', lambda: _eval_momenta(x, v, self.weights, self.momenta)),
                 ('sweep: cluster motion', self.sweeps, 'substep', lambda: _eval_cluster_motion(
                     c.table, c.counts, self.momenta, self.c_cur, self.inv_inertia, self.motion)),
                 ('sweep: pull', self.sweeps, 'substep', lambda: _sweep(
-                    x, v, c.table, c.counts, self.motion, self.goal_velocity, 0.5, self.trial_next))]
+                    x, v, c.table, c.counts, self.motion, self.goal_velocity, state.material, 0.5 * one,
+                    self.trial_next))]

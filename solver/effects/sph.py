@@ -14,6 +14,18 @@
   (v_j - v_i) W_ij: antisymmetric pairwise (momentum conserving) and, with
   eps = 1 - exp(-viscosity_rate h) <= 1, a relaxation step that cannot blow
   up however viscous the slime is, and the same material at any step h.
+- Several materials (solver/materials.py): the multi-phase form of
+  Solenthaler and Pajarola (2008). The density is the number density times
+  the particle's own mass, rho_i = m_i delta_i, delta_i = sum_j W_ij, so a
+  light particle beside heavy ones is not read as compressed (the mass sum
+  would), and the force is -(1/m_i) sum_j (p_i/delta_i^2 + p_j/delta_j^2) grad W,
+  still pairwise antisymmetric. Each material has its rest density, c and
+  viscosity rate. A pair within a material is weighted by its alpha, as in
+  one material; a pair of two materials at full weight (1), since no cluster
+  spans them and their pressure is all that keeps two bodies apart (at a firm
+  slime's alpha 0.1 they passed through each other), and with the mean of
+  their shares eps: symmetric, so momentum is conserved. A material that
+  leaves sph out is not in the sums at all.
 """
 import math
 
@@ -25,6 +37,7 @@ from ..rates import rate_of_share, share_of_rate
 from ..row_sums import ROW_SUMS
 from .base import EffectBase
 from ..parts import Part
+from ..phases import PhaseTables
 from ..schema import Field, Section
 from ..sph_kernel import SIGMA, cubic, w
 
@@ -105,6 +118,76 @@ def _eval_forces(x, v, table, counts, mass, rho, p_term, support, dt, eps, weigh
         dv[i, 2] += pressure * a2 + viscous * s2
 
 
+@njit(cache=True, parallel=True, fastmath=ROW_SUMS)
+def _eval_phase_density_pressure(x, table, counts, mass, material, joined, rho0, c2, support, rho, p, p_term):
+    """Several materials: rho_i = m_i delta_i over the particles in sph (joined[material]), p_i against its own
+    material's rho0 and c^2, and p_i / delta_i^2; a particle not in sph gets its rest density and no pressure."""
+    inv_h = 1.0 / support
+    norm = SIGMA * inv_h * inv_h * inv_h
+    for i in prange(x.shape[0]):
+        mi = material[i]
+        if not joined[mi]:
+            rho[i] = rho0[mi]
+            p[i] = 0.0
+            p_term[i] = 0.0
+            continue
+        acc = 0.0
+        xi0, xi1, xi2 = x[i, 0], x[i, 1], x[i, 2]
+        for jj in range(counts[i]):
+            j = table[i, jj]
+            if joined[material[j]]:
+                d0 = xi0 - x[j, 0]
+                d1 = xi1 - x[j, 1]
+                d2 = xi2 - x[j, 2]
+                acc += cubic(np.sqrt(d0 * d0 + d1 * d1 + d2 * d2) * inv_h)[0]
+        delta = acc * norm
+        density = mass[i] * delta
+        pressure = max(0.0, c2[mi] * (density - rho0[mi]))
+        rho[i] = density
+        p[i] = pressure
+        p_term[i] = pressure / (delta * delta)
+
+
+@njit(cache=True, parallel=True, fastmath=ROW_SUMS)
+def _eval_phase_forces(x, v, table, counts, mass, material, joined, rho, p_term, weight, eps, support, dt, dv):
+    """Several materials: dv_i += h (-(1/m_i) sum_j w_ij (P_i + P_j) grad W) + sum_j w_ij (eps_i + eps_j)
+    m_j / (rho_i + rho_j) W (v_j - v_i), with P = p / delta^2, over the pairs in sph; w_ij is the material's
+    weight within a material, 1 between two."""
+    inv_h = 1.0 / support
+    norm = SIGMA * inv_h * inv_h * inv_h
+    tiny = 1e-9 * support
+    for i in prange(x.shape[0]):
+        mi = material[i]
+        if not joined[mi]:
+            continue
+        a0 = a1 = a2 = s0 = s1 = s2 = 0.0  # the pressure and viscosity sums
+        pi_term, rho_i, wi, ei = p_term[i], rho[i], weight[mi], eps[mi]
+        xi0, xi1, xi2, vi0, vi1, vi2 = x[i, 0], x[i, 1], x[i, 2], v[i, 0], v[i, 1], v[i, 2]
+        for jj in range(counts[i]):
+            j = table[i, jj]
+            mj = material[j]
+            if not joined[mj]:
+                continue
+            d0 = xi0 - x[j, 0]
+            d1 = xi1 - x[j, 1]
+            d2 = xi2 - x[j, 2]
+            r = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+            shape, slope = cubic(r * inv_h)
+            wij = wi if mj == mi else 1.0
+            f = -wij * (pi_term + p_term[j]) * slope / max(r, tiny)
+            a0 += f * d0
+            a1 += f * d1
+            a2 += f * d2
+            s = wij * (ei + eps[mj]) * mass[j] / (rho_i + rho[j]) * shape
+            s0 += s * (v[j, 0] - vi0)
+            s1 += s * (v[j, 1] - vi1)
+            s2 += s * (v[j, 2] - vi2)
+        pressure = dt * norm * inv_h / mass[i]
+        dv[i, 0] += pressure * a0 + norm * s0
+        dv[i, 1] += pressure * a1 + norm * s1
+        dv[i, 2] += pressure * a2 + norm * s2
+
+
 def lattice_kernel_sum(spacing, support):
     """sum_j W(|x_j|) over an infinite cubic lattice of spacing d around a site."""
     reach = int(np.ceil(support / spacing))
@@ -140,7 +223,13 @@ class Effect(EffectBase):
         self.viscosity_rate = params.viscosity_rate
         self.density = np.empty(n, dtype=np.float32)
         self.pressure = np.empty(n, dtype=np.float32)
-        self.pressure_term = np.empty(n, dtype=np.float64)  # p / rho^2
+        self.pressure_term = np.empty(n, dtype=np.float64)  # p / rho^2 (several materials: p / delta^2)
+        self.phases = PhaseTables(model.materials, 'sph') if model.phases else None
+        if self.phases is not None:
+            self.c2s = self.phases.column('sound_speed') ** 2
+            self.rates = self.phases.column('viscosity_rate')
+            self.eps = np.zeros_like(self.rates)  # each material's share of the velocity difference in a substep
+            self.c2 = float(self.c2s.max())
 
     def add_velocity(self, state, substep, dv):
         self.density_pass(state, substep)
@@ -148,19 +237,29 @@ class Effect(EffectBase):
 
     def density_pass(self, state, substep):
         """Density, pressure and p / rho^2 of every particle (the first of the two pair passes)."""
-        grid = substep.grid
+        grid, t = substep.grid, self.phases
+        if t is not None:
+            _eval_phase_density_pressure(state.x, grid.table, grid.counts, state.mass, state.material, t.joined, t.rho0,
+                                         self.c2s, self.support, self.density, self.pressure, self.pressure_term)
+            return
         _eval_density_pressure(state.x, grid.table, grid.counts, state.mass, self.support,
                                self.rho0, self.c2, self.density, self.pressure, self.pressure_term)
 
     def force_pass(self, state, substep, dv):
         """Pressure and XSPH velocity change from the densities of density_pass."""
-        grid = substep.grid
+        grid, t = substep.grid, self.phases
+        if t is not None:
+            eps = t.fill(self.eps, self.rates, lambda rate: share_of_rate(substep.h, rate))
+            _eval_phase_forces(state.x, state.v, grid.table, grid.counts, state.mass, state.material, t.joined,
+                               self.density, self.pressure_term, t.weight, eps, self.support, substep.h, dv)
+            return
         _eval_forces(state.x, state.v, grid.table, grid.counts, state.mass, self.density,
                      self.pressure_term, self.support, substep.h, share_of_rate(substep.h, self.viscosity_rate),
                      self.weight, dv)
 
     def largest_substep(self, adaptive):
-        """time.adaptive's sound limit: a pressure wave crosses at most `sound` kernel supports a substep."""
+        """time.adaptive's sound limit: a pressure wave crosses at most `sound` kernel supports a substep (the
+        fastest material's)."""
         if adaptive.sound is None:
             return math.inf
         return adaptive.sound * self.support / math.sqrt(self.c2)

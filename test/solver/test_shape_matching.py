@@ -219,7 +219,7 @@ def test_cluster_motion_and_pull_from_member_momenta_match_numpy_loops(rng):
     sm._eval_momenta(x, v, weights, momenta)
     sm._eval_cluster_motion(table, counts, momenta, c_cur, inv_inertia, motion)
     goal, out = rng.normal(size=(n, 3)), np.empty((n, 3))
-    sm._sweep(x, v, table, counts, motion, goal, 0.3, out)
+    sm._sweep(x, v, table, counts, motion, goal, np.zeros(n, dtype=np.int32), np.array([0.3]), out)
     u, s = np.empty((n, 3)), np.empty((n, 3))
     for j in range(n):
         idx = table[j, :counts[j]]
@@ -246,3 +246,48 @@ def test_blend_kernels_match_equation_4_for_every_particle_and_for_one_bodys(rng
     want = a.copy()
     want[slots] = a[slots] + 0.7 * (b[slots] - a[slots])
     assert np.allclose(out, want, rtol=0, atol=1e-12) and np.array_equal(np.delete(out, slots, 0), np.delete(a, slots, 0))
+
+
+def test_clusters_are_kept_within_their_owners_material_as_numpy_filters_them(rng):
+    x = (rng.random((300, 3)) * 0.1).astype(np.float32)
+    grid = NeighborGrid(300, 0.03).build(x)
+    table, counts = grid.table.copy(), grid.counts.copy()
+    material = rng.integers(0, 3, size=300).astype(np.int32)
+    joined = np.array([True, False, True])
+    sm._keep_own_material(material, joined, table, counts)
+    for j in range(300):
+        before = grid.neighbors_of(j)
+        keep = before[material[before] == material[j]] if joined[material[j]] else before[:0]
+        assert table[j, :counts[j]].tolist() == keep.tolist()
+
+
+def test_goal_velocity_of_two_materials_is_each_ones_own_and_none_for_a_fluid(rng):
+    """Two touching blobs of two materials (their own response and damping times and weights) and a third
+    without shape matching: each blob's dv is numpy's for it alone, the fluid's is zero."""
+    d = 0.01
+    blobs = [{'shape': 'box', 'center': [cx, 0, 0], 'size': [0.04, 0.04, 0.04], 'material': m}
+             for cx, m in ((-0.04, 'a'), (0.0, 'b'), (0.04, 'fluid'))]
+    materials = {'a': {'alpha': 0.2, 'shape_matching': {'response_time': 0.004, 'damping_time': 0.003}},
+                 'b': {'alpha': 0.6, 'shape_matching': {'response_time': 0.01, 'damping_time': 0.001}},
+                 'fluid': {'shape_matching': False}}
+    sim = Simulation(scene(blobs, {'sph': {}, 'shape_matching': {'reference': 'rest'}}, alpha=0.5,
+                           materials=materials))
+    ref = sim.model.rest_positions
+    x = np.ascontiguousarray(ref * [1.1, 0.9, 1.0] + rng.normal(scale=0.001, size=ref.shape), dtype=np.float32)
+    v = rng.normal(size=ref.shape).astype(np.float32)
+    effect = sim.effects['shape_matching']
+    effect.iterations = 100
+    sim.state.x[:] = x
+    sim.state.v[:] = v
+    dv = np.zeros_like(x)
+    effect.add_velocity(sim.state, sim.substep, dv)
+    body = sim.model.body
+    assert (dv[body == 2] == 0).all()
+    for b, key in ((0, 'a'), (1, 'b')):
+        block, w = materials[key]['shape_matching'], 1.0 - materials[key]['alpha']
+        applied = 1.0 - np.exp(-w * sim.dt / block['damping_time'])
+        closing = 1.0 - np.exp(-sim.dt / block['response_time'])
+        own = body == b
+        want = numpy_shape_matching(x[own], v[own], ref[own], sim.model.mass[own].astype(np.float64), 1.8 * d,
+                                    applied * closing / sim.dt, applied)
+        assert np.abs(dv[own] - want).max() < 1e-4 * np.abs(want).max()

@@ -20,7 +20,7 @@ def slime():
 
 def test_every_array_an_effect_keeps_is_declared_once():
     sim = slime()
-    assert {'x', 'v', 'ids', 'mass', 'body', 'shape_matching.history', 'shape_matching.quats',
+    assert {'x', 'v', 'ids', 'mass', 'body', 'material', 'shape_matching.history', 'shape_matching.quats',
             'shape_matching.last_quats', 'max_acceleration'} == set(sim.state.kept)
     with pytest.raises(ValueError, match='declared twice'):
         sim.state.declare(Kept('x', sim.state.x))

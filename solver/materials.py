@@ -1,0 +1,172 @@
+"""A material per body: its density, its blend alpha and its own keys of the blended effects (issue 43).
+
+A scene's `materials` maps names to blocks; a body names one (`material: firm`) or gives one inline, and a
+body without one is of the scene's own material (the scene's density, alpha and effect blocks). A material
+may leave out a blended effect (`shape_matching: false`: a fluid; `sph: false`: a body no other presses
+on), so each body runs only the effects it calls for, and the scene's effects are those some body runs.
+
+Only the keys that a particle can hold for itself are per material (PER_MATERIAL): the kernel support, the
+cluster radius, the lag and the refresh are the scene's, since one neighbour grid, one cluster table and
+one lagged history serve every particle. A run whose bodies all share one material is the run of that
+material as the scene's (`single`): the same code, frames bit-identical to a scene without materials."""
+from dataclasses import dataclass, replace
+
+from . import blend
+from . import effects as effect_registry
+from .schema import Field, SceneError, Section, check_field, check_section
+
+PER_MATERIAL = {'sph': ('sound_speed', 'viscosity_rate'), 'shape_matching': ('response_time', 'damping_time')}
+SCENE = 'scene'  # the name of the scene's own material
+
+MATERIAL = Section("a material a body may name (bodies[].material), beside the scene's own", {
+    'density': Field('float', "rest density rho0, kg/m^3 (null: the scene's)", None, low=0.0, open_low=True,
+                     nullable=True),
+    'alpha': Field('float', "equation 1's alpha of its bodies, with both sph and shape_matching (null: the "
+                   "scene's)", None, low=0.0, high=1.0, nullable=True),
+    'sph': Field('false or mapping', 'false: its bodies leave sph out (no pressure or viscosity on or from '
+                 "them); or a mapping of its own sound_speed and viscosity_rate (the rest: effects.sph's)", None,
+                 nullable=True),
+    'shape_matching': Field('false or mapping', 'false: its bodies leave shape matching out (a fluid); or a '
+                            'mapping of its own response_time and damping_time (the rest: '
+                            "effects.shape_matching's)", None, nullable=True),
+})
+
+
+@dataclass(frozen=True)
+class Material:
+    """A resolved material: `effects` maps each blended effect its bodies run to its full block (the scene's
+    keys with the material's own), `weights` each to its weight in equation 1."""
+    name: str
+    density: float
+    alpha: object
+    effects: dict
+    weights: dict
+
+    def same(self, other):
+        """The same material in all but its name."""
+        return (self.density, self.alpha, self.effects) == (other.density, other.alpha, other.effects)
+
+
+def _blended(effects):
+    return {name: block for name, block in effects.items() if name in PER_MATERIAL}
+
+
+def _make(name, density, alpha, effects, source, where):
+    classes = effect_registry.classes(effects, source)
+    blend.check_scene(alpha, classes, f'{source}: {where}')
+    return Material(name, density, alpha, effects, blend.weights(alpha, classes))
+
+
+def of_scene(density, alpha, effects, source):
+    """The scene's own material."""
+    return _make(SCENE, density, alpha, _blended(effects), source, 'materials')
+
+
+def _effect_block(name, value, scene_effects, source, where):
+    """A material's block of a blended effect: the scene's, with the material's own keys (None: left out)."""
+    if value is False:
+        return None
+    if name not in scene_effects:
+        raise SceneError(f'{source}: {where}: the scene does not run {name}; add effects.{name} (its keys shared '
+                         'by every material are there), or drop this block')
+    if value is None or value is True:
+        return scene_effects[name]
+    if not isinstance(value, dict):
+        raise SceneError(f'{source}: {where}: expected false (leave {name} out) or a mapping of '
+                         f"{', '.join(PER_MATERIAL[name])}, got {value!r}")
+    module = effect_registry.load(name, source)
+    own = {}
+    for key, item in value.items():
+        if key not in PER_MATERIAL[name]:
+            shared = key in module.PARAMS.keys
+            raise SceneError(f'{source}: {where}.{key}: ' + (
+                f'is the scene\'s for every material (one grid, one cluster table and one lagged history serve '
+                f'every particle): set effects.{name}.{key}' if shared else 'unknown key') +
+                f"; valid keys here: {', '.join(PER_MATERIAL[name])}")
+        own[key] = check_field(item, module.PARAMS.keys[key], source, f'{where}.{key}')
+    return type(scene_effects[name])({**scene_effects[name], **own})
+
+
+def check(block, name, scene_material, scene_effects, source, where):
+    """A material block (a mapping) checked and resolved against the scene's own material."""
+    if not isinstance(block, dict):
+        raise SceneError(f'{source}: {where}: expected a mapping of {", ".join(MATERIAL.keys)}, got {block!r}')
+    plain = check_section({k: v for k, v in block.items() if k not in PER_MATERIAL}, MATERIAL, source, where)
+    effects = {}
+    for effect in scene_effects:
+        if effect not in PER_MATERIAL:
+            continue
+        resolved = _effect_block(effect, block.get(effect), scene_effects, source, f'{where}.{effect}')
+        if resolved is not None:
+            effects[effect] = resolved
+    for effect in PER_MATERIAL:
+        if effect not in scene_effects and block.get(effect) not in (None, False):
+            _effect_block(effect, block[effect], scene_effects, source, f'{where}.{effect}')
+    alpha = plain.alpha if plain.alpha is not None or len(effects) < 2 else scene_material.alpha
+    density = scene_material.density if plain.density is None else plain.density
+    return _make(name, density, alpha, effects, source, where)
+
+
+def check_all(data, scene_material, scene_effects, source):
+    """The scene's `materials` mapping: name -> Material."""
+    if data is None:
+        return {}
+    if not isinstance(data, dict):
+        raise SceneError(f'{source}: materials: expected a mapping of name -> material block, got {data!r}')
+    out = {}
+    for name, block in data.items():
+        if not isinstance(name, str) or not name or name == SCENE:
+            raise SceneError(f'{source}: materials: {name!r} cannot name a material (a non-empty string, not '
+                             f'{SCENE!r}: the scene\'s own)')
+        out[name] = check(block, name, scene_material, scene_effects, source, f'materials.{name}')
+    return out
+
+
+def of_body(value, named, scene_material, scene_effects, source, where):
+    """A body's `material` key: a name in `named` or an inline block."""
+    if isinstance(value, str):
+        if value not in named:
+            choices = ', '.join(named) if named else 'none: add a materials mapping'
+            raise SceneError(f'{source}: {where}: {value!r} is not a material of this scene; its materials: {choices}')
+        return named[value]
+    return check(value, where, scene_material, scene_effects, source, where)
+
+
+def of_bodies(scene, bodies):
+    """The distinct materials of `bodies` (of `scene`), first seen first, and each body's index among them."""
+    kinds, index = [], []
+    for body in bodies:
+        m = body.get('material') or scene.material
+        found = next((k for k, known in enumerate(kinds) if known.same(m)), None)
+        if found is None:
+            kinds.append(m)
+            found = len(kinds) - 1
+        index.append(found)
+    return tuple(kinds), index
+
+
+def single(scene):
+    """The scene to build from: with one material among its bodies, the scene of that material as its own
+    (density, alpha, its blended effects, the others the scene's), so the run is today's; else `scene`."""
+    if scene.material is None or all(body.get('material') is None for body in scene.bodies):
+        return scene
+    kinds, _ = of_bodies(scene, scene.bodies)
+    if len(kinds) > 1:
+        return scene
+    m = kinds[0]
+    if m.same(scene.material):
+        return scene
+    effects = {name: m.effects[name] if name in PER_MATERIAL else block for name, block in scene.effects.items()
+               if name not in PER_MATERIAL or name in m.effects}
+    return replace(scene, density=m.density, alpha=m.alpha, effects=effects, material=m)
+
+
+def weights(scene, model, classes):
+    """Effect name -> the weight it is built with: equation 1's with one material; with several, the largest
+    any material gives it (0: no material runs it, so it is not built; each takes its materials' own)."""
+    out = blend.weights(scene.alpha, classes)
+    if model.phases:
+        for name in PER_MATERIAL:
+            if name in out:
+                out[name] = max(m.weights.get(name, 0.0) for m in model.materials)
+    return out
