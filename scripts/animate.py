@@ -25,7 +25,7 @@ def from_log(path):
     clouds, surfaces, targets = [], [], []
     for what, t, value in mcap_log.drawn(path):
         if what == 'cloud':
-            clouds.append((t, *value))
+            clouds.append((t, *value[:2]))
         elif what == 'surface':
             surfaces.append((t, value))
         elif what == 'target':

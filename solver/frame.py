@@ -21,6 +21,7 @@ class Frame:
     redone: int = 0                              # times the step was rolled back and taken again
     events: tuple = ()                           # KeyframeStarted, KeyframeReached, KeyframeReleased, Notice
     reports: dict = field(default_factory=dict)  # effect name -> what it tells of the step (colliders: wrenches)
+    materials: tuple = ('scene',)                # the names of fields['material']'s values, by value
 
     @property
     def count(self):

@@ -11,6 +11,8 @@ one lagged history serve every particle. A run whose bodies all share one materi
 material as the scene's (`single`): the same code, frames bit-identical to a scene without materials."""
 from dataclasses import dataclass, replace
 
+import numpy as np
+
 from . import blend
 from . import effects as effect_registry
 from .schema import Field, SceneError, Section, check_field, check_section
@@ -170,3 +172,20 @@ def weights(scene, model, classes):
             if name in out:
                 out[name] = max(m.weights.get(name, 0.0) for m in model.materials)
     return out
+
+
+def labels(names, kinds):
+    """Each of the run's distinct materials (`kinds`, the Model's) as its index in `names`, the run's list of
+    material names, which it extends with any it lacks (an inline one, a spawned body's): the values of the
+    frames' `material` field, the same for a material however bodies come and go."""
+    out = []
+    for m in kinds or ():
+        if m.name not in names:
+            names.append(m.name)
+        out.append(names.index(m.name))
+    return np.array(out or [0], dtype=np.uint32)
+
+
+def names(scene):
+    """The material names a run starts with: the scene's own, then its materials in file order."""
+    return [SCENE, *(scene.materials or {})]

@@ -72,3 +72,20 @@ def connected_components(positions, radius):
     rank = np.empty_like(sizes)
     rank[np.argsort(-sizes, kind='stable')] = np.arange(len(sizes))
     return rank[inverse], np.sort(sizes)[::-1]
+
+
+def below_surface(positions, lower, upper, spacing):
+    """The share of the `upper` particles (a mask) under the `lower` ones' surface: in a column a spacing wide
+    that holds lower particles, more than half a spacing under the highest of them. 0 where one body rests on
+    the other; where they mix, the share of the upper one inside the lower."""
+    cells = np.floor(positions[:, :2] / spacing).astype(np.int64)
+    keys = cells[:, 0] * 1_000_003 + cells[:, 1]
+    columns, where = np.unique(keys[lower], return_inverse=True)
+    tops = np.full(len(columns), -np.inf)
+    np.maximum.at(tops, where, positions[lower, 2])
+    slot = np.searchsorted(columns, keys[upper])
+    found = slot < len(columns)
+    found[found] = columns[slot[found]] == keys[upper][found]
+    under = np.zeros(int(upper.sum()), dtype=bool)
+    under[found] = positions[upper, 2][found] < tops[slot[found]] - 0.5 * spacing
+    return float(under.mean()) if len(under) else 0.0

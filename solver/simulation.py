@@ -149,6 +149,8 @@ class Simulation:
         classes = effect_registry.classes(built.effects, scene.source)
         self.effects = {}
         self._alpha = built.alpha  # what set_alpha(None) restores
+        self.material_names = materials.names(scene)  # the frames' `material` field: an index in these
+        self._labels = materials.labels(self.material_names, self.model.materials)
         for name, weight in materials.weights(built, self.model, classes).items():
             if weight > 0.0:
                 effect = classes[name](built.effects[name], self.model, weight, self.dt)
@@ -607,13 +609,13 @@ class Simulation:
         ordered = state.in_step0_order
         x, v, speed = np.empty_like(state.x), np.empty_like(state.v), np.empty(state.x.shape[0], dtype=np.float32)
         energy = _frame_arrays(state.ids, state.x, state.v, state.mass, x, v, speed)
-        fields = {'speed': speed, 'body': ordered(state.body), 'material': ordered(state.material)}
+        fields = {'speed': speed, 'body': ordered(state.body), 'material': ordered(self._labels[state.material])}
         for effect in self.effects.values():
             fields.update({k: ordered(a) for k, a in effect.fields().items()})
         metrics = {} if self.steering is None else self.steering.metrics()
         reports = {name: r for name, r in ((name, e.report()) for name, e in self.effects.items()) if r is not None}
         return Frame(state.step, state.time, x, v, fields, metrics, energy, self.substep.count, self._cfl,
-                     self._capped, self._redone, events, reports)
+                     self._capped, self._redone, events, reports, tuple(self.material_names))
 
     def warm_up(self, steps=2):
         """Compile (or load from numba's cache) every kernel this scene uses, on a tiny copy of it; returns
@@ -634,14 +636,15 @@ def tiny_copy_steps(scene, steps=2):
 
 def tiny_copy(scene, steps=None, advance=None):
     """A Simulation of the scene with its first body a box of 3 x 3 x 3 particles (one such box for each of
-    the bodies' materials, each at the first body of that material), stepped `steps` times
+    the materials of its bodies and spawned ones, each at the first body of that material), stepped `steps` times
     (None: tiny_copy_steps), what compiles the scene's kernels (the same types as the full scene's);
     advance(1) after each step. The copy's
     keyframes are fitted to its volume (a mesh the size of the body is thousands of times the tiny one's, over
     control.max_volume_ratio), in their order, WARM_UP_KEYFRAME_STEPS steps apart from the start; those that
     address a body address the copy's one (its particles then gathered as any body's are)."""
-    kinds, index = materials.of_bodies(scene, scene.bodies) if scene.material is not None else ((), [0])
-    firsts = [scene.bodies[index.index(k)] for k in range(max(1, len(kinds)))]  # one of each material
+    bodies = [*scene.bodies, *(e.body for e in scene.spawns if e.body is not None)]
+    kinds, index = materials.of_bodies(scene, bodies) if scene.material is not None else ((), [0])
+    firsts = [bodies[index.index(k)] for k in range(max(1, len(kinds)))]  # one of each material
     tiny = [Params(shape='box', center=body.center, velocity=body.velocity, size=(3 * scene.spacing,) * 3,
                    material=body.get('material')) for body in firsts]
     ordered = sorted(scene.keyframes, key=lambda kf: kf.target_time(scene.time.dt))

@@ -13,7 +13,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from .materials import single
+from . import materials
 
 
 class SpawnError(ValueError):
@@ -77,7 +77,7 @@ def rebuilt(sim, bodies, keep, points=None, body=None):
     stays = np.sort(old.state.ids[slots])  # step-0 indices of the particles that stay, in step-0 order
     labels, which = np.unique(old.model.body[stays], return_inverse=True)  # the old index of each body kept
     scene = replace(old.scene, bodies=list(bodies), keyframes=[])
-    new = type(old)(scene, old.progress, _model(old, single(scene), stays, labels, which, points, body))
+    new = type(old)(scene, old.progress, _model(old, materials.single(scene), stays, labels, which, points, body))
     kept = len(slots)
     for name, target in new.state.kept.items():
         source = old.state.kept.get(name)
@@ -108,6 +108,8 @@ def rebuilt(sim, bodies, keep, points=None, body=None):
         from .keyframes.steering import carry
         carry(old, new, {int(k): j for j, k in enumerate(labels)}, slots, rank)
     new._start, new._cfl_over, new._next_spawn = old._start, old._cfl_over, old._next_spawn
+    new.material_names = old.material_names  # the frames' labels keep their meaning
+    new._labels = materials.labels(new.material_names, new.model.materials)
     new.seconds = {**new.seconds, **old.seconds}
     return new
 

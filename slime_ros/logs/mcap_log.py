@@ -165,8 +165,18 @@ def nearest_spacing(positions):
     return float(np.median(d))
 
 
+def material_names(array):
+    """The material names in a /diagnostics array's simulation part (`materials`: '0: scene, 1: firm'), or None."""
+    for status in array.status:
+        for pair in status.values:
+            if pair.key == 'materials':
+                return [item.split(': ', 1)[-1] for item in pair.value.split(', ')]
+    return None
+
+
 def drawn(path):
-    """What a log shows, in order, for the tools that draw it: ('cloud', t, (xyz, speed)) of the slime,
+    """What a log shows, in order, for the tools that draw it: ('cloud', t, (xyz, speed, material or None)) of
+    the slime, ('materials', t, names) when sim_node's /diagnostics names the material field's values anew,
     ('keyframe_points', t, (xyz, None)), ('target', t, Marker) of the keyframe target,
     ('rms' | 'kinetic_energy', t, value), and a scene's colliders: ('colliders', t, MarkerArray) and
     ('wrench', t, (name, force, torque)); the surface ('surface', t, (vertices, faces, RGBA per vertex)) and the
@@ -174,6 +184,7 @@ def drawn(path):
     sim_node's ~/reset started one; t in seconds (the log's time)."""
     from slime_ros.topics.messages import cloud_to_array
     from slime_ros.topics.surface_messages import decoded_mesh
+    known = None
     for channel, schema, message in messages(path):
         t, kind, topic = message.log_time * 1e-9, schema.name, channel.topic
         if kind == 'sensor_msgs/msg/PointCloud2' and topic.endswith('/camera/points'):
@@ -184,7 +195,8 @@ def drawn(path):
             if topic.endswith('/keyframe_points'):
                 yield 'keyframe_points', t, (xyz, None)
             else:
-                yield 'cloud', t, (xyz, points['speed'])
+                names = points.dtype.names
+                yield 'cloud', t, (xyz, points['speed'], points['material'] if 'material' in names else None)
         elif kind == 'std_msgs/msg/Float64' and topic.rsplit('/', 1)[-1] in ('rms', 'kinetic_energy'):
             yield topic.rsplit('/', 1)[-1], t, decode(schema, message).data
         elif kind == 'visualization_msgs/msg/Marker' and topic.endswith('/keyframe_target'):
@@ -199,6 +211,11 @@ def drawn(path):
             w = decode(schema, message).wrench
             yield 'wrench', t, (WRENCH.search(topic).group(1), (w.force.x, w.force.y, w.force.z),
                                 (w.torque.x, w.torque.y, w.torque.z))
+        elif kind == 'diagnostic_msgs/msg/DiagnosticArray':
+            named = material_names(decode(schema, message))
+            if named is not None and named != known:
+                known = named
+                yield 'materials', t, named
         elif kind == 'std_msgs/msg/String' and topic.endswith(f'/{NODE_NAME}/status'):
             event = json.loads(decode(schema, message).data)
             if event.get('event') == 'reset':
@@ -220,18 +237,24 @@ def to_rerun(path, out, speed_scale=1.0):
                   if any(t.endswith(f'/{NODE_NAME}{end}') for t in topics))
     rec = RerunRecorder(out, speed_scale, colliders=names, views=views)
     clouds, radius, targets = 0, None, None  # the n-th cloud is step n: both writers record every step from 1
+    kinds, named = (), False  # the material names; named: /diagnostics gave them
     camera = {}  # the camera's last pose and camera_info: an image is drawn with them
     try:
         for what, t, value in drawn(path):
-            if what in ('cloud', 'keyframe_points'):
-                xyz, speed = value
+            if what == 'materials':
+                kinds, named = value, True
+            elif what in ('cloud', 'keyframe_points'):
+                xyz, speed = value[:2]
                 if radius is None:
                     radius = 0.5 * nearest_spacing(xyz)
                 if what == 'keyframe_points':
                     targets = xyz
                     continue
                 clouds += 1
-                rec.points(clouds, t, xyz, speed, radius)
+                material = value[2]
+                if material is not None and not named and len(material):  # the values stand for the names
+                    kinds = [str(k) for k in range(max(int(material.max()) + 1, len(kinds)))]
+                rec.points(clouds, t, xyz, speed, radius, material, kinds)
             elif what == 'colliders':
                 rec.colliders(clouds, t, markers=value)
             elif what == 'wrench':

@@ -1,6 +1,7 @@
 """A rerun `.rrd` of a run, written headless (rerun-sdk 0.46), with the layout it opens in.
 
-Entities: `slime/points` (Points3D coloured by speed), `keyframe/points`
+Entities: `slime/points` (Points3D coloured by speed; with several materials `slime/materials`, the same
+points by material, hidden until shown), `keyframe/points`
 and `keyframe/mesh` (Mesh3D) when a keyframe starts (cleared when it is
 released), `metrics/<name>` scalars (RMS to the keyframe, kinetic energy), `slime/surface` (Mesh3D by
 speed) and `camera` (its pose and pinhole, `camera/depth` its DepthImage, metres) when the run has them, and
@@ -22,14 +23,17 @@ from solver.keyframes.mesh_files import load_mesh
 from solver.rotation import rotation_matrix
 
 PLOTS = {'rms': 'RMS to the keyframe, m', 'kinetic_energy': 'kinetic energy, J'}
+MATERIAL_COLORS = [(150, 150, 160), (230, 120, 60), (70, 150, 230), (120, 200, 90), (200, 90, 200), (240, 200, 60)]
 
 
 def layout(colliders=(), views=()):
     """The viewer's layout: the 3D view (slime, keyframe, colliders, camera) with the plots stacked beside it
     (each collider's force, the depth image), and the time panel open on the `step` timeline. With a surface
     the 3D view shows it and hides the particles (one click on slime/points in the view's entities shows
-    them)."""
-    hidden = {'slime/points': rrb.EntityBehavior(visible=False)} if 'surface' in views else None
+    them); the points by material are hidden as well (slime/materials)."""
+    hidden = {'slime/materials': rrb.EntityBehavior(visible=False)}
+    if 'surface' in views:
+        hidden['slime/points'] = rrb.EntityBehavior(visible=False)
     scene = rrb.Spatial3DView(origin='/', contents=['+ /slime/**', '+ /keyframe/**', '+ /colliders/**', '+ /camera/**',
                                                     '- /camera/depth'],  # the frustum, not the depth's points
                               name='slime', overrides=hidden)
@@ -92,6 +96,7 @@ class RerunRecorder:
         self._rec = rr.RecordingStream(app_id)
         self._rec.save(path, default_blueprint=layout(colliders, views))
         self._drawn = set()  # collider parts whose shape is logged
+        self._materials = ()  # the material names the annotation context holds
         self.finished = False
         self._episode = None  # the episode number on its timeline, once there is a second one (episode())
 
@@ -111,10 +116,20 @@ class RerunRecorder:
     def bytes_written(self):
         return os.path.getsize(self.path) if os.path.exists(self.path) else 0
 
-    def points(self, step, t, positions, speed, radius):
+    def points(self, step, t, positions, speed, radius, material=None, names=()):
+        """The slime coloured by speed; with several material names, also `slime/materials`: the same points
+        by material (class ids, each named and coloured by an annotation context), hidden until shown."""
         self._at(step, t)
-        self._rec.log('slime/points', rr.Points3D(np.asarray(positions, np.float32), radii=radius,
-                                                  colors=speed_colors(speed, self.speed_scale)))
+        xyz = np.asarray(positions, np.float32)
+        self._rec.log('slime/points', rr.Points3D(xyz, radii=radius, colors=speed_colors(speed, self.speed_scale)))
+        if material is None or len(names) < 2:
+            return
+        if tuple(names) != self._materials:
+            self._materials = tuple(names)
+            self._rec.log('slime/materials', rr.AnnotationContext(
+                [rr.AnnotationInfo(id=k, label=name, color=MATERIAL_COLORS[k % len(MATERIAL_COLORS)])
+                 for k, name in enumerate(names)]), static=True)
+        self._rec.log('slime/materials', rr.Points3D(xyz, radii=radius, class_ids=np.asarray(material, np.uint16)))
 
     def scalars(self, step, t, **values):
         self._at(step, t)

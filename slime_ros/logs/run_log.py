@@ -91,7 +91,8 @@ class RunLog:
             return
         step, t = self.step_offset + frame.step, self.offset + frame.time
         if cloud:
-            self.rerun.points(step, t, frame.positions, frame.fields['speed'], self.radius)
+            self.rerun.points(step, t, frame.positions, frame.fields['speed'], self.radius,
+                              frame.fields.get('material'), frame.materials)
         values = {'kinetic_energy': frame.kinetic_energy}
         if frame.metrics:
             values['rms'] = frame.metrics['rms']

@@ -74,7 +74,8 @@ class Health:
                   'real_time_factor_made': made, 'behind_seconds': behind, 'substeps': n.substeps,
                   'steps_redone': n.steps_redone, 'particles': n.sim.model.count,
                   'bodies': len(n.sim.scene.bodies), 'bodies_spawned': len(n.spawner.spawned()),
-                  'integrator': n.sim.scene.time.integrator}
+                  'integrator': n.sim.scene.time.integrator,
+                  'materials': ', '.join(f'{k}: {name}' for k, name in enumerate(n.sim.material_names))}
         if n.unstable is not None:
             return 'simulation', 'error', f'stopped: the health check failed ({n.unstable.get("effect")})', values
         if n.paused:

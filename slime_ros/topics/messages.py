@@ -38,7 +38,8 @@ MAX_ITEMS = 1024  # longest points, colors, texture or embedded mesh data accept
 
 FLOAT, UINT = PointField.FLOAT32, PointField.UINT32
 # every field a slime_ros cloud may carry, in this order; a cloud leaves out the ones it has no value for
-FIELDS = (('x', FLOAT), ('y', FLOAT), ('z', FLOAT), ('speed', FLOAT), ('density', FLOAT), ('body', UINT))
+FIELDS = (('x', FLOAT), ('y', FLOAT), ('z', FLOAT), ('speed', FLOAT), ('density', FLOAT), ('body', UINT),
+          ('material', UINT))  # material: an index in the run's material names (/diagnostics' `materials`)
 KINDS = dict(FIELDS)
 NUMPY = {FLOAT: np.float32, UINT: np.uint32}
 TARGET = ('keyframe_target', 0)  # ns and id of the target marker: one at a time, each start replaces it (one
@@ -86,11 +87,11 @@ def cloud(columns, frame_id, t):
 
 
 def frame_to_cloud(frame, frame_id):
-    """The slime: x, y, z, speed, density (only where the scene has SPH) and body of every particle."""
+    """The slime: x, y, z, speed, density (only where the scene has SPH), body and material (an index in
+    frame.materials) of every particle, as far as the frame has them."""
     x, y, z = frame.positions.T
     columns = {'x': x, 'y': y, 'z': z, 'speed': frame.fields['speed'], 'body': frame.fields['body']}
-    if 'density' in frame.fields:
-        columns['density'] = frame.fields['density']
+    columns.update({key: frame.fields[key] for key in ('density', 'material') if key in frame.fields})
     return cloud(columns, frame_id, frame.time)
 
 

@@ -6,6 +6,7 @@ import numba
 import numpy as np
 import pytest
 
+from solver.metrics import below_surface
 from solver.scene import check_body, scene_from_dict
 from solver.schema import SceneError
 from solver.simulation import Simulation
@@ -121,30 +122,14 @@ def two(light=500.0, heavy=1500.0, alpha=0.5, jitter=(0.0, 0.0, 0.0), **kw):
     return scene(bodies, {'heavy': {'density': heavy}, 'light': {'density': light}}, alpha=alpha, **kw)
 
 
-def interface(x, lower, spacing):
-    """The lower body's surface: the median over the columns of a spacing of its highest particle."""
-    cells = np.floor(x[lower, :2] / spacing).astype(np.int64)
-    keys, where = np.unique(cells[:, 0] * 100003 + cells[:, 1], return_inverse=True)
-    tops = np.full(len(keys), -np.inf)
-    np.maximum.at(tops, where, x[lower, 2])
-    return float(np.median(tops))
-
-
-def test_the_interface_helper_finds_a_flat_top():
-    x = np.stack(np.meshgrid(np.arange(5) * D, np.arange(5) * D, np.arange(3) * D, indexing='ij'), -1).reshape(-1, 3)
-    assert interface(x, np.ones(len(x), bool), D) == pytest.approx(2 * D)
-
-
 @pytest.mark.parametrize('alpha', [0.1, 0.5, 0.9])
 @pytest.mark.parametrize('jitter', [(0.0, 0.0, 0.0), (0.004, -0.003, 0.002), (-0.005, 0.002, 0.006)])
 def test_a_light_slime_rests_on_a_heavy_one_with_at_most_2_percent_below_the_interface(alpha, jitter):
     sim = Simulation(two(alpha=alpha, jitter=jitter))
     for _ in range(500):  # 1 s: settled
         frame = sim.step()
-    x, body = frame.positions, frame.fields['body']
-    level = interface(x, body == 0, D)
-    below = np.mean(x[body == 1, 2] < level - 0.5 * D)
-    assert below <= 0.02
+    body = frame.fields['body']
+    assert below_surface(frame.positions, body == 0, body == 1, D) <= 0.02
     # settled but for the firm slime's own slow wobble (0.1-0.3 m/s at alpha 0.1 in one material too)
     assert frame.fields['speed'].max() < 0.5
 
@@ -216,12 +201,12 @@ def test_a_live_alpha_is_refused_in_a_scene_of_several_materials():
     sim.set_alpha(None)  # the scene's blend: nothing to change
 
 
-def test_each_particle_carries_its_materials_index_in_the_frame():
+def test_each_particle_carries_its_materials_index_among_the_runs_material_names_in_the_frame():
     sim = Simulation(two())
     frame = sim.step()
-    names = [m.name for m in sim.model.materials]
-    assert names == ['heavy', 'light']
-    assert np.array_equal(frame.fields['material'], frame.fields['body'])
+    assert [m.name for m in sim.model.materials] == ['heavy', 'light']
+    assert frame.materials == ('scene', 'heavy', 'light')  # the scene's own, then its materials in file order
+    assert np.array_equal(frame.fields['material'], frame.fields['body'] + 1)
 
 
 def test_a_body_of_another_material_spawned_makes_the_run_several_materials():
@@ -238,4 +223,5 @@ def test_a_body_of_another_material_spawned_makes_the_run_several_materials():
     for _ in range(50):
         frame = sim.step()
     assert frame.is_finite() and len(frame.positions) > count
-    assert (frame.fields['material'][frame.fields['body'] == 1] == 1).all()
+    assert frame.materials == ('scene', 'heavy', 'light')
+    assert np.array_equal(frame.fields['material'], np.where(frame.fields['body'] == 1, 2, 1))

@@ -1,5 +1,6 @@
 """Connected components against scipy's graph labelling of brute-force pairs."""
 import numpy as np
+import pytest
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components as scipy_components
 
@@ -25,3 +26,17 @@ def test_kinetic_energy_and_aspect_ratio():
     v = np.array([[1.0, 0, 0], [0, 2.0, 0]])
     assert kinetic_energy(m, v) == 0.5 * (2 * 1 + 1 * 4)
     assert aspect_ratio(np.array([[0, 0, 0], [4.0, 1, 2]])) == 2.0
+
+
+def test_below_surface_counts_the_upper_particles_under_the_lower_ones_top_in_their_column():
+    from solver.metrics import below_surface
+    d = 0.01
+    grid = np.stack(np.meshgrid(np.arange(4) * d, np.arange(4) * d, np.arange(3) * d, indexing='ij'), -1).reshape(-1, 3)
+    above = grid + [0, 0, 3 * d]  # a second block on top of the first: none under
+    x = np.concatenate([grid, above, [[0.0, 0.0, 0.5 * d], [0.0, 0.0, 1.6 * d], [0.1, 0.1, -1.0]]])
+    lower = np.arange(len(x)) < len(grid)
+    upper = ~lower
+    # of the 48 + 3 upper ones: one half a spacing deep in column (0, 0) (under), one 0.4 spacings under its
+    # top (not), one far below but in a column with no lower particle (not)
+    assert below_surface(x, lower, upper, d) == pytest.approx(1 / 51)
+    assert below_surface(x[:-3], lower[:-3], upper[:-3], d) == 0.0

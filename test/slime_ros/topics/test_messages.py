@@ -21,19 +21,20 @@ def frame(n=1000, nan=False):
     if nan:
         pos[7, 1] = np.nan
     fields = {'speed': rng.random(n).astype(np.float32), 'body': np.arange(n, dtype=np.int32) % 3,
-              'density': rng.random(n).astype(np.float32)}
+              'density': rng.random(n).astype(np.float32), 'material': (np.arange(n) % 7 == 0).astype(np.uint32)}
     return Frame(12, 0.024, pos, np.zeros_like(pos), fields)
 
 
 def test_cloud_round_trip_keeps_every_value_and_the_stamp():
     f = frame()
     msg = messages.frame_to_cloud(f, 'world')
-    assert (msg.height, msg.width, msg.point_step, msg.row_step) == (1, 1000, 24, 24000)
+    assert (msg.height, msg.width, msg.point_step, msg.row_step) == (1, 1000, 28, 28000)
     assert msg.is_dense and not msg.is_bigendian and msg.header.frame_id == 'world'
     assert (msg.header.stamp.sec, msg.header.stamp.nanosec) == (0, 24_000_000)
     back = messages.cloud_to_array(msg)
     assert np.array_equal(np.stack([back['x'], back['y'], back['z']], 1), f.positions)
     assert np.array_equal(back['speed'], f.fields['speed']) and np.array_equal(back['body'], f.fields['body'])
+    assert np.array_equal(back['material'], f.fields['material'])
 
 
 def test_is_dense_only_when_every_value_is_finite_and_a_scene_without_sph_has_no_density_field():
@@ -41,9 +42,10 @@ def test_is_dense_only_when_every_value_is_finite_and_a_scene_without_sph_has_no
     f = frame()
     del f.fields['density']
     msg = messages.frame_to_cloud(f, 'w')
-    assert [m.name for m in msg.fields] == ['x', 'y', 'z', 'speed', 'body'] and msg.point_step == 20 and msg.is_dense
+    names = ['x', 'y', 'z', 'speed', 'body', 'material']
+    assert [m.name for m in msg.fields] == names and msg.point_step == 24 and msg.is_dense
     back = messages.cloud_to_array(msg)
-    assert back.dtype.names == ('x', 'y', 'z', 'speed', 'body') and np.array_equal(back['body'], f.fields['body'])
+    assert back.dtype.names == tuple(names) and np.array_equal(back['body'], f.fields['body'])
 
 
 def test_keyframe_particles_carry_position_and_body_only():

@@ -1,0 +1,36 @@
+# Two materials (docs/materials.md): a fluid poured onto an elastic block. The fluid (no shape matching: SPH
+# alone) comes as six blobs spawned 0.1 s apart above the block; it splashes on the block and runs off its
+# sides, the block (alpha 0: shape matching alone within it, and its rest shape as the reference) is pressed
+# down and springs back. Pairs across the two materials take the SPH pressure at full weight, so the block
+# feels the fluid although its own alpha leaves SPH out of its inside.
+name: fluid poured onto an elastic block
+spacing: 0.01
+quality: default
+density: 1000.0
+alpha: 0.5
+materials:
+  fluid:
+    shape_matching: false
+    sph: {viscosity_rate: 20.0}
+  elastic:
+    alpha: 0.0
+    density: 1100.0
+bodies:
+  - {shape: box, center: [0.0, 0.0, 0.06], size: [0.12, 0.12, 0.12], material: elastic}
+time:
+  dt: 0.0166667
+  steps: 90  # 1.5 s
+effects:
+  gravity: {}
+  sph: {sound_speed: 3.0, viscosity_rate: 52.6803}
+  shape_matching: {reference: rest}
+  boundary:
+    box: {min: [-0.25, -0.25, 0.0], max: [0.25, 0.25, 0.6]}
+    friction: 0.3
+spawns:
+  - {time: 0.0, body: {shape: box, center: [0.0, 0.0, 0.3], size: [0.06, 0.06, 0.06], material: fluid}}
+  - {time: 0.1, body: {shape: box, center: [0.0, 0.0, 0.3], size: [0.06, 0.06, 0.06], material: fluid}}
+  - {time: 0.2, body: {shape: box, center: [0.0, 0.0, 0.3], size: [0.06, 0.06, 0.06], material: fluid}}
+  - {time: 0.3, body: {shape: box, center: [0.0, 0.0, 0.3], size: [0.06, 0.06, 0.06], material: fluid}}
+  - {time: 0.4, body: {shape: box, center: [0.0, 0.0, 0.3], size: [0.06, 0.06, 0.06], material: fluid}}
+  - {time: 0.5, body: {shape: box, center: [0.0, 0.0, 0.3], size: [0.06, 0.06, 0.06], material: fluid}}
