@@ -87,11 +87,11 @@ def body_counts(scene):
 
 def core_parts(sweeps_trial):
     """The Model, the State, the step's velocity change and the health flags (simulation.py, state.py)."""
-    parts = [Part('model (rest shape, mass, body, id)', 12 + 4 + 4 + 8),
+    parts = [Part('model (rest shape, mass, body, id, material)', 12 + 4 + 4 + 8 + 4),
              Part('positions', 12, kept=True, rolled_back=True), Part('velocities', 12, kept=True, rolled_back=True),
-             Part('state ids, mass, body', 8 + 4 + 4, kept=True),
+             Part('state ids, mass, body, material', 8 + 4 + 4 + 4, kept=True),
              Part('velocity change', 12), Part('health flags', 1),
-             Part('frames (the last and the one being built: positions, velocities, speed, body)', 2 * 48)]
+             Part('frames (the last and the one being built: positions, velocities, speed, body, material)', 2 * 52)]
     if sweeps_trial:
         parts.append(Part('sweeps trial velocity', 24))
     return parts

@@ -1,5 +1,5 @@
 # Two materials (docs/materials.md): a firm ball of slime dropped onto a runny puddle. The ball keeps its
-# round shape (alpha 0.05, its own quick response) and sinks into the puddle, which flows away from it and
+# round shape (alpha 0.05) and sinks into the puddle, which flows away from it and
 # back (alpha 0.95, a low viscosity); the two never merge (no shape-matching cluster spans two materials)
 # and their pressure keeps them apart.
 name: firm ball onto a runny puddle
@@ -11,7 +11,6 @@ materials:
   firm:
     density: 1200.0
     alpha: 0.05
-    shape_matching: {response_time: 0.01}
   runny:
     density: 1000.0
     alpha: 0.95
@@ -21,6 +20,8 @@ bodies:
   - {shape: sphere, center: [0.0, 0.0, 0.2], radius: 0.06, material: firm}
 time:
   dt: 0.0166667
+  # a fluid at full weight (alpha near 1, or no shape matching) needs the sound limit at 1/60 s steps
+  adaptive: {cfl: 1.0, force: null, sound: 0.4}
   steps: 60  # 1 s
 effects:
   gravity: {}

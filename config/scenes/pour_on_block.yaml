@@ -19,6 +19,8 @@ bodies:
   - {shape: box, center: [0.0, 0.0, 0.06], size: [0.12, 0.12, 0.12], material: elastic}
 time:
   dt: 0.0166667
+  # a fluid at full weight (alpha near 1, or no shape matching) needs the sound limit at 1/60 s steps
+  adaptive: {cfl: 1.0, force: null, sound: 0.4}
   steps: 90  # 1.5 s
 effects:
   gravity: {}

@@ -283,10 +283,11 @@ TURNED = [0.7071068, 0.0, 0.7071068, 0.0]  # a plate standing across the x axis
 ROOM = {'box': {'min': [-0.3, -0.3, 0.0], 'max': [0.3, 0.3, 0.3]}, 'friction': 0.3}
 
 
-def collider_run(shapes, steps, depth):
-    """Step a ball with these colliders; the largest speed and the deepest particle left inside, each step."""
+def collider_run(shapes, steps, depth, bodies=BALL, **top):
+    """Step a ball (or `bodies`) with these colliders; the largest speed and the deepest particle left inside,
+    each step."""
     effects = {**SLIME, 'boundary': ROOM, 'colliders': {'shapes': shapes}}
-    sim = Simulation(scene(BALL, effects, alpha=0.2, dt=STEP60['dt'], time=STEP60))
+    sim = Simulation(scene(bodies, effects, alpha=0.2, dt=STEP60['dt'], time=STEP60, **top))
     top = worst = 0.0
     for _ in range(steps):
         frame = sim.step()
@@ -336,3 +337,49 @@ def test_13_a_paddle_spinning_at_20_rad_per_s_inside_the_body():
                                        'path': path}], 60, lambda x, r: box_depth(x, r, halves))
     assert worst < 0.1 * SPACING and top < 6.0
     assert abs(frame.reports['colliders'][0].angular[2] - 20.0) < 1e-6
+
+
+TWO = {'firm': {'density': 1200.0, 'alpha': 0.05},
+       'runny': {'density': 800.0, 'alpha': 0.95, 'sph': {'viscosity_rate': 5.0}},
+       'light': {'density': 500.0, 'alpha': 0.4}, 'heavy': {'density': 1500.0, 'alpha': 0.6},
+       'fluid': {'shape_matching': False}, 'solid': {'alpha': 0.0}}
+
+
+def test_14_two_materials_in_one_pinch_between_two_plates():
+    """A firm ball and a runny one side by side, squeezed to a fifth of their height: each stays finite,
+    inside the gap and out of the plates."""
+    halves = (0.15, 0.15, 0.01)
+    plates = [{'name': name, 'shape': 'box', 'size': [0.3, 0.3, 0.02], 'path': [
+        {'time': 0.0, 'position': [0.0, 0.0, z0]}, {'time': 0.5, 'position': [0.0, 0.0, z1]}]}
+        for name, z0, z1 in (('top', 0.11, 0.06), ('bottom', -0.01, 0.04))]
+    balls = [{'shape': 'sphere', 'center': [cx, 0, 0.05], 'radius': 0.038, 'material': m}  # as much as the ball
+             for cx, m in ((-0.04, 'firm'), (0.04, 'runny'))]  # of test_13's pinch
+
+    top, worst, frame = collider_run(plates, 45, lambda x, r: box_depth(x, r, halves), balls, materials=TWO)
+    assert worst < 0.1 * SPACING and top < 6.0
+    between = np.abs(frame.positions[:, 0]) < 0.15
+    assert (np.abs(frame.positions[between, 2] - 0.05) <= 0.01 + 1e-6).all()
+    assert set(np.unique(frame.fields['material'])) == {1, 2}  # firm and runny, the scene's own unused
+
+
+@pytest.mark.parametrize('upper, lower', [('heavy', 'light'), ('firm', 'runny'), ('fluid', 'solid')])
+def test_14_a_heavier_or_firmer_body_dropped_on_another_material_stays_finite_and_comes_to_rest(upper, lower,
+                                                                                              integrator, request):
+    """A heavy slab dropped onto a light one (the unstable order), a firm one onto a runny one, a fluid onto
+    an elastic one (alpha 0: SPH only across the two): three seconds at the default scene's steps, with the
+    sound limit that a fluid at full weight needs at them (in one material too: without it a pure fluid or
+    the runny slime alone passes 6 m/s under sweeps)."""
+    if integrator == 'fast' and lower in ('runny', 'solid'):  # a known limit, kept visible
+        request.applymarker(pytest.mark.xfail(strict=True, reason='the fast preset has no sound limit: a fluid at '
+                                              'full weight in one material too (two slabs of it) reaches 7.4 m/s, '
+                                              'the runny slime 3.2 m/s (docs/stability.md, known limit)'))
+    slabs = [{'shape': 'box', 'center': [0, 0, 0.03], 'size': [0.2, 0.2, 0.06], 'material': lower},
+             {'shape': 'box', 'center': [0, 0, 0.15], 'size': [0.2, 0.2, 0.06], 'material': upper}]
+    steps = {**STEP60, 'adaptive': {**STEP60['adaptive'], 'sound': 0.4}}
+    sim = Simulation(scene(slabs, SLIME, alpha=0.3, dt=STEP60['dt'], time=steps, materials=TWO))
+    top = run(sim, 150)
+    late = run(sim, 30)
+    frame = sim.frame()
+    assert frame.is_finite() and inside(frame.positions)
+    assert top < 2.0  # a drop of 6 cm reaches 1.1 m/s
+    assert late < 0.5

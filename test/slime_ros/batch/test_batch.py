@@ -210,3 +210,22 @@ def test_a_real_scheduler_with_a_killed_worker_still_finishes_every_job_once(tmp
         summary, _ = direct(job)
         assert by_id[job.id]['status'] == 'ok'
         assert float(by_id[job.id]['final_kinetic_energy']) == pytest.approx(summary['final_kinetic_energy'], rel=1e-12)
+
+
+def test_axes_over_a_materials_keys_and_a_bodys_material(tmp_path):
+    layers = os.path.join(ROOT, 'config/scenes/layers.yaml')
+    grid = {'materials.light.density': [400.0, 700.0], 'bodies[1].material': ['light', 'heavy']}
+    jobs, options = load_spec(spec(tmp_path, base=layers, grid=grid, steps=3))
+    assert len(jobs) == 4
+    kinds = {}
+    for job in jobs:
+        sim = Simulation(scene_from_dict(job.data, source=job.source, base_dir=job.base_dir))
+        kinds[(job.settings['materials.light.density'], job.settings['bodies[1].material'])] = \
+            sorted(m.density for m in sim.model.materials)
+    assert kinds == {(400.0, 'light'): [400.0, 1500.0], (700.0, 'light'): [700.0, 1500.0],
+                     (400.0, 'heavy'): [1500.0], (700.0, 'heavy'): [1500.0]}  # both heavy: one material
+    assert run_job(jobs[0], str(tmp_path), options)['status'] == 'ok'
+    with pytest.raises(SpecError, match=r'materials.light.densty: unknown key; valid keys here: density'):
+        load_spec(spec(tmp_path, name='bad.yaml', base=layers, grid={'materials.light.densty': [1.0]}))
+    with pytest.raises(SpecError, match=r"bodies\[1\].material: 'gold' is not a material of this scene"):
+        load_spec(spec(tmp_path, name='bad2.yaml', base=layers, grid={'bodies[1].material': ['gold']}))

@@ -175,3 +175,18 @@ def test_rollback_redoes_failing_steps_with_more_substeps_and_the_summary_says_s
     assert runner.main([write_scene(tmp_path, stiff), '--out', str(tmp_path / 'b'), '--no-progress']) == 0
     summary = json.loads((tmp_path / 'b' / 'summary.json').read_text())
     assert summary['unstable'] is None and summary['steps_redone'] > 0 and summary['substeps']['max'] >= 2
+
+
+def test_a_run_of_two_materials_draws_its_points_by_material_in_rerun(tmp_path):
+    """The fluid poured onto the elastic block (its fluid spawned): rerun's slime/materials gives the block's
+    points the label of `elastic` and the poured ones `fluid`, from the first step the fluid is in."""
+    from simhelpers import rrd_rows
+    out = tmp_path / 'o'
+    assert runner.main(['config/scenes/pour_on_block.yaml', '--out', str(out), '--steps', '8', '--no-progress',
+                        '--rrd', str(tmp_path / 'run.rrd')]) == 0
+    rows = rrd_rows(tmp_path / 'run.rrd')['/slime/materials']
+    context = [b for b in rows if any('AnnotationContext' in n for n in b.schema.names)]
+    assert len(context) == 1 and all(name in str(context[0]) for name in ('scene', 'fluid', 'elastic'))
+    ids = [set(v) for b in rows if 'Points3D:class_ids' in b.schema.names
+           for v in b.column('Points3D:class_ids').to_pylist() if v]
+    assert len(ids) == 8 and ids[-1] == {1, 2}  # names: scene 0, fluid 1, elastic 2

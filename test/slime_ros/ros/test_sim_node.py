@@ -28,7 +28,7 @@ def test_publishes_clouds_with_the_declared_layout_stamps_dt_apart_and_clock(ros
     sim_node()
     assert spin_until(ros, lambda: len(clouds.items) >= 20 and clock.items)
     msg = clouds.items[-1]
-    assert [f.name for f in msg.fields] == ['x', 'y', 'z', 'speed', 'density', 'body']
+    assert [f.name for f in msg.fields] == ['x', 'y', 'z', 'speed', 'density', 'body', 'material']
     assert msg.height == 1 and msg.width == 257 and msg.is_dense and msg.header.frame_id == 'world'
     points = messages.cloud_to_array(msg)
     assert points['z'].min() >= 0.0 and math.isfinite(float(points['density'].mean()))
@@ -474,3 +474,30 @@ def test_demanding_keyframes_from_another_node_are_reached_late_and_never_stop_i
     assert not statuses(status, 'unstable') and node.poll() is None
     node.send_signal(signal.SIGINT)
     assert node.wait(timeout=30) == 0
+
+
+def test_a_scene_of_two_materials_publishes_each_particles_material_and_names_them(sim_node, tmp_path):
+    """The light slime on the heavy one (config/scenes/layers.yaml) on the node: every cloud's material field
+    gives each body's material, /diagnostics names the values, and the log converts to rerun's points by
+    material, each class named."""
+    from slime_ros.logs import mcap_log
+    from simhelpers import rrd_rows
+    bag = tmp_path / 'node.mcap'
+    with open('config/scenes/layers.yaml', encoding='utf-8') as f:
+        text = f.read()
+    proc = sim_node('max_steps:=12', f'record_mcap:={bag}', rtf='0.0', text=text)
+    assert proc.wait(timeout=120) == 0, proc.stderr.read()
+    clouds = [value for what, _, value in mcap_log.drawn(str(bag)) if what == 'cloud']
+    named = [value for what, _, value in mcap_log.drawn(str(bag)) if what == 'materials']
+    assert len(clouds) == 12 and named[0] == ['scene', 'heavy', 'light']
+    xyz, _, material = clouds[-1]
+    assert sorted(np.unique(material).tolist()) == [1, 2]
+    assert xyz[material == 2, 2].mean() > xyz[material == 1, 2].mean()  # the light one on top
+    out = tmp_path / 'converted.rrd'
+    assert mcap_log.to_rerun(str(bag), str(out)) == 12
+    rows = rrd_rows(out)
+    ids = {v for b in rows['/slime/materials'] if 'Points3D:class_ids' in b.schema.names
+           for row in b.column('Points3D:class_ids').to_pylist() if row for v in row}
+    assert ids == {1, 2}
+    labels = [b for b in rows['/slime/materials'] if any('AnnotationContext' in n for n in b.schema.names)]
+    assert labels and 'light' in str(labels[0])
