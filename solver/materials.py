@@ -31,6 +31,10 @@ MATERIAL = Section("a material a body may name (bodies[].material), beside the s
     'shape_matching': Field('false or mapping', 'false: its bodies leave shape matching out (a fluid); or a '
                             'mapping of its own response_time and damping_time (the rest: '
                             "effects.shape_matching's)", None, nullable=True),
+    'merges_with': Field('list of names', 'the materials (or scene, the scene\'s own) whose bodies its bodies merge '
+                         'with, shape-matching clusters spanning the two (each particle pulled by its own '
+                         'material\'s keys); either side naming the other is enough; by default bodies of two '
+                         'materials never merge', []),
 })
 
 
@@ -43,20 +47,26 @@ class Material:
     alpha: object
     effects: dict
     weights: dict
+    merges_with: tuple = ()
 
     def same(self, other):
         """The same material in all but its name."""
-        return (self.density, self.alpha, self.effects) == (other.density, other.alpha, other.effects)
+        return (self.density, self.alpha, self.effects, self.merges_with) == \
+            (other.density, other.alpha, other.effects, other.merges_with)
+
+    def merges(self, other):
+        """Clusters may span a body of this material and one of `other`."""
+        return self.same(other) or other.name in self.merges_with or self.name in other.merges_with
 
 
 def _blended(effects):
     return {name: block for name, block in effects.items() if name in PER_MATERIAL}
 
 
-def _make(name, density, alpha, effects, source, where):
+def _make(name, density, alpha, effects, source, where, merges_with=()):
     classes = effect_registry.classes(effects, source)
     blend.check_scene(alpha, classes, f'{source}: {where}')
-    return Material(name, density, alpha, effects, blend.weights(alpha, classes))
+    return Material(name, density, alpha, effects, blend.weights(alpha, classes), tuple(merges_with))
 
 
 def of_scene(density, alpha, effects, source):
@@ -93,7 +103,8 @@ def check(block, name, scene_material, scene_effects, source, where):
     """A material block (a mapping) checked and resolved against the scene's own material."""
     if not isinstance(block, dict):
         raise SceneError(f'{source}: {where}: expected a mapping of {", ".join(MATERIAL.keys)}, got {block!r}')
-    plain = check_section({k: v for k, v in block.items() if k not in PER_MATERIAL}, MATERIAL, source, where)
+    plain = check_section({k: v for k, v in block.items() if k not in PER_MATERIAL and k != 'merges_with'}, MATERIAL,
+                          source, where)
     effects = {}
     for effect in scene_effects:
         if effect not in PER_MATERIAL:
@@ -106,7 +117,10 @@ def check(block, name, scene_material, scene_effects, source, where):
             _effect_block(effect, block[effect], scene_effects, source, f'{where}.{effect}')
     alpha = plain.alpha if plain.alpha is not None or len(effects) < 2 else scene_material.alpha
     density = scene_material.density if plain.density is None else plain.density
-    return _make(name, density, alpha, effects, source, where)
+    merges = block.get('merges_with', [])
+    if not isinstance(merges, list) or not all(isinstance(m, str) for m in merges):
+        raise SceneError(f'{source}: {where}.merges_with: expected a list of material names, got {merges!r}')
+    return _make(name, density, alpha, effects, source, where, merges)
 
 
 def check_all(data, scene_material, scene_effects, source):
@@ -121,6 +135,8 @@ def check_all(data, scene_material, scene_effects, source):
             raise SceneError(f'{source}: materials: {name!r} cannot name a material (a non-empty string, not '
                              f'{SCENE!r}: the scene\'s own)')
         out[name] = check(block, name, scene_material, scene_effects, source, f'materials.{name}')
+    for name, m in out.items():
+        _check_merges(m, out, source, f'materials.{name}')
     return out
 
 
@@ -131,7 +147,16 @@ def of_body(value, named, scene_material, scene_effects, source, where):
             choices = ', '.join(named) if named else 'none: add a materials mapping'
             raise SceneError(f'{source}: {where}: {value!r} is not a material of this scene; its materials: {choices}')
         return named[value]
-    return check(value, where, scene_material, scene_effects, source, where)
+    inline = check(value, where, scene_material, scene_effects, source, where)
+    _check_merges(inline, named, source, where)
+    return inline
+
+
+def _check_merges(material, named, source, where):
+    for other in material.merges_with:
+        if other not in named and other != SCENE:
+            raise SceneError(f'{source}: {where}.merges_with: {other!r} is not a material of this scene; its materials: '
+                             f"{', '.join([SCENE, *named])}")
 
 
 def of_bodies(scene, bodies):

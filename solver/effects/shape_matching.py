@@ -116,9 +116,10 @@ def _drop_torn_members(x, table, counts, tear_radius):
 
 
 @njit(cache=True, parallel=True)
-def _keep_own_material(material, joined, table, counts):
-    """Several materials: keep in each cluster only the members of its owner's material, and no cluster for a
-    particle whose material leaves shape matching out (count 0: the kernels below pass it by)."""
+def _keep_own_material(material, joined, merges, table, counts):
+    """Several materials: keep in each cluster only the members of its owner's material (or of one it merges
+    with: merges[a, b]), and no cluster for a particle whose material leaves shape matching out (count 0: the
+    kernels below pass it by)."""
     for j in prange(counts.shape[0]):
         mj = material[j]
         if not joined[mj]:
@@ -127,7 +128,7 @@ def _keep_own_material(material, joined, table, counts):
         kept = 0
         for kk in range(counts[j]):
             i = table[j, kk]
-            if material[i] == mj:
+            if merges[mj, material[i]]:
                 table[j, kept] = i
                 kept += 1
         counts[j] = kept
@@ -630,7 +631,8 @@ class Effect(EffectBase):
         if self._clusters_stale or (moving and substep.index == 0 and self._refresh_due(state)):
             self.clusters.build(ref)
             if self.phases is not None:
-                _keep_own_material(state.material, self.phases.joined, self.clusters.table, self.clusters.counts)
+                t = self.phases
+                _keep_own_material(state.material, t.joined, t.merges, self.clusters.table, self.clusters.counts)
             self._clusters_stale = False
         return ref
 

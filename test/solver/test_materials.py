@@ -164,6 +164,19 @@ def apart(left, right, effects=SLIME, alpha=0.5, **materials):
     return scene(bodies, materials or None, effects={**effects, 'boundary': walls}, alpha=alpha)
 
 
+def test_bodies_of_two_materials_merge_when_one_names_the_other_in_merges_with():
+    spans = {}
+    for merges in ([], ['b']):
+        sim = Simulation(scene(named('a', 'b'), {'a': {'alpha': 0.3, 'merges_with': merges}, 'b': {'alpha': 0.6}}))
+        sim.step()
+        c, body = sim.effects['shape_matching'].clusters, sim.state.body
+        spans[tuple(merges)] = sum(int((body[c.table[j, :c.counts[j]]] != body[j]).sum()) for j in range(len(body)))
+    assert spans[()] == 0 and spans[('b',)] > 100  # the slabs, 1.5 spacings apart, share their facing layers
+    with pytest.raises(SceneError, match=r"materials.a.merges_with: 'c' is not a material of this scene; its "
+                                         r'materials: scene, a, b'):
+        scene(named('a', 'b'), {'a': {'merges_with': ['c']}, 'b': {}})
+
+
 def test_a_fluid_body_and_an_elastic_one_each_move_as_in_a_scene_of_their_own():
     """A material without shape matching is SPH alone (weight 1), one without sph shape matching alone: each
     body of the two-material scene against the same body alone in a one-material scene of that effect."""

@@ -248,16 +248,18 @@ def test_blend_kernels_match_equation_4_for_every_particle_and_for_one_bodys(rng
     assert np.allclose(out, want, rtol=0, atol=1e-12) and np.array_equal(np.delete(out, slots, 0), np.delete(a, slots, 0))
 
 
-def test_clusters_are_kept_within_their_owners_material_as_numpy_filters_them(rng):
+def test_clusters_are_kept_within_their_owners_material_or_one_it_merges_with_as_numpy_filters_them(rng):
     x = (rng.random((300, 3)) * 0.1).astype(np.float32)
     grid = NeighborGrid(300, 0.03).build(x)
     table, counts = grid.table.copy(), grid.counts.copy()
     material = rng.integers(0, 3, size=300).astype(np.int32)
     joined = np.array([True, False, True])
-    sm._keep_own_material(material, joined, table, counts)
+    merges = np.eye(3, dtype=bool)
+    merges[0, 2] = merges[2, 0] = True  # 0 and 2 merge, 1 with neither
+    sm._keep_own_material(material, joined, merges, table, counts)
     for j in range(300):
         before = grid.neighbors_of(j)
-        keep = before[material[before] == material[j]] if joined[material[j]] else before[:0]
+        keep = before[merges[material[j], material[before]]] if joined[material[j]] else before[:0]
         assert table[j, :counts[j]].tolist() == keep.tolist()
 
 

@@ -1,0 +1,112 @@
+"""What several materials cost in time: each example scene of two materials (config/scenes/ball_on_puddle,
+layers, pour_on_block) against the same scene in one material (every body's `material` key dropped: the
+same particles, the scene's own material), and the default scene (one material) against the code before
+materials (a git worktree of --old), in turns in one run, each in its own process on one thread (quiet
+machine: nothing else timing).
+
+    .venv/bin/python bench/bench_materials.py [--old 556c1ef] [--rounds 5] [--csv PATH]
+
+Prints ms per step and per substep (median over the rounds of each run's median; time.adaptive may take
+other substeps in one material) and the ratio of the two-material run to the one-material one, writes
+bench/results/materials.csv, and checks that the default scene's frames are the old code's, bit for bit
+(SHA-1 of the positions of every step)."""
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(HERE)
+sys.path.insert(0, HERE)
+
+import table  # noqa: E402
+
+SCENES = ('ball_on_puddle', 'layers', 'pour_on_block')
+
+# one run: a scene as shipped, or ('one') with no body naming a material; every step timed, substeps counted
+RUN = r'''
+import hashlib, json, os, sys, time
+import numba, yaml
+numba.set_num_threads(1)
+from solver.scene import scene_from_dict
+from solver.simulation import Simulation
+path, mode = sys.argv[1], sys.argv[2]
+with open(path, encoding='utf-8') as f:
+    data = yaml.safe_load(f)
+if mode == 'one':
+    data.pop('materials', None)
+    for body in data['bodies'] + [s['body'] for s in data.get('spawns', []) if 'body' in s]:
+        body.pop('material', None)
+sim = Simulation(scene_from_dict(data, source=path, base_dir=os.path.dirname(os.path.abspath(path))))
+sim.warm_up()
+digest, times, substeps = hashlib.sha1(), [], []
+for _ in range(data['time'].get('steps', 60)):
+    start = time.perf_counter()
+    frame = sim.step()
+    times.append(time.perf_counter() - start)
+    substeps.append(frame.substeps)
+    digest.update(sim.state.in_step0_order(sim.state.x).tobytes())
+print(json.dumps({'times': times[1:], 'substeps': substeps[1:], 'sha1': digest.hexdigest()[:12],
+                  'particles': sim.state.count}))
+'''
+
+
+def one(tree, scene, mode):
+    out = subprocess.run([sys.executable, '-c', RUN, f'config/scenes/{scene}.yaml', mode], cwd=tree,
+                         capture_output=True, text=True, env={**os.environ, 'PYTHONPATH': tree})
+    if out.returncode:
+        raise SystemExit(f'the run of {scene} ({mode}) in {tree} failed:\n{out.stderr}')
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def summary(results):
+    """Median over the rounds of each run's median step (ms), and of its ms per substep."""
+    step = statistics.median(statistics.median(r['times']) for r in results) * 1e3
+    per = statistics.median(statistics.median(t / s for t, s in zip(r['times'], r['substeps'])) for r in results)
+    return step, per * 1e3, statistics.mean(results[0]['substeps'])
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument('--old', default='556c1ef', help='the commit before materials')
+    p.add_argument('--rounds', type=int, default=5)
+    p.add_argument('--csv', default=os.path.join(HERE, 'results', 'materials.csv'),
+                   help='where the table goes (e.g. results/materials_busy.csv beside `yes > /dev/null`)')
+    args = p.parse_args(argv)
+    with tempfile.TemporaryDirectory() as tmp:
+        old = os.path.join(tmp, 'old')
+        subprocess.run(['git', 'worktree', 'add', '--detach', old, args.old], cwd=ROOT, check=True,
+                       capture_output=True)
+        try:
+            cases = [('default, old code', old, 'default', 'as is'), ('default', ROOT, 'default', 'as is')]
+            cases += [(f'{s}, {m}', ROOT, s, mode) for s in SCENES for m, mode in (('two', 'as is'), ('one', 'one'))]
+            for _, tree, scene, mode in cases:  # compile each tree's numba cache before anything is timed
+                one(tree, scene, mode)
+            runs = {name: [] for name, *_ in cases}
+            for _ in range(args.rounds):
+                for name, tree, scene, mode in cases:
+                    runs[name].append(one(tree, scene, mode))
+        finally:
+            subprocess.run(['git', 'worktree', 'remove', '--force', old], cwd=ROOT, check=True)
+    rows = []
+    for name, results in runs.items():
+        step, per, substeps = summary(results)
+        pair = name.replace(', two', ', one') if name.endswith(', two') else \
+            'default, old code' if name == 'default' else None
+        row = {'run': name, 'particles': results[0]['particles'], 'ms per step': step, 'substeps': substeps,
+               'ms per substep': per}
+        if pair is not None:
+            base_step, base_per, _ = summary(runs[pair])
+            row.update({'step ratio': step / base_step, 'substep ratio': per / base_per})
+        rows.append({**row, 'sha1 of frames': results[0]['sha1'], 'rounds': len(results)})
+    table.write(rows, args.csv)
+    same = rows[0]['sha1 of frames'] == rows[1]['sha1 of frames']
+    print(f"the default scene's frames {'are' if same else 'are NOT'} the old code's, bit for bit")
+    return 0 if same else 1
+
+
+if __name__ == '__main__':
+    sys.exit(main())
