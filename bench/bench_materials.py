@@ -98,6 +98,7 @@ def main(argv=None):
             'default, old code' if name == 'default' else None
         row = {'run': name, 'particles': results[0]['particles'], 'ms per step': step, 'substeps': substeps,
                'ms per substep': per}
+        row.update({'step ratio': '', 'substep ratio': ''})  # the one-material runs: the base of a ratio
         if pair is not None:
             base_step, base_per, _ = summary(runs[pair])
             row.update({'step ratio': step / base_step, 'substep ratio': per / base_per})

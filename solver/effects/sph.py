@@ -119,27 +119,25 @@ def _eval_forces(x, v, table, counts, mass, rho, p_term, support, dt, eps, weigh
 
 
 @njit(cache=True, parallel=True, fastmath=ROW_SUMS)
-def _eval_phase_density_pressure(x, table, counts, mass, material, joined, rho0, c2, support, rho, p, p_term):
-    """Several materials: rho_i = m_i delta_i over the particles in sph (joined[material]), p_i against its own
-    material's rho0 and c^2, and p_i / delta_i^2; a particle not in sph gets its rest density and no pressure."""
+def _eval_phase_density_pressure(x, table, counts, mass, material, inside, rho0, c2, support, rho, p, p_term):
+    """Several materials: rho_i = m_i delta_i over the particles in sph (inside[material]: 1, else 0), p_i
+    against its own material's rho0 and c^2, and p_i / delta_i^2; a particle not in sph gets its rest density
+    and no pressure. Branch-free over the row (a branch per pair cost the pair passes 1.5x)."""
     inv_h = 1.0 / support
     norm = SIGMA * inv_h * inv_h * inv_h
     for i in prange(x.shape[0]):
         mi = material[i]
-        if not joined[mi]:
-            rho[i] = rho0[mi]
-            p[i] = 0.0
-            p_term[i] = 0.0
+        if inside[mi] == 0.0:
+            rho[i], p[i], p_term[i] = rho0[mi], 0.0, 0.0
             continue
         acc = 0.0
         xi0, xi1, xi2 = x[i, 0], x[i, 1], x[i, 2]
         for jj in range(counts[i]):
             j = table[i, jj]
-            if joined[material[j]]:
-                d0 = xi0 - x[j, 0]
-                d1 = xi1 - x[j, 1]
-                d2 = xi2 - x[j, 2]
-                acc += cubic(np.sqrt(d0 * d0 + d1 * d1 + d2 * d2) * inv_h)[0]
+            d0 = xi0 - x[j, 0]
+            d1 = xi1 - x[j, 1]
+            d2 = xi2 - x[j, 2]
+            acc += inside[material[j]] * cubic(np.sqrt(d0 * d0 + d1 * d1 + d2 * d2) * inv_h)[0]
         delta = acc * norm
         density = mass[i] * delta
         pressure = max(0.0, c2[mi] * (density - rho0[mi]))
@@ -149,36 +147,35 @@ def _eval_phase_density_pressure(x, table, counts, mass, material, joined, rho0,
 
 
 @njit(cache=True, parallel=True, fastmath=ROW_SUMS)
-def _eval_phase_forces(x, v, table, counts, mass, material, joined, rho, p_term, weight, eps, support, dt, dv):
-    """Several materials: dv_i += h (-(1/m_i) sum_j w_ij (P_i + P_j) grad W) + sum_j w_ij (eps_i + eps_j)
-    m_j / (rho_i + rho_j) W (v_j - v_i), with P = p / delta^2, over the pairs in sph; w_ij is the material's
-    weight within a material, 1 between two."""
+def _eval_phase_forces(x, v, table, counts, mass, material, inside, rho, p_term, pair_weight, pair_share, support, dt,
+                       dv):
+    """Several materials: dv_i += h (-(1/m_i) sum_j w_ij (P_i + P_j) grad W) + sum_j e_ij m_j / (rho_i + rho_j)
+    W (v_j - v_i), with P = p / delta^2 and, by the two materials, w_ij = pair_weight and e_ij = pair_share
+    (pair_tables: 0 where either is out of sph), branch-free over the row."""
     inv_h = 1.0 / support
     norm = SIGMA * inv_h * inv_h * inv_h
     tiny = 1e-9 * support
     for i in prange(x.shape[0]):
         mi = material[i]
-        if not joined[mi]:
+        if inside[mi] == 0.0:
             continue
+        weights, shares = pair_weight[mi], pair_share[mi]
         a0 = a1 = a2 = s0 = s1 = s2 = 0.0  # the pressure and viscosity sums
-        pi_term, rho_i, wi, ei = p_term[i], rho[i], weight[mi], eps[mi]
+        pi_term, rho_i = p_term[i], rho[i]
         xi0, xi1, xi2, vi0, vi1, vi2 = x[i, 0], x[i, 1], x[i, 2], v[i, 0], v[i, 1], v[i, 2]
         for jj in range(counts[i]):
             j = table[i, jj]
             mj = material[j]
-            if not joined[mj]:
-                continue
             d0 = xi0 - x[j, 0]
             d1 = xi1 - x[j, 1]
             d2 = xi2 - x[j, 2]
             r = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
             shape, slope = cubic(r * inv_h)
-            wij = wi if mj == mi else 1.0
-            f = -wij * (pi_term + p_term[j]) * slope / max(r, tiny)
+            f = -weights[mj] * (pi_term + p_term[j]) * slope / max(r, tiny)
             a0 += f * d0
             a1 += f * d1
             a2 += f * d2
-            s = wij * (ei + eps[mj]) * mass[j] / (rho_i + rho[j]) * shape
+            s = shares[mj] * mass[j] / (rho_i + rho[j]) * shape
             s0 += s * (v[j, 0] - vi0)
             s1 += s * (v[j, 1] - vi1)
             s2 += s * (v[j, 2] - vi2)
@@ -186,6 +183,21 @@ def _eval_phase_forces(x, v, table, counts, mass, material, joined, rho, p_term,
         dv[i, 0] += pressure * a0 + norm * s0
         dv[i, 1] += pressure * a1 + norm * s1
         dv[i, 2] += pressure * a2 + norm * s2
+
+
+def pair_weights(joined, weight):
+    """w_ij by the two materials: a material's weight in equation 1 within it, 1 between two (no cluster spans
+    them: their pressure is all that keeps two bodies apart), 0 where either leaves sph out."""
+    inside = joined.astype(np.float64)
+    out = np.where(np.eye(len(joined), dtype=bool), weight[:, None], 1.0)
+    return out * inside[:, None] * inside[None, :]
+
+
+def pair_shares(pair_weight, eps, out):
+    """e_ij = w_ij (eps_i + eps_j), in `out` (M x M): twice the mean of the two materials' shares, the factor 2 of
+    XSPH's 2 m_j / (rho_i + rho_j) folded in."""
+    np.add(eps[:, None], eps[None, :], out=out)
+    return np.multiply(out, pair_weight, out=out)
 
 
 def lattice_kernel_sum(spacing, support):
@@ -226,9 +238,13 @@ class Effect(EffectBase):
         self.pressure_term = np.empty(n, dtype=np.float64)  # p / rho^2 (several materials: p / delta^2)
         self.phases = PhaseTables(model.materials, 'sph') if model.phases else None
         if self.phases is not None:
-            self.c2s = self.phases.column('sound_speed') ** 2
-            self.rates = self.phases.column('viscosity_rate')
+            t = self.phases
+            self.inside = t.joined.astype(np.float64)
+            self.c2s = t.column('sound_speed') ** 2
+            self.rates = t.column('viscosity_rate')
             self.eps = np.zeros_like(self.rates)  # each material's share of the velocity difference in a substep
+            self.pair_weight = pair_weights(t.joined, t.weight)
+            self.pair_share = np.zeros_like(self.pair_weight)
             self.c2 = float(self.c2s.max())
 
     def add_velocity(self, state, substep, dv):
@@ -239,8 +255,9 @@ class Effect(EffectBase):
         """Density, pressure and p / rho^2 of every particle (the first of the two pair passes)."""
         grid, t = substep.grid, self.phases
         if t is not None:
-            _eval_phase_density_pressure(state.x, grid.table, grid.counts, state.mass, state.material, t.joined, t.rho0,
-                                         self.c2s, self.support, self.density, self.pressure, self.pressure_term)
+            _eval_phase_density_pressure(state.x, grid.table, grid.counts, state.mass, state.material, self.inside,
+                                         t.rho0, self.c2s, self.support, self.density, self.pressure,
+                                         self.pressure_term)
             return
         _eval_density_pressure(state.x, grid.table, grid.counts, state.mass, self.support,
                                self.rho0, self.c2, self.density, self.pressure, self.pressure_term)
@@ -250,8 +267,9 @@ class Effect(EffectBase):
         grid, t = substep.grid, self.phases
         if t is not None:
             eps = t.fill(self.eps, self.rates, lambda rate: share_of_rate(substep.h, rate))
-            _eval_phase_forces(state.x, state.v, grid.table, grid.counts, state.mass, state.material, t.joined,
-                               self.density, self.pressure_term, t.weight, eps, self.support, substep.h, dv)
+            _eval_phase_forces(state.x, state.v, grid.table, grid.counts, state.mass, state.material, self.inside,
+                               self.density, self.pressure_term, self.pair_weight,
+                               pair_shares(self.pair_weight, eps, self.pair_share), self.support, substep.h, dv)
             return
         _eval_forces(state.x, state.v, grid.table, grid.counts, state.mass, self.density,
                      self.pressure_term, self.support, substep.h, share_of_rate(substep.h, self.viscosity_rate),

@@ -141,10 +141,13 @@ def test_the_multi_phase_passes_match_brute_force_and_conserve_momentum(rng):
     grid = NeighborGrid(n, support).build(x)
     rho, p = np.empty(n, dtype=np.float32), np.empty(n, dtype=np.float32)
     p_term, dv = np.empty(n), np.zeros((n, 3), dtype=np.float32)
-    sph._eval_phase_density_pressure(x, grid.table, grid.counts, mass, material, joined, rho0, c2, support, rho, p,
+    inside = joined.astype(np.float64)
+    sph._eval_phase_density_pressure(x, grid.table, grid.counts, mass, material, inside, rho0, c2, support, rho, p,
                                      p_term)
-    sph._eval_phase_forces(x, v, grid.table, grid.counts, mass, material, joined, rho, p_term, weight, eps, support,
-                           dt, dv)
+    pair_weight = sph.pair_weights(joined, weight)
+    pair_share = sph.pair_shares(pair_weight, eps, np.empty((3, 3)))
+    sph._eval_phase_forces(x, v, grid.table, grid.counts, mass, material, inside, rho, p_term, pair_weight,
+                           pair_share, support, dt, dv)
     rho_ref, p_ref, term_ref, dv_ref = numpy_phases(x, v, mass, material, joined, rho0, c2, weight, eps, support, dt)
     assert (p_ref > 0).mean() > 0.15 and (material == 2).sum() > 100
     assert np.allclose(rho, rho_ref, rtol=1e-5)
@@ -169,11 +172,11 @@ def test_the_multi_phase_passes_of_one_material_are_the_mass_sums_to_rounding(rn
         rho, p, p_term = np.empty(n, dtype=np.float32), np.empty(n, dtype=np.float32), np.empty(n)
         dv = np.zeros((n, 3), dtype=np.float32)
         if phases:
-            one, yes = np.zeros(n, dtype=np.int32), np.array([True])
+            one, yes = np.zeros(n, dtype=np.int32), np.array([1.0])
             sph._eval_phase_density_pressure(x, grid.table, grid.counts, mass, one, yes, np.array([1000.0]),
                                              np.array([9.0]), 2 * d, rho, p, p_term)
-            sph._eval_phase_forces(x, v, grid.table, grid.counts, mass, one, yes, rho, p_term, np.array([0.5]),
-                                   np.array([0.1]), 2 * d, 0.002, dv)
+            sph._eval_phase_forces(x, v, grid.table, grid.counts, mass, one, yes, rho, p_term, np.array([[0.5]]),
+                                   np.array([[0.5 * 0.2]]), 2 * d, 0.002, dv)
         else:
             sph._eval_density_pressure(x, grid.table, grid.counts, mass, 2 * d, 1000.0, 9.0, rho, p, p_term)
             sph._eval_forces(x, v, grid.table, grid.counts, mass, rho, p_term, 2 * d, 0.002, 0.1, 0.5, dv)
