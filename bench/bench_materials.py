@@ -1,10 +1,12 @@
 """What several materials cost in time: each example scene of two materials (config/scenes/ball_on_puddle,
 layers, pour_on_block) against the same scene in one material (every body's `material` key dropped: the
-same particles, the scene's own material), and the default scene (one material) against the code before
-materials (a git worktree of --old), in turns in one run, each in its own process on one thread (quiet
-machine: nothing else timing).
+same particles, the scene's own material; its motion is another), and against the scene's own material
+given to each body as two materials alike but for a density 1e-6 apart ('alike': the several-material code
+on about the one-material motion, so its ratio is the code's own cost), and the default scene (one
+material) against the code before materials (a git worktree of --old), in turns in one run, each in its own
+process on one thread (quiet machine: nothing else timing).
 
-    .venv/bin/python bench/bench_materials.py [--old 556c1ef] [--rounds 5] [--csv PATH]
+    .venv/bin/python bench/bench_materials.py [--old 556c1ef] [--rounds 5] [--scenes layers ...] [--csv PATH]
 
 Prints ms per step and per substep (median over the rounds of each run's median; time.adaptive may take
 other substeps in one material) and the ratio of the two-material run to the one-material one, writes
@@ -26,7 +28,8 @@ import table  # noqa: E402
 
 SCENES = ('ball_on_puddle', 'layers', 'pour_on_block')
 
-# one run: a scene as shipped, or ('one') with no body naming a material; every step timed, substeps counted
+# one run: a scene as shipped ('shipped'), with no body naming a material ('one'), or its bodies of two materials alike but
+# for a density 1e-6 apart ('alike'); every step timed, substeps counted
 RUN = r'''
 import hashlib, json, os, sys, time
 import numba, yaml
@@ -36,10 +39,12 @@ from solver.simulation import Simulation
 path, mode = sys.argv[1], sys.argv[2]
 with open(path, encoding='utf-8') as f:
     data = yaml.safe_load(f)
-if mode == 'one':
+if mode != 'shipped':
     data.pop('materials', None)
-    for body in data['bodies'] + [s['body'] for s in data.get('spawns', []) if 'body' in s]:
+    for k, body in enumerate(data['bodies'] + [s['body'] for s in data.get('spawns', []) if 'body' in s]):
         body.pop('material', None)
+        if mode == 'alike':
+            body['material'] = {'density': data.get('density', 1000.0) * (1.0 + 1e-6 * (k % 2))}
 sim = Simulation(scene_from_dict(data, source=path, base_dir=os.path.dirname(os.path.abspath(path))))
 sim.warm_up()
 digest, times, substeps = hashlib.sha1(), [], []
@@ -73,6 +78,7 @@ def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument('--old', default='556c1ef', help='the commit before materials')
     p.add_argument('--rounds', type=int, default=5)
+    p.add_argument('--scenes', nargs='+', default=SCENES, choices=SCENES, help='the example scenes timed')
     p.add_argument('--csv', default=os.path.join(HERE, 'results', 'materials.csv'),
                    help='where the table goes (e.g. results/materials_busy.csv beside `yes > /dev/null`)')
     args = p.parse_args(argv)
@@ -81,8 +87,9 @@ def main(argv=None):
         subprocess.run(['git', 'worktree', 'add', '--detach', old, args.old], cwd=ROOT, check=True,
                        capture_output=True)
         try:
-            cases = [('default, old code', old, 'default', 'as is'), ('default', ROOT, 'default', 'as is')]
-            cases += [(f'{s}, {m}', ROOT, s, mode) for s in SCENES for m, mode in (('two', 'as is'), ('one', 'one'))]
+            cases = [('default, old code', old, 'default', 'shipped'), ('default', ROOT, 'default', 'shipped')]
+            cases += [(f'{s}, {label}', ROOT, s, mode) for s in args.scenes
+                      for label, mode in (('two', 'shipped'), ('one', 'one'), ('alike', 'alike'))]
             for _, tree, scene, mode in cases:  # compile each tree's numba cache before anything is timed
                 one(tree, scene, mode)
             runs = {name: [] for name, *_ in cases}
@@ -94,7 +101,7 @@ def main(argv=None):
     rows = []
     for name, results in runs.items():
         step, per, substeps = summary(results)
-        pair = name.replace(', two', ', one') if name.endswith(', two') else \
+        pair = name.rsplit(', ', 1)[0] + ', one' if name.endswith((', two', ', alike')) else \
             'default, old code' if name == 'default' else None
         row = {'run': name, 'particles': results[0]['particles'], 'ms per step': step, 'substeps': substeps,
                'ms per substep': per}
