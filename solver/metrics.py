@@ -89,3 +89,15 @@ def below_surface(positions, lower, upper, spacing):
     under = np.zeros(int(upper.sum()), dtype=bool)
     under[found] = positions[upper, 2][found] < tops[slot[found]] - 0.5 * spacing
     return float(under.mean()) if len(under) else 0.0
+
+
+def mixed_in(positions, inner, outer, radius):
+    """The share of the `inner` particles (a mask) that lie inside the `outer` ones: more than half of their
+    neighbours within `radius` are outer particles. Those in a contact layer have about a third, so this is
+    0 where two bodies touch, and the share mixed in where one has entered the other."""
+    from scipy.spatial import cKDTree
+    if not inner.any() or not outer.any():
+        return 0.0
+    near_outer = cKDTree(positions[outer]).query_ball_point(positions[inner], radius, return_length=True)
+    near_any = cKDTree(positions).query_ball_point(positions[inner], radius, return_length=True) - 1  # not itself
+    return float(np.mean(near_outer > 0.5 * np.maximum(near_any, 1)))

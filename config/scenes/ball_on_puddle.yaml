@@ -1,7 +1,7 @@
-# Two materials (docs/materials.md): a firm ball of slime dropped onto a runny puddle. The ball keeps its
-# round shape (alpha 0.05) and sinks into the puddle, which flows away from it and
-# back (alpha 0.95, a low viscosity); the two never merge (no shape-matching cluster spans two materials)
-# and their pressure keeps them apart.
+# Two materials (docs/materials.md): a firm ball of slime dropped onto a runny puddle. The ball keeps most
+# of its round shape (alpha 0.05) and sinks through the puddle, which flows away from it (alpha 0.95, a low
+# viscosity); the two never merge (no shape-matching cluster spans two materials) and their pressure keeps
+# them apart.
 name: firm ball onto a runny puddle
 spacing: 0.01
 quality: default  # time.integrator sweeps, substeps 2 (solver/quality.py)
@@ -26,7 +26,9 @@ time:
 effects:
   gravity: {}
   sph: {sound_speed: 3.0, viscosity_rate: 52.6803}
-  shape_matching: {lag_time: 0.1, refresh_time: 0.01}
+  # the lag is the scene's, for every material: a long one keeps the firm ball round (at 0.1 s it flows flat,
+  # 5 cm tall of 12, within the second); the runny puddle's alpha 0.95 leaves it little shape matching to feel
+  shape_matching: {lag_time: 2.0, refresh_time: 0.01}
   boundary:
     box: {min: [-0.2, -0.2, 0.0], max: [0.2, 0.2, 0.6]}
     friction: 0.3

@@ -1,8 +1,7 @@
 # Two materials (docs/materials.md): a fluid poured onto an elastic block. The fluid (no shape matching: SPH
 # alone) comes as six blobs spawned 0.1 s apart above the block; it splashes on the block and runs off its
-# sides, the block (alpha 0: shape matching alone within it, and its rest shape as the reference) is pressed
-# down and springs back. Pairs across the two materials take the SPH pressure at full weight, so the block
-# feels the fluid although its own alpha leaves SPH out of its inside.
+# sides, the block (its rest shape as the reference: purely elastic) is pressed down and springs back. Pairs
+# across the two materials take the SPH pressure at full weight, whatever either alpha is.
 name: fluid poured onto an elastic block
 spacing: 0.01
 quality: default
@@ -13,8 +12,9 @@ materials:
     shape_matching: false
     sph: {viscosity_rate: 20.0}
   elastic:
-    alpha: 0.0
+    alpha: 0.2  # at 0 (no SPH pressure inside it) the block collapses under its own weight at these steps
     density: 1100.0
+    shape_matching: {response_time: 0.0, damping_time: 0.00896284}  # config/scenes/elastic.yaml's
 bodies:
   - {shape: box, center: [0.0, 0.0, 0.06], size: [0.12, 0.12, 0.12], material: elastic}
 time:

@@ -40,3 +40,14 @@ def test_below_surface_counts_the_upper_particles_under_the_lower_ones_top_in_th
     # top (not), one far below but in a column with no lower particle (not)
     assert below_surface(x, lower, upper, d) == pytest.approx(1 / 51)
     assert below_surface(x[:-3], lower[:-3], upper[:-3], d) == 0.0
+
+
+def test_mixed_in_is_zero_for_two_blocks_in_contact_and_counts_what_entered():
+    from solver.metrics import mixed_in
+    d = 0.01
+    grid = np.stack(np.meshgrid(np.arange(6) * d, np.arange(6) * d, np.arange(3) * d, indexing='ij'), -1).reshape(-1, 3)
+    x = np.concatenate([grid, grid + [0, 0, 3 * d]])  # the upper block rests on the lower one, a spacing apart
+    lower = np.arange(len(x)) < len(grid)
+    assert mixed_in(x, ~lower, lower, 1.5 * d) == 0.0
+    x[len(grid)] = grid[43] + [0.3 * d, 0.3 * d, 0.0]  # one upper particle pushed into the lower block's middle
+    assert mixed_in(x, ~lower, lower, 1.5 * d) == pytest.approx(1 / len(grid))
