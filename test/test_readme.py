@@ -111,10 +111,24 @@ def test_every_key_used_by_a_shipped_scene_is_documented():
             for item in node:
                 yield from keys(item, prefix[:-1] + '[].')
 
+    def documented_as(key):
+        """A key by the name the reference gives it: a material's materials.<name>.K (its effect blocks' keys
+        effects.E.K), a spawned body's bodies[].K."""
+        if key.startswith('spawns[].body.'):
+            return 'bodies[].' + key[len('spawns[].body.'):]
+        parts = key.split('.')
+        if parts[0] != 'materials' or len(parts) == 1:
+            return key
+        if len(parts) == 2:
+            return 'materials'
+        if len(parts) >= 4:
+            return '.'.join(['effects', *parts[2:]])
+        return '.'.join(['materials', '<name>', *parts[2:]])
+
     documented = set(re.findall(r'\| `([^`]+)` \|', SCENES_PAGE))
     for path in glob.glob('config/scenes/*.yaml'):
         data = yaml.safe_load(open(path))
-        for key in keys(data, ''):
+        for key in map(documented_as, keys(data, '')):
             if key.startswith('effects.') and key.count('.') == 1:
                 continue  # the effect names themselves
             assert key in documented, f'{path}: {key} is not in docs/scenes.md'
