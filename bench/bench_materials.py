@@ -1,8 +1,9 @@
 """What several materials cost in time: each example scene of two materials (config/scenes/ball_on_puddle,
 layers, pour_on_block) against the same scene in one material (every body's `material` key dropped: the
-same particles, the scene's own material; its motion is another), and against the scene's own material
-given to each body as two materials alike but for a density 1e-6 apart ('alike': the several-material code
-on about the one-material motion, so its ratio is the code's own cost), and the default scene (one
+same particles, the scene's own material; its motion is another), and against the scene's own keys given
+to each body as a material of its own ('alike': materials are told apart by name, so this is the
+several-material code on about the one-material motion, and its ratio is the code's own cost), and the
+default scene (one
 material) against the code before materials (a git worktree of --old), in turns in one run, each in its own
 process on one thread (quiet machine: nothing else timing).
 
@@ -28,8 +29,8 @@ import table  # noqa: E402
 
 SCENES = ('ball_on_puddle', 'layers', 'pour_on_block')
 
-# one run: a scene as shipped ('shipped'), with no body naming a material ('one'), or its bodies of two materials alike but
-# for a density 1e-6 apart ('alike'); every step timed, substeps counted
+# one run: a scene as shipped ('shipped'), with no body naming a material ('one'), or each body of an inline material
+# of the scene's own keys ('alike'); every step timed, substeps counted
 RUN = r'''
 import hashlib, json, os, sys, time
 import numba, yaml
@@ -41,10 +42,10 @@ with open(path, encoding='utf-8') as f:
     data = yaml.safe_load(f)
 if mode != 'shipped':
     data.pop('materials', None)
-    for k, body in enumerate(data['bodies'] + [s['body'] for s in data.get('spawns', []) if 'body' in s]):
+    for body in data['bodies'] + [s['body'] for s in data.get('spawns', []) if 'body' in s]:
         body.pop('material', None)
         if mode == 'alike':
-            body['material'] = {'density': data.get('density', 1000.0) * (1.0 + 1e-6 * (k % 2))}
+            body['material'] = {}
 sim = Simulation(scene_from_dict(data, source=path, base_dir=os.path.dirname(os.path.abspath(path))))
 sim.warm_up()
 digest, times, substeps = hashlib.sha1(), [], []

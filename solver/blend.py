@@ -12,17 +12,18 @@ def roles(classes):
     return {cls.blend: name for name, cls in classes.items() if cls.blend is not None}
 
 
-def check_scene(alpha, classes, source):
-    """alpha is given exactly when the scene has both blended effects (SceneError otherwise)."""
+def check_scene(alpha, classes, source, what='scene'):
+    """alpha is given exactly when the scene (or a material: `what`) has both blended effects (SceneError
+    otherwise)."""
     from .schema import SceneError
     found = roles(classes)
     both = VISCOUS in found and ELASTIC in found
     if both and alpha is None:
-        raise SceneError(f'{source}: alpha: missing; a scene with both {found[VISCOUS]} and {found[ELASTIC]} '
+        raise SceneError(f'{source}: alpha: missing; a {what} with both {found[VISCOUS]} and {found[ELASTIC]} '
                          'needs alpha in [0, 1] (1 = fluid, 0 = elastic)')
     if not both and alpha is not None:
         raise SceneError(f'{source}: alpha: blends a viscous effect (sph) with an elastic one (shape_matching), '
-                         'equation 1, but the scene does not name both; remove alpha or add the missing effect')
+                         f'equation 1, but the {what} does not run both; remove alpha or add the missing effect')
 
 
 def weights(alpha, classes):

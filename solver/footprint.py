@@ -211,15 +211,18 @@ def estimate(scene, frames_kept=0, process=None, start_kept=False):
     """The Footprint of `scene`; frames_kept: positions the caller keeps (slime-sim's trajectory, float32);
     start_kept: the caller keeps the first state for Simulation.reset() (sim_node), a copy of every array.
     process: the bytes of the process before the build (default: this one's now)."""
-    from . import blend
     from . import effects as effect_registry
+    from . import materials
     from .neighbors import NeighborGrid
     counts, exact = body_counts(scene)
     n = sum(counts)
+    scene = materials.single(scene)  # the effects a run of one material builds are its material's
     classes = effect_registry.classes(scene.effects, scene.source)
     sweeps = scene.time.sweeps if scene.time.integrator == 'sweeps' else None
     parts, radii, relaxing, built = [], [], False, []
-    for name, weight in blend.weights(scene.alpha, classes).items():
+    everyone = [*scene.bodies, *(e.body for e in scene.spawns if e.body is not None)]
+    kinds = materials.of_bodies(scene, everyone)[0] if scene.material is not None else ()
+    for name, weight in materials.weights(scene, kinds, classes).items():
         if weight <= 0.0:
             continue  # not built (simulation.py): nothing allocated, nothing timed
         built.append(name)

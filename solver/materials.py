@@ -8,7 +8,8 @@ on), so each body runs only the effects it calls for, and the scene's effects ar
 Only the keys that a particle can hold for itself are per material (PER_MATERIAL): the kernel support, the
 cluster radius, the lag and the refresh are the scene's, since one neighbour grid, one cluster table and
 one lagged history serve every particle. A run whose bodies all share one material is the run of that
-material as the scene's (`single`): the same code, frames bit-identical to a scene without materials."""
+material as the scene's (`single`): the same code, frames bit-identical to a scene without materials.
+Materials are told apart by name: two alike in every key but their names are two, whose bodies never merge."""
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -49,14 +50,9 @@ class Material:
     weights: dict
     merges_with: tuple = ()
 
-    def same(self, other):
-        """The same material in all but its name."""
-        return (self.density, self.alpha, self.effects, self.merges_with) == \
-            (other.density, other.alpha, other.effects, other.merges_with)
-
     def merges(self, other):
         """Clusters may span a body of this material and one of `other`."""
-        return self.same(other) or other.name in self.merges_with or self.name in other.merges_with
+        return self.name == other.name or other.name in self.merges_with or self.name in other.merges_with
 
 
 def _blended(effects):
@@ -65,7 +61,7 @@ def _blended(effects):
 
 def _make(name, density, alpha, effects, source, where, merges_with=()):
     classes = effect_registry.classes(effects, source)
-    blend.check_scene(alpha, classes, f'{source}: {where}')
+    blend.check_scene(alpha, classes, f'{source}: {where}', 'material')
     return Material(name, density, alpha, effects, blend.weights(alpha, classes), tuple(merges_with))
 
 
@@ -141,12 +137,18 @@ def check_all(data, scene_material, scene_effects, source):
 
 
 def of_body(value, named, scene_material, scene_effects, source, where):
-    """A body's `material` key: a name in `named` or an inline block."""
+    """A body's `material` key: a name in `named` (scene: the scene's own, None) or an inline block."""
+    named = named or {}
+    if value == SCENE:
+        return None
     if isinstance(value, str):
         if value not in named:
-            choices = ', '.join(named) if named else 'none: add a materials mapping'
-            raise SceneError(f'{source}: {where}: {value!r} is not a material of this scene; its materials: {choices}')
+            raise SceneError(f'{source}: {where}: {value!r} is not a material of this scene; its materials: '
+                             f"{', '.join([SCENE, *named])}")
         return named[value]
+    if not isinstance(value, dict):
+        raise SceneError(f'{source}: {where}: expected the name of a material ({", ".join([SCENE, *named])}) or '
+                         f'a material block (a mapping of {", ".join(MATERIAL.keys)}), got {value!r}')
     inline = check(value, where, scene_material, scene_effects, source, where)
     _check_merges(inline, named, source, where)
     return inline
@@ -160,11 +162,12 @@ def _check_merges(material, named, source, where):
 
 
 def of_bodies(scene, bodies):
-    """The distinct materials of `bodies` (of `scene`), first seen first, and each body's index among them."""
+    """The distinct materials of `bodies` (of `scene`), by name (two named alike are two: they do not merge),
+    first seen first, and each body's index among them."""
     kinds, index = [], []
     for body in bodies:
         m = body.get('material') or scene.material
-        found = next((k for k, known in enumerate(kinds) if known.same(m)), None)
+        found = next((k for k, known in enumerate(kinds) if known.name == m.name), None)
         if found is None:
             kinds.append(m)
             found = len(kinds) - 1
@@ -181,21 +184,25 @@ def single(scene):
     if len(kinds) > 1:
         return scene
     m = kinds[0]
-    if m.same(scene.material):
+    if m is scene.material:
         return scene
     effects = {name: m.effects[name] if name in PER_MATERIAL else block for name, block in scene.effects.items()
                if name not in PER_MATERIAL or name in m.effects}
     return replace(scene, density=m.density, alpha=m.alpha, effects=effects, material=m)
 
 
-def weights(scene, model, classes):
-    """Effect name -> the weight it is built with: equation 1's with one material; with several, the largest
-    any material gives it (0: no material runs it, so it is not built; each takes its materials' own)."""
+def weights(scene, kinds, classes):
+    """Effect name -> the weight it is built with (0: not built): equation 1's with one material (`kinds`: the
+    distinct materials of the run, of_bodies'); with several, the largest any material gives it, and sph is
+    built wherever two materials run it, even at weight 0 within each: a pair of two materials is pressed at
+    full weight. Each effect then takes its materials' own weights."""
     out = blend.weights(scene.alpha, classes)
-    if model.phases:
+    if len(kinds) > 1:
         for name in PER_MATERIAL:
             if name in out:
-                out[name] = max(m.weights.get(name, 0.0) for m in model.materials)
+                out[name] = max(m.weights.get(name, 0.0) for m in kinds)
+        if 'sph' in out and sum('sph' in m.effects for m in kinds) > 1:
+            out['sph'] = max(out['sph'], 1.0)
     return out
 
 

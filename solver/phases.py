@@ -14,7 +14,12 @@ class PhaseTables:
         self.joined = np.array([b is not None for b in self.blocks], dtype=np.bool_)
         self.weight = np.array([m.weights.get(effect, 0.0) for m in materials], dtype=np.float64)
         self.rho0 = np.array([m.density for m in materials], dtype=np.float64)
-        self.merges = np.array([[a.merges(b) for b in materials] for a in materials], dtype=np.bool_)  # clusters
+
+    def merges(self, materials):
+        """merges[a, b]: a cluster of material a may hold particles of b (both run the effect, and they are one
+        material or one names the other in merges_with)."""
+        return np.array([[a.merges(b) and self.joined[i] and self.joined[k] for k, b in enumerate(materials)]
+                         for i, a in enumerate(materials)], dtype=np.bool_)
 
     def column(self, key):
         """The key's value for each material (0 where the effect is left out)."""

@@ -151,7 +151,7 @@ class Simulation:
         self._alpha = built.alpha  # what set_alpha(None) restores
         self.material_names = materials.names(scene)  # the frames' `material` field: an index in these
         self._labels = materials.labels(self.material_names, self.model.materials)
-        for name, weight in materials.weights(built, self.model, classes).items():
+        for name, weight in materials.weights(built, self.model.materials, classes).items():
             if weight > 0.0:
                 effect = classes[name](built.effects[name], self.model, weight, self.dt)
                 for kept in effect.kept():
@@ -210,10 +210,11 @@ class Simulation:
         keyframe mesh filled or paired again (8 ms at 10k where a new Simulation takes a second or two)."""
         if self._start is None:
             raise RuntimeError('reset() needs keep_start() first: it goes back to the state kept then')
-        start, seconds = self._start, self.seconds
+        start, seconds, names = self._start, self.seconds, self.material_names
         self.__dict__.update(copy.deepcopy(start, self._not_copied()))
         self._start = start
         self.seconds = {**self.seconds, **seconds}
+        self.material_names = names  # only ever extended: the start's labels keep their meaning, later ones too
 
     @classmethod
     def from_file(cls, path):
@@ -634,19 +635,27 @@ def tiny_copy_steps(scene, steps=2):
     return max(steps, WARM_UP_KEYFRAME_STEPS * (len(scene.keyframes) + 1))
 
 
+def _tiny_bodies(scene, bodies):
+    """A box of 3 x 3 x 3 particles for each material of `bodies`, at the first body of that material."""
+    kinds, index = materials.of_bodies(scene, bodies) if scene.material is not None else ((), [0])
+    firsts = [bodies[index.index(k)] for k in range(max(1, len(kinds)))]
+    return [Params(shape='box', center=body.center, velocity=body.velocity, size=(3 * scene.spacing,) * 3,
+                   material=body.get('material')) for body in firsts]
+
+
 def tiny_copy(scene, steps=None, advance=None):
     """A Simulation of the scene with its first body a box of 3 x 3 x 3 particles (one such box for each of
-    the materials of its bodies and spawned ones, each at the first body of that material), stepped `steps` times
-    (None: tiny_copy_steps), what compiles the scene's kernels (the same types as the full scene's);
-    advance(1) after each step. The copy's
+    its bodies' materials, each at the first body of that material), stepped `steps` times (None:
+    tiny_copy_steps), what compiles the scene's kernels (the same types as the full scene's); advance(1) after
+    each step. A spawned body of another material makes the run one of several materials: a second copy, with
+    a box of its material too, compiles those kernels (a step of it is enough). The copy's
     keyframes are fitted to its volume (a mesh the size of the body is thousands of times the tiny one's, over
     control.max_volume_ratio), in their order, WARM_UP_KEYFRAME_STEPS steps apart from the start; those that
     address a body address the copy's one (its particles then gathered as any body's are)."""
-    bodies = [*scene.bodies, *(e.body for e in scene.spawns if e.body is not None)]
-    kinds, index = materials.of_bodies(scene, bodies) if scene.material is not None else ((), [0])
-    firsts = [bodies[index.index(k)] for k in range(max(1, len(kinds)))]  # one of each material
-    tiny = [Params(shape='box', center=body.center, velocity=body.velocity, size=(3 * scene.spacing,) * 3,
-                   material=body.get('material')) for body in firsts]
+    tiny = _tiny_bodies(scene, scene.bodies)
+    spawned = _tiny_bodies(scene, [*scene.bodies, *(e.body for e in scene.spawns if e.body is not None)])
+    if len(spawned) > len(tiny):
+        Simulation(replace(scene, bodies=spawned, keyframes=[], spawns=())).step()
     ordered = sorted(scene.keyframes, key=lambda kf: kf.target_time(scene.time.dt))
     keyframes = [replace(kf, fit_volume=True, step=WARM_UP_KEYFRAME_STEPS * (k + 1), time=None,
                          body=None if kf.body is None else 0) for k, kf in enumerate(ordered)]

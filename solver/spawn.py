@@ -98,9 +98,13 @@ def rebuilt(sim, bodies, keep, points=None, body=None):
     state.body[...] = new.model.body[state.ids]
     state.material[...] = new.model.material[state.ids]
     state.step, state.time = old.state.step, old.state.time
+    same = [m.name for m in old.model.materials] == [m.name for m in new.model.materials]
     for name, effect in new.effects.items():
         if name in old.effects:  # a body of another material may bring an effect the run did not have
+            built = getattr(effect, 'weight', None)
             effect.carry(old.effects[name])
+            if not same and built is not None:
+                effect.weight = built  # other materials: their blend, not the old run's (a live alpha's)
         effect.state_changed()
     new.stop_on_keyframe_failure = old.stop_on_keyframe_failure
     new.control_pairing(old._pairing)

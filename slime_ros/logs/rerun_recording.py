@@ -1,7 +1,7 @@
 """A rerun `.rrd` of a run, written headless (rerun-sdk 0.46), with the layout it opens in.
 
 Entities: `slime/points` (Points3D coloured by speed; with several materials `slime/materials`, the same
-points by material, hidden until shown), `keyframe/points`
+points by material, left out of the layout's 3D view: add it there or to a view of its own), `keyframe/points`
 and `keyframe/mesh` (Mesh3D) when a keyframe starts (cleared when it is
 released), `metrics/<name>` scalars (RMS to the keyframe, kinetic energy), `slime/surface` (Mesh3D by
 speed) and `camera` (its pose and pinhole, `camera/depth` its DepthImage, metres) when the run has them, and
@@ -30,11 +30,11 @@ def layout(colliders=(), views=()):
     """The viewer's layout: the 3D view (slime, keyframe, colliders, camera) with the plots stacked beside it
     (each collider's force, the depth image), and the time panel open on the `step` timeline. With a surface
     the 3D view shows it and hides the particles (one click on slime/points in the view's entities shows
-    them); the points by material are hidden as well (slime/materials)."""
-    hidden = {'slime/materials': rrb.EntityBehavior(visible=False)}
-    if 'surface' in views:
-        hidden['slime/points'] = rrb.EntityBehavior(visible=False)
-    scene = rrb.Spatial3DView(origin='/', contents=['+ /slime/**', '+ /keyframe/**', '+ /colliders/**', '+ /camera/**',
+    them); the points by material (slime/materials) are left out of it, to be added to it or to a view of
+    their own in the viewer."""
+    hidden = {'slime/points': rrb.EntityBehavior(visible=False)} if 'surface' in views else None
+    scene = rrb.Spatial3DView(origin='/', contents=['+ /slime/**', '- /slime/materials', '+ /keyframe/**',
+                                                    '+ /colliders/**', '+ /camera/**',
                                                     '- /camera/depth'],  # the frustum, not the depth's points
                               name='slime', overrides=hidden)
     views = ([rrb.Spatial2DView(origin='/camera', name='depth camera')] if 'camera_depth' in views else []) + \
@@ -118,7 +118,7 @@ class RerunRecorder:
 
     def points(self, step, t, positions, speed, radius, material=None, names=()):
         """The slime coloured by speed; with several material names, also `slime/materials`: the same points
-        by material (class ids, each named and coloured by an annotation context), hidden until shown."""
+        by material (class ids, each named and coloured by an annotation context), outside the layout's view."""
         self._at(step, t)
         xyz = np.asarray(positions, np.float32)
         self._rec.log('slime/points', rr.Points3D(xyz, radii=radius, colors=speed_colors(speed, self.speed_scale)))

@@ -1,4 +1,4 @@
-"""sim_node's ~/spawn: bodies of the scene's material added and removed at run time by
+"""sim_node's ~/spawn: bodies (of the scene's material, or of one of its materials) added and removed at run time by
 visualization_msgs/Marker (slime_ros.topics.spawn_messages says which markers), what an episode puts where
 it needs slime. The callback only checks a marker and queues it (at most MAX_QUEUED); the node's 20 ms
 timer does one a call, so a flood of markers never holds the step for long. A primitive is added then

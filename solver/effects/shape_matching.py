@@ -567,6 +567,7 @@ class Effect(EffectBase):
         self._steer = {}      # who (a steered body, None: every particle) -> (target shape, s, its slots)
         self._steered = None  # its scratch, allocated on the first keyframe
         self.phases = PhaseTables(model.materials, 'shape_matching') if model.phases else None
+        self.merges = None if self.phases is None else self.phases.merges(model.materials)  # clusters may span
         t = self.phases  # per material (one entry without several): its response and damping times, and the
         self.response_times = np.array([params.response_time]) if t is None else t.column('response_time')
         self.damping_times = np.array([params.damping_time]) if t is None else t.column('damping_time')
@@ -631,8 +632,8 @@ class Effect(EffectBase):
         if self._clusters_stale or (moving and substep.index == 0 and self._refresh_due(state)):
             self.clusters.build(ref)
             if self.phases is not None:
-                t = self.phases
-                _keep_own_material(state.material, t.joined, t.merges, self.clusters.table, self.clusters.counts)
+                _keep_own_material(state.material, self.phases.joined, self.merges, self.clusters.table,
+                                   self.clusters.counts)
             self._clusters_stale = False
         return ref
 

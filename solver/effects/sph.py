@@ -151,7 +151,7 @@ def _eval_phase_forces(x, v, table, counts, mass, material, inside, rho, p_term,
                        dv):
     """Several materials: dv_i += h (-(1/m_i) sum_j w_ij (P_i + P_j) grad W) + sum_j e_ij m_j / (rho_i + rho_j)
     W (v_j - v_i), with P = p / delta^2 and, by the two materials, w_ij = pair_weight and e_ij = pair_share
-    (pair_tables: 0 where either is out of sph), branch-free over the row."""
+    (pair_weights, pair_shares: 0 where either is out of sph), branch-free over the row."""
     inv_h = 1.0 / support
     norm = SIGMA * inv_h * inv_h * inv_h
     tiny = 1e-9 * support
@@ -186,8 +186,8 @@ def _eval_phase_forces(x, v, table, counts, mass, material, inside, rho, p_term,
 
 
 def pair_weights(joined, weight):
-    """w_ij by the two materials: a material's weight in equation 1 within it, 1 between two (no cluster spans
-    them: their pressure is all that keeps two bodies apart), 0 where either leaves sph out."""
+    """w_ij by the two materials: a material's weight in equation 1 within it, 1 between two (unless they merge,
+    no cluster spans them: their pressure is all that keeps two bodies apart), 0 where either leaves sph out."""
     inside = joined.astype(np.float64)
     out = np.where(np.eye(len(joined), dtype=bool), weight[:, None], 1.0)
     return out * inside[:, None] * inside[None, :]

@@ -52,7 +52,7 @@ def frames(sc, steps):
     ({'firm': {'shape_matching': {'lag_time': 0.2}}}, named('firm', 'firm'),
      ['effects.shape_matching.lag_time', 'response_time, damping_time']),
     ({'firm': {'density': -5.0}}, named('firm', 'firm'), ['materials.firm.density', 'out of range']),
-    ({'firm': {}}, named('firm', 'frim'), ["bodies[1].material: 'frim' is not a material", 'its materials: firm']),
+    ({'firm': {}}, named('firm', 'frim'), ["bodies[1].material: 'frim' is not a material", 'its materials: scene, firm']),
     ({'firm': {'shape_matching': False, 'alpha': 0.3}}, named('firm', 'firm'),
      ['materials.firm', 'alpha', 'remove alpha or add the missing effect']),
     ({'firm': {'sph': 'soft'}}, named('firm', 'firm'), ['materials.firm.sph', 'expected false', 'a mapping']),
@@ -106,11 +106,29 @@ def test_bodies_all_of_one_material_run_bit_for_bit_as_that_material_as_the_scen
         assert np.array_equal(xa, xb) and np.array_equal(va, vb)
 
 
-def test_a_material_equal_to_the_scenes_own_is_the_scenes_run():
+def test_every_body_of_a_material_alike_the_scenes_own_is_the_scenes_run():
     plain = frames(scene(), 20)
-    same = frames(scene(named('same', None), {'same': {'density': 1000.0}}), 20)
+    same = frames(scene(named('same', 'same'), {'same': {'density': 1000.0}}), 20)
     assert all(np.array_equal(a[0], b[0]) for a, b in zip(plain, same))
-    assert Simulation(scene(named('same', None), {'same': {'density': 1000.0}})).model.phases is False
+    assert Simulation(scene(named('same', 'same'), {'same': {'density': 1000.0}})).model.phases is False
+
+
+def test_two_materials_alike_but_for_their_names_are_two_and_do_not_merge():
+    sim = Simulation(scene(named('red', 'blue'), {'red': {}, 'blue': {}}))
+    sim.step()
+    c, body = sim.effects['shape_matching'].clusters, sim.state.body
+    assert sim.model.phases and sim.step().materials == ('scene', 'red', 'blue')
+    assert all((body[c.table[j, :c.counts[j]]] == body[j]).all() for j in range(len(body)))
+
+
+def test_two_elastic_materials_at_alpha_0_still_press_on_each_other():
+    """Within each, alpha 0 leaves SPH out; across the two, a pair is pressed at full weight, so sph is built."""
+    sim = Simulation(two(alpha=0.0))
+    assert 'sph' in sim.effects
+    for _ in range(300):
+        frame = sim.step()
+    body = frame.fields['body']
+    assert below_surface(frame.positions, body == 0, body == 1, D) <= 0.02
 
 
 # -- several materials --------------------------------------------------------------------------------------
@@ -205,6 +223,42 @@ def test_clusters_never_span_two_materials_and_bodies_of_one_still_merge():
     assert all(material[i] == material[j] for j, i in pairs)
     assert any(body[i] != body[j] for j, i in pairs)  # the two bodies of b, 1.5 spacings apart, share clusters
     assert sim.model.phases
+
+
+def test_a_run_back_to_one_material_takes_that_materials_blend_not_the_several_ones():
+    sim = Simulation(scene(named('firm', 'runny'), {'firm': {'alpha': 0.05}, 'runny': {'alpha': 0.95}}))
+    sim.step()
+    sim.remove_body(1)
+    assert not sim.model.phases
+    assert sim.weights() == {'sph': 0.05, 'shape_matching': pytest.approx(0.95)}
+
+
+def test_a_reset_keeps_the_material_names_a_spawn_added():
+    sim = Simulation(scene(named('heavy')[:1], {'heavy': {'density': 1500.0}}))
+    sim.keep_start()
+    sim.add_body(check_body({**LAYERS[1], 'material': {'density': 700.0}}, '<test>', 'spawn', sim.scene))
+    assert sim.material_names == ['scene', 'heavy', 'spawn.material']
+    sim.reset()
+    assert sim.material_names == ['scene', 'heavy', 'spawn.material'] and sim.state.count < 600
+    assert set(sim.step().fields['material']) == {1}
+
+
+def test_a_material_merging_with_a_fluid_gets_no_cluster_of_it():
+    sim = Simulation(scene(named('firm', 'fluid'), {'firm': {'alpha': 0.3, 'merges_with': ['fluid']},
+                                                    'fluid': {'shape_matching': False}}))
+    sim.step()
+    c, body = sim.effects['shape_matching'].clusters, sim.state.body
+    assert (c.counts[body == 1] == 0).all()
+    assert all((body[c.table[j, :c.counts[j]]] == 0).all() for j in np.flatnonzero(body == 0))
+
+
+def test_the_memory_estimate_counts_the_effects_a_material_runs():
+    from solver import footprint
+    alone = scene(LAYERS, effects=SLIME, alpha=1.0)  # the scene's own blend leaves shape matching out
+    both = scene(named('a', 'b'), {'a': {'alpha': 0.5}, 'b': {}}, alpha=1.0)
+    names = [{p.name for p in footprint.estimate(sc).parts} for sc in (alone, both)]
+    assert not any(n.startswith('shape_matching') for n in names[0])
+    assert any(n.startswith('shape_matching') for n in names[1])
 
 
 def test_a_live_alpha_is_refused_in_a_scene_of_several_materials():

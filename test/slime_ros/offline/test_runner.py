@@ -156,7 +156,7 @@ def test_mcap_recording_reads_back_with_rosbags_and_the_mcap_ros2_decoder(tmp_pa
         clouds = [(m.log_time, d) for _, _, m, d in reader.iter_decoded_messages(topics=['/points'])]
     assert [t for t, _ in clouds] == [round(k * 0.002 * 1e9) for k in range(1, 13)]
     for k, (_, cloud) in enumerate(clouds, start=1):
-        xyz = np.frombuffer(bytes(cloud.data), dtype=np.float32).reshape(-1, 6)[:, :3]
+        xyz = np.frombuffer(bytes(cloud.data), dtype=np.float32).reshape(-1, cloud.point_step // 4)[:, :3]
         assert np.array_equal(xyz, traj['positions'][k])
     from pathlib import Path
     with AnyReader([Path(bag)]) as reader:  # decoder 2: rosbags, no metadata.yaml

@@ -59,3 +59,26 @@ def test_a_mesh_outside_the_roots_or_missing_is_refused_as_a_keyframe_mesh_is(tm
         read(spawn(Marker.MESH_RESOURCE, (1.0, 1.0, 1.0), mesh=f'{MESHES}/nope.stl'))
     with pytest.raises(KeyframeError, match='uniform'):
         read(spawn(Marker.MESH_RESOURCE, (1.0, 2.0, 1.0), mesh=f'{MESHES}/star.stl'))
+
+
+def test_a_markers_text_names_the_bodys_material_and_anything_else_there_is_refused():
+    m = spawn(Marker.CUBE, (0.1, 0.1, 0.1))
+    m.text = ' material: light '
+    assert read(m)[2] == {'shape': 'box', 'size': [0.1, 0.1, 0.1], 'center': [0.1, 0.2, 0.3], 'material': 'light'}
+    m.text = 'heavy please'
+    with pytest.raises(SpawnError, match=r"text 'heavy please': give material:<name>"):
+        read(m)
+
+
+def test_a_spawned_bodys_material_is_checked_against_the_running_scenes():
+    from solver.scene import SceneError, check_body, scene_from_dict
+    scene = scene_from_dict({'spacing': 0.02, 'time': {'dt': 0.002}, 'alpha': 0.5,
+                             'effects': {'sph': {}, 'shape_matching': {}}, 'materials': {'light': {'density': 500}},
+                             'bodies': [{'shape': 'sphere', 'radius': 0.05}]})
+    m = spawn(Marker.CUBE, (0.1, 0.1, 0.1))
+    m.text = 'material:light'
+    body = check_body(read(m)[2], 'spawn', 'a/1', scene)
+    assert body.material.density == 500.0
+    m.text = 'material:gold'
+    with pytest.raises(SceneError, match=r"'gold' is not a material of this scene; its materials: scene, light"):
+        check_body(read(m)[2], 'spawn', 'a/1', scene)
