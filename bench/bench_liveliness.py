@@ -14,13 +14,13 @@ import os
 import statistics
 import subprocess
 import sys
-import tempfile
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 sys.path.insert(0, HERE)
 
 import table  # noqa: E402
+from old_tree import in_turns, old_tree, same_frames  # noqa: E402
 
 # one run: the default scene, the dial set if asked (the old code has no such key), every step timed and hashed
 RUN = r'''
@@ -64,20 +64,9 @@ def main(argv=None):
     p.add_argument('--csv', default=os.path.join(HERE, 'results', 'liveliness.csv'),
                    help='where the table goes (e.g. results/liveliness_busy.csv beside `yes > /dev/null`)')
     args = p.parse_args(argv)
-    with tempfile.TemporaryDirectory() as tmp:
-        old = os.path.join(tmp, 'old')
-        subprocess.run(['git', 'worktree', 'add', '--detach', old, args.old], cwd=ROOT, check=True,
-                       capture_output=True)
-        try:
-            cases = [('old code', old, 'old'), ('dial 0', ROOT, '0.0'), ('dial 0.5', ROOT, '0.5')]
-            for _, tree, dial in cases:  # compile each tree's numba cache before anything is timed
-                one(tree, dial)
-            runs = {name: [] for name, _, _ in cases}
-            for _ in range(args.rounds):
-                for name, tree, dial in cases:
-                    runs[name].append(one(tree, dial))
-        finally:
-            subprocess.run(['git', 'worktree', 'remove', '--force', old], cwd=ROOT, check=True)
+    with old_tree(ROOT, args.old) as old:
+        runs = in_turns([('old code', old, 'old'), ('dial 0', ROOT, '0.0'), ('dial 0.5', ROOT, '0.5')], one,
+                        args.rounds)
     base = statistics.median(statistics.median(r['times']) for r in runs['old code'])
     rows = []
     for name, results in runs.items():
@@ -88,9 +77,7 @@ def main(argv=None):
                      'control ms per step': statistics.median(r['control_ms'] for r in results),
                      'sha1 of frames': results[0]['sha1'], 'rounds': len(results)})
     table.write(rows, args.csv)
-    same = rows[0]['sha1 of frames'] == rows[1]['sha1 of frames']
-    print(f"liveliness 0's frames {'are' if same else 'are NOT'} the old code's, bit for bit")
-    return 0 if same else 1
+    return same_frames(rows, 'liveliness 0')
 
 
 if __name__ == '__main__':

@@ -19,13 +19,13 @@ import os
 import statistics
 import subprocess
 import sys
-import tempfile
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 sys.path.insert(0, HERE)
 
 import table  # noqa: E402
+from old_tree import in_turns, old_tree, same_frames  # noqa: E402
 
 SCENES = ('ball_on_puddle', 'layers', 'pour_on_block')
 
@@ -83,22 +83,11 @@ def main(argv=None):
     p.add_argument('--csv', default=os.path.join(HERE, 'results', 'materials.csv'),
                    help='where the table goes (e.g. results/materials_busy.csv beside `yes > /dev/null`)')
     args = p.parse_args(argv)
-    with tempfile.TemporaryDirectory() as tmp:
-        old = os.path.join(tmp, 'old')
-        subprocess.run(['git', 'worktree', 'add', '--detach', old, args.old], cwd=ROOT, check=True,
-                       capture_output=True)
-        try:
-            cases = [('default, old code', old, 'default', 'shipped'), ('default', ROOT, 'default', 'shipped')]
-            cases += [(f'{s}, {label}', ROOT, s, mode) for s in args.scenes
-                      for label, mode in (('two', 'shipped'), ('one', 'one'), ('alike', 'alike'))]
-            for _, tree, scene, mode in cases:  # compile each tree's numba cache before anything is timed
-                one(tree, scene, mode)
-            runs = {name: [] for name, *_ in cases}
-            for _ in range(args.rounds):
-                for name, tree, scene, mode in cases:
-                    runs[name].append(one(tree, scene, mode))
-        finally:
-            subprocess.run(['git', 'worktree', 'remove', '--force', old], cwd=ROOT, check=True)
+    with old_tree(ROOT, args.old) as old:
+        cases = [('default, old code', old, 'default', 'shipped'), ('default', ROOT, 'default', 'shipped')]
+        cases += [(f'{s}, {label}', ROOT, s, mode) for s in args.scenes
+                  for label, mode in (('two', 'shipped'), ('one', 'one'), ('alike', 'alike'))]
+        runs = in_turns(cases, one, args.rounds)
     rows = []
     for name, results in runs.items():
         step, per, substeps = summary(results)
@@ -112,9 +101,7 @@ def main(argv=None):
             row.update({'step ratio': step / base_step, 'substep ratio': per / base_per})
         rows.append({**row, 'sha1 of frames': results[0]['sha1'], 'rounds': len(results)})
     table.write(rows, args.csv)
-    same = rows[0]['sha1 of frames'] == rows[1]['sha1 of frames']
-    print(f"the default scene's frames {'are' if same else 'are NOT'} the old code's, bit for bit")
-    return 0 if same else 1
+    return same_frames(rows, 'the default scene')
 
 
 if __name__ == '__main__':

@@ -157,8 +157,8 @@ def of_body(value, named, scene_material, scene_effects, source, where):
 def _check_merges(material, named, source, where):
     for other in material.merges_with:
         if other not in named and other != SCENE:
-            raise SceneError(f'{source}: {where}.merges_with: {other!r} is not a material of this scene; its materials: '
-                             f"{', '.join([SCENE, *named])}")
+            raise SceneError(f'{source}: {where}.merges_with: {other!r} is not a material of this scene; its '
+                             f"materials: {', '.join([SCENE, *named])}")
 
 
 def of_bodies(scene, bodies):

@@ -118,6 +118,15 @@ def _eval_forces(x, v, table, counts, mass, rho, p_term, support, dt, eps, weigh
         dv[i, 2] += pressure * a2 + viscous * s2
 
 
+@njit(cache=True, inline='always')
+def _offset(xi0, xi1, xi2, x, j):
+    """x_i - x_j and its length."""
+    d0 = xi0 - x[j, 0]
+    d1 = xi1 - x[j, 1]
+    d2 = xi2 - x[j, 2]
+    return d0, d1, d2, np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+
+
 @njit(cache=True, parallel=True, fastmath=ROW_SUMS)
 def _eval_phase_density_pressure(x, table, counts, mass, material, inside, rho0, c2, support, rho, p, p_term):
     """Several materials: rho_i = m_i delta_i over the particles in sph (inside[material]: 1, else 0), p_i
@@ -134,10 +143,7 @@ def _eval_phase_density_pressure(x, table, counts, mass, material, inside, rho0,
         xi0, xi1, xi2 = x[i, 0], x[i, 1], x[i, 2]
         for jj in range(counts[i]):
             j = table[i, jj]
-            d0 = xi0 - x[j, 0]
-            d1 = xi1 - x[j, 1]
-            d2 = xi2 - x[j, 2]
-            acc += inside[material[j]] * cubic(np.sqrt(d0 * d0 + d1 * d1 + d2 * d2) * inv_h)[0]
+            acc += inside[material[j]] * cubic(_offset(xi0, xi1, xi2, x, j)[3] * inv_h)[0]
         delta = acc * norm
         density = mass[i] * delta
         pressure = max(0.0, c2[mi] * (density - rho0[mi]))
@@ -166,10 +172,7 @@ def _eval_phase_forces(x, v, table, counts, mass, material, inside, rho, p_term,
         for jj in range(counts[i]):
             j = table[i, jj]
             mj = material[j]
-            d0 = xi0 - x[j, 0]
-            d1 = xi1 - x[j, 1]
-            d2 = xi2 - x[j, 2]
-            r = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+            d0, d1, d2, r = _offset(xi0, xi1, xi2, x, j)
             shape, slope = cubic(r * inv_h)
             f = -weights[mj] * (pi_term + p_term[j]) * slope / max(r, tiny)
             a0 += f * d0
